@@ -1,0 +1,37 @@
+//! The `rigidseg` command line: one module per subcommand, each an `Args` and a `run`.
+
+pub mod demo;
+pub mod segment;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "rigidseg", version, about = "Split an animated mesh into near-rigid parts")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Segment a mesh from its poses (OBJ files) or an animation cache.
+    Segment(segment::Args),
+    /// Build an articulated creature in code, segment it and check the parts.
+    Demo(demo::Args),
+}
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> crate::Result<()> {
+    match cli.command {
+        Command::Segment(a) => segment::run(a),
+        Command::Demo(a) => demo::run(a),
+    }
+}
+
+/// Flags every command that reads frames shares.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ProgressArgs {
+    /// No progress output on stderr.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+}

@@ -1,0 +1,47 @@
+//! One error type for the whole library: a single line naming the file (when there is one) and
+//! the problem, so the CLI can print it as is.
+
+use std::fmt;
+use std::path::Path;
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Error {
+    message: String,
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    /// An error not tied to one file (bad flags, inconsistent inputs).
+    pub fn msg(message: impl Into<String>) -> Error {
+        Error { message: message.into() }
+    }
+
+    /// An error about one file: rendered as `path: problem`.
+    pub fn file(path: impl AsRef<Path>, problem: impl fmt::Display) -> Error {
+        Error { message: format!("{}: {}", path.as_ref().display(), problem) }
+    }
+
+    /// An I/O failure on `path`, phrased for a user.
+    pub fn io(path: impl AsRef<Path>, err: &std::io::Error) -> Error {
+        let what = match err.kind() {
+            std::io::ErrorKind::NotFound => "no such file".to_string(),
+            std::io::ErrorKind::PermissionDenied => "permission denied".to_string(),
+            _ => err.to_string(),
+        };
+        Error::file(path, what)
+    }
+
+    pub fn message(&self) -> &str {
+        &self.message
+    }
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        // Keep it on one line whatever the cause said.
+        f.write_str(&self.message.replace('\n', " "))
+    }
+}
+
+impl std::error::Error for Error {}

@@ -1,0 +1,200 @@
+//! Wavefront OBJ as DCCs write it: `v` and `f` records, polygons of any size, `v/vt/vn` index
+//! forms, negative (relative) indices; comments and every other record are ignored.
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use std::path::Path;
+
+/// What one OBJ file holds that we use.
+#[derive(Debug, Default)]
+pub struct ObjData {
+    pub positions: Vec<f32>,
+    pub face_starts: Vec<u32>,
+    pub face_vertices: Vec<u32>,
+}
+
+/// Reads a whole mesh (vertices and faces) from an OBJ file.
+pub fn read_mesh(path: &Path) -> Result<Mesh> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let data = parse(&bytes, true).map_err(|e| Error::file(path, e))?;
+    let mesh = Mesh {
+        positions: data.positions,
+        face_starts: data.face_starts,
+        face_vertices: data.face_vertices,
+    };
+    if mesh.vertex_count() == 0 {
+        return Err(Error::file(path, "no vertices (`v` records); is this an OBJ file?"));
+    }
+    if mesh.face_count() == 0 {
+        return Err(Error::file(path, "no faces (`f` records); a mesh needs at least one face"));
+    }
+    Ok(mesh)
+}
+
+/// Reads only the vertex positions of an OBJ file into `out` (cleared first).
+pub fn read_positions(path: &Path, out: &mut Vec<f32>) -> Result<()> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    parse_positions(&bytes, out).map_err(|e| Error::file(path, e))
+}
+
+/// Parses vertex positions only, skipping faces and everything else.
+pub fn parse_positions(bytes: &[u8], out: &mut Vec<f32>) -> std::result::Result<(), String> {
+    out.clear();
+    for_each_line(bytes, |line_no, line| {
+        if let Some(rest) = record(line, b"v") {
+            parse_vertex(rest, out).map_err(|e| format!("line {line_no}: {e}"))?;
+        }
+        Ok(())
+    })
+}
+
+/// Parses an OBJ file. With `faces` false, `f` records are skipped unread.
+pub fn parse(bytes: &[u8], faces: bool) -> std::result::Result<ObjData, String> {
+    let mut data = ObjData { face_starts: vec![0], ..Default::default() };
+    // Positive indices may refer to vertices defined later in the file; check them at the end.
+    let mut max_index = (0u32, 0usize);
+    for_each_line(bytes, |line_no, line| {
+        if let Some(rest) = record(line, b"v") {
+            parse_vertex(rest, &mut data.positions).map_err(|e| format!("line {line_no}: {e}"))?;
+        } else if faces {
+            if let Some(rest) = record(line, b"f") {
+                let defined = data.positions.len() / 3;
+                let start = data.face_vertices.len();
+                for token in tokens(rest) {
+                    let v = parse_index(token, defined).map_err(|e| format!("line {line_no}: {e}"))?;
+                    if v >= max_index.0 {
+                        max_index = (v, line_no);
+                    }
+                    data.face_vertices.push(v);
+                }
+                let corners = data.face_vertices.len() - start;
+                if corners < 3 {
+                    return Err(format!("line {line_no}: face has {corners} vertices; a face needs at least 3"));
+                }
+                data.face_starts.push(data.face_vertices.len() as u32);
+            }
+        }
+        Ok(())
+    })?;
+    let vertices = data.positions.len() / 3;
+    if !data.face_vertices.is_empty() && max_index.0 as usize >= vertices {
+        return Err(format!(
+            "line {}: face index {} out of range (the file has {} vertices)",
+            max_index.1,
+            max_index.0 as u64 + 1,
+            vertices
+        ));
+    }
+    Ok(data)
+}
+
+fn for_each_line(
+    bytes: &[u8],
+    mut f: impl FnMut(usize, &[u8]) -> std::result::Result<(), String>,
+) -> std::result::Result<(), String> {
+    let mut line_no = 0;
+    let mut rest = bytes;
+    while !rest.is_empty() {
+        line_no += 1;
+        let end = memchr::memchr(b'\n', rest).unwrap_or(rest.len());
+        let mut line = &rest[..end];
+        rest = if end < rest.len() { &rest[end + 1..] } else { &[] };
+        if let [head @ .., b'\r'] = line {
+            line = head;
+        }
+        f(line_no, line)?;
+    }
+    Ok(())
+}
+
+/// If `line` is a record of the given keyword, its arguments.
+fn record<'a>(line: &'a [u8], keyword: &[u8]) -> Option<&'a [u8]> {
+    let line = trim_start(line);
+    let rest = line.strip_prefix(keyword)?;
+    match rest.first() {
+        Some(b' ') | Some(b'\t') => Some(rest),
+        None => Some(rest),
+        _ => None,
+    }
+}
+
+fn trim_start(s: &[u8]) -> &[u8] {
+    let n = s.iter().take_while(|c| **c == b' ' || **c == b'\t').count();
+    &s[n..]
+}
+
+fn tokens(s: &[u8]) -> impl Iterator<Item = &[u8]> {
+    s.split(|c| *c == b' ' || *c == b'\t').filter(|t| !t.is_empty())
+}
+
+fn parse_vertex(rest: &[u8], out: &mut Vec<f32>) -> std::result::Result<(), String> {
+    let mut n = 0;
+    for token in tokens(rest).take(3) {
+        let text = std::str::from_utf8(token).map_err(|_| "vertex coordinate is not text".to_string())?;
+        let x: f32 = text.parse().map_err(|_| format!("bad vertex coordinate {text:?}"))?;
+        if !x.is_finite() {
+            return Err(format!("vertex {} has a non-finite coordinate {text:?}", out.len() / 3 + 1));
+        }
+        out.push(x);
+        n += 1;
+    }
+    if n < 3 {
+        return Err(format!("vertex record has {n} coordinates; expected x y z"));
+    }
+    Ok(())
+}
+
+/// Parses one face corner (`i`, `i/t`, `i//n`, `i/t/n`) to a zero-based vertex index.
+fn parse_index(token: &[u8], defined: usize) -> std::result::Result<u32, String> {
+    let head = token.split(|c| *c == b'/').next().unwrap_or(token);
+    let text = std::str::from_utf8(head).map_err(|_| "face index is not text".to_string())?;
+    let i: i64 = text.parse().map_err(|_| format!("bad face index {text:?}"))?;
+    if i > 0 {
+        u32::try_from(i - 1).map_err(|_| format!("face index {i} out of range"))
+    } else if i < 0 {
+        let v = defined as i64 + i;
+        if v < 0 {
+            return Err(format!("relative face index {i} points before the first vertex ({defined} defined so far)"));
+        }
+        Ok(v as u32)
+    } else {
+        Err("face index 0 is invalid (OBJ indices start at 1)".to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_index_forms_negative_indices_and_ignores_other_records() {
+        let text = b"# c\nmtllib x.mtl\no thing\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n\
+                     g grp\ns 1\nusemtl m\nf 1/1/1 2/1/1 3/1/1 4/1/1\nf -4//1 -2//1 -1//1\nl 1 2\n";
+        let d = parse(text, true).unwrap();
+        assert_eq!(d.positions.len(), 12);
+        assert_eq!(d.face_starts, vec![0, 4, 7]);
+        assert_eq!(d.face_vertices, vec![0, 1, 2, 3, 0, 2, 3]);
+    }
+
+    #[test]
+    fn crlf_and_tabs() {
+        let d = parse(b"v\t0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\n", true).unwrap();
+        assert_eq!(d.face_vertices, vec![0, 1, 2]);
+    }
+
+    #[test]
+    fn bad_records_name_the_line() {
+        let e = parse(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 5\n", true).unwrap_err();
+        assert!(e.contains("line 4") && e.contains("out of range"), "{e}");
+        let e = parse(b"v 0 0 0\nv 1 0 x\n", true).unwrap_err();
+        assert!(e.contains("line 2") && e.contains("bad vertex coordinate"), "{e}");
+        let e = parse(b"v 0 0 0\nv nan 0 0\n", true).unwrap_err();
+        assert!(e.contains("line 2") && e.contains("non-finite"), "{e}");
+        let e = parse(b"v 0 0 0\nf 0 1 1\n", true).unwrap_err();
+        assert!(e.contains("index 0"), "{e}");
+        let e = parse(b"v 0 0 0\nf 1 -3 1\n", true).unwrap_err();
+        assert!(e.contains("relative"), "{e}");
+        let e = parse(b"v 0 0 0\nv 0 0 0\nf 1 2\n", true).unwrap_err();
+        assert!(e.contains("at least 3"), "{e}");
+    }
+}

@@ -1,0 +1,142 @@
+//! Writing results: NPY arrays and atomic file replacement.
+
+use crate::error::{Error, Result};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// An NPY (format 1.0) file holding a 1-D little-endian int32 array, as numpy.save writes it.
+pub fn npy_i32(values: impl ExactSizeIterator<Item = i32>) -> Vec<u8> {
+    let header = format!("{{'descr': '<i4', 'fortran_order': False, 'shape': ({},), }}", values.len());
+    // Magic (6) + version (2) + header length (2) + header + padding + '\n', a multiple of 64.
+    let unpadded = 10 + header.len() + 1;
+    let padding = (64 - unpadded % 64) % 64;
+    let mut out = Vec::with_capacity(unpadded + padding + 4 * values.len());
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    out.extend_from_slice(&((header.len() + padding + 1) as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend(std::iter::repeat_n(b' ', padding));
+    out.push(b'\n');
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out
+}
+
+/// Reads a 1-D integer NPY array (int32 or int64, either byte order) as i64.
+pub fn read_npy_ints(path: &Path) -> Result<Vec<i64>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    parse_npy_ints(&bytes).map_err(|e| Error::file(path, e))
+}
+
+pub fn parse_npy_ints(bytes: &[u8]) -> std::result::Result<Vec<i64>, String> {
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err("not an NPY file (bad magic)".into());
+    }
+    let (header_len, header_start) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        2 | 3 if bytes.len() >= 12 => (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12),
+        v => return Err(format!("unsupported NPY version {v}")),
+    };
+    let data_start = header_start + header_len;
+    let header = bytes.get(header_start..data_start).ok_or("truncated NPY header")?;
+    let header = String::from_utf8_lossy(header);
+    let descr = ["<i4", "<i8", ">i4", ">i8", "|i1", "<i2", "<u4", "<u2", "|u1"]
+        .into_iter()
+        .find(|d| header.contains(&format!("'{d}'")))
+        .ok_or_else(|| format!("NPY dtype must be an integer type; header is {}", header.trim()))?;
+    if header.contains("'fortran_order': True") {
+        return Err("Fortran-ordered NPY arrays are not supported".into());
+    }
+    let size: usize = descr[2..].parse().map_err(|_| "bad dtype")?;
+    let data = &bytes[data_start..];
+    if data.len() % size != 0 {
+        return Err("NPY data is truncated".into());
+    }
+    let big = descr.starts_with('>');
+    let signed = descr.as_bytes()[1] == b'i';
+    Ok(data
+        .chunks_exact(size)
+        .map(|c| {
+            let mut b = [0u8; 8];
+            if big {
+                for (i, &x) in c.iter().rev().enumerate() {
+                    b[i] = x;
+                }
+            } else {
+                b[..size].copy_from_slice(c);
+            }
+            let neg = signed && b[size - 1] & 0x80 != 0;
+            if neg {
+                for x in b.iter_mut().skip(size) {
+                    *x = 0xff;
+                }
+            }
+            i64::from_le_bytes(b)
+        })
+        .collect())
+}
+
+/// Files written to temporary names in one directory, renamed into place only when all are
+/// written, so a failure leaves no partial output.
+pub struct AtomicFiles {
+    dir: PathBuf,
+    pending: Vec<(PathBuf, PathBuf)>,
+}
+
+impl AtomicFiles {
+    pub fn new(dir: &Path) -> Result<AtomicFiles> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
+        Ok(AtomicFiles { dir: dir.to_path_buf(), pending: Vec::new() })
+    }
+
+    pub fn add(&mut self, name: &str, bytes: &[u8]) -> Result<()> {
+        let target = self.dir.join(name);
+        let temp = self.dir.join(format!(".{name}.tmp-{}", std::process::id()));
+        let mut f = std::fs::File::create(&temp).map_err(|e| Error::io(&temp, &e))?;
+        let written = f.write_all(bytes).and_then(|_| f.sync_data());
+        self.pending.push((temp.clone(), target));
+        written.map_err(|e| Error::io(&temp, &e))
+    }
+
+    /// Renames every file into place.
+    pub fn commit(mut self) -> Result<()> {
+        for (temp, target) in std::mem::take(&mut self.pending) {
+            std::fs::rename(&temp, &target).map_err(|e| Error::io(&target, &e))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for AtomicFiles {
+    fn drop(&mut self) {
+        for (temp, _) in &self.pending {
+            let _ = std::fs::remove_file(temp);
+        }
+    }
+}
+
+/// Writes one file atomically (temporary name, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path.file_name().ok_or_else(|| Error::file(path, "not a file name"))?;
+    let mut files = AtomicFiles::new(&dir)?;
+    files.add(&name.to_string_lossy(), bytes)?;
+    files.commit()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn npy_header_is_64_aligned_and_round_trips() {
+        let bytes = npy_i32([1, -2, 3].into_iter());
+        let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+        assert_eq!((10 + header_len) % 64, 0);
+        assert_eq!(bytes[10 + header_len - 1], b'\n');
+        assert_eq!(parse_npy_ints(&bytes).unwrap(), vec![1, -2, 3]);
+    }
+}

@@ -1,0 +1,152 @@
+//! Frame sources: anything that yields the vertex positions of one mesh frame after frame.
+//!
+//! Every format implements [`FrameSource`]; the reader thread in [`crate::stream`] drives it.
+
+pub mod obj_seq;
+
+use crate::error::{Error, Result};
+use std::sync::Arc;
+
+pub use obj_seq::ObjSequence;
+
+/// The positions of one frame, xyz interleaved: decoded into an owned buffer (recycled by the
+/// reader), or read in place from a memory map.
+#[derive(Debug)]
+pub enum FrameBuf {
+    Owned(Vec<f32>),
+    /// Little-endian f32 triples starting at byte `offset` of the map, `len` floats long.
+    Mapped { map: Arc<memmap2::Mmap>, offset: usize, len: usize },
+}
+
+impl Default for FrameBuf {
+    fn default() -> Self {
+        FrameBuf::Owned(Vec::new())
+    }
+}
+
+impl FrameBuf {
+    pub fn as_slice(&self) -> &[f32] {
+        match self {
+            FrameBuf::Owned(v) => v,
+            FrameBuf::Mapped { map, offset, len } => mapped_f32(&map[*offset..*offset + 4 * len]),
+        }
+    }
+
+    /// The owned vector to decode into, replacing a mapped view if there was one.
+    pub fn owned(&mut self) -> &mut Vec<f32> {
+        if let FrameBuf::Mapped { .. } = self {
+            *self = FrameBuf::Owned(Vec::new());
+        }
+        match self {
+            FrameBuf::Owned(v) => v,
+            FrameBuf::Mapped { .. } => unreachable!("replaced above"),
+        }
+    }
+}
+
+/// Views little-endian f32 bytes in place. Callers only build `Mapped` buffers on
+/// little-endian targets and at 4-byte aligned offsets (maps are page aligned).
+fn mapped_f32(bytes: &[u8]) -> &[f32] {
+    // SAFETY: every bit pattern is a valid f32; align_to only yields the aligned middle part.
+    let (head, floats, tail) = unsafe { bytes.align_to::<f32>() };
+    assert!(head.is_empty() && tail.is_empty(), "mapped frame must be 4-byte aligned");
+    floats
+}
+
+/// A source of frames over one mesh's vertices.
+pub trait FrameSource: Send {
+    /// The file (or "stdin") frames come from, for messages.
+    fn name(&self) -> &str;
+    /// Short format name for the report ("obj", "pc2", ...).
+    fn format(&self) -> &'static str;
+    fn vertex_count(&self) -> usize;
+    /// The number of every frame the cache holds, as the cache numbers them.
+    fn frame_numbers(&self) -> &[f64];
+    /// Reads the frame at position `index` of [`frame_numbers`](Self::frame_numbers) into
+    /// `buf`. Calls come with strictly increasing indices; a source may skip what lies between.
+    fn read_frame(&mut self, index: usize, buf: &mut FrameBuf) -> Result<()>;
+    /// Bytes read from the source so far.
+    fn bytes_read(&self) -> u64;
+    /// Things worth telling the user about the file (e.g. a skipped rest frame).
+    fn notes(&self) -> Vec<String> {
+        Vec::new()
+    }
+}
+
+/// Which frames to read: an inclusive range of frame numbers and a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FrameSelection {
+    pub range: Option<(f64, f64)>,
+    pub step: usize,
+}
+
+impl FrameSelection {
+    /// Parses `START-END` (inclusive; numbers may be negative or fractional, e.g. `-5--1`).
+    pub fn parse_range(text: &str) -> Result<(f64, f64)> {
+        let bad = || Error::msg(format!("--frames {text:?}: expected START-END, e.g. 1-100"));
+        let split = text.char_indices().skip(1).find(|&(_, c)| c == '-').map(|(i, _)| i).ok_or_else(bad)?;
+        let (a, b) = (&text[..split], &text[split + 1..]);
+        let a: f64 = a.trim().parse().map_err(|_| bad())?;
+        let b: f64 = b.trim().parse().map_err(|_| bad())?;
+        if !(a.is_finite() && b.is_finite()) || a > b {
+            return Err(bad());
+        }
+        Ok((a, b))
+    }
+
+    /// Positions (into `numbers`) of the frames to read. A range reaching outside the cache,
+    /// or one that selects nothing, is an error naming the cache's own range.
+    pub fn select(&self, name: &str, numbers: &[f64]) -> Result<Vec<usize>> {
+        if numbers.is_empty() {
+            return Err(Error::file(name, "the cache holds no frames"));
+        }
+        let step = self.step.max(1);
+        let (first, last) = (numbers[0], numbers[numbers.len() - 1]);
+        let chosen: Vec<usize> = match self.range {
+            None => (0..numbers.len()).collect(),
+            Some((a, b)) => {
+                let eps = 1e-6;
+                if a < first - eps || b > last + eps {
+                    return Err(Error::file(
+                        name,
+                        format!("frames {a}-{b} lie outside the cache, which holds frames {first}-{last}"),
+                    ));
+                }
+                (0..numbers.len()).filter(|&i| numbers[i] >= a - eps && numbers[i] <= b + eps).collect()
+            }
+        };
+        let chosen: Vec<usize> = chosen.into_iter().step_by(step).collect();
+        if chosen.is_empty() {
+            return Err(Error::file(name, "the frame selection holds no frames"));
+        }
+        Ok(chosen)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_parse_and_select() {
+        assert_eq!(FrameSelection::parse_range("3-7").unwrap(), (3.0, 7.0));
+        assert_eq!(FrameSelection::parse_range("-5--1").unwrap(), (-5.0, -1.0));
+        assert!(FrameSelection::parse_range("7-3").is_err());
+        assert!(FrameSelection::parse_range("x").is_err());
+        let numbers: Vec<f64> = (1..=10).map(|i| i as f64).collect();
+        let sel = FrameSelection { range: Some((2.0, 8.0)), step: 3 };
+        assert_eq!(sel.select("c", &numbers).unwrap(), vec![1, 4, 7]);
+        let sel = FrameSelection { range: Some((0.0, 8.0)), step: 1 };
+        assert!(sel.select("c", &numbers).unwrap_err().to_string().contains("outside"));
+    }
+}
+
+/// Opens the frame source for the inputs of `rigidseg segment`: a list of pose OBJ files.
+pub fn open_inputs(inputs: &[std::path::PathBuf], vertex_count: usize) -> Result<Box<dyn FrameSource>> {
+    for p in inputs {
+        if !p.exists() {
+            return Err(Error::file(p, "no such file"));
+        }
+    }
+    Ok(Box::new(ObjSequence::new(inputs.to_vec(), vertex_count)?))
+}

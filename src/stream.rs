@@ -1,0 +1,121 @@
+//! Source → reader thread → bounded channel → accumulator workers.
+//!
+//! The reader decodes frames into a few recycled buffers; each worker folds whole frames into its
+//! own min/max accumulator and the accumulators are folded together at the end. Min and max are
+//! exact and order-free, so the result does not depend on thread count or frame order.
+
+use crate::accumulate::{Accumulator, ArcTable};
+use crate::error::{Error, Result};
+use crate::progress::{Progress, ProgressMode};
+use crate::source::{FrameBuf, FrameSelection, FrameSource};
+use crossbeam_channel::bounded;
+use std::time::Instant;
+
+/// Frames in flight between the reader and the workers.
+pub const CHANNEL_DEPTH: usize = 4;
+
+#[derive(Debug, Clone)]
+pub struct StreamReport {
+    pub format: &'static str,
+    pub source: String,
+    /// Frame numbers read, in order.
+    pub frames: Vec<f64>,
+    pub bytes_read: u64,
+    pub seconds: f64,
+    pub notes: Vec<String>,
+}
+
+/// Reads the selected frames of `source` and folds them into one accumulator.
+pub fn accumulate(
+    table: &ArcTable,
+    mut source: Box<dyn FrameSource>,
+    selection: &FrameSelection,
+    threads: usize,
+    progress: ProgressMode,
+) -> Result<(Accumulator, StreamReport)> {
+    if source.vertex_count() != table.vertex_count() {
+        return Err(Error::file(
+            source.name(),
+            format!(
+                "holds {} points per frame but the mesh has {} vertices",
+                source.vertex_count(),
+                table.vertex_count()
+            ),
+        ));
+    }
+    let numbers = source.frame_numbers().to_vec();
+    let chosen = selection.select(source.name(), &numbers)?;
+    let threads = threads.max(1);
+    let start = Instant::now();
+
+    let (full_tx, full_rx) = bounded::<FrameBuf>(CHANNEL_DEPTH);
+    let (free_tx, free_rx) = bounded::<FrameBuf>(CHANNEL_DEPTH + threads + 1);
+    for _ in 0..CHANNEL_DEPTH + threads {
+        let _ = free_tx.send(FrameBuf::default());
+    }
+
+    let (read_result, accumulators) = std::thread::scope(|scope| {
+        let (chosen, numbers, reader_free_rx) = (&chosen, &numbers, free_rx.clone());
+        let reader = scope.spawn(move || -> Result<Box<dyn FrameSource>> {
+            let free_rx = reader_free_rx;
+            let mut progress = Progress::new(progress, "reading frames", chosen.len());
+            for (done, &index) in chosen.iter().enumerate() {
+                let Ok(mut buf) = free_rx.recv() else { break };
+                source.read_frame(index, &mut buf)?;
+                check_finite(source.name(), numbers[index], buf.as_slice())?;
+                if full_tx.send(buf).is_err() {
+                    break;
+                }
+                progress.update(done + 1, source.bytes_read());
+            }
+            Ok(source)
+        });
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                let (full_rx, free_tx) = (full_rx.clone(), free_tx.clone());
+                scope.spawn(move || {
+                    let mut acc = Accumulator::new(table);
+                    for buf in full_rx.iter() {
+                        acc.add_frame(table, buf.as_slice());
+                        let _ = free_tx.send(buf);
+                    }
+                    acc
+                })
+            })
+            .collect();
+        drop(full_rx);
+        let read_result = reader.join().unwrap_or_else(|_| Err(Error::msg("the reader thread panicked")));
+        drop(free_rx);
+        let accs: Vec<Accumulator> = workers.into_iter().filter_map(|w| w.join().ok()).collect();
+        (read_result, accs)
+    });
+    let source = read_result?;
+    if accumulators.len() != threads {
+        return Err(Error::msg("an accumulator thread panicked"));
+    }
+    let mut acc = Accumulator::new(table);
+    for a in &accumulators {
+        acc.merge(a);
+    }
+    let report = StreamReport {
+        format: source.format(),
+        source: source.name().to_string(),
+        frames: chosen.iter().map(|&i| numbers[i]).collect(),
+        bytes_read: source.bytes_read(),
+        seconds: start.elapsed().as_secs_f64(),
+        notes: source.notes(),
+    };
+    Ok((acc, report))
+}
+
+/// A NaN or infinite position is an error naming the frame and the vertex.
+pub fn check_finite(name: &str, frame: f64, points: &[f32]) -> Result<()> {
+    if points.iter().all(|x| x.is_finite()) {
+        return Ok(());
+    }
+    let i = points.iter().position(|x| !x.is_finite()).unwrap_or(0);
+    Err(Error::file(
+        name,
+        format!("frame {frame}: vertex {} has a non-finite coordinate ({})", i / 3, points[i]),
+    ))
+}
