@@ -1,12 +1,17 @@
 //! The `rigidseg` command line: one module per subcommand, each an `Args` and a `run`.
 
 pub mod demo;
+pub mod inputs;
 pub mod segment;
 
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]
-#[command(name = "rigidseg", version, about = "Split an animated mesh into near-rigid parts")]
+#[command(
+    name = "rigidseg",
+    version,
+    about = "Split an animated mesh into near-rigid parts"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

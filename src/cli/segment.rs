@@ -7,13 +7,13 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Pose OBJ files (same vertices in the same order), or one animation cache.
+    /// Pose OBJ files (same vertices in the same order), or one animation cache (PC2, MDD, EXR).
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
     /// Output directory for report.json, face_labels.npy, vertex_labels.npy and state.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Mesh giving the connectivity (default: the first pose).
+    /// Mesh giving the connectivity (default: the first pose; required for a cache).
     #[arg(long)]
     pub mesh: Option<PathBuf>,
     /// Override t1 (radians): tree arcs heavier than this are cut.
@@ -41,6 +41,8 @@ pub struct Args {
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
+    pub input: super::inputs::InputArgs,
+    #[command(flatten)]
     pub progress: super::ProgressArgs,
 }
 
@@ -61,7 +63,11 @@ impl Args {
         if !(self.noise_floor.is_finite() && self.noise_floor >= 0.0) {
             return Err(Error::msg("--noise-floor must be a finite number ≥ 0"));
         }
-        let range = self.frames.as_deref().map(FrameSelection::parse_range).transpose()?;
+        let range = self
+            .frames
+            .as_deref()
+            .map(FrameSelection::parse_range)
+            .transpose()?;
         Ok(SegmentOptions {
             t1: self.t1,
             t2: self.t2,
@@ -71,7 +77,10 @@ impl Args {
             },
             noise_floor: self.noise_floor,
             threads: self.threads.unwrap_or_else(pipeline::default_threads),
-            selection: FrameSelection { range, step: self.step },
+            selection: FrameSelection {
+                range,
+                step: self.step,
+            },
             progress: ProgressMode::detect(self.progress.quiet),
         })
     }
@@ -79,13 +88,20 @@ impl Args {
 
 pub fn run(args: Args) -> Result<()> {
     let opts = args.options()?;
-    let mesh_path = args.mesh.clone().unwrap_or_else(|| args.inputs[0].clone());
+    let input = args.input.options()?;
+    let mesh_path = match &args.mesh {
+        Some(m) => m.clone(),
+        None => source::open::require_obj_for_mesh(&args.inputs, &input)?,
+    };
     let mesh = crate::obj::read_mesh(&mesh_path)?;
-    let source = source::open_inputs(&args.inputs, mesh.vertex_count())?;
+    let source = source::open_inputs_with(&args.inputs, &input, mesh.vertex_count())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
     run.write(&args.output, &mesh)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&run.report()).unwrap_or_default());
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&run.report()).unwrap_or_default()
+        );
     } else if !args.progress.quiet {
         let s = &run.segmentation;
         println!(

@@ -2,12 +2,17 @@
 //!
 //! Every format implements [`FrameSource`]; the reader thread in [`crate::stream`] drives it.
 
+pub mod mdd;
 pub mod obj_seq;
+pub mod open;
+pub mod pc2;
+pub mod vat;
 
 use crate::error::{Error, Result};
 use std::sync::Arc;
 
 pub use obj_seq::ObjSequence;
+pub use open::{open_inputs_with, Format, InputOptions};
 
 /// The positions of one frame, xyz interleaved: decoded into an owned buffer (recycled by the
 /// reader), or read in place from a memory map.
@@ -15,7 +20,11 @@ pub use obj_seq::ObjSequence;
 pub enum FrameBuf {
     Owned(Vec<f32>),
     /// Little-endian f32 triples starting at byte `offset` of the map, `len` floats long.
-    Mapped { map: Arc<memmap2::Mmap>, offset: usize, len: usize },
+    Mapped {
+        map: Arc<memmap2::Mmap>,
+        offset: usize,
+        len: usize,
+    },
 }
 
 impl Default for FrameBuf {
@@ -49,7 +58,10 @@ impl FrameBuf {
 fn mapped_f32(bytes: &[u8]) -> &[f32] {
     // SAFETY: every bit pattern is a valid f32; align_to only yields the aligned middle part.
     let (head, floats, tail) = unsafe { bytes.align_to::<f32>() };
-    assert!(head.is_empty() && tail.is_empty(), "mapped frame must be 4-byte aligned");
+    assert!(
+        head.is_empty() && tail.is_empty(),
+        "mapped frame must be 4-byte aligned"
+    );
     floats
 }
 
@@ -84,7 +96,12 @@ impl FrameSelection {
     /// Parses `START-END` (inclusive; numbers may be negative or fractional, e.g. `-5--1`).
     pub fn parse_range(text: &str) -> Result<(f64, f64)> {
         let bad = || Error::msg(format!("--frames {text:?}: expected START-END, e.g. 1-100"));
-        let split = text.char_indices().skip(1).find(|&(_, c)| c == '-').map(|(i, _)| i).ok_or_else(bad)?;
+        let split = text
+            .char_indices()
+            .skip(1)
+            .find(|&(_, c)| c == '-')
+            .map(|(i, _)| i)
+            .ok_or_else(bad)?;
         let (a, b) = (&text[..split], &text[split + 1..]);
         let a: f64 = a.trim().parse().map_err(|_| bad())?;
         let b: f64 = b.trim().parse().map_err(|_| bad())?;
@@ -112,7 +129,9 @@ impl FrameSelection {
                         format!("frames {a}-{b} lie outside the cache, which holds frames {first}-{last}"),
                     ));
                 }
-                (0..numbers.len()).filter(|&i| numbers[i] >= a - eps && numbers[i] <= b + eps).collect()
+                (0..numbers.len())
+                    .filter(|&i| numbers[i] >= a - eps && numbers[i] <= b + eps)
+                    .collect()
             }
         };
         let chosen: Vec<usize> = chosen.into_iter().step_by(step).collect();
@@ -134,19 +153,58 @@ mod tests {
         assert!(FrameSelection::parse_range("7-3").is_err());
         assert!(FrameSelection::parse_range("x").is_err());
         let numbers: Vec<f64> = (1..=10).map(|i| i as f64).collect();
-        let sel = FrameSelection { range: Some((2.0, 8.0)), step: 3 };
+        let sel = FrameSelection {
+            range: Some((2.0, 8.0)),
+            step: 3,
+        };
         assert_eq!(sel.select("c", &numbers).unwrap(), vec![1, 4, 7]);
-        let sel = FrameSelection { range: Some((0.0, 8.0)), step: 1 };
-        assert!(sel.select("c", &numbers).unwrap_err().to_string().contains("outside"));
+        let sel = FrameSelection {
+            range: Some((0.0, 8.0)),
+            step: 1,
+        };
+        assert!(sel
+            .select("c", &numbers)
+            .unwrap_err()
+            .to_string()
+            .contains("outside"));
     }
 }
 
-/// Opens the frame source for the inputs of `rigidseg segment`: a list of pose OBJ files.
-pub fn open_inputs(inputs: &[std::path::PathBuf], vertex_count: usize) -> Result<Box<dyn FrameSource>> {
-    for p in inputs {
-        if !p.exists() {
-            return Err(Error::file(p, "no such file"));
-        }
+/// Opens the frame source for the inputs of `rigidseg segment`: pose OBJ files, or one cache
+/// whose format is detected from its content (see [`open_inputs_with`] for flags).
+pub fn open_inputs(
+    inputs: &[std::path::PathBuf],
+    vertex_count: usize,
+) -> Result<Box<dyn FrameSource>> {
+    open_inputs_with(inputs, &InputOptions::default(), vertex_count)
+}
+
+/// Maps a whole file read-only.
+pub(crate) fn map_file(path: &std::path::Path) -> Result<memmap2::Mmap> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
+    // SAFETY: the map is read-only; a cache rewritten under a running job is outside our control
+    // (as it is for every reader of the file).
+    unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, &e))
+}
+
+/// Drops the process's pages for a consumed frame so resident memory stays flat over long
+/// caches; the data stays in the page cache and is faulted back in if a neighbour needs it.
+pub(crate) fn release_pages(map: &memmap2::Mmap, offset: usize, len: usize) {
+    #[cfg(unix)]
+    // SAFETY: the map is a read-only file mapping, so dropped pages read back unchanged.
+    unsafe {
+        let _ = map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, offset, len);
     }
-    Ok(Box::new(ObjSequence::new(inputs.to_vec(), vertex_count)?))
+    #[cfg(not(unix))]
+    let _ = (map, offset, len);
+}
+
+/// "size disagrees with the header" for caches of `frames` × `points` xyz f32.
+pub(crate) fn size_mismatch(actual: u64, expected: u64, points: usize, frames: usize) -> String {
+    let what = if actual < expected {
+        "truncated"
+    } else {
+        "longer than its header says"
+    };
+    format!("{what}: {actual} bytes, but the header's {frames} frames of {points} points need {expected}")
 }
