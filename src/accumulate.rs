@@ -5,6 +5,7 @@
 //! factor and keeps the extremes of the "diamond angle" of (x, y), a branch-free, scale-free,
 //! monotone stand-in for atan2. The two extremes are turned into radians once, at the end.
 
+use crate::kernel::TriArcs;
 use crate::mesh::Mesh;
 use crate::topology::DualGraph;
 use glam::Vec3;
@@ -18,6 +19,9 @@ pub struct ArcTable {
     face_vertices: Vec<u32>,
     all_triangles: bool,
     vertex_count: usize,
+    arc_count: usize,
+    /// The faster path for all-triangle meshes (then `records` stays empty).
+    tri: Option<TriArcs>,
 }
 
 impl ArcTable {

@@ -1,0 +1,125 @@
+//! Benchmark helpers for scripts/bench_stream.sh.
+//!
+//!   rigidseg-bench blend --frames N -o OUT.pc2 POSE.obj...   poses blended into an N-frame PC2
+//!   rigidseg-bench read FILE                                 seconds to read FILE (page cache)
+//!
+//! `blend` writes one frame at a time, so it runs in constant memory whatever N is.
+
+use std::io::{BufWriter, Read, Write};
+use std::path::PathBuf;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let result = match args.first().map(String::as_str) {
+        Some("blend") => blend(&args[1..]),
+        Some("read") => read(&args[1..]),
+        _ => Err(
+            "usage: rigidseg-bench blend --frames N -o OUT.pc2 POSE.obj... | read FILE".to_string(),
+        ),
+    };
+    if let Err(e) = result {
+        eprintln!("rigidseg-bench: error: {e}");
+        std::process::exit(1);
+    }
+}
+
+/// Frame t of N walks through the poses in order, smoothstep-blending neighbours, so every
+/// pose appears and the motion between them is smooth.
+fn blend(args: &[String]) -> Result<(), String> {
+    let (mut frames, mut out, mut poses) = (0usize, None, Vec::new());
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--frames" => frames = it.next().and_then(|v| v.parse().ok()).ok_or("--frames N")?,
+            "-o" => out = it.next().map(PathBuf::from),
+            p => poses.push(PathBuf::from(p)),
+        }
+    }
+    let out = out.ok_or("-o OUT.pc2 is required")?;
+    if frames == 0 || poses.is_empty() {
+        return Err("need --frames N ≥ 1 and at least one pose".into());
+    }
+    let mut shapes = Vec::new();
+    for p in &poses {
+        let mut v = Vec::new();
+        rigidseg::obj::read_positions(p, &mut v).map_err(|e| e.to_string())?;
+        if shapes
+            .first()
+            .is_some_and(|s: &Vec<f32>| s.len() != v.len())
+        {
+            return Err(format!(
+                "{}: vertex count differs from the first pose",
+                p.display()
+            ));
+        }
+        shapes.push(v);
+    }
+    let points = shapes[0].len() / 3;
+    let file = std::fs::File::create(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut w = BufWriter::with_capacity(1 << 20, file);
+    let mut header = b"POINTCACHE2\0".to_vec();
+    for v in [
+        1i32.to_le_bytes(),
+        (points as i32).to_le_bytes(),
+        1f32.to_le_bytes(),
+        1f32.to_le_bytes(),
+        (frames as i32).to_le_bytes(),
+    ] {
+        header.extend(v);
+    }
+    w.write_all(&header).map_err(|e| e.to_string())?;
+    let mut frame = vec![0f32; 3 * points];
+    let mut bytes = Vec::with_capacity(12 * points);
+    for t in 0..frames {
+        let u = if frames == 1 {
+            0.0
+        } else {
+            t as f64 * (shapes.len() - 1) as f64 / (frames - 1) as f64
+        };
+        let i = (u.floor() as usize).min(shapes.len() - 1);
+        let j = (i + 1).min(shapes.len() - 1);
+        let s = u - i as f64;
+        let s = (s * s * (3.0 - 2.0 * s)) as f32;
+        for (k, f) in frame.iter_mut().enumerate() {
+            *f = shapes[i][k] * (1.0 - s) + shapes[j][k] * s;
+        }
+        bytes.clear();
+        bytes.extend(frame.iter().flat_map(|x| x.to_le_bytes()));
+        w.write_all(&bytes).map_err(|e| e.to_string())?;
+    }
+    w.flush().map_err(|e| e.to_string())?;
+    println!("{}: {frames} frames of {points} points", out.display());
+    Ok(())
+}
+
+/// Reads FILE twice over: read() into a 1 MiB buffer, and a memory map summed as f32 (what
+/// the PC2 reader does). Prints both times in seconds.
+fn read(args: &[String]) -> Result<(), String> {
+    let path = args.first().ok_or("read FILE")?;
+    let start = Instant::now();
+    let mut f = std::fs::File::open(path).map_err(|e| format!("{path}: {e}"))?;
+    let mut buf = vec![0u8; 1 << 20];
+    let mut total = 0u64;
+    loop {
+        let n = f.read(&mut buf).map_err(|e| e.to_string())?;
+        if n == 0 {
+            break;
+        }
+        total += n as u64;
+    }
+    let read_secs = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    let file = std::fs::File::open(path).map_err(|e| format!("{path}: {e}"))?;
+    // SAFETY: read-only map of a file nobody writes during the benchmark.
+    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| e.to_string())?;
+    let sum: f32 = map
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .sum();
+    let map_secs = start.elapsed().as_secs_f64();
+    println!(
+        "bytes {total} read_seconds {read_secs:.4} mmap_sum_seconds {map_secs:.4} (sum {sum})"
+    );
+    Ok(())
+}
