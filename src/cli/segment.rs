@@ -17,10 +17,10 @@ pub struct Args {
     #[arg(long)]
     pub mesh: Option<PathBuf>,
     /// Override t1 (radians): tree arcs heavier than this are cut.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub t1: Option<f64>,
     /// Override t2 (faces): segments smaller than this are merged.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub t2: Option<f64>,
     /// Arc weights the exponential fit for t1 sees.
     #[arg(long, value_enum, default_value = "tree")]
@@ -32,7 +32,7 @@ pub struct Args {
     #[arg(long)]
     pub threads: Option<usize>,
     /// Only frames START-END (inclusive, in the cache's own numbering).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub frames: Option<String>,
     /// Read every Nth selected frame.
     #[arg(long, default_value_t = 1)]
@@ -58,10 +58,22 @@ impl Args {
         if self.threads == Some(0) {
             return Err(Error::msg("--threads 0: need at least one thread"));
         }
+        for (flag, v) in [("--t1", self.t1), ("--t2", self.t2)] {
+            if v.is_some_and(|v| !(v.is_finite() && v >= 0.0)) {
+                return Err(Error::msg(format!(
+                    "{flag} {}: must be a finite number ≥ 0",
+                    v.unwrap_or_default()
+                )));
+            }
+        }
         if !(self.noise_floor.is_finite() && self.noise_floor >= 0.0) {
             return Err(Error::msg("--noise-floor must be a finite number ≥ 0"));
         }
-        let range = self.frames.as_deref().map(FrameSelection::parse_range).transpose()?;
+        let range = self
+            .frames
+            .as_deref()
+            .map(FrameSelection::parse_range)
+            .transpose()?;
         Ok(SegmentOptions {
             t1: self.t1,
             t2: self.t2,
@@ -71,7 +83,10 @@ impl Args {
             },
             noise_floor: self.noise_floor,
             threads: self.threads.unwrap_or_else(pipeline::default_threads),
-            selection: FrameSelection { range, step: self.step },
+            selection: FrameSelection {
+                range,
+                step: self.step,
+            },
             progress: ProgressMode::detect(self.progress.quiet),
         })
     }
@@ -85,7 +100,10 @@ pub fn run(args: Args) -> Result<()> {
     let run = pipeline::segment(&mesh, source, &opts)?;
     run.write(&args.output, &mesh)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&run.report()).unwrap_or_default());
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&run.report()).unwrap_or_default()
+        );
     } else if !args.progress.quiet {
         let s = &run.segmentation;
         println!(

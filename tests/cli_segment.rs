@@ -1,0 +1,234 @@
+//! `rigidseg segment` and `rigidseg demo` as a user runs them: files in, files out, errors.
+
+mod common;
+
+use common::*;
+use std::path::Path;
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn segment_writes_labels_report_and_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = chain(3);
+    let poses = write_poses(dir.path(), &anim, &frames(&anim, 12));
+    let out = dir.path().join("out");
+    let mut args = vec!["segment", "-o", s(&out), "--quiet"];
+    args.extend(poses.iter().map(|p| s(p)));
+    let r = rigidseg(&args);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    for key in [
+        "faces",
+        "vertices",
+        "arcs",
+        "poses",
+        "boundary_edges",
+        "nonmanifold_edges",
+        "degenerate_faces",
+        "components",
+        "t1",
+        "t2",
+        "d1",
+        "d2",
+        "segments",
+        "segment_sizes",
+        "seconds",
+        "rigidseg_version",
+    ] {
+        assert!(report.get(key).is_some(), "report lacks {key}");
+    }
+    assert_eq!(report["faces"], anim.mesh.face_count());
+    assert_eq!(report["poses"], 12);
+    assert_eq!(report["d2"], 3);
+    assert_eq!(report["boundary_edges"], 24);
+    assert!(report["seconds"]["total"].as_f64().unwrap() > 0.0);
+    let faces = read_labels(&out.join("face_labels.npy"));
+    let verts = read_labels(&out.join("vertex_labels.npy"));
+    assert_eq!(faces.len(), anim.mesh.face_count());
+    assert_eq!(verts.len(), anim.mesh.vertex_count());
+    assert_eq!(*faces.iter().max().unwrap(), 2);
+    assert!(out.join("state.rsg").exists());
+    // No temporary files left behind.
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.starts_with('.')), "{names:?}");
+
+    // --mesh gives the connectivity; the same poses give the same labels.
+    let out2 = dir.path().join("out2");
+    let mut args = vec![
+        "segment",
+        "-o",
+        s(&out2),
+        "--quiet",
+        "--mesh",
+        s(&poses[0]),
+        "--threads",
+        "1",
+    ];
+    args.extend(poses.iter().map(|p| s(p)));
+    assert!(rigidseg(&args).status.success());
+    assert_eq!(read_labels(&out2.join("face_labels.npy")), faces);
+}
+
+#[test]
+fn demo_finds_one_segment_per_rigid_part() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let r = rigidseg(&["demo", "-o", s(&out)]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(text.contains("one segment per rigid part"), "{text}");
+    let truth = read_labels(&out.join("truth_face_parts.npy"));
+    let labels = read_labels(&out.join("face_labels.npy"));
+    assert_eq!(truth.len(), labels.len());
+    assert_eq!(labels.iter().max(), truth.iter().max());
+}
+
+/// Runs a failing command and checks the one-line error and that OUTDIR holds nothing.
+fn fails(args: &[&str], out: &Path, expect: &[&str]) {
+    let r = rigidseg(args);
+    assert!(!r.status.success(), "should fail: {args:?}");
+    let err = String::from_utf8_lossy(&r.stderr);
+    let lines: Vec<&str> = err.lines().filter(|l| !l.is_empty()).collect();
+    assert_eq!(lines.len(), 1, "one line expected, got: {err}");
+    for e in expect {
+        assert!(
+            lines[0].contains(e),
+            "error {:?} should mention {e:?}",
+            lines[0]
+        );
+    }
+    let leftovers = std::fs::read_dir(out).map(|d| d.count()).unwrap_or(0);
+    assert_eq!(leftovers, 0, "nothing may be written on failure");
+}
+
+#[test]
+fn bad_input_gets_one_clear_line_and_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = chain(2);
+    let poses = write_poses(dir.path(), &anim, &frames(&anim, 3));
+    let out = dir.path().join("out");
+    let (good, good2) = (s(&poses[0]), s(&poses[1]));
+    let write = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+
+    let missing = dir.path().join("missing.obj");
+    fails(
+        &["segment", "-o", s(&out), good, s(&missing)],
+        &out,
+        &["missing.obj", "no such file"],
+    );
+
+    let bad_index = write("bad_index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n");
+    fails(
+        &["segment", "-o", s(&out), s(&bad_index)],
+        &out,
+        &["bad_index.obj", "line 4", "bad face index"],
+    );
+
+    let out_of_range = write("range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
+    fails(
+        &["segment", "-o", s(&out), s(&out_of_range)],
+        &out,
+        &["range.obj", "out of range"],
+    );
+
+    let few = write("few.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    fails(
+        &["segment", "-o", s(&out), good, s(&few)],
+        &out,
+        &["few.obj", "3 vertices", "same vertices"],
+    );
+
+    let mut text = anim.obj_text(&anim.frame(1));
+    text = text
+        .replacen("v ", "v nan ", 1)
+        .replacen("v nan ", "v nan 0 0 #", 1);
+    let nan = write("nan.obj", &text);
+    fails(
+        &["segment", "-o", s(&out), good, s(&nan)],
+        &out,
+        &["nan.obj", "non-finite"],
+    );
+
+    let inf = write(
+        "inf.obj",
+        &anim
+            .obj_text(&anim.frame(1))
+            .replacen("v ", "v inf 0 0 #", 1),
+    );
+    fails(
+        &["segment", "-o", s(&out), good, s(&inf)],
+        &out,
+        &["inf.obj", "non-finite"],
+    );
+
+    let empty = write("empty.obj", "# nothing here\n");
+    fails(
+        &["segment", "-o", s(&out), s(&empty)],
+        &out,
+        &["empty.obj", "no vertices"],
+    );
+    let no_faces = write("nofaces.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
+    fails(
+        &["segment", "-o", s(&out), s(&no_faces)],
+        &out,
+        &["nofaces.obj", "no faces"],
+    );
+
+    fails(
+        &["segment", "-o", s(&out), good, good2, "--step", "0"],
+        &out,
+        &["--step"],
+    );
+    fails(
+        &["segment", "-o", s(&out), good, good2, "--frames", "2-9"],
+        &out,
+        &["outside"],
+    );
+    fails(
+        &["segment", "-o", s(&out), good, good2, "--t1", "-1"],
+        &out,
+        &["--t1"],
+    );
+
+    // A wrong flag is clap's usage error, also non-zero, and writes nothing.
+    let r = rigidseg(&["segment", "-o", s(&out), good, "--no-such-flag"]);
+    assert!(!r.status.success());
+    assert!(!out.exists());
+}
+
+#[test]
+fn frames_and_step_select_poses() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = chain(2);
+    let poses = write_poses(dir.path(), &anim, &frames(&anim, 10));
+    let out = dir.path().join("out");
+    let mut args = vec![
+        "segment",
+        "-o",
+        s(&out),
+        "--quiet",
+        "--frames",
+        "2-9",
+        "--step",
+        "3",
+        "--json",
+    ];
+    args.extend(poses.iter().map(|p| s(p)));
+    let r = rigidseg(&args);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(report["poses"], 3);
+    assert_eq!(report["source"]["frames"][0]["first"], 2.0);
+    assert_eq!(report["source"]["frames"][0]["step"], 3.0);
+}

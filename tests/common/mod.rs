@@ -1,0 +1,65 @@
+//! Shared helpers for the integration tests: synthetic animations, OBJ pose files, running the CLI.
+#![allow(dead_code)]
+
+use rigidseg::pipeline::{self, SegmentOptions, SegmentRun};
+use rigidseg::source::MemoryFrames;
+use rigidseg::synth::{Articulated, TubeChain};
+use rigidseg::Mesh;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub fn chain(links: usize) -> Articulated {
+    Articulated::new(
+        vec![TubeChain {
+            links,
+            ..Default::default()
+        }],
+        20,
+    )
+}
+
+pub fn frames(anim: &Articulated, count: usize) -> Vec<Vec<f32>> {
+    (0..count).map(|t| anim.frame(t)).collect()
+}
+
+pub fn segment_frames(mesh: &Mesh, frames: Vec<Vec<f32>>, opts: &SegmentOptions) -> SegmentRun {
+    let source = MemoryFrames::new(frames, mesh.vertex_count()).expect("frames match the mesh");
+    pipeline::segment(mesh, Box::new(source), opts).expect("segmentation runs")
+}
+
+/// Writes one OBJ per frame into `dir` and returns their paths in order.
+pub fn write_poses(dir: &Path, anim: &Articulated, frames: &[Vec<f32>]) -> Vec<PathBuf> {
+    frames
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let p = dir.join(format!("pose-{i:03}.obj"));
+            std::fs::write(&p, anim.obj_text(f)).expect("write pose");
+            p
+        })
+        .collect()
+}
+
+pub fn rigidseg(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+        .args(args)
+        .output()
+        .expect("run rigidseg")
+}
+
+/// True when two labelings describe the same partition (a bijection between labels).
+pub fn same_partition(a: &[u32], b: &[u32]) -> bool {
+    use std::collections::HashMap;
+    if a.len() != b.len() {
+        return false;
+    }
+    let (mut ab, mut ba) = (HashMap::new(), HashMap::new());
+    a.iter()
+        .zip(b)
+        .all(|(x, y)| *ab.entry(x).or_insert(y) == y && *ba.entry(y).or_insert(x) == x)
+}
+
+/// Reads an int32 NPY file as written by rigidseg.
+pub fn read_labels(path: &Path) -> Vec<i64> {
+    rigidseg::output::read_npy_ints(path).expect("labels readable")
+}

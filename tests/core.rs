@@ -1,0 +1,307 @@
+//! The method end to end on synthetic articulated shapes with known rigid parts.
+
+mod common;
+
+use common::*;
+use rigidseg::pipeline::SegmentOptions;
+use rigidseg::segmentation::T1Fit;
+use rigidseg::synth::{part_agreement, Articulated, TubeChain};
+use rigidseg::Mesh;
+
+#[test]
+fn every_link_of_a_tube_chain_is_one_segment() {
+    for links in 2..=6 {
+        let anim = chain(links);
+        let run = segment_frames(&anim.mesh, frames(&anim, 20), &SegmentOptions::default());
+        let seg = &run.segmentation;
+        assert_eq!(seg.d2, links, "{links} links: sizes {:?}", seg.sizes);
+        let (worst, one_to_one) = part_agreement(&anim, &seg.face_labels);
+        assert!(
+            one_to_one && worst == 1.0,
+            "{links} links: worst part agreement {worst}"
+        );
+        // Boundaries fall at the joints: a joint face belongs to one of the two links it spans.
+        let link_segment: Vec<u32> = (0..links)
+            .map(|l| {
+                seg.face_labels[anim
+                    .face_part
+                    .iter()
+                    .zip(&anim.face_in_joint)
+                    .position(|(p, j)| *p == l as u32 && !j)
+                    .unwrap()]
+            })
+            .collect();
+        for f in 0..anim.mesh.face_count() {
+            let part = anim.face_part[f] as usize;
+            let near: Vec<u32> = [part.saturating_sub(1), part, (part + 1).min(links - 1)]
+                .iter()
+                .map(|&l| link_segment[l])
+                .collect();
+            assert!(
+                near.contains(&seg.face_labels[f]),
+                "face {f} of link {part} labelled away from its joint"
+            );
+        }
+        assert!(
+            seg.d1 > seg.d2,
+            "the t1 cut shatters the joints before the merge"
+        );
+    }
+}
+
+#[test]
+fn quads_give_the_same_parts() {
+    let anim = Articulated::new(
+        vec![TubeChain {
+            links: 4,
+            quads: true,
+            ..Default::default()
+        }],
+        20,
+    );
+    let run = segment_frames(&anim.mesh, frames(&anim, 20), &SegmentOptions::default());
+    assert_eq!(run.segmentation.d2, 4);
+    assert_eq!(
+        part_agreement(&anim, &run.segmentation.face_labels),
+        (1.0, true)
+    );
+}
+
+#[test]
+fn one_pose_or_a_rigid_motion_gives_one_segment_per_component() {
+    let anim = Articulated::creature();
+    let one = segment_frames(&anim.mesh, frames(&anim, 1), &SegmentOptions::default());
+    assert_eq!(one.segmentation.d2, 5);
+    assert_eq!(one.segmentation.components, 5);
+    let mut rigid = Articulated::creature();
+    for c in &mut rigid.chains {
+        c.amplitude = 0.0;
+    }
+    let rigid = Articulated::new(rigid.chains, 24);
+    let run = segment_frames(&rigid.mesh, frames(&rigid, 24), &SegmentOptions::default());
+    assert_eq!(
+        run.segmentation.d1, 5,
+        "float noise must not split a rigidly moving mesh"
+    );
+    assert_eq!(run.segmentation.d2, 5);
+    assert!(run.weights.iter().all(|&w| w == 0.0));
+    // Without the noise floor the same motion does show float noise.
+    let noisy = segment_frames(
+        &rigid.mesh,
+        frames(&rigid, 24),
+        &SegmentOptions {
+            noise_floor: 0.0,
+            ..Default::default()
+        },
+    );
+    assert!(noisy.weights.iter().any(|&w| w > 0.0));
+}
+
+#[test]
+fn labels_do_not_depend_on_thread_count() {
+    let anim = Articulated::creature();
+    let fr = frames(&anim, 24);
+    let base = segment_frames(
+        &anim.mesh,
+        fr.clone(),
+        &SegmentOptions {
+            threads: 1,
+            ..Default::default()
+        },
+    );
+    for threads in [2, 3, 8] {
+        let run = segment_frames(
+            &anim.mesh,
+            fr.clone(),
+            &SegmentOptions {
+                threads,
+                ..Default::default()
+            },
+        );
+        assert_eq!(run.weights, base.weights, "{threads} threads");
+        assert_eq!(run.segmentation, base.segmentation, "{threads} threads");
+        assert_eq!(run.vertex_labels, base.vertex_labels);
+    }
+}
+
+#[test]
+fn relabelling_faces_and_vertices_gives_the_same_partition() {
+    let anim = chain(4);
+    let fr = frames(&anim, 20);
+    let base = segment_frames(&anim.mesh, fr.clone(), &SegmentOptions::default());
+    let (nv, nf) = (anim.mesh.vertex_count(), anim.mesh.face_count());
+    let mut rng = rigidseg::synth::Lcg(7);
+    let mut vperm: Vec<usize> = (0..nv).collect(); // new index -> old index
+    let mut fperm: Vec<usize> = (0..nf).collect();
+    for p in [&mut vperm, &mut fperm] {
+        for i in (1..p.len()).rev() {
+            p.swap(i, (rng.next() * (i + 1) as f64) as usize);
+        }
+    }
+    let mut new_of_old = vec![0u32; nv];
+    for (new, &old) in vperm.iter().enumerate() {
+        new_of_old[old] = new as u32;
+    }
+    let polys: Vec<Vec<u32>> = fperm
+        .iter()
+        .map(|&f| {
+            let mut p: Vec<u32> = anim
+                .mesh
+                .face(f)
+                .iter()
+                .map(|&v| new_of_old[v as usize])
+                .collect();
+            p.rotate_left(f % 3); // also start each polygon at another corner
+            p
+        })
+        .collect();
+    let permute = |pos: &[f32]| -> Vec<f32> {
+        vperm
+            .iter()
+            .flat_map(|&old| pos[3 * old..3 * old + 3].to_vec())
+            .collect()
+    };
+    let mesh = Mesh::from_polygons(permute(&anim.mesh.positions), &polys).unwrap();
+    let run = segment_frames(
+        &mesh,
+        fr.iter().map(|f| permute(f)).collect(),
+        &SegmentOptions::default(),
+    );
+    let back: Vec<u32> = {
+        let mut b = vec![0; nf];
+        for (new, &old) in fperm.iter().enumerate() {
+            b[old] = run.segmentation.face_labels[new];
+        }
+        b
+    };
+    assert!(same_partition(&back, &base.segmentation.face_labels));
+    // Corners taken in another order round differently in the last bits: t1 agrees to float precision.
+    assert!((run.segmentation.t1 - base.segmentation.t1).abs() < 1e-6 * base.segmentation.t1);
+    // Vertex labels follow the face partition; only a vertex whose faces tie between two
+    // segments may go either way (ties go to the lower label, and label numbers follow face order).
+    let to_base: std::collections::HashMap<u32, u32> = back
+        .iter()
+        .copied()
+        .zip(base.segmentation.face_labels.iter().copied())
+        .collect();
+    let mut incident = vec![Vec::new(); nv];
+    for f in 0..nf {
+        for &v in anim.mesh.face(f) {
+            incident[v as usize].push(base.segmentation.face_labels[f]);
+        }
+    }
+    for old in 0..nv {
+        let got = to_base[&(run.vertex_labels[new_of_old[old] as usize] as u32)];
+        let want = base.vertex_labels[old] as u32;
+        if got != want {
+            let count = |l: u32| incident[old].iter().filter(|&&x| x == l).count();
+            assert_eq!(
+                count(got),
+                count(want),
+                "vertex {old}: {got} vs {want} is not a tie"
+            );
+        }
+    }
+}
+
+#[test]
+fn thresholds_can_be_overridden_or_refitted() {
+    let anim = chain(3);
+    let fr = frames(&anim, 20);
+    let auto = segment_frames(&anim.mesh, fr.clone(), &SegmentOptions::default());
+    let tree_mean = auto
+        .segmentation
+        .tree
+        .iter()
+        .map(|a| a.weight as f64)
+        .sum::<f64>()
+        / auto.segmentation.tree.len() as f64;
+    assert!((auto.segmentation.t1 - 4f64.ln() * tree_mean).abs() < 1e-9);
+    let dual = segment_frames(
+        &anim.mesh,
+        fr.clone(),
+        &SegmentOptions {
+            t1_fit: T1Fit::Dual,
+            ..Default::default()
+        },
+    );
+    let dual_mean = dual.weights.iter().map(|&w| w as f64).sum::<f64>() / dual.weights.len() as f64;
+    assert!((dual.segmentation.t1 - 4f64.ln() * dual_mean).abs() < 1e-9);
+    // Cutting nothing leaves one segment per component; t2 = 1 merges nothing.
+    let none = segment_frames(
+        &anim.mesh,
+        fr.clone(),
+        &SegmentOptions {
+            t1: Some(10.0),
+            ..Default::default()
+        },
+    );
+    assert_eq!((none.segmentation.d1, none.segmentation.d2), (1, 1));
+    let no_merge = segment_frames(
+        &anim.mesh,
+        fr,
+        &SegmentOptions {
+            t2: Some(1.0),
+            ..Default::default()
+        },
+    );
+    assert_eq!(no_merge.segmentation.d2, no_merge.segmentation.d1);
+    assert_eq!(no_merge.segmentation.t2, 1.0);
+}
+
+#[test]
+fn nonmanifold_fins_and_degenerate_faces_are_counted_and_harmless() {
+    let anim = chain(3);
+    let mut polys: Vec<Vec<u32>> = (0..anim.mesh.face_count())
+        .map(|f| anim.mesh.face(f).to_vec())
+        .collect();
+    // A fin on an interior edge of link 0, reusing a link-0 vertex: rigid with its link.
+    let f0 = anim.mesh.face(5).to_vec();
+    polys.push(vec![f0[0], f0[1], f0[2] + 3]);
+    // A face that is a sliver in every pose: a new vertex at the midpoint of an edge.
+    let nv = anim.mesh.vertex_count() as u32;
+    let (a, b) = (f0[1], f0[2]);
+    polys.push(vec![a, nv, b]);
+    let with_mid = |pos: &[f32]| -> Vec<f32> {
+        let mut p = pos.to_vec();
+        for k in 0..3 {
+            p.push((pos[3 * a as usize + k] + pos[3 * b as usize + k]) * 0.5);
+        }
+        p
+    };
+    let fr: Vec<Vec<f32>> = frames(&anim, 20).iter().map(|f| with_mid(f)).collect();
+    let mesh = Mesh::from_polygons(with_mid(&anim.mesh.positions), &polys).unwrap();
+    let run = segment_frames(&mesh, fr, &SegmentOptions::default());
+    assert_eq!(
+        run.nonmanifold_edges, 2,
+        "the fin's edge and the sliver's edge"
+    );
+    assert_eq!(run.segmentation.d2, 3);
+    let mut labels = run.segmentation.face_labels.clone();
+    labels.truncate(anim.mesh.face_count());
+    assert_eq!(part_agreement(&anim, &labels), (1.0, true));
+    assert!(run.boundary_edges > 0);
+}
+
+#[test]
+fn a_face_with_zero_area_is_counted_as_degenerate() {
+    // Two triangles hinged on an edge, plus a collapsed triangle on the hinge (all corners on a line).
+    let pos = |angle: f32| -> Vec<f32> {
+        let (c, s) = (angle.cos(), angle.sin());
+        vec![
+            0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, -c, 0.0, s, 0.0, 0.5, 0.0,
+        ]
+    };
+    let mesh =
+        Mesh::from_polygons(pos(0.0), &[vec![0, 2, 1], vec![0, 1, 3], vec![0, 4, 1]]).unwrap();
+    let run = segment_frames(
+        &mesh,
+        vec![pos(0.0), pos(0.5), pos(1.0)],
+        &SegmentOptions::default(),
+    );
+    assert_eq!(run.degenerate_faces, 1);
+    assert_eq!(run.arc_count, 3);
+    // The hinge arc between the two real triangles measures the 1 radian swing.
+    let hinge = run.weights.iter().cloned().fold(0.0f32, f32::max);
+    assert!((hinge - 1.0).abs() < 1e-5, "hinge weight {hinge}");
+}
