@@ -170,10 +170,8 @@ fn parse_vertex(rest: &[u8], out: &mut Vec<f32>) -> std::result::Result<(), Stri
 /// Parses one face corner (`i`, `i/t`, `i//n`, `i/t/n`) to a zero-based vertex index.
 fn parse_index(token: &[u8], defined: usize) -> std::result::Result<u32, String> {
     let head = token.split(|c| *c == b'/').next().unwrap_or(token);
-    let text = std::str::from_utf8(head).map_err(|_| "face index is not text".to_string())?;
-    let i: i64 = text
-        .parse()
-        .map_err(|_| format!("bad face index {text:?}"))?;
+    let i = parse_int(head)
+        .ok_or_else(|| format!("bad face index {:?}", String::from_utf8_lossy(head)))?;
     if i > 0 {
         u32::try_from(i - 1).map_err(|_| format!("face index {i} out of range"))
     } else if i < 0 {
@@ -187,6 +185,26 @@ fn parse_index(token: &[u8], defined: usize) -> std::result::Result<u32, String>
     } else {
         Err("face index 0 is invalid (OBJ indices start at 1)".to_string())
     }
+}
+
+/// A decimal integer with an optional sign; None for anything else or overflow.
+fn parse_int(s: &[u8]) -> Option<i64> {
+    let (neg, digits) = match s.first()? {
+        b'-' => (true, &s[1..]),
+        b'+' => (false, &s[1..]),
+        _ => (false, s),
+    };
+    if digits.is_empty() || digits.len() > 18 {
+        return None;
+    }
+    let mut v: i64 = 0;
+    for &c in digits {
+        if !c.is_ascii_digit() {
+            return None;
+        }
+        v = v * 10 + (c - b'0') as i64;
+    }
+    Some(if neg { -v } else { v })
 }
 
 #[cfg(test)]

@@ -1,8 +1,15 @@
 //! A sequence of OBJ files, one pose each, numbered 1..=k.
+//!
+//! Parsing text dominates on small meshes, so the next few files are parsed ahead on helper
+//! threads; frames still come out in order, so results do not change.
 
 use super::{FrameBuf, FrameSource};
 use crate::error::{Error, Result};
+use std::collections::VecDeque;
 use std::path::PathBuf;
+use std::thread::JoinHandle;
+
+type Parsed = Result<(Vec<f32>, u64)>;
 
 pub struct ObjSequence {
     paths: Vec<PathBuf>,
@@ -10,6 +17,9 @@ pub struct ObjSequence {
     vertex_count: usize,
     bytes_read: u64,
     name: String,
+    ahead: usize,
+    /// (index, parse job) for files being parsed ahead, in index order.
+    pending: VecDeque<(usize, JoinHandle<Parsed>)>,
 }
 
 impl ObjSequence {
@@ -23,14 +33,42 @@ impl ObjSequence {
             1 => paths[0].display().to_string(),
             n => format!("{} (+{} more OBJ files)", paths[0].display(), n - 1),
         };
-        Ok(ObjSequence {
+        let ahead = crate::pipeline::default_threads().clamp(1, 4);
+        let mut seq = ObjSequence {
             paths,
             numbers,
             vertex_count,
             bytes_read: 0,
             name,
-        })
+            ahead,
+            pending: VecDeque::new(),
+        };
+        // Start parsing now: it overlaps with building the topology.
+        for i in 0..seq.ahead.min(seq.paths.len()) {
+            let job = seq.spawn(i);
+            seq.pending.push_back((i, job));
+        }
+        Ok(seq)
     }
+
+    fn spawn(&self, index: usize) -> JoinHandle<Parsed> {
+        let (path, n) = (self.paths[index].clone(), self.vertex_count);
+        std::thread::spawn(move || parse_pose(&path, n))
+    }
+}
+
+fn parse_pose(path: &std::path::Path, vertex_count: usize) -> Parsed {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let mut out = Vec::with_capacity(3 * vertex_count);
+    crate::obj::parse_positions(&bytes, &mut out).map_err(|e| Error::file(path, e))?;
+    let n = out.len() / 3;
+    if n != vertex_count {
+        return Err(Error::file(
+            path,
+            format!("has {n} vertices but the mesh has {vertex_count}; every pose needs the same vertices in the same order"),
+        ));
+    }
+    Ok((out, bytes.len() as u64))
 }
 
 impl FrameSource for ObjSequence {
@@ -51,18 +89,29 @@ impl FrameSource for ObjSequence {
     }
 
     fn read_frame(&mut self, index: usize, buf: &mut FrameBuf) -> Result<()> {
-        let path = &self.paths[index];
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
-        self.bytes_read += bytes.len() as u64;
-        let out = buf.owned();
-        crate::obj::parse_positions(&bytes, out).map_err(|e| Error::file(path, e))?;
-        let n = out.len() / 3;
-        if n != self.vertex_count {
-            return Err(Error::file(
-                path,
-                format!("has {n} vertices but the mesh has {}; every pose needs the same vertices in the same order", self.vertex_count),
-            ));
+        // Drop parse jobs for skipped files, then keep `ahead` jobs running past `index`.
+        while self.pending.front().is_some_and(|(i, _)| *i < index) {
+            self.pending.pop_front();
         }
+        let mut next = self.pending.back().map_or(index, |(i, _)| i + 1).max(index);
+        while self.pending.len() < self.ahead && next < self.paths.len() {
+            let job = self.spawn(next);
+            self.pending.push_back((next, job));
+            next += 1;
+        }
+        let job = match self.pending.front() {
+            Some((i, _)) if *i == index => self.pending.pop_front().map(|(_, j)| j),
+            _ => None,
+        };
+        let parsed = match job {
+            Some(job) => job
+                .join()
+                .unwrap_or_else(|_| Err(Error::file(&self.paths[index], "parser thread panicked"))),
+            None => parse_pose(&self.paths[index], self.vertex_count),
+        };
+        let (points, bytes) = parsed?;
+        self.bytes_read += bytes;
+        *buf.owned() = points;
         Ok(())
     }
 
