@@ -12,4 +12,9 @@ export RIGIDSEG_PYTHON="$PWD/.venv/bin/python"
 
 cargo fmt --all -- --check
 cargo clippy --all-targets --quiet -- -D warnings
-cargo test --quiet
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+cargo test --quiet 2>&1 | tee "$log"
+passed=$(grep -Eo '[0-9]+ passed' "$log" | awk '{s += $1} END {print s + 0}')
+failed=$(grep -Eo '[0-9]+ failed' "$log" | awk '{s += $1} END {print s + 0}')
+echo "rust: $passed passed, $failed failed"
