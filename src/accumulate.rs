@@ -26,18 +26,17 @@ pub struct ArcTable {
 
 impl ArcTable {
     pub fn new(mesh: &Mesh, graph: &DualGraph) -> ArcTable {
-        let records = graph
-            .arcs
-            .iter()
-            .map(|a| {
-                [
-                    a.faces[0],
-                    a.faces[1] | ((a.flip as u32) << 31),
-                    a.edge[0],
-                    a.edge[1],
-                ]
-            })
-            .collect();
+        let tri = TriArcs::new(
+            &mesh.face_vertices,
+            &mesh.face_starts,
+            mesh.vertex_count(),
+            graph,
+        );
+        let records = if tri.is_some() {
+            Vec::new()
+        } else {
+            records(graph)
+        };
         let all_triangles = mesh.face_starts.windows(2).all(|w| w[1] - w[0] == 3);
         ArcTable {
             records,
@@ -45,11 +44,27 @@ impl ArcTable {
             face_vertices: mesh.face_vertices.clone(),
             all_triangles,
             vertex_count: mesh.vertex_count(),
+            arc_count: graph.arcs.len(),
+            tri,
         }
     }
 
+    /// The same table without the triangle fast path: the general per-face path (for tests).
+    pub fn without_triangle_path(mesh: &Mesh, graph: &DualGraph) -> ArcTable {
+        let mut table = ArcTable::new(mesh, graph);
+        if table.tri.take().is_some() {
+            table.records = records(graph);
+        }
+        table
+    }
+
+    /// The triangle fast path, if this mesh has one.
+    pub fn triangle_path_mut(&mut self) -> Option<&mut TriArcs> {
+        self.tri.as_mut()
+    }
+
     pub fn arc_count(&self) -> usize {
-        self.records.len()
+        self.arc_count
     }
 
     pub fn face_count(&self) -> usize {
@@ -59,6 +74,18 @@ impl ArcTable {
     pub fn vertex_count(&self) -> usize {
         self.vertex_count
     }
+}
+
+fn records(graph: &DualGraph) -> Vec<[u32; 4]> {
+    let record = |a: &crate::topology::DualArc| {
+        [
+            a.faces[0],
+            a.faces[1] | ((a.flip as u32) << 31),
+            a.edge[0],
+            a.edge[1],
+        ]
+    };
+    graph.arcs.iter().map(record).collect()
 }
 
 /// Running extremes of the diamond angle per arc, plus faces seen with zero area.
@@ -79,8 +106,29 @@ impl Accumulator {
             max: vec![f32::NEG_INFINITY; table.arc_count()],
             degenerate: vec![false; table.face_count()],
             frames: 0,
-            normals: vec![Vec3::ZERO; table.face_count()],
+            // Scratch for the per-face path only.
+            normals: match table.tri {
+                Some(_) => Vec::new(),
+                None => vec![Vec3::ZERO; table.face_count()],
+            },
         }
+    }
+
+    /// Folds several frames at once: on the triangle path each arc's extremes are loaded and
+    /// stored once per batch. The same result as adding the frames one by one, in any order.
+    pub fn add_frames(&mut self, table: &ArcTable, frames: &[&[f32]]) {
+        let Some(tri) = &table.tri else {
+            return frames.iter().for_each(|f| self.add_frame(table, f));
+        };
+        for f in frames {
+            assert_eq!(
+                f.len(),
+                3 * table.vertex_count,
+                "frame size must match the mesh"
+            );
+        }
+        tri.update(frames, &mut self.min, &mut self.max, &mut self.degenerate);
+        self.frames += frames.len() as u64;
     }
 
     /// Folds one frame (xyz interleaved, one triple per vertex) into the extremes.
@@ -90,6 +138,9 @@ impl Accumulator {
             3 * table.vertex_count,
             "frame size must match the mesh"
         );
+        if table.tri.is_some() {
+            return self.add_frames(table, &[points]);
+        }
         let p = |v: u32| -> Vec3 {
             let i = 3 * v as usize;
             Vec3::new(points[i], points[i + 1], points[i + 2])
@@ -106,7 +157,8 @@ impl Accumulator {
             let flip = f32::from_bits(0x3f80_0000 | (rec[1] & 0x8000_0000));
             let n1 = normals[(rec[1] & 0x7fff_ffff) as usize] * flip;
             let e = p(rec[3]) - p(rec[2]);
-            let q = diamond_angle(n0.dot(n1) * e.length(), n0.cross(n1).dot(e));
+            // + 0.0 makes −0 into +0: min/max then never choose between zeros of either sign.
+            let q = diamond_angle(n0.dot(n1) * e.length(), n0.cross(n1).dot(e)) + 0.0;
             // A zero normal gives q = NaN, which min/max pass over: the frame is not counted.
             *lo = lo.min(q);
             *hi = hi.max(q);

@@ -4,8 +4,8 @@
 //! An arc of faces (a, b, c) and (b, a, d) about edge a→b has normals n0 = (b−a)×(c−a) and
 //! n1 = (a−b)×(d−b); that formula already carries the flip of an inconsistently wound
 //! neighbour. The only random reads are the four corners, from one frame's positions (small
-//! enough to stay in cache); everything else streams. Eight arcs go at once with AVX2 when the
-//! CPU has it; the scalar path performs the same IEEE operations in the same order (no FMA), so
+//! enough to stay in cache); everything else streams. Sixteen arcs go at once with AVX-512, or
+//! eight with AVX2, when the CPU has it; the scalar path performs the same IEEE operations in the same order (no FMA), so
 //! results are bitwise identical on every CPU, in any thread count.
 
 use crate::topology::DualGraph;
@@ -13,8 +13,8 @@ use crate::topology::DualGraph;
 /// Arcs as corner indices, pre-multiplied by 3 (index of x in an xyz-interleaved frame).
 #[derive(Debug, Clone)]
 pub struct TriArcs {
-    /// Groups of 8 consecutive arcs: a×8, b×8, c×8, d×8.
-    groups: Vec<[u32; 32]>,
+    /// Groups of 16 consecutive arcs: a×16, b×16, c×16, d×16.
+    groups: Vec<[u32; 64]>,
     /// The arcs after the last full group: [a, b, c, d].
     tail: Vec<[u32; 4]>,
     /// Faces of every arc (cold: only read when a frame holds a zero-area face).
@@ -22,7 +22,14 @@ pub struct TriArcs {
     /// Triangles in no arc, checked for zero area separately; and every face's corners.
     uncovered: Vec<u32>,
     triangles: Vec<u32>,
-    simd: bool,
+    simd: Simd,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Simd {
+    None,
+    Avx2,
+    Avx512,
 }
 
 impl TriArcs {
@@ -61,14 +68,14 @@ impl TriArcs {
             covered[f0 as usize] = true;
             covered[f1 as usize] = true;
         }
-        let full = corners.len() / 8 * 8;
+        let full = corners.len() / GROUP * GROUP;
         let groups = corners[..full]
-            .chunks_exact(8)
+            .chunks_exact(GROUP)
             .map(|g| {
-                let mut out = [0u32; 32];
+                let mut out = [0u32; 4 * GROUP];
                 for (i, arc) in g.iter().enumerate() {
                     for k in 0..4 {
-                        out[8 * k + i] = arc[k];
+                        out[GROUP * k + i] = arc[k];
                     }
                 }
                 out
@@ -88,7 +95,16 @@ impl TriArcs {
 
     /// Uses the scalar path even where AVX2 is available (to test that both agree).
     pub fn force_scalar(&mut self) {
-        self.simd = false;
+        self.simd = Simd::None;
+    }
+
+    /// Uses AVX2 even where AVX-512 is available (to test and compare); false if no AVX2.
+    pub fn force_avx2(&mut self) -> bool {
+        if self.simd == Simd::None {
+            return false;
+        }
+        self.simd = Simd::Avx2;
+        true
     }
 
     /// Folds `frames` (each xyz interleaved over every vertex) into the running extremes.
@@ -99,37 +115,20 @@ impl TriArcs {
         hi: &mut [f32],
         degenerate: &mut [bool],
     ) {
-        let full = 8 * self.groups.len();
+        let full = GROUP * self.groups.len();
         let mut nan_groups = Vec::new();
-        #[cfg(target_arch = "x86_64")]
-        if self.simd {
-            // SAFETY: AVX2 was detected at run time; every index is < 3 × vertex count and
-            // each frame holds exactly 3 × vertex count floats (checked by the caller).
-            unsafe {
-                avx2::groups(
-                    &self.groups,
-                    frames,
-                    &mut lo[..full],
-                    &mut hi[..full],
-                    &mut nan_groups,
-                )
-            };
-        }
-        if !self.simd {
-            for (g, group) in self.groups.iter().enumerate() {
-                let mut nan = false;
-                for p in frames {
-                    for i in 0..8 {
-                        let q = arc_q(p, [group[i], group[8 + i], group[16 + i], group[24 + i]]);
-                        nan |= q.is_nan();
-                        lo[8 * g + i] = lo[8 * g + i].min(q);
-                        hi[8 * g + i] = hi[8 * g + i].max(q);
-                    }
-                }
-                if nan {
-                    nan_groups.push(g);
-                }
-            }
+        let (glo, ghi) = (&mut lo[..full], &mut hi[..full]);
+        match self.simd {
+            // SAFETY: the instruction set was detected at run time; every index is
+            // < 3 × vertex count and each frame holds exactly 3 × vertex count floats (checked
+            // by the caller).
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => unsafe {
+                avx512::groups(&self.groups, frames, glo, ghi, &mut nan_groups)
+            },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { avx2::groups(&self.groups, frames, glo, ghi, &mut nan_groups) },
+            _ => scalar_groups(&self.groups, frames, glo, ghi, &mut nan_groups),
         }
         for p in frames {
             for (i, &corners) in self.tail.iter().enumerate() {
@@ -142,7 +141,7 @@ impl TriArcs {
             }
             // Rare: a zero-area face made some arc's angle undefined; find which face.
             for &g in &nan_groups {
-                for arc in 8 * g..8 * g + 8 {
+                for arc in GROUP * g..GROUP * (g + 1) {
                     self.mark_degenerate(p, arc, degenerate);
                 }
             }
@@ -165,14 +164,50 @@ impl TriArcs {
     }
 }
 
-fn simd_available() -> bool {
+const GROUP: usize = 16;
+
+fn simd_available() -> Simd {
     #[cfg(target_arch = "x86_64")]
     {
-        std::is_x86_feature_detected!("avx2")
+        if std::is_x86_feature_detected!("avx512f") {
+            return Simd::Avx512;
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            return Simd::Avx2;
+        }
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
+    Simd::None
+}
+
+fn scalar_groups(
+    groups: &[[u32; 4 * GROUP]],
+    frames: &[&[f32]],
+    lo: &mut [f32],
+    hi: &mut [f32],
+    nan_groups: &mut Vec<usize>,
+) {
+    for (g, group) in groups.iter().enumerate() {
+        let mut nan = false;
+        for p in frames {
+            for i in 0..GROUP {
+                let q = arc_q(
+                    p,
+                    [
+                        group[i],
+                        group[GROUP + i],
+                        group[2 * GROUP + i],
+                        group[3 * GROUP + i],
+                    ],
+                );
+                nan |= q.is_nan();
+                let j = GROUP * g + i;
+                lo[j] = lo[j].min(q);
+                hi[j] = hi[j].max(q);
+            }
+        }
+        if nan {
+            nan_groups.push(g);
+        }
     }
 }
 
@@ -232,13 +267,14 @@ pub fn arc_q(p: &[f32], [a, b, c, d]: [u32; 4]) -> f32 {
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
+    use super::GROUP;
     use std::arch::x86_64::*;
 
     /// `arc_q` for 8 arcs per group, folded into `lo`/`hi`; groups where some frame gave NaN
     /// are pushed to `nan_groups`.
     #[target_feature(enable = "avx2")]
     pub unsafe fn groups(
-        groups: &[[u32; 32]],
+        groups: &[[u32; 4 * GROUP]],
         frames: &[&[f32]],
         lo: &mut [f32],
         hi: &mut [f32],
@@ -249,23 +285,126 @@ mod avx2 {
         let two = _mm256_set1_ps(2.0);
         let zero = _mm256_setzero_ps();
         for (g, group) in groups.iter().enumerate() {
-            let idx = group.as_ptr() as *const __m256i;
-            let (ia, ib, ic, id) = (
-                _mm256_loadu_si256(idx),
-                _mm256_loadu_si256(idx.add(1)),
-                _mm256_loadu_si256(idx.add(2)),
-                _mm256_loadu_si256(idx.add(3)),
-            );
-            let mut vlo = _mm256_loadu_ps(lo.as_ptr().add(8 * g));
-            let mut vhi = _mm256_loadu_ps(hi.as_ptr().add(8 * g));
             let mut nan = zero;
+            for half in [0, 8] {
+                let idx = |role: usize| {
+                    _mm256_loadu_si256(group.as_ptr().add(GROUP * role + half) as *const __m256i)
+                };
+                let (ia, ib, ic, id) = (idx(0), idx(1), idx(2), idx(3));
+                let at = GROUP * g + half;
+                let mut vlo = _mm256_loadu_ps(lo.as_ptr().add(at));
+                let mut vhi = _mm256_loadu_ps(hi.as_ptr().add(at));
+                for p in frames {
+                    let base = p.as_ptr();
+                    let gather = |i: __m256i| {
+                        (
+                            _mm256_i32gather_ps::<4>(base, i),
+                            _mm256_i32gather_ps::<4>(base.add(1), i),
+                            _mm256_i32gather_ps::<4>(base.add(2), i),
+                        )
+                    };
+                    let (ax, ay, az) = gather(ia);
+                    let (bx, by, bz) = gather(ib);
+                    let (cx, cy, cz) = gather(ic);
+                    let (dx, dy, dz) = gather(id);
+                    let (ex, ey, ez) = (
+                        _mm256_sub_ps(bx, ax),
+                        _mm256_sub_ps(by, ay),
+                        _mm256_sub_ps(bz, az),
+                    );
+                    let (ux, uy, uz) = (
+                        _mm256_sub_ps(cx, ax),
+                        _mm256_sub_ps(cy, ay),
+                        _mm256_sub_ps(cz, az),
+                    );
+                    let (wx, wy, wz) = (
+                        _mm256_sub_ps(dx, bx),
+                        _mm256_sub_ps(dy, by),
+                        _mm256_sub_ps(dz, bz),
+                    );
+                    let cross =
+                        |ax: __m256, ay: __m256, az: __m256, bx: __m256, by: __m256, bz: __m256| {
+                            (
+                                _mm256_sub_ps(_mm256_mul_ps(ay, bz), _mm256_mul_ps(az, by)),
+                                _mm256_sub_ps(_mm256_mul_ps(az, bx), _mm256_mul_ps(ax, bz)),
+                                _mm256_sub_ps(_mm256_mul_ps(ax, by), _mm256_mul_ps(ay, bx)),
+                            )
+                        };
+                    let dot =
+                        |ax: __m256, ay: __m256, az: __m256, bx: __m256, by: __m256, bz: __m256| {
+                            _mm256_add_ps(
+                                _mm256_add_ps(_mm256_mul_ps(ax, bx), _mm256_mul_ps(ay, by)),
+                                _mm256_mul_ps(az, bz),
+                            )
+                        };
+                    let (n0x, n0y, n0z) = cross(ex, ey, ez, ux, uy, uz);
+                    let (n1x, n1y, n1z) = cross(wx, wy, wz, ex, ey, ez);
+                    let d = dot(n0x, n0y, n0z, n1x, n1y, n1z);
+                    let (kx, ky, kz) = cross(n0x, n0y, n0z, n1x, n1y, n1z);
+                    let y = dot(kx, ky, kz, ex, ey, ez);
+                    let len = _mm256_sqrt_ps(dot(ex, ey, ez, ex, ey, ez));
+                    let x = _mm256_mul_ps(d, len);
+                    let r = _mm256_div_ps(
+                        y,
+                        _mm256_add_ps(_mm256_and_ps(x, abs_mask), _mm256_and_ps(y, abs_mask)),
+                    );
+                    let back = _mm256_sub_ps(_mm256_or_ps(two, _mm256_and_ps(y, sign_mask)), r);
+                    let q = _mm256_add_ps(
+                        _mm256_blendv_ps(r, back, _mm256_cmp_ps::<_CMP_LT_OQ>(x, zero)),
+                        zero,
+                    );
+                    nan = _mm256_or_ps(nan, _mm256_cmp_ps::<_CMP_UNORD_Q>(q, q));
+                    // min/max return the second operand when either is NaN: a NaN q leaves lo/hi.
+                    vlo = _mm256_min_ps(q, vlo);
+                    vhi = _mm256_max_ps(q, vhi);
+                }
+                _mm256_storeu_ps(lo.as_mut_ptr().add(at), vlo);
+                _mm256_storeu_ps(hi.as_mut_ptr().add(at), vhi);
+            }
+            if _mm256_movemask_ps(nan) != 0 {
+                nan_groups.push(g);
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::GROUP;
+    use std::arch::x86_64::*;
+
+    /// The AVX2 kernel at 16 lanes: the same operations in the same order.
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn groups(
+        groups: &[[u32; 4 * GROUP]],
+        frames: &[&[f32]],
+        lo: &mut [f32],
+        hi: &mut [f32],
+        nan_groups: &mut Vec<usize>,
+    ) {
+        let abs_mask = _mm512_set1_epi32(0x7fff_ffff);
+        let sign_mask = _mm512_set1_epi32(i32::MIN);
+        let two = _mm512_set1_ps(2.0);
+        let zero = _mm512_setzero_ps();
+        let and = |a: __m512, m: __m512i| {
+            _mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(a), m))
+        };
+        for (g, group) in groups.iter().enumerate() {
+            let idx = |role: usize| {
+                _mm512_loadu_si512(group.as_ptr().add(GROUP * role) as *const __m512i)
+            };
+            let (ia, ib, ic, id) = (idx(0), idx(1), idx(2), idx(3));
+            let at = GROUP * g;
+            let mut vlo = _mm512_loadu_ps(lo.as_ptr().add(at));
+            let mut vhi = _mm512_loadu_ps(hi.as_ptr().add(at));
+            let mut nan: __mmask16 = 0;
             for p in frames {
                 let base = p.as_ptr();
-                let gather = |i: __m256i| {
+                let gather = |i: __m512i| {
                     (
-                        _mm256_i32gather_ps::<4>(base, i),
-                        _mm256_i32gather_ps::<4>(base.add(1), i),
-                        _mm256_i32gather_ps::<4>(base.add(2), i),
+                        _mm512_i32gather_ps::<4>(i, base),
+                        _mm512_i32gather_ps::<4>(i, base.add(1)),
+                        _mm512_i32gather_ps::<4>(i, base.add(2)),
                     )
                 };
                 let (ax, ay, az) = gather(ia);
@@ -273,33 +412,33 @@ mod avx2 {
                 let (cx, cy, cz) = gather(ic);
                 let (dx, dy, dz) = gather(id);
                 let (ex, ey, ez) = (
-                    _mm256_sub_ps(bx, ax),
-                    _mm256_sub_ps(by, ay),
-                    _mm256_sub_ps(bz, az),
+                    _mm512_sub_ps(bx, ax),
+                    _mm512_sub_ps(by, ay),
+                    _mm512_sub_ps(bz, az),
                 );
                 let (ux, uy, uz) = (
-                    _mm256_sub_ps(cx, ax),
-                    _mm256_sub_ps(cy, ay),
-                    _mm256_sub_ps(cz, az),
+                    _mm512_sub_ps(cx, ax),
+                    _mm512_sub_ps(cy, ay),
+                    _mm512_sub_ps(cz, az),
                 );
                 let (wx, wy, wz) = (
-                    _mm256_sub_ps(dx, bx),
-                    _mm256_sub_ps(dy, by),
-                    _mm256_sub_ps(dz, bz),
+                    _mm512_sub_ps(dx, bx),
+                    _mm512_sub_ps(dy, by),
+                    _mm512_sub_ps(dz, bz),
                 );
                 let cross =
-                    |ax: __m256, ay: __m256, az: __m256, bx: __m256, by: __m256, bz: __m256| {
+                    |ax: __m512, ay: __m512, az: __m512, bx: __m512, by: __m512, bz: __m512| {
                         (
-                            _mm256_sub_ps(_mm256_mul_ps(ay, bz), _mm256_mul_ps(az, by)),
-                            _mm256_sub_ps(_mm256_mul_ps(az, bx), _mm256_mul_ps(ax, bz)),
-                            _mm256_sub_ps(_mm256_mul_ps(ax, by), _mm256_mul_ps(ay, bx)),
+                            _mm512_sub_ps(_mm512_mul_ps(ay, bz), _mm512_mul_ps(az, by)),
+                            _mm512_sub_ps(_mm512_mul_ps(az, bx), _mm512_mul_ps(ax, bz)),
+                            _mm512_sub_ps(_mm512_mul_ps(ax, by), _mm512_mul_ps(ay, bx)),
                         )
                     };
                 let dot =
-                    |ax: __m256, ay: __m256, az: __m256, bx: __m256, by: __m256, bz: __m256| {
-                        _mm256_add_ps(
-                            _mm256_add_ps(_mm256_mul_ps(ax, bx), _mm256_mul_ps(ay, by)),
-                            _mm256_mul_ps(az, bz),
+                    |ax: __m512, ay: __m512, az: __m512, bx: __m512, by: __m512, bz: __m512| {
+                        _mm512_add_ps(
+                            _mm512_add_ps(_mm512_mul_ps(ax, bx), _mm512_mul_ps(ay, by)),
+                            _mm512_mul_ps(az, bz),
                         )
                     };
                 let (n0x, n0y, n0z) = cross(ex, ey, ez, ux, uy, uz);
@@ -307,25 +446,26 @@ mod avx2 {
                 let d = dot(n0x, n0y, n0z, n1x, n1y, n1z);
                 let (kx, ky, kz) = cross(n0x, n0y, n0z, n1x, n1y, n1z);
                 let y = dot(kx, ky, kz, ex, ey, ez);
-                let len = _mm256_sqrt_ps(dot(ex, ey, ez, ex, ey, ez));
-                let x = _mm256_mul_ps(d, len);
-                let r = _mm256_div_ps(
-                    y,
-                    _mm256_add_ps(_mm256_and_ps(x, abs_mask), _mm256_and_ps(y, abs_mask)),
-                );
-                let back = _mm256_sub_ps(_mm256_or_ps(two, _mm256_and_ps(y, sign_mask)), r);
-                let q = _mm256_add_ps(
-                    _mm256_blendv_ps(r, back, _mm256_cmp_ps::<_CMP_LT_OQ>(x, zero)),
+                let len = _mm512_sqrt_ps(dot(ex, ey, ez, ex, ey, ez));
+                let x = _mm512_mul_ps(d, len);
+                let r = _mm512_div_ps(y, _mm512_add_ps(and(x, abs_mask), and(y, abs_mask)));
+                let signed_two = _mm512_castsi512_ps(_mm512_or_si512(
+                    _mm512_castps_si512(two),
+                    _mm512_castps_si512(and(y, sign_mask)),
+                ));
+                let back = _mm512_sub_ps(signed_two, r);
+                let q = _mm512_add_ps(
+                    _mm512_mask_blend_ps(_mm512_cmp_ps_mask::<_CMP_LT_OQ>(x, zero), r, back),
                     zero,
                 );
-                nan = _mm256_or_ps(nan, _mm256_cmp_ps::<_CMP_UNORD_Q>(q, q));
-                // min/max return the second operand when either is NaN: a NaN q leaves lo/hi.
-                vlo = _mm256_min_ps(q, vlo);
-                vhi = _mm256_max_ps(q, vhi);
+                nan |= _mm512_cmp_ps_mask::<_CMP_UNORD_Q>(q, q);
+                // As with AVX2: a NaN q leaves lo/hi as they were.
+                vlo = _mm512_min_ps(q, vlo);
+                vhi = _mm512_max_ps(q, vhi);
             }
-            _mm256_storeu_ps(lo.as_mut_ptr().add(8 * g), vlo);
-            _mm256_storeu_ps(hi.as_mut_ptr().add(8 * g), vhi);
-            if _mm256_movemask_ps(nan) != 0 {
+            _mm512_storeu_ps(lo.as_mut_ptr().add(at), vlo);
+            _mm512_storeu_ps(hi.as_mut_ptr().add(at), vhi);
+            if nan != 0 {
                 nan_groups.push(g);
             }
         }

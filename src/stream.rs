@@ -14,6 +14,9 @@ use std::time::Instant;
 /// Frames in flight between the reader and the workers.
 pub const CHANNEL_DEPTH: usize = 4;
 
+/// Frames a worker folds per pass over the arcs (whatever is queued, up to this many).
+pub const BATCH: usize = 4;
+
 #[derive(Debug, Clone)]
 pub struct StreamReport {
     pub format: &'static str,
@@ -49,8 +52,9 @@ pub fn accumulate(
     let start = Instant::now();
 
     let (full_tx, full_rx) = bounded::<FrameBuf>(CHANNEL_DEPTH);
-    let (free_tx, free_rx) = bounded::<FrameBuf>(CHANNEL_DEPTH + threads + 1);
-    for _ in 0..CHANNEL_DEPTH + threads {
+    let buffers = CHANNEL_DEPTH + threads * BATCH;
+    let (free_tx, free_rx) = bounded::<FrameBuf>(buffers + 1);
+    for _ in 0..buffers {
         let _ = free_tx.send(FrameBuf::default());
     }
 
@@ -75,9 +79,20 @@ pub fn accumulate(
                 let (full_rx, free_tx) = (full_rx.clone(), free_tx.clone());
                 scope.spawn(move || {
                     let mut acc = Accumulator::new(table);
-                    for buf in full_rx.iter() {
-                        acc.add_frame(table, buf.as_slice());
-                        let _ = free_tx.send(buf);
+                    let mut batch = Vec::with_capacity(BATCH);
+                    for first in full_rx.iter() {
+                        batch.push(first);
+                        while batch.len() < BATCH {
+                            match full_rx.try_recv() {
+                                Ok(buf) => batch.push(buf),
+                                Err(_) => break,
+                            }
+                        }
+                        let frames: Vec<&[f32]> = batch.iter().map(FrameBuf::as_slice).collect();
+                        acc.add_frames(table, &frames);
+                        for buf in batch.drain(..) {
+                            let _ = free_tx.send(buf);
+                        }
                     }
                     acc
                 })
@@ -112,7 +127,12 @@ pub fn accumulate(
 
 /// A NaN or infinite position is an error naming the frame and the vertex.
 pub fn check_finite(name: &str, frame: f64, points: &[f32]) -> Result<()> {
-    if points.iter().all(|x| x.is_finite()) {
+    // Branch-free over chunks so it vectorises: the largest magnitude bit pattern is below
+    // that of infinity exactly when every value is finite.
+    let all_finite = points
+        .chunks(1024)
+        .all(|c| c.iter().fold(0u32, |m, x| m.max(x.to_bits() & 0x7fff_ffff)) < 0x7f80_0000);
+    if all_finite {
         return Ok(());
     }
     let i = points.iter().position(|x| !x.is_finite()).unwrap_or(0);

@@ -2,6 +2,9 @@
 //!
 //!   rigidseg-bench blend --frames N -o OUT.pc2 POSE.obj...   poses blended into an N-frame PC2
 //!   rigidseg-bench read FILE                                 seconds to read FILE (page cache)
+//!   rigidseg-bench kernel MESH.obj CACHE [--frames N] [--batch B] [--scalar]
+//!                                  one thread folding N in-memory frames: arc updates per
+//!                                  second of wall time and of this thread's CPU time
 //!
 //! `blend` writes one frame at a time, so it runs in constant memory whatever N is.
 
@@ -14,6 +17,7 @@ fn main() {
     let result = match args.first().map(String::as_str) {
         Some("blend") => blend(&args[1..]),
         Some("read") => read(&args[1..]),
+        Some("kernel") => kernel(&args[1..]),
         _ => Err(
             "usage: rigidseg-bench blend --frames N -o OUT.pc2 POSE.obj... | read FILE".to_string(),
         ),
@@ -122,4 +126,80 @@ fn read(args: &[String]) -> Result<(), String> {
         "bytes {total} read_seconds {read_secs:.4} mmap_sum_seconds {map_secs:.4} (sum {sum})"
     );
     Ok(())
+}
+
+/// Times the accumulator alone, on one thread, over frames already in memory. CPU time comes
+/// from the scheduler (/proc/thread-self/schedstat), which on a shared VM excludes stolen time.
+fn kernel(args: &[String]) -> Result<(), String> {
+    let (mut frames, mut batch, mut scalar, mut paths) = (usize::MAX, 1usize, false, Vec::new());
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--frames" => frames = it.next().and_then(|v| v.parse().ok()).ok_or("--frames N")?,
+            "--batch" => batch = it.next().and_then(|v| v.parse().ok()).ok_or("--batch B")?,
+            "--scalar" => scalar = true,
+            p => paths.push(PathBuf::from(p)),
+        }
+    }
+    let [mesh, cache] = paths.as_slice() else {
+        return Err("kernel MESH.obj CACHE".into());
+    };
+    let mesh = rigidseg::obj::read_mesh(mesh).map_err(|e| e.to_string())?;
+    let mut source =
+        rigidseg::source::open_inputs(std::slice::from_ref(cache), mesh.vertex_count())
+            .map_err(|e| e.to_string())?;
+    let n = source.frame_numbers().len().min(frames);
+    let mut data = Vec::with_capacity(n);
+    let mut buf = rigidseg::source::FrameBuf::default();
+    for i in 0..n {
+        source.read_frame(i, &mut buf).map_err(|e| e.to_string())?;
+        data.push(buf.as_slice().to_vec());
+    }
+    let mut prepared = rigidseg::pipeline::prepare(&mesh);
+    if scalar {
+        if let Some(t) = prepared.table.triangle_path_mut() {
+            t.force_scalar();
+        }
+    }
+    let table = &prepared.table;
+    let mut acc = rigidseg::accumulate::Accumulator::new(table);
+    let (wall, cpu, ticks) = (Instant::now(), thread_cpu_ns(), user_ticks());
+    for chunk in data.chunks(batch.max(1)) {
+        let views: Vec<&[f32]> = chunk.iter().map(Vec::as_slice).collect();
+        acc.add_frames(table, &views);
+    }
+    let (wall, cpu) = (
+        wall.elapsed().as_secs_f64(),
+        (thread_cpu_ns() - cpu) as f64 * 1e-9,
+    );
+    let user = (user_ticks() - ticks) as f64 / 100.0;
+    let updates = (n * table.arc_count()) as f64;
+    println!(
+        "frames {n} arcs {} batch {batch} scalar {scalar}: {:.1} M arc updates/s wall, {:.1} M per CPU second ({:.3} s CPU, {user:.2} s user time)",
+        table.arc_count(),
+        updates / wall / 1e6,
+        updates / cpu / 1e6,
+        cpu
+    );
+    Ok(())
+}
+
+fn thread_cpu_ns() -> u64 {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
+    text.split_whitespace()
+        .next()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0)
+}
+
+/// User time of this process in clock ticks (100 per second on Linux), which excludes time
+/// stolen by the hypervisor.
+fn user_ticks() -> u64 {
+    let text = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let after = text.rsplit_once(')').map_or("", |(_, r)| r);
+    after
+        .split_whitespace()
+        .nth(11)
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0)
 }

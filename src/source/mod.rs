@@ -3,6 +3,7 @@
 //! Every format implements [`FrameSource`]; the reader thread in [`crate::stream`] drives it.
 
 pub mod mdd;
+pub mod memory;
 pub mod obj_seq;
 pub mod open;
 pub mod pc2;
@@ -11,6 +12,7 @@ pub mod vat;
 use crate::error::{Error, Result};
 use std::sync::Arc;
 
+pub use memory::MemoryFrames;
 pub use obj_seq::ObjSequence;
 pub use open::{open_inputs_with, Format, InputOptions};
 
@@ -142,6 +144,15 @@ impl FrameSelection {
     }
 }
 
+/// Opens the frame source for the inputs of `rigidseg segment`: pose OBJ files, or one cache
+/// whose format is detected from its content (see [`open_inputs_with`] for flags).
+pub fn open_inputs(
+    inputs: &[std::path::PathBuf],
+    vertex_count: usize,
+) -> Result<Box<dyn FrameSource>> {
+    open_inputs_with(inputs, &InputOptions::default(), vertex_count)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -168,15 +179,6 @@ mod tests {
             .to_string()
             .contains("outside"));
     }
-}
-
-/// Opens the frame source for the inputs of `rigidseg segment`: pose OBJ files, or one cache
-/// whose format is detected from its content (see [`open_inputs_with`] for flags).
-pub fn open_inputs(
-    inputs: &[std::path::PathBuf],
-    vertex_count: usize,
-) -> Result<Box<dyn FrameSource>> {
-    open_inputs_with(inputs, &InputOptions::default(), vertex_count)
 }
 
 /// Maps a whole file read-only.

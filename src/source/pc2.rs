@@ -118,6 +118,11 @@ impl FrameSource for Pc2 {
             super::release_pages(map, *offset, 4 * *len);
         }
         if cfg!(target_endian = "little") {
+            // Map the frame's pages now, in one call, rather than one fault per page later.
+            #[cfg(target_os = "linux")]
+            let _ = self
+                .map
+                .advise_range(memmap2::Advice::PopulateRead, offset, 4 * len);
             *buf = FrameBuf::Mapped {
                 map: self.map.clone(),
                 offset,
