@@ -33,9 +33,16 @@ pub fn header_sizes(head: &[u8]) -> Option<(usize, usize, u64, u64)> {
     if frames < 0 || points <= 0 {
         return None;
     }
-    let (f, p) = (frames as u64, points as u64);
-    let plain = 8 + 4 * f + 12 * p * f;
-    Some((frames as usize, points as usize, plain, plain + 12 * p))
+    // u128: a header of random bytes must not overflow.
+    let (f, p) = (frames as u128, points as u128);
+    let plain = u64::try_from(8 + 4 * f + 12 * p * f).ok()?;
+    let p = u64::try_from(p).ok()?;
+    Some((
+        frames as usize,
+        points as usize,
+        plain,
+        plain.checked_add(12 * p)?,
+    ))
 }
 
 impl Mdd {

@@ -71,7 +71,8 @@ impl Pc2 {
             ));
         }
         let (points, samples) = (points as usize, samples as usize);
-        let expected = (HEADER_BYTES as u64) + 12 * points as u64 * samples as u64;
+        let expected = (HEADER_BYTES as u128 + 12 * points as u128 * samples as u128)
+            .min(u64::MAX as u128) as u64;
         if map.len() as u64 != expected {
             return Err(Error::file(
                 path,

@@ -304,7 +304,7 @@ impl Layout {
             ATTR_ROWS_PER_FRAME,
         )?
         .unwrap_or(vertices.div_ceil(width));
-        if rows == 0 || rows * width < vertices {
+        if rows == 0 || rows.saturating_mul(width) < vertices {
             return Err(format!(
                 "{rows} rows of {width} texels per frame cannot hold {vertices} vertices"
             ));
@@ -318,10 +318,10 @@ impl Layout {
                 ))
             }
         };
-        if frames * rows > height {
+        if frames.saturating_mul(rows) > height {
             return Err(format!(
                 "{frames} frames of {rows} rows need {} rows but the texture has {height}",
-                frames * rows
+                frames.saturating_mul(rows)
             ));
         }
         let header_bounds = match (
