@@ -500,3 +500,44 @@ fn bad_caches_fail_with_one_line_naming_file_and_problem() {
         &["--format fbx", "unknown format"],
     );
 }
+
+#[test]
+fn long_pc2_read_through_many_map_windows_equals_the_frames_in_memory() {
+    use rigidseg::accumulate::ArcTable;
+    use rigidseg::progress::ProgressMode;
+    use rigidseg::source::{open_inputs, FrameSelection, MemoryFrames};
+    let fx = Fixture::new();
+    // 5 KiB frames: 300 of them span several 256 KiB map windows.
+    let frames = frames(&fx.anim, 300);
+    let pc2 = fx.path("long.pc2");
+    w::pc2(&pc2, &frames, 1.0, 1.0);
+    let mesh = &fx.anim.mesh;
+    let table = ArcTable::new(mesh, &rigidseg::topology::dual_graph(mesh));
+    for selection in [
+        FrameSelection::default(),
+        FrameSelection {
+            range: Some((40.0, 260.0)),
+            step: 7,
+        },
+    ] {
+        let chosen = selection
+            .select("x", &(1..=300).map(f64::from).collect::<Vec<_>>())
+            .unwrap();
+        let expect: Vec<Vec<f32>> = chosen.iter().map(|&i| frames[i].clone()).collect();
+        let memory = MemoryFrames::new(expect, mesh.vertex_count()).unwrap();
+        let (want, _) = rigidseg::stream::accumulate(
+            &table,
+            Box::new(memory),
+            &FrameSelection::default(),
+            1,
+            ProgressMode::Quiet,
+        )
+        .unwrap();
+        let source = open_inputs(std::slice::from_ref(&pc2), mesh.vertex_count()).unwrap();
+        let (got, report) =
+            rigidseg::stream::accumulate(&table, source, &selection, 2, ProgressMode::Quiet)
+                .unwrap();
+        assert_eq!(report.frames.len(), chosen.len());
+        assert_eq!(got, want, "{selection:?}");
+    }
+}

@@ -181,26 +181,6 @@ mod tests {
     }
 }
 
-/// Maps a whole file read-only.
-pub(crate) fn map_file(path: &std::path::Path) -> Result<memmap2::Mmap> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
-    // SAFETY: the map is read-only; a cache rewritten under a running job is outside our control
-    // (as it is for every reader of the file).
-    unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, &e))
-}
-
-/// Drops the process's pages for a consumed frame so resident memory stays flat over long
-/// caches; the data stays in the page cache and is faulted back in if a neighbour needs it.
-pub(crate) fn release_pages(map: &memmap2::Mmap, offset: usize, len: usize) {
-    #[cfg(unix)]
-    // SAFETY: the map is a read-only file mapping, so dropped pages read back unchanged.
-    unsafe {
-        let _ = map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, offset, len);
-    }
-    #[cfg(not(unix))]
-    let _ = (map, offset, len);
-}
-
 /// "size disagrees with the header" for caches of `frames` × `points` xyz f32.
 pub(crate) fn size_mismatch(actual: u64, expected: u64, points: usize, frames: usize) -> String {
     let what = if actual < expected {

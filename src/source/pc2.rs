@@ -1,37 +1,48 @@
-//! 3ds Max Point Cache 2 (PC2), read in place from a memory map.
+//! 3ds Max Point Cache 2 (PC2), read in place from memory maps.
 //!
 //! Layout, little-endian: 12-byte "POINTCACHE2\0", i32 version (1), i32 points, f32 start frame,
 //! f32 sample rate (frames between samples), i32 samples, then f32 xyz per point per sample.
+//!
+//! The file is mapped a window of a few frames at a time, never whole: a frame buffer keeps its
+//! window mapped, and the window is unmapped when its last buffer is recycled. Resident memory
+//! then stays at the frames in flight however long the cache is (a whole-file map would keep
+//! every page read, and the kernel maps file pages a large folio at a time).
 
 use super::{FrameBuf, FrameSource};
 use crate::error::{Error, Result};
-use std::path::Path;
+use std::fs::File;
+use std::io::Read;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 pub const MAGIC: &[u8; 12] = b"POINTCACHE2\0";
 const HEADER_BYTES: usize = 32;
+/// Windows hold at least one frame and at most about this many bytes.
+const WINDOW_BYTES: usize = 256 * 1024;
 
 pub struct Pc2 {
+    path: PathBuf,
     name: String,
-    map: Arc<memmap2::Mmap>,
+    file: File,
     points: usize,
     numbers: Vec<f64>,
+    frames_per_window: usize,
+    /// (window index, its map): the window frames are being handed out from.
+    window: Option<(usize, Arc<memmap2::Mmap>)>,
     bytes_read: u64,
 }
 
 impl Pc2 {
     pub fn open(path: &Path) -> Result<Pc2> {
-        let name = path.display().to_string();
-        let map = super::map_file(path)?;
-        let header = map.get(..HEADER_BYTES).ok_or_else(|| {
-            Error::file(
+        let mut file = File::open(path).map_err(|e| Error::io(path, &e))?;
+        let size = file.metadata().map_err(|e| Error::io(path, &e))?.len();
+        let mut header = [0u8; HEADER_BYTES];
+        if file.read_exact(&mut header).is_err() {
+            return Err(Error::file(
                 path,
-                format!(
-                    "only {} bytes: too short for a PC2 header (32 bytes)",
-                    map.len()
-                ),
-            )
-        })?;
+                format!("only {size} bytes: too short for a PC2 header (32 bytes)"),
+            ));
+        }
         if &header[..12] != MAGIC {
             return Err(Error::file(
                 path,
@@ -73,25 +84,44 @@ impl Pc2 {
         let (points, samples) = (points as usize, samples as usize);
         let expected = (HEADER_BYTES as u128 + 12 * points as u128 * samples as u128)
             .min(u64::MAX as u128) as u64;
-        if map.len() as u64 != expected {
+        if size != expected {
             return Err(Error::file(
                 path,
-                super::size_mismatch(map.len() as u64, expected, points, samples),
+                super::size_mismatch(size, expected, points, samples),
             ));
         }
-        let numbers = (0..samples)
-            .map(|i| start as f64 + i as f64 * rate as f64)
-            .collect();
-        // Frames are read once, front to back: let the kernel read ahead.
-        #[cfg(unix)]
-        let _ = map.advise(memmap2::Advice::Sequential);
         Ok(Pc2 {
-            name,
-            map: Arc::new(map),
+            path: path.to_path_buf(),
+            name: path.display().to_string(),
+            file,
             points,
-            numbers,
+            numbers: (0..samples)
+                .map(|i| start as f64 + i as f64 * rate as f64)
+                .collect(),
+            frames_per_window: (WINDOW_BYTES / (12 * points)).max(1),
+            window: None,
             bytes_read: HEADER_BYTES as u64,
         })
+    }
+
+    /// Maps window `w` (frames w·k .. w·k + k) and its pages, in one call each.
+    fn map_window(&self, w: usize) -> Result<Arc<memmap2::Mmap>> {
+        let frame_bytes = 12 * self.points;
+        let first = w * self.frames_per_window;
+        let count = self.frames_per_window.min(self.numbers.len() - first);
+        let offset = (HEADER_BYTES + first * frame_bytes) as u64;
+        // SAFETY: a read-only map; a cache rewritten under a running job is outside our control,
+        // as it is for every reader of the file.
+        let map = unsafe {
+            memmap2::MmapOptions::new()
+                .offset(offset)
+                .len(count * frame_bytes)
+                .map(&self.file)
+        }
+        .map_err(|e| Error::io(&self.path, &e))?;
+        #[cfg(target_os = "linux")]
+        let _ = map.advise(memmap2::Advice::PopulateRead);
+        Ok(Arc::new(map))
     }
 }
 
@@ -114,25 +144,23 @@ impl FrameSource for Pc2 {
 
     fn read_frame(&mut self, index: usize, buf: &mut FrameBuf) -> Result<()> {
         let len = 3 * self.points;
-        let offset = HEADER_BYTES + index * 4 * len;
-        if let FrameBuf::Mapped { map, offset, len } = buf {
-            super::release_pages(map, *offset, 4 * *len);
-        }
+        let w = index / self.frames_per_window;
+        let map = match &self.window {
+            Some((current, map)) if *current == w => map.clone(),
+            _ => {
+                let map = self.map_window(w)?;
+                self.window = Some((w, map.clone()));
+                map
+            }
+        };
+        let offset = (index - w * self.frames_per_window) * 4 * len;
         if cfg!(target_endian = "little") {
-            // Map the frame's pages now, in one call, rather than one fault per page later.
-            #[cfg(target_os = "linux")]
-            let _ = self
-                .map
-                .advise_range(memmap2::Advice::PopulateRead, offset, 4 * len);
-            *buf = FrameBuf::Mapped {
-                map: self.map.clone(),
-                offset,
-                len,
-            };
+            // Replacing the buffer drops its old window; the last buffer out unmaps it.
+            *buf = FrameBuf::Mapped { map, offset, len };
         } else {
             let out = buf.owned();
             out.clear();
-            let bytes = &self.map[offset..offset + 4 * len];
+            let bytes = &map[offset..offset + 4 * len];
             out.extend(
                 bytes
                     .chunks_exact(4)
