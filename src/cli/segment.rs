@@ -41,7 +41,7 @@ pub struct Args {
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
-    pub input: super::inputs::InputArgs,
+    pub input: Box<super::inputs::InputArgs>,
     #[command(flatten)]
     pub progress: super::ProgressArgs,
 }

@@ -72,7 +72,7 @@ pub fn detect(head: &[u8], size: u64) -> Option<Format> {
 
 /// Text whose first record is one an OBJ file starts with.
 fn looks_like_obj(head: &[u8]) -> bool {
-    if head.iter().any(|&b| b == 0) {
+    if head.contains(&0) {
         return false;
     }
     let text = String::from_utf8_lossy(head);
@@ -155,6 +155,16 @@ pub fn open_inputs_with(
         Format::Mdd => Box::new(Mdd::open(&inputs[0])?),
         Format::Exr => Box::new(Vat::open(&inputs[0], &opts.vat, vertex_count)?),
     })
+}
+
+/// "size disagrees with the header" for caches of `frames` × `points` xyz f32.
+pub(crate) fn size_mismatch(actual: u64, expected: u64, points: usize, frames: usize) -> String {
+    let what = if actual < expected {
+        "truncated"
+    } else {
+        "longer than its header says"
+    };
+    format!("{what}: {actual} bytes, but the header's {frames} frames of {points} points need {expected}")
 }
 
 #[cfg(test)]

@@ -311,7 +311,7 @@ impl Layout {
         }
         let frames = match pick(int_attr(h, ATTR_FRAMES)?, opts.frames, "--vat-frames", ATTR_FRAMES)? {
             Some(f) => f,
-            None if height % rows == 0 => height / rows,
+            None if height.is_multiple_of(rows) => height / rows,
             None => {
                 return Err(format!(
                     "{height} rows are not a whole number of frames of {rows} rows; give --vat-frames or --vat-rows-per-frame"

@@ -140,7 +140,7 @@ pub fn vat(path: &Path, frames: &[Vec<f32>], layout: &Vat) {
     let mut layer = Layer::new(
         (w, h),
         LayerAttributes::default(),
-        layout.encoding.clone(),
+        layout.encoding,
         AnyChannels::sort(list),
     );
     for (k, v) in &layout.attributes {
