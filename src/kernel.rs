@@ -386,6 +386,8 @@ mod avx512 {
         let sign_mask = _mm512_set1_epi32(i32::MIN);
         let two = _mm512_set1_ps(2.0);
         let zero = _mm512_setzero_ps();
+        let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+        let odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
         let and = |a: __m512, m: __m512i| {
             _mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(a), m))
         };
@@ -400,10 +402,20 @@ mod avx512 {
             let mut nan: __mmask16 = 0;
             for p in frames {
                 let base = p.as_ptr();
+                // x and y of 8 vertices per 64-bit gather, then de-interleaved: a third fewer
+                // loads than gathering x, y and z one float at a time.
                 let gather = |i: __m512i| {
+                    let xy_lo = _mm512_castsi512_ps(_mm512_i32gather_epi64::<4>(
+                        _mm512_castsi512_si256(i),
+                        base as *const i64,
+                    ));
+                    let xy_hi = _mm512_castsi512_ps(_mm512_i32gather_epi64::<4>(
+                        _mm512_extracti64x4_epi64::<1>(i),
+                        base as *const i64,
+                    ));
                     (
-                        _mm512_i32gather_ps::<4>(i, base),
-                        _mm512_i32gather_ps::<4>(i, base.add(1)),
+                        _mm512_permutex2var_ps(xy_lo, even, xy_hi),
+                        _mm512_permutex2var_ps(xy_lo, odd, xy_hi),
                         _mm512_i32gather_ps::<4>(i, base.add(2)),
                     )
                 };
