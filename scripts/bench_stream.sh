@@ -42,7 +42,7 @@ for n in 10 1000 10000; do
     rss=$(for _ in $(seq "$runs"); do
         /usr/bin/time -f "%M" "$bin/rigidseg" segment "$cache" --mesh "$rest" -o "$out/seg-$n" -q 2>&1 >/dev/null | tail -1
     done | median)
-    printf "%8d %12.1f %14d\n" "$n" "$(du -m "$cache" | cut -f1)" "$rss"
+    printf "%8d %12.1f %14d\n" "$n" "$(stat -L -c %s "$cache" | awk '{print $1 / 1e6}')" "$rss"
 done
 
 echo "== throughput: Loop-subdivided cat x 1,000 frames (PC2)"

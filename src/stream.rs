@@ -46,8 +46,9 @@ pub fn accumulate(
             ),
         ));
     }
-    let numbers = source.frame_numbers().to_vec();
-    let chosen = selection.select(source.name(), &numbers)?;
+    let chosen = selection.select(source.name(), source.frame_numbers())?;
+    // Only the chosen frames' numbers are kept (for messages and the report).
+    let frames: Vec<f64> = chosen.iter().map(|&i| source.frame_numbers()[i]).collect();
     let threads = threads.max(1);
     let start = Instant::now();
 
@@ -59,14 +60,14 @@ pub fn accumulate(
     }
 
     let (read_result, accumulators) = std::thread::scope(|scope| {
-        let (chosen, numbers, reader_free_rx) = (&chosen, &numbers, free_rx.clone());
+        let (chosen, frames, reader_free_rx) = (&chosen, &frames, free_rx.clone());
         let reader = scope.spawn(move || -> Result<Box<dyn FrameSource>> {
             let free_rx = reader_free_rx;
             let mut progress = Progress::new(progress, "reading frames", chosen.len());
             for (done, &index) in chosen.iter().enumerate() {
                 let Ok(mut buf) = free_rx.recv() else { break };
                 source.read_frame(index, &mut buf)?;
-                check_finite(source.name(), numbers[index], buf.as_slice())?;
+                check_finite(source.name(), frames[done], buf.as_slice())?;
                 if full_tx.send(buf).is_err() {
                     break;
                 }
@@ -117,7 +118,7 @@ pub fn accumulate(
     let report = StreamReport {
         format: source.format(),
         source: source.name().to_string(),
-        frames: chosen.iter().map(|&i| numbers[i]).collect(),
+        frames,
         bytes_read: source.bytes_read(),
         seconds: start.elapsed().as_secs_f64(),
         notes: source.notes(),
