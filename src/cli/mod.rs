@@ -1,6 +1,9 @@
 //! The `rigidseg` command line: one module per subcommand, each an `Args` and a `run`.
 
 pub mod demo;
+pub mod farm;
+pub mod map;
+pub mod reduce;
 pub mod segment;
 
 use clap::{Parser, Subcommand};
@@ -18,6 +21,12 @@ pub enum Command {
     Segment(segment::Args),
     /// Build an articulated creature in code, segment it and check the parts.
     Demo(demo::Args),
+    /// Accumulate one frame chunk of a cache into a farm partial.
+    Map(map::Args),
+    /// Check and merge farm partials, then segment: the same labels as one `segment`.
+    Reduce(reduce::Args),
+    /// Write a ready map/reduce job for a farm engine (openjd, slurm, opencue, deadline).
+    Farm(farm::Args),
 }
 
 /// Runs the parsed command line.
@@ -25,6 +34,9 @@ pub fn run(cli: Cli) -> crate::Result<()> {
     match cli.command {
         Command::Segment(a) => segment::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Map(a) => map::run(a),
+        Command::Reduce(a) => reduce::run(a),
+        Command::Farm(a) => farm::run(a),
     }
 }
 

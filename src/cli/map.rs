@@ -1,0 +1,74 @@
+//! `rigidseg map`: accumulate one frame chunk of a cache into a farm partial.
+
+use crate::error::{Error, Result};
+use crate::farm::mapreduce;
+use crate::pipeline;
+use crate::progress::ProgressMode;
+use crate::source::FrameSelection;
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The animation cache, or pose OBJ files (numbered as frames 1..k).
+    #[arg(required = true, value_name = "CACHE")]
+    pub inputs: Vec<PathBuf>,
+    /// Mesh giving the connectivity (the same for every chunk of the job).
+    #[arg(long)]
+    pub mesh: PathBuf,
+    /// Frames START-END of this chunk (inclusive, in the cache's numbering; default: all).
+    #[arg(long)]
+    pub frames: Option<String>,
+    /// Clip --frames to this range: the whole job's frames, for engines whose last chunk runs past them.
+    #[arg(long, value_name = "START-END")]
+    pub within: Option<String>,
+    /// The partial to write (written to a temporary name, then renamed).
+    #[arg(short, long, value_name = "PART")]
+    pub output: PathBuf,
+    /// Accumulator threads (default: all cores). The partial does not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub progress: super::ProgressArgs,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    if args.threads == Some(0) {
+        return Err(Error::msg("--threads 0: need at least one thread"));
+    }
+    let range = args
+        .frames
+        .as_deref()
+        .map(FrameSelection::parse_range)
+        .transpose()?;
+    let within = args
+        .within
+        .as_deref()
+        .map(FrameSelection::parse_range)
+        .transpose()?;
+    let mesh = crate::obj::read_mesh(&args.mesh)?;
+    let prepared = pipeline::prepare(&mesh);
+    let threads = args.threads.unwrap_or_else(pipeline::default_threads);
+    let progress = ProgressMode::detect(args.progress.quiet);
+    let partial = mapreduce::map(
+        &mesh,
+        &prepared,
+        &args.inputs,
+        range,
+        within,
+        threads,
+        progress,
+    )?;
+    partial.write(&args.output)?;
+    if !args.progress.quiet {
+        println!(
+            "rigidseg map: frames {}-{} ({} frames) of {}: {} arcs; wrote {}",
+            partial.first_frame(),
+            partial.last_frame(),
+            partial.frames.len(),
+            partial.source_name,
+            partial.arc_count,
+            args.output.display()
+        );
+    }
+    Ok(())
+}

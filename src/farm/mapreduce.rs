@@ -1,0 +1,326 @@
+//! `map`: one frame chunk → a partial. `reduce`: checked partials → the same segmentation as
+//! one `segment` over all their frames.
+
+use super::coverage::{coverage, format_spans, Coverage, Span};
+use crate::accumulate::Accumulator;
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use crate::partial::{Partial, PARTIAL_EXTENSION};
+use crate::pipeline::{self, Prepared, SegmentOptions, SegmentRun};
+use crate::progress::ProgressMode;
+use crate::source::{self, FrameSelection, FrameSource};
+use crate::state::State;
+use crate::stream::{self, StreamReport};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Opens CACHE for `map`: an OBJ pose list (frames 1..k) or one cache file.
+pub fn open_cache(inputs: &[PathBuf], vertex_count: usize) -> Result<Box<dyn FrameSource>> {
+    source::open_inputs(inputs, vertex_count)
+}
+
+/// Accumulates the cache frames in `range` (clipped to `within`, when given) into a partial.
+pub fn map(
+    mesh: &Mesh,
+    prepared: &Prepared,
+    inputs: &[PathBuf],
+    range: Option<Span>,
+    within: Option<Span>,
+    threads: usize,
+    progress: ProgressMode,
+) -> Result<Partial> {
+    let source = open_cache(inputs, mesh.vertex_count())?;
+    let range = match (range, within) {
+        (Some((a, b)), Some((lo, hi))) => {
+            let clipped = (a.max(lo), b.min(hi));
+            if clipped.0 > clipped.1 {
+                return Err(Error::msg(format!(
+                    "--frames {a}-{b} lies outside --within {lo}-{hi}"
+                )));
+            }
+            Some(clipped)
+        }
+        (None, w) => w,
+        (r, None) => r,
+    };
+    let numbers = source.frame_numbers().to_vec();
+    if numbers
+        .windows(2)
+        .any(|w| w[0].partial_cmp(&w[1]) != Some(std::cmp::Ordering::Less))
+    {
+        return Err(Error::file(
+            source.name(),
+            "frame numbers are not ascending; a farm partial needs them in order",
+        ));
+    }
+    let selection = FrameSelection { range, step: 1 };
+    let chosen = selection.select(source.name(), &numbers)?;
+    let (first, last) = (chosen[0], chosen[chosen.len() - 1]);
+    let before = if first > 0 {
+        numbers[first - 1]
+    } else {
+        f64::NEG_INFINITY
+    };
+    let after = numbers.get(last + 1).copied().unwrap_or(f64::INFINITY);
+    let mut source_size = 0u64;
+    for p in inputs {
+        source_size += std::fs::metadata(p).map_err(|e| Error::io(p, &e))?.len();
+    }
+    let (acc, report) = stream::accumulate(&prepared.table, source, &selection, threads, progress)?;
+    let header = Partial {
+        topology_hash: mesh.topology_hash(),
+        vertex_count: mesh.vertex_count() as u64,
+        face_count: mesh.face_count() as u64,
+        arc_count: prepared.table.arc_count() as u64,
+        frames: report.frames,
+        before,
+        after,
+        source_size,
+        source_format: report.format.to_string(),
+        source_name: report.source,
+        min: Vec::new(),
+        max: Vec::new(),
+        degenerate: Vec::new(),
+    };
+    Ok(Partial::from_accumulator(&acc, header))
+}
+
+/// The partial files named by `paths`: files as given, directories as their `*.rsp` files
+/// (hidden ones, such as an interrupted map's temporary file, skipped), sorted by name.
+pub fn partial_paths(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| Error::io(p, &e))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.extension().is_some_and(|x| x == PARTIAL_EXTENSION))
+                .filter(|f| {
+                    f.file_name()
+                        .is_some_and(|n| !n.to_string_lossy().starts_with('.'))
+                })
+                .collect();
+            found.sort();
+            out.extend(found);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
+
+#[derive(Debug, Clone)]
+pub struct ReduceOptions {
+    pub segment: SegmentOptions,
+    /// The frames the job was meant to cover; frames of it no partial read are gaps.
+    pub expected: Option<Span>,
+    pub allow_gaps: bool,
+}
+
+/// The result of a reduce: the segmentation, the coverage and what to tell the user.
+pub struct Reduced {
+    pub run: SegmentRun,
+    pub coverage: Coverage,
+    pub partials: Vec<(PathBuf, Partial)>,
+    pub notes: Vec<String>,
+}
+
+/// Checks every partial against `mesh` and the others, refuses gaps (unless allowed), folds the
+/// extremes and segments. Labels, t1 and t2 equal one `segment` over the same frames.
+pub fn reduce(
+    mesh: &Mesh,
+    prepared: &Prepared,
+    paths: &[PathBuf],
+    opts: &ReduceOptions,
+) -> Result<Reduced> {
+    let start = Instant::now();
+    let paths = partial_paths(paths)?;
+    if paths.is_empty() {
+        let missing = opts
+            .expected
+            .map(|r| format!("; frames {} are missing", format_spans(&[r])))
+            .unwrap_or_default();
+        return Err(Error::msg(format!(
+            "no partials given (directories hold no .{PARTIAL_EXTENSION} files){missing}"
+        )));
+    }
+    let hash = mesh.topology_hash();
+    let mut partials = Vec::with_capacity(paths.len());
+    let mut bytes_read = 0u64;
+    for path in paths {
+        let p = Partial::load(&path)?;
+        bytes_read += std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        check_matches(&path, &p, mesh, prepared, hash)?;
+        if let Some((a, b)) = opts.expected {
+            if p.first_frame() < a || p.last_frame() > b {
+                return Err(Error::file(
+                    &path,
+                    format!(
+                        "holds frames {}-{}, outside --frames {a}-{b}",
+                        p.first_frame(),
+                        p.last_frame()
+                    ),
+                ));
+            }
+        }
+        partials.push((path, p));
+    }
+    let refs: Vec<&Partial> = partials.iter().map(|(_, p)| p).collect();
+    let cov = coverage(&refs, opts.expected);
+    let mut notes = vec![format!(
+        "{} partials cover frames {} ({} frames)",
+        partials.len(),
+        format_spans(&cov.covered),
+        cov.frames.len()
+    )];
+    if !cov.gaps.is_empty() {
+        let list = format_spans(&cov.gaps);
+        if !opts.allow_gaps {
+            return Err(Error::msg(format!(
+                "frames {list} are missing: no partial holds them (re-run those chunks, or pass --allow-gaps to segment without them)"
+            )));
+        }
+        notes.push(format!(
+            "frames {list} are missing; segmenting without them (--allow-gaps)"
+        ));
+    }
+    if !cov.overlaps.is_empty() {
+        notes.push(format!(
+            "frames {} were read by more than one partial; min/max is idempotent, so each counts once",
+            format_spans(&cov.overlaps)
+        ));
+    }
+
+    let mut acc = Accumulator::new(&prepared.table);
+    for (_, p) in &partials {
+        for (a, &b) in acc.min.iter_mut().zip(&p.min) {
+            *a = a.min(b);
+        }
+        for (a, &b) in acc.max.iter_mut().zip(&p.max) {
+            *a = a.max(b);
+        }
+        for (a, &b) in acc.degenerate.iter_mut().zip(&p.degenerate) {
+            *a |= b;
+        }
+    }
+    acc.frames = cov.frames.len() as u64;
+    let names: Vec<&str> = dedup(partials.iter().map(|(_, p)| p.source_name.as_str()));
+    let report = StreamReport {
+        format: "partials",
+        source: if names.len() == 1 {
+            names[0].to_string()
+        } else {
+            format!("{} sources", names.len())
+        },
+        frames: cov.frames.clone(),
+        bytes_read,
+        seconds: start.elapsed().as_secs_f64(),
+        notes: notes.clone(),
+    };
+    let mut run = pipeline::segment_accumulated(mesh, prepared, &acc, report, &opts.segment)?;
+    run.seconds.insert(0, ("topology", prepared.seconds));
+    run.seconds
+        .push(("total", start.elapsed().as_secs_f64() + prepared.seconds));
+    Ok(Reduced {
+        run,
+        coverage: cov,
+        partials,
+        notes,
+    })
+}
+
+fn check_matches(
+    path: &Path,
+    p: &Partial,
+    mesh: &Mesh,
+    prepared: &Prepared,
+    hash: u64,
+) -> Result<()> {
+    if p.topology_hash != hash {
+        return Err(Error::file(
+            path,
+            format!(
+                "partial is for another mesh (topology hash {:016x}, {} vertices, {} faces; the --mesh has {:016x}, {} vertices, {} faces)",
+                p.topology_hash,
+                p.vertex_count,
+                p.face_count,
+                hash,
+                mesh.vertex_count(),
+                mesh.face_count()
+            ),
+        ));
+    }
+    let counts = (
+        p.vertex_count as usize,
+        p.face_count as usize,
+        p.arc_count as usize,
+    );
+    if counts
+        != (
+            mesh.vertex_count(),
+            mesh.face_count(),
+            prepared.table.arc_count(),
+        )
+    {
+        return Err(Error::file(
+            path,
+            "partial's vertex, face or arc count does not match the --mesh",
+        ));
+    }
+    Ok(())
+}
+
+fn dedup<'a>(items: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
+    let mut out: Vec<&str> = Vec::new();
+    for s in items {
+        if !out.contains(&s) {
+            out.push(s);
+        }
+    }
+    out
+}
+
+impl Reduced {
+    /// The segment report, marked as coming from a reduce, with the coverage.
+    pub fn report(&self) -> Value {
+        let mut report = self.run.report();
+        let spans = |s: &[Span]| s.iter().map(|&(a, b)| json!([a, b])).collect::<Vec<_>>();
+        report["labels_from"] = json!("reduce");
+        report["farm"] = json!({
+            "partials": self.partials.iter().map(|(path, p)| json!({
+                "file": path.display().to_string(),
+                "first": p.first_frame(),
+                "last": p.last_frame(),
+                "frames": p.frames.len(),
+                "source": p.source_name,
+                "format": p.source_format,
+            })).collect::<Vec<_>>(),
+            "covered": spans(&self.coverage.covered),
+            "gaps": spans(&self.coverage.gaps),
+            "overlaps": spans(&self.coverage.overlaps),
+        });
+        report
+    }
+
+    /// Writes the same files as `segment` (labels, state, report) atomically into `outdir`.
+    pub fn write(&self, outdir: &Path, mesh: &Mesh) -> Result<()> {
+        let run = &self.run;
+        let state = State {
+            vertex_count: mesh.vertex_count(),
+            face_starts: mesh.face_starts.clone(),
+            face_vertices: mesh.face_vertices.clone(),
+            arc_count: run.arc_count,
+            dual_mean: run.weights.iter().map(|&w| w as f64).sum::<f64>()
+                / run.weights.len().max(1) as f64,
+            segmentation: run.segmentation.clone(),
+        };
+        pipeline::write_labels(
+            outdir,
+            &self.report(),
+            &run.segmentation.face_labels,
+            &run.vertex_labels,
+            Some(&state),
+        )
+    }
+}

@@ -1,0 +1,248 @@
+//! Farm scale: frame-chunked `map` and `reduce`, and writers of ready jobs for farm engines.
+//!
+//! Every engine runs the same two commands: `rigidseg map` once per chunk, writing
+//! `JOBDIR/partials/chunk-<first>.rsp`, then one `rigidseg reduce JOBDIR/partials --frames A-B`
+//! into `JOBDIR/result` once every map task has succeeded.
+
+pub mod coverage;
+pub mod deadline;
+pub mod mapreduce;
+pub mod opencue;
+pub mod openjd;
+pub mod slurm;
+
+use crate::error::{Error, Result};
+use crate::output::AtomicFiles;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Engine {
+    /// Open Job Description template (AWS Deadline Cloud; runs locally with `openjd run`).
+    Openjd,
+    /// Slurm batch scripts: an array job and a reduce job with an afterok dependency.
+    Slurm,
+    /// OpenCue job spec (cjsl XML): a map layer and a reduce layer depending on it.
+    Opencue,
+    /// Deadline 10 job-info and plugin-info files for the map and the reduce job.
+    Deadline,
+}
+
+/// Everything a job needs; paths are absolute so tasks run from any directory.
+#[derive(Debug, Clone)]
+pub struct JobSpec {
+    pub name: String,
+    pub rigidseg: PathBuf,
+    pub cache: Vec<PathBuf>,
+    pub mesh: PathBuf,
+    pub frames: (i64, i64),
+    pub chunk: u64,
+    pub jobdir: PathBuf,
+    pub threads: Option<usize>,
+    /// OpenCue show, shot and user.
+    pub show: String,
+    pub shot: String,
+    pub user: String,
+}
+
+/// One file of a job, relative to the job directory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobFile {
+    pub name: &'static str,
+    pub text: String,
+    pub executable: bool,
+}
+
+impl JobSpec {
+    /// The inclusive frame ranges of the chunks, in order; the last may be shorter.
+    pub fn chunks(&self) -> Vec<(i64, i64)> {
+        let (a, b) = self.frames;
+        let step = self.chunk as i64;
+        (0..)
+            .map(|i| a + i * step)
+            .take_while(|&s| s <= b)
+            .map(|s| (s, (s + step - 1).min(b)))
+            .collect()
+    }
+
+    pub fn partials_dir(&self) -> PathBuf {
+        self.jobdir.join("partials")
+    }
+
+    pub fn result_dir(&self) -> PathBuf {
+        self.jobdir.join("result")
+    }
+
+    pub fn logs_dir(&self) -> PathBuf {
+        self.jobdir.join("logs")
+    }
+
+    /// Arguments of one map task, with `start` and `end` as the engine spells its chunk's frames.
+    pub fn map_args(&self, start: &str, end: &str, within: bool) -> Vec<String> {
+        let mut args = vec!["map".to_string()];
+        args.extend(self.cache.iter().map(|p| p.display().to_string()));
+        args.extend([
+            "--mesh".into(),
+            self.mesh.display().to_string(),
+            "--frames".into(),
+            format!("{start}-{end}"),
+        ]);
+        if within {
+            args.extend(["--within".into(), self.frame_range()]);
+        }
+        if let Some(t) = self.threads {
+            args.extend(["--threads".into(), t.to_string()]);
+        }
+        let part = self.partials_dir().join(format!("chunk-{start}.rsp"));
+        args.extend(["-o".into(), part.display().to_string(), "--quiet".into()]);
+        args
+    }
+
+    pub fn reduce_args(&self) -> Vec<String> {
+        vec![
+            "reduce".into(),
+            self.partials_dir().display().to_string(),
+            "--mesh".into(),
+            self.mesh.display().to_string(),
+            "--frames".into(),
+            self.frame_range(),
+            "-o".into(),
+            self.result_dir().display().to_string(),
+        ]
+    }
+
+    pub fn frame_range(&self) -> String {
+        format!("{}-{}", self.frames.0, self.frames.1)
+    }
+
+    /// Checks what every engine needs: a non-empty range, a chunk of at least one frame.
+    pub fn validate(&self) -> Result<()> {
+        if self.frames.0 > self.frames.1 {
+            return Err(Error::msg(format!(
+                "--frames {}: the first frame is after the last",
+                self.frame_range()
+            )));
+        }
+        if self.chunk == 0 {
+            return Err(Error::msg("--chunk 0: a chunk needs at least one frame"));
+        }
+        if self.cache.is_empty() {
+            return Err(Error::msg(
+                "--cache: give the cache (or the pose OBJ files)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The files of the job for `engine`.
+pub fn job_files(engine: Engine, spec: &JobSpec) -> Result<Vec<JobFile>> {
+    spec.validate()?;
+    Ok(match engine {
+        Engine::Openjd => openjd::files(spec),
+        Engine::Slurm => slurm::files(spec),
+        Engine::Opencue => opencue::files(spec),
+        Engine::Deadline => deadline::files(spec),
+    })
+}
+
+/// Writes the job into its directory (atomically) and makes the directories its tasks write to.
+pub fn write_job(engine: Engine, spec: &JobSpec) -> Result<Vec<PathBuf>> {
+    let files = job_files(engine, spec)?;
+    for dir in [spec.partials_dir(), spec.logs_dir()] {
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, &e))?;
+    }
+    let mut out = AtomicFiles::new(&spec.jobdir)?;
+    for f in &files {
+        out.add(f.name, f.text.as_bytes())?;
+    }
+    out.commit()?;
+    let mut written = Vec::new();
+    for f in &files {
+        let path = spec.jobdir.join(f.name);
+        if f.executable {
+            make_executable(&path)?;
+        }
+        written.push(path);
+    }
+    Ok(written)
+}
+
+#[cfg(unix)]
+fn make_executable(path: &Path) -> Result<()> {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755))
+        .map_err(|e| Error::io(path, &e))
+}
+
+#[cfg(not(unix))]
+fn make_executable(_path: &Path) -> Result<()> {
+    Ok(())
+}
+
+/// A word for a POSIX shell: as is when it is plainly safe, else single-quoted.
+pub fn sh_quote(word: &str) -> String {
+    let safe = |c: char| c.is_ascii_alphanumeric() || "_./:=@%+-,".contains(c);
+    if !word.is_empty() && word.chars().all(safe) {
+        word.to_string()
+    } else {
+        format!("'{}'", word.replace('\'', r"'\''"))
+    }
+}
+
+pub fn sh_join(words: &[String]) -> String {
+    words
+        .iter()
+        .map(|w| sh_quote(w))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub fn spec() -> JobSpec {
+        JobSpec {
+            name: "rigidseg-cat".into(),
+            rigidseg: "/opt/rigidseg/bin/rigidseg".into(),
+            cache: vec!["/shots/cat/cat walk.pc2".into()],
+            mesh: "/shots/cat/cat-reference.obj".into(),
+            frames: (1, 100),
+            chunk: 30,
+            jobdir: "/farm/jobs/cat".into(),
+            threads: None,
+            show: "testing".into(),
+            shot: "default".into(),
+            user: "render".into(),
+        }
+    }
+
+    #[test]
+    fn chunks_cover_the_range_once() {
+        assert_eq!(
+            spec().chunks(),
+            vec![(1, 30), (31, 60), (61, 90), (91, 100)]
+        );
+        let s = JobSpec {
+            frames: (-5, -5),
+            chunk: 10,
+            ..spec()
+        };
+        assert_eq!(s.chunks(), vec![(-5, -5)]);
+        assert!(JobSpec { chunk: 0, ..spec() }.validate().is_err());
+        assert!(JobSpec {
+            frames: (5, 4),
+            ..spec()
+        }
+        .validate()
+        .is_err());
+    }
+
+    #[test]
+    fn shell_quoting() {
+        assert_eq!(sh_quote("/a/b-c.obj"), "/a/b-c.obj");
+        assert_eq!(sh_quote("cat walk.pc2"), "'cat walk.pc2'");
+        assert_eq!(sh_quote("it's"), r"'it'\''s'");
+        assert_eq!(sh_quote(""), "''");
+    }
+}
