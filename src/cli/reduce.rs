@@ -71,9 +71,11 @@ pub fn run(args: Args) -> Result<()> {
     let reduced = mapreduce::reduce(&mesh, &prepared, &args.partials, &opts)?;
     reduced.write(&args.output, &mesh)?;
     if args.json {
+        let mut report = reduced.run.report();
+        report["coverage"] = reduced.coverage_json();
         println!(
             "{}",
-            serde_json::to_string_pretty(&reduced.report()).unwrap_or_default()
+            serde_json::to_string_pretty(&report).unwrap_or_default()
         );
         return Ok(());
     }

@@ -5,15 +5,18 @@ use super::coverage::{coverage, format_spans, Coverage, Span};
 use crate::accumulate::Accumulator;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
+use crate::output::AtomicFiles;
 use crate::partial::{Partial, PARTIAL_EXTENSION};
 use crate::pipeline::{self, Prepared, SegmentOptions, SegmentRun};
 use crate::progress::ProgressMode;
 use crate::source::{self, FrameSelection, FrameSource};
-use crate::state::State;
 use crate::stream::{self, StreamReport};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Written by `reduce` beside the labels.
+pub const COVERAGE_FILE: &str = "coverage.json";
 
 /// Opens CACHE for `map`: an OBJ pose list (frames 1..k) or one cache file.
 pub fn open_cache(inputs: &[PathBuf], vertex_count: usize) -> Result<Box<dyn FrameSource>> {
@@ -31,7 +34,24 @@ pub fn map(
     progress: ProgressMode,
 ) -> Result<Partial> {
     let source = open_cache(inputs, mesh.vertex_count())?;
-    let range = match (range, within) {
+    let mut source_size = 0u64;
+    for p in inputs {
+        source_size += std::fs::metadata(p).map_err(|e| Error::io(p, &e))?.len();
+    }
+    let range = clip(range, within)?;
+    map_source(
+        mesh,
+        prepared,
+        source,
+        source_size,
+        range,
+        threads,
+        progress,
+    )
+}
+
+fn clip(range: Option<Span>, within: Option<Span>) -> Result<Option<Span>> {
+    Ok(match (range, within) {
         (Some((a, b)), Some((lo, hi))) => {
             let clipped = (a.max(lo), b.min(hi));
             if clipped.0 > clipped.1 {
@@ -43,7 +63,19 @@ pub fn map(
         }
         (None, w) => w,
         (r, None) => r,
-    };
+    })
+}
+
+/// [`map`] over an open frame source of `source_size` bytes.
+pub fn map_source(
+    mesh: &Mesh,
+    prepared: &Prepared,
+    source: Box<dyn FrameSource>,
+    source_size: u64,
+    range: Option<Span>,
+    threads: usize,
+    progress: ProgressMode,
+) -> Result<Partial> {
     let numbers = source.frame_numbers().to_vec();
     if numbers
         .windows(2)
@@ -63,10 +95,6 @@ pub fn map(
         f64::NEG_INFINITY
     };
     let after = numbers.get(last + 1).copied().unwrap_or(f64::INFINITY);
-    let mut source_size = 0u64;
-    for p in inputs {
-        source_size += std::fs::metadata(p).map_err(|e| Error::io(p, &e))?.len();
-    }
     let (acc, report) = stream::accumulate(&prepared.table, source, &selection, threads, progress)?;
     let header = Partial {
         topology_hash: mesh.topology_hash(),
@@ -282,12 +310,10 @@ fn dedup<'a>(items: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
 }
 
 impl Reduced {
-    /// The segment report, marked as coming from a reduce, with the coverage.
-    pub fn report(&self) -> Value {
-        let mut report = self.run.report();
+    /// What `coverage.json` holds: every partial and the runs covered, missing and repeated.
+    pub fn coverage_json(&self) -> Value {
         let spans = |s: &[Span]| s.iter().map(|&(a, b)| json!([a, b])).collect::<Vec<_>>();
-        report["labels_from"] = json!("reduce");
-        report["farm"] = json!({
+        json!({
             "partials": self.partials.iter().map(|(path, p)| json!({
                 "file": path.display().to_string(),
                 "first": p.first_frame(),
@@ -296,31 +322,22 @@ impl Reduced {
                 "source": p.source_name,
                 "format": p.source_format,
             })).collect::<Vec<_>>(),
+            "frames": self.coverage.frames.len(),
             "covered": spans(&self.coverage.covered),
             "gaps": spans(&self.coverage.gaps),
             "overlaps": spans(&self.coverage.overlaps),
-        });
-        report
+        })
     }
 
-    /// Writes the same files as `segment` (labels, state, report) atomically into `outdir`.
+    /// Writes the same files as `segment` (labels, state, report.json, whose source notes
+    /// carry the coverage) plus `coverage.json`, each to a temporary name and renamed.
     pub fn write(&self, outdir: &Path, mesh: &Mesh) -> Result<()> {
-        let run = &self.run;
-        let state = State {
-            vertex_count: mesh.vertex_count(),
-            face_starts: mesh.face_starts.clone(),
-            face_vertices: mesh.face_vertices.clone(),
-            arc_count: run.arc_count,
-            dual_mean: run.weights.iter().map(|&w| w as f64).sum::<f64>()
-                / run.weights.len().max(1) as f64,
-            segmentation: run.segmentation.clone(),
-        };
-        pipeline::write_labels(
-            outdir,
-            &self.report(),
-            &run.segmentation.face_labels,
-            &run.vertex_labels,
-            Some(&state),
-        )
+        let mut text = serde_json::to_string_pretty(&self.coverage_json())
+            .map_err(|e| Error::msg(e.to_string()))?;
+        text.push('\n');
+        let mut extra = AtomicFiles::new(outdir)?;
+        extra.add(COVERAGE_FILE, text.as_bytes())?;
+        self.run.write(outdir, mesh)?;
+        extra.commit()
     }
 }
