@@ -1,0 +1,386 @@
+//! The farm commands end to end: map + reduce against segment, faults, and job files.
+
+mod common;
+
+use common::rigidseg;
+use rigidseg::farm::{self, Engine, JobSpec};
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+struct Poses {
+    _dir: tempfile::TempDir,
+    root: PathBuf,
+    poses: Vec<String>,
+    mesh: String,
+}
+
+/// A three-link chain over `frames` frames as OBJ files, plus its rest mesh.
+fn poses(frames: usize) -> Poses {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let anim = common::chain(3);
+    let root = dir.path().to_path_buf();
+    let poses_dir = root.join("poses");
+    std::fs::create_dir(&poses_dir).expect("mkdir");
+    let paths = common::write_poses(&poses_dir, &anim, &common::frames(&anim, frames));
+    let mesh = root.join("rest.obj");
+    std::fs::write(&mesh, anim.obj_text(&anim.mesh.positions)).expect("write rest");
+    Poses {
+        root,
+        poses: paths.iter().map(|p| s(p)).collect(),
+        mesh: s(&mesh),
+        _dir: dir,
+    }
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn run_ok(args: &[&str]) -> String {
+    let out = rigidseg(args);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "rigidseg {args:?} failed: {err}");
+    err
+}
+
+fn run_err(args: &[&str]) -> String {
+    let out = rigidseg(args);
+    assert!(!out.status.success(), "rigidseg {args:?} should fail");
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(err.trim().lines().count(), 1, "one line of error: {err}");
+    err
+}
+
+fn map(p: &Poses, frames: &str, out: &Path, extra: &[&str]) {
+    let mut args = vec!["map"];
+    args.extend(p.poses.iter().map(String::as_str));
+    let out = s(out);
+    args.extend(["--mesh", &p.mesh, "--frames", frames, "-o", &out, "-q"]);
+    args.extend(extra);
+    run_ok(&args);
+}
+
+fn report(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("report.json")).expect("report")).expect("json")
+}
+
+#[test]
+fn map_then_reduce_equals_segment() {
+    let p = poses(16);
+    let seg = p.root.join("seg");
+    let mut args = vec!["segment"];
+    args.extend(p.poses.iter().map(String::as_str));
+    let seg_s = s(&seg);
+    args.extend(["--mesh", &p.mesh, "-o", &seg_s, "-q"]);
+    run_ok(&args);
+    let parts = p.root.join("parts");
+    map(&p, "9-16", &parts.join("b.rsp"), &["--threads", "1"]);
+    map(&p, "1-10", &parts.join("a.rsp"), &[]);
+    let red = p.root.join("red");
+    let err = run_ok(&[
+        "reduce",
+        &s(&parts),
+        "--mesh",
+        &p.mesh,
+        "--frames",
+        "1-16",
+        "-o",
+        &s(&red),
+        "-q",
+    ]);
+    assert!(
+        err.contains("frames 9-10 were read by more than one partial"),
+        "overlap reported: {err}"
+    );
+    for f in ["face_labels.npy", "vertex_labels.npy"] {
+        assert_eq!(
+            std::fs::read(seg.join(f)).unwrap(),
+            std::fs::read(red.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let (a, b) = (report(&seg), report(&red));
+    for k in ["t1", "t2", "d1", "d2", "poses", "segment_sizes"] {
+        assert_eq!(a[k], b[k], "{k}");
+    }
+    let cov: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(red.join("coverage.json")).unwrap()).unwrap();
+    assert_eq!(cov["covered"], serde_json::json!([[1.0, 16.0]]));
+    assert_eq!(cov["overlaps"], serde_json::json!([[9.0, 10.0]]));
+    assert_eq!(cov["partials"].as_array().map(Vec::len), Some(2));
+}
+
+#[test]
+fn rerunning_a_map_writes_identical_bytes() {
+    let p = poses(8);
+    let (a, b) = (p.root.join("a.rsp"), p.root.join("b.rsp"));
+    map(&p, "2-7", &a, &["--threads", "1"]);
+    map(&p, "2-7", &b, &["--threads", "3"]);
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    let within = p.root.join("w.rsp");
+    map(&p, "2-20", &within, &["--within", "1-7"]);
+    assert_eq!(
+        std::fs::read(&a).unwrap(),
+        std::fs::read(&within).unwrap(),
+        "--within clips the chunk"
+    );
+}
+
+#[test]
+fn a_map_killed_before_its_rename_leaves_no_partial() {
+    let p = poses(6);
+    let parts = p.root.join("parts");
+    map(&p, "1-3", &parts.join("chunk-1.rsp"), &[]);
+    let target = parts.join("chunk-4.rsp");
+    let mut args: Vec<String> = vec!["map".into()];
+    args.extend(p.poses.iter().cloned());
+    args.extend([
+        "--mesh".into(),
+        p.mesh.clone(),
+        "--frames".into(),
+        "4-6".into(),
+        "-o".into(),
+        s(&target),
+        "-q".into(),
+    ]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+        .args(&args)
+        .env("RIGIDSEG_FAILPOINT", "partial-before-rename")
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn map");
+    let mut line = String::new();
+    BufReader::new(child.stderr.take().expect("stderr"))
+        .read_line(&mut line)
+        .expect("read stderr");
+    assert!(
+        line.contains("failpoint partial-before-rename"),
+        "map reached the failpoint: {line}"
+    );
+    let temps: Vec<_> = std::fs::read_dir(&parts)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name())
+        .collect();
+    assert_eq!(temps.len(), 2, "the temporary file is written: {temps:?}");
+    child.kill().expect("kill map");
+    child.wait().expect("reap map");
+    assert!(!target.exists(), "no partial under the final name");
+    let err = run_err(&[
+        "reduce",
+        &s(&parts),
+        "--mesh",
+        &p.mesh,
+        "--frames",
+        "1-6",
+        "-o",
+        &s(&p.root.join("out")),
+    ]);
+    assert!(err.contains("frames 4-6 are missing"), "{err}");
+    assert!(!p.root.join("out").exists(), "no output on error");
+}
+
+#[test]
+fn damaged_partials_and_other_meshes_are_refused_naming_the_file() {
+    let p = poses(6);
+    let parts = p.root.join("parts");
+    map(&p, "1-3", &parts.join("a.rsp"), &[]);
+    map(&p, "4-6", &parts.join("b.rsp"), &[]);
+    let good = std::fs::read(parts.join("b.rsp")).unwrap();
+    let out = s(&p.root.join("out"));
+    let reduce = |paths: &[&Path]| {
+        let mut args = vec!["reduce".to_string()];
+        args.extend(paths.iter().map(|p| s(p)));
+        args.extend(["--mesh".into(), p.mesh.clone(), "-o".into(), out.clone()]);
+        run_err(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let b = parts.join("b.rsp");
+    let mut flipped = good.clone();
+    flipped[good.len() / 2] ^= 0x40;
+    std::fs::write(&b, &flipped).unwrap();
+    let err = reduce(&[&parts]);
+    assert!(
+        err.contains("b.rsp: damaged partial (checksum mismatch)"),
+        "{err}"
+    );
+    std::fs::write(&b, &good[..good.len() - 100]).unwrap();
+    let err = reduce(&[&parts]);
+    assert!(
+        err.contains(&format!(
+            "b.rsp: truncated partial ({} of {} bytes)",
+            good.len() - 100,
+            good.len()
+        )),
+        "{err}"
+    );
+    std::fs::write(&b, b"not a partial at all").unwrap();
+    assert!(reduce(&[&b]).contains("b.rsp: not a rigidseg partial (bad magic)"));
+    let mut future = good.clone();
+    future[8] = 9;
+    std::fs::write(&b, &future).unwrap();
+    assert!(reduce(&[&b]).contains("b.rsp: partial format version 9"));
+    std::fs::write(&b, &good).unwrap();
+
+    // A partial mapped against another mesh (a two-link chain).
+    let other = common::chain(2);
+    let other_mesh = p.root.join("other.obj");
+    std::fs::write(&other_mesh, other.obj_text(&other.mesh.positions)).unwrap();
+    let other_pose = p.root.join("other-pose.obj");
+    std::fs::write(&other_pose, other.obj_text(&other.frame(3))).unwrap();
+    let odd = parts.join("odd.rsp");
+    run_ok(&[
+        "map",
+        &s(&other_pose),
+        "--mesh",
+        &s(&other_mesh),
+        "-o",
+        &s(&odd),
+        "-q",
+    ]);
+    let err = reduce(&[&parts.join("a.rsp"), &odd, &b]);
+    assert!(
+        err.contains("odd.rsp: partial is for another mesh"),
+        "{err}"
+    );
+    assert!(!p.root.join("out").exists(), "no output after any refusal");
+}
+
+#[test]
+fn missing_chunks_are_listed_and_allow_gaps_proceeds() {
+    let p = poses(12);
+    let parts = p.root.join("parts");
+    map(&p, "1-3", &parts.join("a.rsp"), &[]);
+    map(&p, "7-9", &parts.join("c.rsp"), &[]);
+    let out = p.root.join("out");
+    let err = run_err(&[
+        "reduce",
+        &s(&parts),
+        "--mesh",
+        &p.mesh,
+        "--frames",
+        "1-12",
+        "-o",
+        &s(&out),
+    ]);
+    assert!(err.contains("frames 4-6, 10-12 are missing"), "{err}");
+    let err = run_ok(&[
+        "reduce",
+        &s(&parts),
+        "--mesh",
+        &p.mesh,
+        "--frames",
+        "1-12",
+        "-o",
+        &s(&out),
+        "--allow-gaps",
+        "-q",
+    ]);
+    assert!(
+        err.contains("frames 4-6, 10-12 are missing; segmenting without them"),
+        "{err}"
+    );
+    assert_eq!(report(&out)["poses"], 6);
+}
+
+fn golden_spec() -> JobSpec {
+    JobSpec {
+        name: "rigidseg-cat".into(),
+        rigidseg: "/opt/rigidseg/bin/rigidseg".into(),
+        cache: vec!["/shots/cat/cat walk.pc2".into()],
+        mesh: "/shots/cat/cat-reference.obj".into(),
+        frames: (1, 100),
+        chunk: 30,
+        jobdir: "/farm/jobs/cat".into(),
+        threads: Some(2),
+        show: "testing".into(),
+        shot: "default".into(),
+        user: "render".into(),
+    }
+}
+
+/// Compares job files with tests/golden/<engine>/; RIGIDSEG_BLESS=1 rewrites the golden files.
+fn check_golden(engine: Engine, dir: &str) {
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/golden")
+        .join(dir);
+    for f in farm::job_files(engine, &golden_spec()).expect("job files") {
+        let path = golden.join(f.name);
+        if std::env::var_os("RIGIDSEG_BLESS").is_some() {
+            std::fs::create_dir_all(&golden).unwrap();
+            std::fs::write(&path, &f.text).unwrap();
+        }
+        let want =
+            std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert_eq!(
+            f.text,
+            want,
+            "{} differs from the golden file",
+            path.display()
+        );
+    }
+}
+
+#[test]
+fn opencue_job_matches_golden() {
+    check_golden(Engine::Opencue, "opencue");
+}
+
+#[test]
+fn deadline_job_matches_golden() {
+    check_golden(Engine::Deadline, "deadline");
+}
+
+#[test]
+fn farm_command_writes_the_job_for_its_spec() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = dir.path().join("job");
+    let out = rigidseg(&[
+        "farm",
+        "slurm",
+        "--cache",
+        "/shots/cat/cat walk.pc2",
+        "--mesh",
+        "/shots/cat/cat-reference.obj",
+        "--frames",
+        "1-100",
+        "--chunk",
+        "30",
+        "--out",
+        &s(&job),
+        "--rigidseg",
+        "/opt/rigidseg/bin/rigidseg",
+        "--name",
+        "rigidseg-cat",
+        "--threads",
+        "2",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not on this machine"));
+    let spec = JobSpec {
+        jobdir: job.clone(),
+        ..golden_spec()
+    };
+    for f in farm::job_files(Engine::Slurm, &spec).unwrap() {
+        assert_eq!(
+            std::fs::read_to_string(job.join(f.name)).unwrap(),
+            f.text,
+            "{}",
+            f.name
+        );
+    }
+    assert!(job.join("partials").is_dir() && job.join("logs").is_dir());
+    let err = String::from_utf8_lossy(
+        &rigidseg(&[
+            "farm", "openjd", "--cache", "c", "--mesh", "m", "--frames", "1-10", "--chunk", "0",
+            "--out", "x",
+        ])
+        .stderr,
+    )
+    .to_string();
+    assert!(err.contains("--chunk 0"), "{err}");
+}
