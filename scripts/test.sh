@@ -18,3 +18,6 @@ cargo test --quiet 2>&1 | tee "$log"
 passed=$(grep -Eo '[0-9]+ passed' "$log" | awk '{s += $1} END {print s + 0}')
 failed=$(grep -Eo '[0-9]+ failed' "$log" | awk '{s += $1} END {print s + 0}')
 echo "rust: $passed passed, $failed failed"
+
+# Farm engines end to end: openjd run, a single-node Slurm (installed by apt-get when missing), OpenCue via pyoutline.
+bash scripts/farm/engines_test.sh

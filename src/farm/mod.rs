@@ -80,14 +80,14 @@ impl JobSpec {
     pub fn map_args(&self, start: &str, end: &str, within: bool) -> Vec<String> {
         let mut args = vec!["map".to_string()];
         args.extend(self.cache.iter().map(|p| p.display().to_string()));
+        // `--flag=value`: a range may start with '-' (negative frames).
         args.extend([
             "--mesh".into(),
             self.mesh.display().to_string(),
-            "--frames".into(),
-            format!("{start}-{end}"),
+            format!("--frames={start}-{end}"),
         ]);
         if within {
-            args.extend(["--within".into(), self.frame_range()]);
+            args.push(format!("--within={}", self.frame_range()));
         }
         if let Some(t) = self.threads {
             args.extend(["--threads".into(), t.to_string()]);
@@ -103,8 +103,7 @@ impl JobSpec {
             self.partials_dir().display().to_string(),
             "--mesh".into(),
             self.mesh.display().to_string(),
-            "--frames".into(),
-            self.frame_range(),
+            format!("--frames={}", self.frame_range()),
             "-o".into(),
             self.result_dir().display().to_string(),
         ]

@@ -25,6 +25,7 @@ pub fn files(spec: &JobSpec) -> Vec<JobFile> {
              \x20       <services>\n\
              \x20         <service>shell</service>\n\
              \x20       </services>\n\
+             \x20       <outputs/>\n\
              \x20     </layer>\n",
             cmd = escape(cmd)
         )
@@ -39,6 +40,7 @@ pub fn files(spec: &JobSpec) -> Vec<JobFile> {
          \x20 <user>{user}</user>\n\
          \x20 <job name=\"{job}\">\n\
          \x20   <paused>False</paused>\n\
+         \x20   <priority>1</priority>\n\
          \x20   <maxretries>2</maxretries>\n\
          \x20   <autoeat>False</autoeat>\n\
          \x20   <env/>\n\
@@ -59,7 +61,7 @@ pub fn files(spec: &JobSpec) -> Vec<JobFile> {
         shot = escape(&spec.shot),
         user = escape(&spec.user),
         map_layer = layer("map", "Render", &sh_join(&map), &spec.frame_range(), spec.chunk),
-        reduce_layer = layer("reduce", "Util", &sh_join(&reduce), "1-1", 1),
+        reduce_layer = layer("reduce", "Util", &sh_join(&reduce), "1", 1),
     );
     vec![JobFile {
         name: SPEC,
