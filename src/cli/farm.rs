@@ -17,7 +17,7 @@ pub struct Args {
     #[arg(long)]
     pub mesh: PathBuf,
     /// Whole frames START-END of the job.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub frames: String,
     /// Frames per map task.
     #[arg(long)]

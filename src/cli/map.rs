@@ -16,10 +16,10 @@ pub struct Args {
     #[arg(long)]
     pub mesh: PathBuf,
     /// Frames START-END of this chunk (inclusive, in the cache's numbering; default: all).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub frames: Option<String>,
     /// Clip --frames to this range: the whole job's frames, for engines whose last chunk runs past them.
-    #[arg(long, value_name = "START-END")]
+    #[arg(long, value_name = "START-END", allow_hyphen_values = true)]
     pub within: Option<String>,
     /// The partial to write (written to a temporary name, then renamed).
     #[arg(short, long, value_name = "PART")]

@@ -20,7 +20,7 @@ pub struct Args {
     #[arg(short, long)]
     pub output: PathBuf,
     /// The frames the job covers (START-END): frames of it no partial read are gaps.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub frames: Option<String>,
     /// Segment even if frames are missing (they are listed in the report).
     #[arg(long)]
