@@ -26,6 +26,8 @@ pub struct Partial {
     pub vertex_count: u64,
     pub face_count: u64,
     pub arc_count: u64,
+    /// The frame range the chunk asked for (the whole cache when it asked for none).
+    pub range: (f64, f64),
     /// The frame numbers read, ascending: a contiguous run of the cache's frames.
     pub frames: Vec<f64>,
     /// The cache's last frame before the first one read (−∞ when there is none).
@@ -79,7 +81,11 @@ impl Partial {
         ] {
             b.extend_from_slice(&n.to_le_bytes());
         }
-        for &x in self.frames.iter().chain([&self.before, &self.after]) {
+        for &x in [self.range.0, self.range.1]
+            .iter()
+            .chain(&self.frames)
+            .chain([&self.before, &self.after])
+        {
             b.extend_from_slice(&x.to_le_bytes());
         }
         b.extend_from_slice(&self.source_size.to_le_bytes());
@@ -161,6 +167,7 @@ impl Partial {
         let face_count = r.u64().ok_or_else(damaged)?;
         let arc_count = r.u64().ok_or_else(damaged)?;
         let frame_count = r.u64().ok_or_else(damaged)? as usize;
+        let range = (r.f64().ok_or_else(damaged)?, r.f64().ok_or_else(damaged)?);
         let frames: Vec<f64> = (0..frame_count)
             .map(|_| r.f64().unwrap_or(f64::NAN))
             .collect();
@@ -175,8 +182,8 @@ impl Partial {
         let measured = r.bits(arcs).ok_or_else(damaged)?;
         let degenerate = r.bits(face_count as usize).ok_or_else(damaged)?;
         let ascending = frames.windows(2).all(|w| w[0] < w[1]);
-        let framed = frames.first().is_some_and(|&f| before < f)
-            && frames.last().is_some_and(|&l| l < after);
+        let framed = frames.first().is_some_and(|&f| before < f && range.0 <= f)
+            && frames.last().is_some_and(|&l| l < after && l <= range.1);
         let consistent = min
             .iter()
             .zip(&max)
@@ -195,6 +202,7 @@ impl Partial {
             vertex_count,
             face_count,
             arc_count,
+            range,
             frames,
             before,
             after,
@@ -216,7 +224,7 @@ fn expected_len(bytes: &[u8]) -> Option<usize> {
     let faces = r.u64()? as usize;
     let arcs = r.u64()? as usize;
     let frames = r.u64()? as usize;
-    r.at = r.at.checked_add(frames.checked_mul(8)?.checked_add(24)?)?;
+    r.at = r.at.checked_add(frames.checked_mul(8)?.checked_add(40)?)?;
     let format_len = r.u32()? as usize;
     r.at = r.at.checked_add(format_len)?;
     let name_len = r.u32()? as usize;
@@ -306,6 +314,7 @@ mod tests {
             vertex_count: 4,
             face_count: 3,
             arc_count: 3,
+            range: (5.0, 9.0),
             frames: vec![5.0, 6.0, 7.0],
             before: 4.0,
             after: f64::INFINITY,

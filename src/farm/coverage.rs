@@ -113,6 +113,7 @@ mod tests {
             vertex_count: 0,
             face_count: 0,
             arc_count: 0,
+            range: (f64::from(a), f64::from(b)),
             frames: (a..=b).map(f64::from).collect(),
             before: if a > 1 {
                 f64::from(a - 1)

@@ -101,6 +101,7 @@ pub fn map_source(
         vertex_count: mesh.vertex_count() as u64,
         face_count: mesh.face_count() as u64,
         arc_count: prepared.table.arc_count() as u64,
+        range: range.unwrap_or((numbers[0], numbers[numbers.len() - 1])),
         frames: report.frames,
         before,
         after,
@@ -316,6 +317,7 @@ impl Reduced {
         json!({
             "partials": self.partials.iter().map(|(path, p)| json!({
                 "file": path.display().to_string(),
+                "range": [p.range.0, p.range.1],
                 "first": p.first_frame(),
                 "last": p.last_frame(),
                 "frames": p.frames.len(),
