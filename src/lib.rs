@@ -24,6 +24,7 @@ pub mod synth;
 pub mod topology;
 pub mod tree;
 pub mod unionfind;
+pub mod usd;
 
 pub use error::{Error, Result};
 pub use mesh::Mesh;

@@ -26,10 +26,20 @@ pub struct State {
 impl State {
     pub fn to_bytes(&self) -> Vec<u8> {
         let s = &self.segmentation;
-        let mut b = Vec::with_capacity(64 + 16 * s.tree.len() + 4 * (self.face_starts.len() + self.face_vertices.len()));
+        let mut b = Vec::with_capacity(
+            64 + 16 * s.tree.len() + 4 * (self.face_starts.len() + self.face_vertices.len()),
+        );
         b.extend_from_slice(MAGIC);
         put_u32(&mut b, STATE_VERSION);
-        for n in [self.vertex_count, s.face_count, self.arc_count, s.components, s.tree.len(), s.merges.len(), self.face_vertices.len()] {
+        for n in [
+            self.vertex_count,
+            s.face_count,
+            self.arc_count,
+            s.components,
+            s.tree.len(),
+            s.merges.len(),
+            self.face_vertices.len(),
+        ] {
             put_u32(&mut b, n as u32);
         }
         for x in [s.t1, s.t2, self.dual_mean] {
@@ -66,7 +76,10 @@ impl State {
                 "state format version {version}, but this rigidseg reads version {STATE_VERSION}; re-run `rigidseg segment`"
             ));
         }
-        let damaged = || "state file is damaged (checksum mismatch or truncated); re-run `rigidseg segment`".to_string();
+        let damaged = || {
+            "state file is damaged (checksum mismatch or truncated); re-run `rigidseg segment`"
+                .to_string()
+        };
         if bytes.len() < 20 {
             return Err(damaged());
         }
@@ -74,35 +87,54 @@ impl State {
         if fnv64(body) != u64::from_le_bytes(sum.try_into().map_err(|_| damaged())?) {
             return Err(damaged());
         }
-        let mut r = Reader { bytes: body, at: 12 };
+        let mut r = Reader {
+            bytes: body,
+            at: 12,
+        };
         let mut counts = [0usize; 7];
         for c in &mut counts {
             *c = r.u32().ok_or_else(damaged)? as usize;
         }
-        let [vertex_count, face_count, arc_count, components, tree_len, merges_len, fv_len] = counts;
+        let [vertex_count, face_count, arc_count, components, tree_len, merges_len, fv_len] =
+            counts;
         let t1 = r.f64().ok_or_else(damaged)?;
         let t2 = r.f64().ok_or_else(damaged)?;
         let dual_mean = r.f64().ok_or_else(damaged)?;
-        let expected = 12 + 28 + 24 + 16 * tree_len + 4 * merges_len + 4 * (face_count + 1 + fv_len);
-        if body.len() != expected || tree_len >= face_count.max(1) || components + tree_len != face_count {
+        let expected =
+            12 + 28 + 24 + 16 * tree_len + 4 * merges_len + 4 * (face_count + 1 + fv_len);
+        if body.len() != expected
+            || tree_len >= face_count.max(1)
+            || components + tree_len != face_count
+        {
             return Err(damaged());
         }
         let mut tree = Vec::with_capacity(tree_len);
         for _ in 0..tree_len {
             let (arc, f0, f1, w) = (r.u32(), r.u32(), r.u32(), r.u32());
-            let (Some(arc), Some(f0), Some(f1), Some(w)) = (arc, f0, f1, w) else { return Err(damaged()) };
+            let (Some(arc), Some(f0), Some(f1), Some(w)) = (arc, f0, f1, w) else {
+                return Err(damaged());
+            };
             if f0 as usize >= face_count || f1 as usize >= face_count {
                 return Err(damaged());
             }
-            tree.push(TreeArc { arc, faces: [f0, f1], weight: f32::from_bits(w) });
+            tree.push(TreeArc {
+                arc,
+                faces: [f0, f1],
+                weight: f32::from_bits(w),
+            });
         }
-        let merges: Vec<u32> = (0..merges_len).map(|_| r.u32().unwrap_or(u32::MAX)).collect();
+        let merges: Vec<u32> = (0..merges_len)
+            .map(|_| r.u32().unwrap_or(u32::MAX))
+            .collect();
         if merges.iter().any(|&m| m as usize >= tree_len) {
             return Err(damaged());
         }
-        let face_starts: Vec<u32> = (0..=face_count).map(|_| r.u32().unwrap_or(u32::MAX)).collect();
+        let face_starts: Vec<u32> = (0..=face_count)
+            .map(|_| r.u32().unwrap_or(u32::MAX))
+            .collect();
         let face_vertices: Vec<u32> = (0..fv_len).map(|_| r.u32().unwrap_or(u32::MAX)).collect();
-        if face_starts.windows(2).any(|w| w[0] > w[1]) || face_starts.last() != Some(&(fv_len as u32))
+        if face_starts.windows(2).any(|w| w[0] > w[1])
+            || face_starts.last() != Some(&(fv_len as u32))
             || face_vertices.iter().any(|&v| v as usize >= vertex_count)
         {
             return Err(damaged());
@@ -113,7 +145,14 @@ impl State {
             return Err(damaged());
         }
         seg.merges = merges;
-        Ok(State { vertex_count, face_starts, face_vertices, arc_count, dual_mean, segmentation: seg })
+        Ok(State {
+            vertex_count,
+            face_starts,
+            face_vertices,
+            arc_count,
+            dual_mean,
+            segmentation: seg,
+        })
     }
 }
 

@@ -2,11 +2,16 @@
 
 pub mod demo;
 pub mod segment;
+pub mod usd;
 
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]
-#[command(name = "rigidseg", version, about = "Split an animated mesh into near-rigid parts")]
+#[command(
+    name = "rigidseg",
+    version,
+    about = "Split an animated mesh into near-rigid parts"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

@@ -7,8 +7,8 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Pose OBJ files (same vertices in the same order), or one animation cache.
-    #[arg(required = true)]
+    /// Pose OBJ files (same vertices in the same order), or one animation cache or USD stage.
+    #[arg(required_unless_present = "dump")]
     pub inputs: Vec<PathBuf>,
     /// Output directory for report.json, face_labels.npy, vertex_labels.npy and state.
     #[arg(short, long)]
@@ -42,6 +42,8 @@ pub struct Args {
     pub json: bool,
     #[command(flatten)]
     pub progress: super::ProgressArgs,
+    #[command(flatten)]
+    pub usd: super::usd::UsdArgs,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -61,7 +63,11 @@ impl Args {
         if !(self.noise_floor.is_finite() && self.noise_floor >= 0.0) {
             return Err(Error::msg("--noise-floor must be a finite number ≥ 0"));
         }
-        let range = self.frames.as_deref().map(FrameSelection::parse_range).transpose()?;
+        let range = self
+            .frames
+            .as_deref()
+            .map(FrameSelection::parse_range)
+            .transpose()?;
         Ok(SegmentOptions {
             t1: self.t1,
             t2: self.t2,
@@ -71,7 +77,10 @@ impl Args {
             },
             noise_floor: self.noise_floor,
             threads: self.threads.unwrap_or_else(pipeline::default_threads),
-            selection: FrameSelection { range, step: self.step },
+            selection: FrameSelection {
+                range,
+                step: self.step,
+            },
             progress: ProgressMode::detect(self.progress.quiet),
         })
     }
@@ -79,25 +88,58 @@ impl Args {
 
 pub fn run(args: Args) -> Result<()> {
     let opts = args.options()?;
+    if args.usd.applies(&args.inputs) {
+        let results = super::usd::run(
+            &args.usd,
+            &args.inputs,
+            args.mesh.as_deref(),
+            &args.output,
+            &opts,
+        )?;
+        if args.json {
+            let reports: Vec<_> = results.iter().map(|r| r.run.report()).collect();
+            let value = if reports.len() == 1 {
+                reports[0].clone()
+            } else {
+                serde_json::Value::Array(reports)
+            };
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&value).unwrap_or_default()
+            );
+        } else if !args.progress.quiet {
+            for r in &results {
+                summarise(&r.run, &args.output.join(&r.subdir));
+            }
+        }
+        return Ok(());
+    }
     let mesh_path = args.mesh.clone().unwrap_or_else(|| args.inputs[0].clone());
     let mesh = crate::obj::read_mesh(&mesh_path)?;
     let source = source::open_inputs(&args.inputs, mesh.vertex_count())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
     run.write(&args.output, &mesh)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&run.report()).unwrap_or_default());
-    } else if !args.progress.quiet {
-        let s = &run.segmentation;
         println!(
-            "rigidseg: {} faces, {} frames: t1 = {:.4} rad cut {} segments, t2 = {:.1} faces merged to {}; wrote {}",
-            s.face_count,
-            run.stream.frames.len(),
-            s.t1,
-            s.d1,
-            s.t2,
-            s.d2,
-            args.output.display()
+            "{}",
+            serde_json::to_string_pretty(&run.report()).unwrap_or_default()
         );
+    } else if !args.progress.quiet {
+        summarise(&run, &args.output);
     }
     Ok(())
+}
+
+fn summarise(run: &pipeline::SegmentRun, outdir: &std::path::Path) {
+    let s = &run.segmentation;
+    println!(
+        "rigidseg: {} faces, {} frames: t1 = {:.4} rad cut {} segments, t2 = {:.1} faces merged to {}; wrote {}",
+        s.face_count,
+        run.stream.frames.len(),
+        s.t1,
+        s.d1,
+        s.t2,
+        s.d2,
+        outdir.display()
+    );
 }

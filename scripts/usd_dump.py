@@ -1,0 +1,352 @@
+#!/usr/bin/env python3
+"""Stream an animated USD mesh as a rigidseg dump: topology once, then the points of every sample.
+
+    usd_dump.py STAGE --prim PATH [--frames A-B] [-o FILE|-]
+    usd_dump.py STAGE --all-meshes [--frames A-B] [-o FILE|-]
+
+Reads one time sample at a time, so memory stays at a few frames whatever the length of the shot.
+A mesh skinned with UsdSkel is baked with UsdSkel.BakeSkinning into the stage's anonymous session
+layer, a chunk of time codes at a time; the source layers are never written.
+
+The stream (every number little-endian), one record per mesh, records back to back:
+
+    8 bytes   magic b"RSEGDUMP"
+    u32       version (1)
+    u32       flags: bit 0 set when the dump came from --all-meshes
+    u32, u32  index of this mesh, number of meshes in the stream
+    u32, ...  prim path: byte length, then UTF-8 bytes
+    u64 x 5   vertex count V, face count F, face-vertex index count I, hole count H, frame count N
+    f64 x N   time codes of the frames, ascending
+    i32 x F   faceVertexCounts
+    i32 x I   faceVertexIndices
+    i32 x H   holeIndices
+    N times:  f64 time code, then f32 x 3V points (xyz per vertex)
+
+Errors are one line on stderr, "usd_dump.py: error: FILE: problem", with exit status 2. With -o FILE
+the file is written under a temporary name and renamed when complete.
+"""
+
+import argparse
+import os
+import struct
+import sys
+
+MAGIC = b"RSEGDUMP"
+VERSION = 1
+FLAG_ALL_MESHES = 1
+# Time codes baked per UsdSkel.BakeSkinning call: bounds the baked points held in memory.
+SKEL_CHUNK = 32
+PIP_HINT = "pip install usd-core numpy"
+
+
+class DumpError(Exception):
+    """A problem with the input, reported as one line naming the file."""
+
+
+def fail(message):
+    sys.stderr.write(f"usd_dump.py: error: {message}\n")
+    sys.exit(2)
+
+
+def import_usd():
+    try:
+        import numpy  # noqa: F401
+        from pxr import Gf, Usd, UsdGeom, UsdSkel  # noqa: F401
+    except ImportError as e:
+        fail(f"{sys.executable}: cannot import {e.name or 'pxr'} (usd-core is not installed for this Python); "
+             f"fix with: {sys.executable} -m {PIP_HINT}")
+
+
+def parse_frames(text):
+    """START-END, inclusive; either may be negative or fractional (e.g. -5--1)."""
+    for i in range(1, len(text)):
+        if text[i] == "-":
+            try:
+                a, b = float(text[:i]), float(text[i + 1:])
+            except ValueError:
+                break
+            if a <= b:
+                return a, b
+            break
+    fail(f"--frames {text!r}: expected START-END, e.g. 1-100")
+
+
+def one_line(text):
+    return " ".join(str(text).split())
+
+
+def open_stage(path):
+    from pxr import Tf, Usd
+    if not os.path.exists(path):
+        raise DumpError(f"{path}: no such file")
+    try:
+        stage = Usd.Stage.Open(path)
+    except Tf.ErrorException as e:
+        raise DumpError(f"{path}: cannot open the stage: {one_line(e)}")
+    if stage is None:
+        raise DumpError(f"{path}: cannot open the stage")
+    return stage
+
+
+def mesh_paths(stage, limit=None):
+    from pxr import Usd, UsdGeom
+    found = []
+    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
+        if prim.IsA(UsdGeom.Mesh):
+            found.append(str(prim.GetPath()))
+            if limit and len(found) >= limit:
+                break
+    return found
+
+
+def some_meshes(stage):
+    paths = mesh_paths(stage, 6)
+    if not paths:
+        return "the stage holds no Mesh prims"
+    more = ", ..." if len(paths) > 5 else ""
+    return "meshes in the stage: " + ", ".join(paths[:5]) + more
+
+
+def find_mesh(stage, name, path):
+    from pxr import Sdf, UsdGeom
+    if not Sdf.Path.IsValidPathString(path) or not Sdf.Path(path).IsAbsolutePath():
+        raise DumpError(f"{name}: --prim {path!r} is not an absolute prim path like /World/Body")
+    prim = stage.GetPrimAtPath(path)
+    if not prim or not prim.IsValid():
+        raise DumpError(f"{name}: no prim at {path}; {some_meshes(stage)}")
+    if not prim.IsA(UsdGeom.Mesh):
+        kind = prim.GetTypeName() or "typeless prim"
+        raise DumpError(f"{name}: {path} is a {kind}, not a Mesh; {some_meshes(stage)}")
+    return prim
+
+
+class Skinning:
+    """A mesh deformed by UsdSkel: the SkelRoot to bake and the time codes that drive it."""
+
+    def __init__(self, root, times):
+        self.root = root
+        self.times = times
+
+
+def skinning_of(prim):
+    """The Skinning of a mesh bound to an animated skeleton, else None."""
+    from pxr import Usd, UsdGeom, UsdSkel
+    root = UsdSkel.Root.Find(prim)
+    if not root:
+        return None
+    cache = UsdSkel.Cache()
+    cache.Populate(root, Usd.PrimDefaultPredicate)
+    for binding in cache.ComputeSkelBindings(root, Usd.PrimDefaultPredicate):
+        if not any(q.GetPrim() == prim for q in binding.GetSkinningTargets()):
+            continue
+        skel_query = cache.GetSkelQuery(binding.GetSkeleton())
+        times = set()
+        anim = skel_query.GetAnimQuery()
+        if anim:
+            times.update(anim.GetJointTransformTimeSamples())
+            times.update(anim.GetBlendShapeWeightTimeSamples())
+        # Moving the skeleton (or anything above it inside the root) also moves the skin.
+        p = binding.GetSkeleton().GetPrim()
+        while p and p != root.GetPrim().GetParent():
+            times.update(UsdGeom.Xformable(p).GetTimeSamples() if p.IsA(UsdGeom.Xformable) else [])
+            p = p.GetParent()
+        return Skinning(root, sorted(times))
+    return None
+
+
+def select_times(name, times, frames):
+    """The time codes within --frames; a range outside the samples is an error."""
+    if frames is None:
+        return list(times)
+    a, b = frames
+    eps = 1e-6
+    if a < times[0] - eps or b > times[-1] + eps:
+        raise DumpError(f"{name}: frames {a:g}-{b:g} lie outside the samples, which run {times[0]:g}-{times[-1]:g}")
+    chosen = [t for t in times if a - eps <= t <= b + eps]
+    if not chosen:
+        raise DumpError(f"{name}: no time samples within frames {a:g}-{b:g}")
+    return chosen
+
+
+class MeshJob:
+    """One mesh to stream: its topology (read at the first frame) and the time codes to read."""
+
+    def __init__(self, stage, name, prim, frames):
+        from pxr import Usd, UsdGeom
+        self.stage, self.name, self.prim = stage, name, prim
+        self.path = str(prim.GetPath())
+        self.mesh = UsdGeom.Mesh(prim)
+        self.skin = skinning_of(prim)
+        points = self.mesh.GetPointsAttr()
+        times = self.skin.times if self.skin else points.GetTimeSamples()
+        if len(times) < 2:
+            what = "its skeleton animation has" if self.skin else "its points have"
+            count = "no time samples" if not times else "a single time sample"
+            raise DumpError(f"{name}: {self.path} is not animated: {what} {count}")
+        self.times = select_times(f"{name}: {self.path}", times, frames)
+        first = Usd.TimeCode(self.times[0])
+        self.counts = self._array(self.mesh.GetFaceVertexCountsAttr(), first, "faceVertexCounts")
+        self.indices = self._array(self.mesh.GetFaceVertexIndicesAttr(), first, "faceVertexIndices")
+        self.holes = self._array(self.mesh.GetHoleIndicesAttr(), first, "holeIndices", required=False)
+        self._check_topology()
+
+    def _array(self, attr, time, what, required=True):
+        import numpy as np
+        value = attr.Get(time)
+        if value is None:
+            if required:
+                raise DumpError(f"{self.name}: {self.path} has no {what}")
+            return np.zeros(0, dtype="<i4")
+        return np.asarray(value, dtype="<i4")
+
+    def _check_topology(self):
+        """Refuses topology that changes over the frames, before a byte is written."""
+        import numpy as np
+        from pxr import Usd
+        attrs = [("faceVertexCounts", self.mesh.GetFaceVertexCountsAttr(), self.counts),
+                 ("faceVertexIndices", self.mesh.GetFaceVertexIndicesAttr(), self.indices),
+                 ("holeIndices", self.mesh.GetHoleIndicesAttr(), self.holes)]
+        lo, hi = self.times[0], self.times[-1]
+        for what, attr, first in attrs:
+            for t in attr.GetTimeSamples():
+                if lo <= t <= hi:
+                    value = attr.Get(Usd.TimeCode(t))
+                    value = np.zeros(0, "<i4") if value is None else np.asarray(value, dtype="<i4")
+                    if not np.array_equal(value, first):
+                        raise DumpError(f"{self.name}: {self.path}: topology changes over time ({what} at time "
+                                        f"{t:g} differs from time {lo:g}); rigidseg needs one connectivity for all frames")
+        if len(self.counts) == 0:
+            raise DumpError(f"{self.name}: {self.path} has no faces")
+        if int(self.counts.sum()) != len(self.indices):
+            raise DumpError(f"{self.name}: {self.path}: faceVertexCounts sum to {int(self.counts.sum())} "
+                            f"but faceVertexIndices holds {len(self.indices)}")
+
+    def frames(self):
+        """(time code, float32 points) per frame, baking skinning chunk by chunk."""
+        if self.skin is None:
+            yield from self._read(self.times)
+            return
+        from pxr import Gf, UsdSkel
+        session = self.stage.GetSessionLayer()
+        self.stage.SetEditTarget(session)
+        for start in range(0, len(self.times), SKEL_CHUNK):
+            chunk = self.times[start:start + SKEL_CHUNK]
+            session.Clear()  # also undoes the SkelRoot-to-Xform change of the previous bake
+            if not UsdSkel.BakeSkinning(self.skin.root, Gf.Interval(chunk[0], chunk[-1])):
+                raise DumpError(f"{self.name}: {self.path}: UsdSkel.BakeSkinning failed")
+            yield from self._read(chunk)
+        session.Clear()
+
+    def _read(self, times):
+        import numpy as np
+        from pxr import Usd
+        attr = self.mesh.GetPointsAttr()
+        vertex_count = None
+        for t in times:
+            value = attr.Get(Usd.TimeCode(t))
+            if value is None:
+                raise DumpError(f"{self.name}: {self.path} has no points at time {t:g}")
+            points = np.asarray(value, dtype="<f4")
+            if vertex_count is None:
+                vertex_count = self.vertex_count = len(points)
+                self._check_indices()
+            elif len(points) != vertex_count:
+                raise DumpError(f"{self.name}: {self.path}: topology changes over time ({len(points)} points at time "
+                                f"{t:g}, {vertex_count} at time {times[0]:g})")
+            yield t, points
+
+    def _check_indices(self):
+        if len(self.indices) and (self.indices.min() < 0 or self.indices.max() >= self.vertex_count):
+            raise DumpError(f"{self.name}: {self.path}: faceVertexIndices reach vertex {int(self.indices.max())} "
+                            f"but there are {self.vertex_count} points")
+
+
+def write_mesh(out, job, index, count, flags):
+    """Writes one mesh record; the vertex count comes from the first frame, read before the header."""
+    frames = job.frames()
+    first = next(frames)
+    path = job.path.encode("utf-8")
+    head = [MAGIC, struct.pack("<IIII", VERSION, flags, index, count), struct.pack("<I", len(path)), path,
+            struct.pack("<5Q", job.vertex_count, len(job.counts), len(job.indices), len(job.holes), len(job.times)),
+            struct.pack(f"<{len(job.times)}d", *job.times)]
+    for part in head:
+        out.write(part)
+    for array in (job.counts, job.indices, job.holes):
+        out.write(array.tobytes())
+    for t, points in _chain([first], frames):
+        out.write(struct.pack("<d", t))
+        out.write(points.tobytes())
+
+
+def _chain(head, rest):
+    yield from head
+    yield from rest
+
+
+def animated_meshes(stage, name, frames):
+    """Every Mesh with animated points (or an animated skeleton), in traversal order."""
+    jobs = []
+    for path in mesh_paths(stage):
+        try:
+            jobs.append(MeshJob(stage, name, stage.GetPrimAtPath(path), frames))
+        except DumpError as e:
+            if "is not animated" not in str(e):
+                raise
+    if not jobs:
+        raise DumpError(f"{name}: no animated Mesh in the stage ({some_meshes(stage)})")
+    return jobs
+
+
+def dump(args, out):
+    stage = open_stage(args.stage)
+    root_was_dirty = stage.GetRootLayer().dirty
+    frames = parse_frames(args.frames) if args.frames else None
+    if args.all_meshes:
+        jobs, flags = animated_meshes(stage, args.stage, frames), FLAG_ALL_MESHES
+    else:
+        jobs, flags = [MeshJob(stage, args.stage, find_mesh(stage, args.stage, args.prim), frames)], 0
+    for i, job in enumerate(jobs):
+        write_mesh(out, job, i, len(jobs), flags)
+    if stage.GetRootLayer().dirty and not root_was_dirty:
+        raise DumpError(f"{args.stage}: internal error: the source layer was edited in memory")
+
+
+def main():
+    parser = argparse.ArgumentParser(prog="usd_dump.py", description=__doc__.split("\n")[0])
+    parser.add_argument("stage", help="USD stage (usda, usdc, usdz)")
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--prim", help="path of the Mesh prim, e.g. /World/Char/Body")
+    which.add_argument("--all-meshes", action="store_true", help="every Mesh with animated points")
+    parser.add_argument("--frames", help="only time codes START-END (inclusive)")
+    parser.add_argument("-o", "--output", default="-", help="output file, or - for stdout (default)")
+    args = parser.parse_args()
+    import_usd()
+
+    if args.output == "-":
+        try:
+            dump(args, sys.stdout.buffer)
+            sys.stdout.buffer.flush()
+        except BrokenPipeError:
+            # The reader went away (it reports why); do not add a traceback.
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            sys.exit(1)
+        except DumpError as e:
+            fail(e)
+        return
+    temp = os.path.join(os.path.dirname(os.path.abspath(args.output)),
+                        f".{os.path.basename(args.output)}.tmp-{os.getpid()}")
+    try:
+        with open(temp, "wb") as out:
+            dump(args, out)
+        os.replace(temp, args.output)
+    except DumpError as e:
+        fail(e)
+    except OSError as e:
+        fail(f"{e.filename or args.output}: {e.strerror}")
+    finally:
+        if os.path.exists(temp):
+            os.remove(temp)
+
+
+if __name__ == "__main__":
+    main()
