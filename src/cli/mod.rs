@@ -18,6 +18,7 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
+#[allow(clippy::large_enum_variant)] // parsed once per process; boxing would buy nothing
 pub enum Command {
     /// Segment a mesh from its poses (OBJ files) or an animation cache.
     Segment(segment::Args),

@@ -138,6 +138,19 @@ impl FrameSelection {
     }
 }
 
+/// Opens the frame source for the inputs of `rigidseg segment`: a list of pose OBJ files.
+pub fn open_inputs(
+    inputs: &[std::path::PathBuf],
+    vertex_count: usize,
+) -> Result<Box<dyn FrameSource>> {
+    for p in inputs {
+        if !p.exists() {
+            return Err(Error::file(p, "no such file"));
+        }
+    }
+    Ok(Box::new(ObjSequence::new(inputs.to_vec(), vertex_count)?))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -164,17 +177,4 @@ mod tests {
             .to_string()
             .contains("outside"));
     }
-}
-
-/// Opens the frame source for the inputs of `rigidseg segment`: a list of pose OBJ files.
-pub fn open_inputs(
-    inputs: &[std::path::PathBuf],
-    vertex_count: usize,
-) -> Result<Box<dyn FrameSource>> {
-    for p in inputs {
-        if !p.exists() {
-            return Err(Error::file(p, "no such file"));
-        }
-    }
-    Ok(Box::new(ObjSequence::new(inputs.to_vec(), vertex_count)?))
 }
