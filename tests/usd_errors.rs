@@ -1,0 +1,143 @@
+//! Bad USD input: one line naming the file and the problem, a non-zero exit, nothing written.
+
+mod usd_support;
+
+use std::path::Path;
+use usd_support::*;
+
+fn fails_cleanly(dir: &Path, out_name: &str, run: std::process::Output, want: &[&str]) {
+    let line = error_line(&run);
+    for w in want {
+        assert!(line.contains(w), "{line:?} should mention {w:?}");
+    }
+    assert_nothing_written(&dir.join(out_name));
+}
+
+#[test]
+fn bad_prims_unanimated_meshes_and_changing_topology() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    let stage = mesh_stage(dir.path(), "s.usda", &anim, &polygons(&anim), &[], &["--static-prop"]);
+    let s = stage.to_str().unwrap();
+    let out = dir.path().join("out");
+    let layer = dir.path().join("l.usda");
+    let cases: [(&str, &[&str]); 4] = [
+        ("/World/Nope", &["no prim at /World/Nope", BODY]),
+        ("/World/Char", &["/World/Char is a Xform, not a Mesh"]),
+        ("/World/Prop", &["/World/Prop is not animated", "no time samples"]),
+        ("World", &["not an absolute prim path"]),
+    ];
+    for (prim, want) in cases {
+        let run = rigidseg(args![&stage, "--prim", prim, "-o", &out, "--usd-out", &layer]);
+        let mut want = want.to_vec();
+        want.push(s);
+        fails_cleanly(dir.path(), "out", run, &want);
+        assert!(!layer.exists());
+    }
+    let run = rigidseg(args![&stage, "--prim", BODY, "--frames", "90-105", "-o", &out]);
+    fails_cleanly(dir.path(), "out", run, &["frames 90-105 lie outside", "101-112"]);
+
+    let changing = mesh_stage(dir.path(), "topo.usda", &anim, &polygons(&anim), &[], &["--changing-topology"]);
+    let run = rigidseg(args![&changing, "--prim", BODY, "-o", &out]);
+    fails_cleanly(dir.path(), "out", run, &["topology changes over time", "faceVertexCounts"]);
+}
+
+#[test]
+fn cut_streams_and_wrong_magic_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    let stage = mesh_stage(dir.path(), "s.usdc", &anim, &polygons(&anim), &[], &[]);
+    let dump = dir.path().join("s.dump");
+    let status = std::process::Command::new(python())
+        .arg(crate_dir().join("scripts/usd_dump.py"))
+        .arg(&stage)
+        .args(["--prim", BODY, "-o"])
+        .arg(&dump)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let bytes = std::fs::read(&dump).unwrap();
+    let frame = 8 + 12 * anim.mesh.vertex_count();
+    let out = dir.path().join("out");
+    ok(&rigidseg(args!["--dump", &dump, "-o", &out, "-q"]));
+    std::fs::remove_dir_all(&out).unwrap();
+
+    let cut = dir.path().join("cut.dump");
+    std::fs::write(&cut, &bytes[..bytes.len() - frame / 2]).unwrap();
+    let run = rigidseg(args!["--dump", &cut, "-o", &out]);
+    fails_cleanly(dir.path(), "out", run, &["cut.dump", "ends in the middle of frame 12 (time code 112)"]);
+
+    let mut wrong = bytes.clone();
+    wrong[..8].copy_from_slice(b"NOTADUMP");
+    std::fs::write(&cut, &wrong).unwrap();
+    let run = rigidseg(args!["--dump", &cut, "-o", &out]);
+    fails_cleanly(dir.path(), "out", run, &["cut.dump", "wrong magic"]);
+
+    let obj = dir.path().join("pose.obj");
+    std::fs::write(&obj, anim.obj_text(&anim.frame(0))).unwrap();
+    let run = rigidseg(args!["--dump", "-", &obj, "-o", &out]);
+    fails_cleanly(dir.path(), "out", run, &["--dump reads the whole input"]);
+}
+
+/// A Python without usd-core (the test venv with site-packages switched off by -S) is reported
+/// with the pip command that fixes it; a missing interpreter is named.
+#[cfg(unix)]
+#[test]
+fn missing_usd_core_names_the_pip_command() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    let stage = mesh_stage(dir.path(), "s.usda", &anim, &polygons(&anim), &[], &[]);
+    let bare = dir.path().join("bare-python");
+    std::fs::write(&bare, format!("#!/bin/sh\nexec '{}' -S \"$@\"\n", python().display())).unwrap();
+    std::fs::set_permissions(&bare, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let out = dir.path().join("out");
+    let run = rigidseg(args![&stage, "--prim", BODY, "-o", &out, "--python", &bare]);
+    fails_cleanly(dir.path(), "out", run, &["usd-core is not installed", "pip install usd-core numpy"]);
+
+    let run = rigidseg(args![&stage, "--prim", BODY, "-o", &out, "--python", "/nonexistent/python3"]);
+    fails_cleanly(dir.path(), "out", run, &["/nonexistent/python3", "cannot run this Python", "RIGIDSEG_PYTHON"]);
+}
+
+/// usd_write_labels.py checks every length against the composed mesh and writes no layer.
+#[test]
+fn labels_of_another_mesh_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (skel, _) = skel_stage(dir.path());
+    let skel_out = dir.path().join("skel-out");
+    ok(&rigidseg(args![&skel, "--prim", "/World/Rig/Body", "-o", &skel_out, "-q"]));
+    let anim = quad_anim();
+    let stage = mesh_stage(dir.path(), "s.usda", &anim, &polygons(&anim), &[], &[]);
+    let layer = dir.path().join("labels.usda");
+    let run = std::process::Command::new(python())
+        .arg(crate_dir().join("scripts/usd_write_labels.py"))
+        .arg(&skel_out)
+        .arg("--source")
+        .arg(&stage)
+        .args(["--prim", BODY, "-o"])
+        .arg(&layer)
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("these labels are for /World/Rig/Body, not /World/Char/Body"), "{err}");
+    assert!(!layer.exists());
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().contains(".tmp-")).count(), 0);
+
+    // Same prim name, other mesh: the length check catches it.
+    let report = skel_out.join("report.json");
+    let text = std::fs::read_to_string(&report).unwrap().replace("USD prim /World/Rig/Body", "USD prim /World/Char/Body");
+    std::fs::write(&report, text).unwrap();
+    let run = std::process::Command::new(python())
+        .arg(crate_dir().join("scripts/usd_write_labels.py"))
+        .arg(&skel_out)
+        .arg("--source")
+        .arg(&stage)
+        .args(["--prim", BODY, "-o"])
+        .arg(&layer)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("has 240 faces but") && err.contains("labels 360"), "{err}");
+    assert!(!layer.exists());
+}
