@@ -23,7 +23,8 @@ The stream (every number little-endian), one record per mesh, records back to ba
     N times:  f64 time code, then f32 x 3V points (xyz per vertex)
 
 Errors are one line on stderr, "usd_dump.py: error: FILE: problem", with exit status 2. With -o FILE
-the file is written under a temporary name and renamed when complete.
+a regular file is written under a temporary name and renamed when complete; a device or pipe
+is written in place.
 """
 
 import argparse
@@ -50,11 +51,14 @@ def fail(message):
 
 def import_usd():
     try:
-        import numpy  # noqa: F401
         from pxr import Gf, Usd, UsdGeom, UsdSkel  # noqa: F401
-    except ImportError as e:
-        fail(f"{sys.executable}: cannot import {e.name or 'pxr'} (usd-core is not installed for this Python); "
+    except ImportError:
+        fail(f"{sys.executable}: cannot import pxr: usd-core is not installed for this Python; "
              f"fix with: {sys.executable} -m {PIP_HINT}")
+    try:
+        import numpy  # noqa: F401
+    except ImportError:
+        fail(f"{sys.executable}: cannot import numpy; fix with: {sys.executable} -m {PIP_HINT}")
 
 
 def parse_frames(text):
@@ -332,6 +336,16 @@ def main():
             sys.exit(1)
         except DumpError as e:
             fail(e)
+        return
+    if os.path.exists(args.output) and not os.path.isfile(args.output):
+        # A device or pipe (-o /dev/null, a fifo): write straight in; never rename over it.
+        try:
+            with open(args.output, "wb") as out:
+                dump(args, out)
+        except DumpError as e:
+            fail(e)
+        except OSError as e:
+            fail(f"{e.filename or args.output}: {e.strerror}")
         return
     temp = os.path.join(os.path.dirname(os.path.abspath(args.output)),
                         f".{os.path.basename(args.output)}.tmp-{os.getpid()}")

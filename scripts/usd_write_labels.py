@@ -42,11 +42,14 @@ def fail(message):
 
 def import_usd():
     try:
-        import numpy  # noqa: F401
         from pxr import Sdf, Usd, UsdGeom  # noqa: F401
-    except ImportError as e:
-        fail(f"{sys.executable}: cannot import {e.name or 'pxr'} (usd-core is not installed for this Python); "
+    except ImportError:
+        fail(f"{sys.executable}: cannot import pxr: usd-core is not installed for this Python; "
              f"fix with: {sys.executable} -m {PIP_HINT}")
+    try:
+        import numpy  # noqa: F401
+    except ImportError:
+        fail(f"{sys.executable}: cannot import numpy; fix with: {sys.executable} -m {PIP_HINT}")
 
 
 def segment_colours(count):

@@ -17,29 +17,66 @@ fn fails_cleanly(dir: &Path, out_name: &str, run: std::process::Output, want: &[
 fn bad_prims_unanimated_meshes_and_changing_topology() {
     let dir = tempfile::tempdir().unwrap();
     let anim = quad_anim();
-    let stage = mesh_stage(dir.path(), "s.usda", &anim, &polygons(&anim), &[], &["--static-prop"]);
+    let stage = mesh_stage(
+        dir.path(),
+        "s.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--static-prop"],
+    );
     let s = stage.to_str().unwrap();
     let out = dir.path().join("out");
     let layer = dir.path().join("l.usda");
     let cases: [(&str, &[&str]); 4] = [
         ("/World/Nope", &["no prim at /World/Nope", BODY]),
         ("/World/Char", &["/World/Char is a Xform, not a Mesh"]),
-        ("/World/Prop", &["/World/Prop is not animated", "no time samples"]),
+        (
+            "/World/Prop",
+            &["/World/Prop is not animated", "no time samples"],
+        ),
         ("World", &["not an absolute prim path"]),
     ];
     for (prim, want) in cases {
-        let run = rigidseg(args![&stage, "--prim", prim, "-o", &out, "--usd-out", &layer]);
+        let run = rigidseg(args![
+            &stage,
+            "--prim",
+            prim,
+            "-o",
+            &out,
+            "--usd-out",
+            &layer
+        ]);
         let mut want = want.to_vec();
         want.push(s);
         fails_cleanly(dir.path(), "out", run, &want);
         assert!(!layer.exists());
     }
-    let run = rigidseg(args![&stage, "--prim", BODY, "--frames", "90-105", "-o", &out]);
-    fails_cleanly(dir.path(), "out", run, &["frames 90-105 lie outside", "101-112"]);
+    let run = rigidseg(args![
+        &stage, "--prim", BODY, "--frames", "90-105", "-o", &out
+    ]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &["frames 90-105 lie outside", "101-112"],
+    );
 
-    let changing = mesh_stage(dir.path(), "topo.usda", &anim, &polygons(&anim), &[], &["--changing-topology"]);
+    let changing = mesh_stage(
+        dir.path(),
+        "topo.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--changing-topology"],
+    );
     let run = rigidseg(args![&changing, "--prim", BODY, "-o", &out]);
-    fails_cleanly(dir.path(), "out", run, &["topology changes over time", "faceVertexCounts"]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &["topology changes over time", "faceVertexCounts"],
+    );
 }
 
 #[test]
@@ -65,7 +102,12 @@ fn cut_streams_and_wrong_magic_write_nothing() {
     let cut = dir.path().join("cut.dump");
     std::fs::write(&cut, &bytes[..bytes.len() - frame / 2]).unwrap();
     let run = rigidseg(args!["--dump", &cut, "-o", &out]);
-    fails_cleanly(dir.path(), "out", run, &["cut.dump", "ends in the middle of frame 12 (time code 112)"]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &["cut.dump", "ends in the middle of frame 12 (time code 112)"],
+    );
 
     let mut wrong = bytes.clone();
     wrong[..8].copy_from_slice(b"NOTADUMP");
@@ -89,14 +131,40 @@ fn missing_usd_core_names_the_pip_command() {
     let anim = quad_anim();
     let stage = mesh_stage(dir.path(), "s.usda", &anim, &polygons(&anim), &[], &[]);
     let bare = dir.path().join("bare-python");
-    std::fs::write(&bare, format!("#!/bin/sh\nexec '{}' -S \"$@\"\n", python().display())).unwrap();
+    std::fs::write(
+        &bare,
+        format!("#!/bin/sh\nexec '{}' -S \"$@\"\n", python().display()),
+    )
+    .unwrap();
     std::fs::set_permissions(&bare, std::fs::Permissions::from_mode(0o755)).unwrap();
     let out = dir.path().join("out");
     let run = rigidseg(args![&stage, "--prim", BODY, "-o", &out, "--python", &bare]);
-    fails_cleanly(dir.path(), "out", run, &["usd-core is not installed", "pip install usd-core numpy"]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &["usd-core is not installed", "pip install usd-core numpy"],
+    );
 
-    let run = rigidseg(args![&stage, "--prim", BODY, "-o", &out, "--python", "/nonexistent/python3"]);
-    fails_cleanly(dir.path(), "out", run, &["/nonexistent/python3", "cannot run this Python", "RIGIDSEG_PYTHON"]);
+    let run = rigidseg(args![
+        &stage,
+        "--prim",
+        BODY,
+        "-o",
+        &out,
+        "--python",
+        "/nonexistent/python3"
+    ]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[
+            "/nonexistent/python3",
+            "cannot run this Python",
+            "RIGIDSEG_PYTHON",
+        ],
+    );
 }
 
 /// usd_write_labels.py checks every length against the composed mesh and writes no layer.
@@ -105,7 +173,14 @@ fn labels_of_another_mesh_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let (skel, _) = skel_stage(dir.path());
     let skel_out = dir.path().join("skel-out");
-    ok(&rigidseg(args![&skel, "--prim", "/World/Rig/Body", "-o", &skel_out, "-q"]));
+    ok(&rigidseg(args![
+        &skel,
+        "--prim",
+        "/World/Rig/Body",
+        "-o",
+        &skel_out,
+        "-q"
+    ]));
     let anim = quad_anim();
     let stage = mesh_stage(dir.path(), "s.usda", &anim, &polygons(&anim), &[], &[]);
     let layer = dir.path().join("labels.usda");
@@ -120,13 +195,29 @@ fn labels_of_another_mesh_are_refused() {
         .unwrap();
     assert!(!run.status.success());
     let err = String::from_utf8_lossy(&run.stderr);
-    assert!(err.contains("these labels are for /World/Rig/Body, not /World/Char/Body"), "{err}");
+    assert!(
+        err.contains("these labels are for /World/Rig/Body, not /World/Char/Body"),
+        "{err}"
+    );
     assert!(!layer.exists());
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().contains(".tmp-")).count(), 0);
+    assert_eq!(
+        std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter(|e| e
+                .as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .contains(".tmp-"))
+            .count(),
+        0
+    );
 
     // Same prim name, other mesh: the length check catches it.
     let report = skel_out.join("report.json");
-    let text = std::fs::read_to_string(&report).unwrap().replace("USD prim /World/Rig/Body", "USD prim /World/Char/Body");
+    let text = std::fs::read_to_string(&report)
+        .unwrap()
+        .replace("USD prim /World/Rig/Body", "USD prim /World/Char/Body");
     std::fs::write(&report, text).unwrap();
     let run = std::process::Command::new(python())
         .arg(crate_dir().join("scripts/usd_write_labels.py"))
@@ -138,6 +229,9 @@ fn labels_of_another_mesh_are_refused() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&run.stderr);
-    assert!(!run.status.success() && err.contains("has 240 faces but") && err.contains("labels 360"), "{err}");
+    assert!(
+        !run.status.success() && err.contains("has 240 faces but") && err.contains("labels 360"),
+        "{err}"
+    );
     assert!(!layer.exists());
 }

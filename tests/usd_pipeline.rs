@@ -14,20 +14,46 @@ fn quad_mesh_stage_to_labels_layer() {
     let stage = mesh_stage(dir.path(), "anim.usdc", &anim, &polygons(&anim), &[], &[]);
     let before = std::fs::read(&stage).unwrap();
     let (out, layer) = (dir.path().join("out"), dir.path().join("labels.usda"));
-    let run = rigidseg(args![&stage, "--prim", BODY, "-o", &out, "--usd-out", &layer, "--subsets", "-q"]);
+    let run = rigidseg(args![
+        &stage,
+        "--prim",
+        BODY,
+        "-o",
+        &out,
+        "--usd-out",
+        &layer,
+        "--subsets",
+        "-q"
+    ]);
     ok(&run);
 
-    let faces: Vec<u32> = labels(&out, "face_labels.npy").iter().map(|&l| l as u32).collect();
+    let faces: Vec<u32> = labels(&out, "face_labels.npy")
+        .iter()
+        .map(|&l| l as u32)
+        .collect();
     let (worst, one_to_one) = part_agreement(&anim, &faces);
-    assert!(one_to_one && worst > 0.95, "parts recovered: {worst} {one_to_one}");
+    assert!(
+        one_to_one && worst > 0.95,
+        "parts recovered: {worst} {one_to_one}"
+    );
     let rep = report(&out);
     assert_eq!(rep["source"]["format"], "usd-dump");
-    assert_eq!(rep["source"]["frames"][0]["first"], FIRST_TIME, "frames are numbered by time code");
+    assert_eq!(
+        rep["source"]["frames"][0]["first"], FIRST_TIME,
+        "frames are numbered by time code"
+    );
     assert_eq!(rep["source"]["frames"][0]["count"], FRAMES);
     assert_layer_matches(&inspect(&layer, &[BODY])[BODY], &out, true);
     let text = std::fs::read_to_string(&layer).unwrap();
-    assert!(text.contains("subLayers = [") && text.contains("@./anim.usdc@"), "sublayers the source by relative path");
-    assert_eq!(std::fs::read(&stage).unwrap(), before, "the source is never modified");
+    assert!(
+        text.contains("subLayers = [") && text.contains("@./anim.usdc@"),
+        "sublayers the source by relative path"
+    );
+    assert_eq!(
+        std::fs::read(&stage).unwrap(),
+        before,
+        "the source is never modified"
+    );
 }
 
 /// `python scripts/usd_dump.py ... | rigidseg segment --dump -` gives the labels of the same
@@ -47,7 +73,10 @@ fn dump_pipe_matches_the_same_frames_as_obj() {
     for (frames, first, last) in [(None, 0, FRAMES - 1), (Some("103-110"), 2, 9)] {
         let usd_out = dir.path().join(format!("usd-{first}"));
         let mut dump = Command::new(python());
-        dump.arg(crate_dir().join("scripts/usd_dump.py")).arg(&stage).args(["--prim", BODY]).stdout(Stdio::piped());
+        dump.arg(crate_dir().join("scripts/usd_dump.py"))
+            .arg(&stage)
+            .args(["--prim", BODY])
+            .stdout(Stdio::piped());
         if let Some(f) = frames {
             dump.args(["--frames", f]);
         }
@@ -62,14 +91,38 @@ fn dump_pipe_matches_the_same_frames_as_obj() {
         ok(&seg);
 
         let obj_out = dir.path().join(format!("obj-{first}"));
-        let mut obj_args = vec!["segment".into(), "-q".into(), "-o".into(), obj_out.clone().into_os_string()];
-        obj_args.extend(objs[first..=last].iter().map(|p| p.clone().into_os_string()));
-        ok(&Command::new(env!("CARGO_BIN_EXE_rigidseg")).args(&obj_args).output().unwrap());
+        let mut obj_args = vec![
+            "segment".into(),
+            "-q".into(),
+            "-o".into(),
+            obj_out.clone().into_os_string(),
+        ];
+        obj_args.extend(
+            objs[first..=last]
+                .iter()
+                .map(|p| p.clone().into_os_string()),
+        );
+        ok(&Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+            .args(&obj_args)
+            .output()
+            .unwrap());
 
-        assert_eq!(labels(&usd_out, "face_labels.npy"), labels(&obj_out, "face_labels.npy"));
-        assert_eq!(labels(&usd_out, "vertex_labels.npy"), labels(&obj_out, "vertex_labels.npy"));
+        assert_eq!(
+            labels(&usd_out, "face_labels.npy"),
+            labels(&obj_out, "face_labels.npy")
+        );
+        assert_eq!(
+            labels(&usd_out, "vertex_labels.npy"),
+            labels(&obj_out, "vertex_labels.npy")
+        );
         let frames = &report(&usd_out)["source"]["frames"][0];
-        assert_eq!((frames["first"].as_f64(), frames["count"].as_u64()), (Some(FIRST_TIME + first as f64), Some((last - first + 1) as u64)));
+        assert_eq!(
+            (frames["first"].as_f64(), frames["count"].as_u64()),
+            (
+                Some(FIRST_TIME + first as f64),
+                Some((last - first + 1) as u64)
+            )
+        );
     }
 }
 
@@ -79,17 +132,37 @@ fn skinned_character_is_baked_and_split_at_its_joints() {
     let (stage, face_joint) = skel_stage(dir.path());
     let before = std::fs::read(&stage).unwrap();
     let (out, layer) = (dir.path().join("out"), dir.path().join("labels.usdc"));
-    ok(&rigidseg(args![&stage, "--prim", "/World/Rig/Body", "-o", &out, "--usd-out", &layer, "-q"]));
+    ok(&rigidseg(args![
+        &stage,
+        "--prim",
+        "/World/Rig/Body",
+        "-o",
+        &out,
+        "--usd-out",
+        &layer,
+        "-q"
+    ]));
     let faces = labels(&out, "face_labels.npy");
     assert_eq!(report(&out)["segments"], 3, "three joints, three parts");
     // Each joint's faces form exactly one segment (the binding is rigid ring by ring).
     for j in 0..3 {
-        let mut segs: Vec<i64> = (0..faces.len()).filter(|&f| face_joint[f] == j).map(|f| faces[f]).collect();
+        let mut segs: Vec<i64> = (0..faces.len())
+            .filter(|&f| face_joint[f] == j)
+            .map(|f| faces[f])
+            .collect();
         segs.dedup();
         assert_eq!(segs.len(), 1, "joint {j} spans segments {segs:?}");
     }
-    assert_layer_matches(&inspect(&layer, &["/World/Rig/Body"])["/World/Rig/Body"], &out, false);
-    assert_eq!(std::fs::read(&stage).unwrap(), before, "baking went to the session layer, not the source");
+    assert_layer_matches(
+        &inspect(&layer, &["/World/Rig/Body"])["/World/Rig/Body"],
+        &out,
+        false,
+    );
+    assert_eq!(
+        std::fs::read(&stage).unwrap(),
+        before,
+        "baking went to the session layer, not the source"
+    );
 }
 
 /// Tube caps as n-gons, some faces marked as holes: one label per USD face, holes included.
@@ -105,7 +178,17 @@ fn ngons_and_holes_get_one_label_per_usd_face() {
     let holes = [3, 40, polys.len() as i32 - 1];
     let stage = mesh_stage(dir.path(), "holes.usda", &anim, &polys, &holes, &[]);
     let (out, layer) = (dir.path().join("out"), dir.path().join("labels.usda"));
-    ok(&rigidseg(args![&stage, "--prim", BODY, "-o", &out, "--usd-out", &layer, "--subsets", "-q"]));
+    ok(&rigidseg(args![
+        &stage,
+        "--prim",
+        BODY,
+        "-o",
+        &out,
+        "--usd-out",
+        &layer,
+        "--subsets",
+        "-q"
+    ]));
     let info = &inspect(&layer, &[BODY])[BODY];
     assert_eq!(ints(&info["holes"]), holes.map(i64::from).to_vec());
     assert_eq!(info["faces"].as_u64().unwrap() as usize, polys.len());
@@ -122,17 +205,51 @@ fn ngons_and_holes_get_one_label_per_usd_face() {
 fn all_meshes_writes_one_folder_and_one_over_per_animated_prim() {
     let dir = tempfile::tempdir().unwrap();
     let anim = quad_anim();
-    let stage = mesh_stage(dir.path(), "two.usda", &anim, &polygons(&anim), &[], &["--second", "--static-prop"]);
+    let stage = mesh_stage(
+        dir.path(),
+        "two.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--second", "--static-prop"],
+    );
     let (out, layer) = (dir.path().join("out"), dir.path().join("labels.usda"));
-    ok(&rigidseg(args![&stage, "--all-meshes", "-o", &out, "--usd-out", &layer, "--reference", "--subsets", "-q"]));
-    let index: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("meshes.json")).unwrap()).unwrap();
-    let prims: Vec<&str> = index["meshes"].as_array().unwrap().iter().map(|m| m["prim"].as_str().unwrap()).collect();
-    assert_eq!(prims, vec![BODY, TWIN], "the unanimated /World/Prop is skipped");
+    ok(&rigidseg(args![
+        &stage,
+        "--all-meshes",
+        "-o",
+        &out,
+        "--usd-out",
+        &layer,
+        "--reference",
+        "--subsets",
+        "-q"
+    ]));
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("meshes.json")).unwrap()).unwrap();
+    let prims: Vec<&str> = index["meshes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["prim"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        prims,
+        vec![BODY, TWIN],
+        "the unanimated /World/Prop is skipped"
+    );
     let (body, twin) = (out.join("World/Char/Body"), out.join("World/Char/Twin"));
-    assert_eq!(labels(&body, "face_labels.npy"), labels(&twin, "face_labels.npy"), "same motion, same parts");
+    assert_eq!(
+        labels(&body, "face_labels.npy"),
+        labels(&twin, "face_labels.npy"),
+        "same motion, same parts"
+    );
     let info = inspect(&layer, &[BODY, TWIN]);
     assert_layer_matches(&info[BODY], &body, true);
     assert_layer_matches(&info[TWIN], &twin, true);
     let text = std::fs::read_to_string(&layer).unwrap();
-    assert!(text.contains("references = @./two.usda@</World>") && !text.contains("subLayers"), "references the source");
+    assert!(
+        text.contains("references = @./two.usda@</World>") && !text.contains("subLayers"),
+        "references the source"
+    );
 }

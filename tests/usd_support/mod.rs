@@ -22,27 +22,45 @@ pub fn python() -> PathBuf {
         Some(p) if !p.is_empty() => PathBuf::from(p),
         _ => crate_dir().join(".venv/bin/python"),
     };
-    let ok = Command::new(&py).args(["-c", "import pxr, numpy"]).status().is_ok_and(|s| s.success());
-    assert!(ok, "{}: no usd-core; run `bash scripts/test.sh` (it installs usd-core into .venv)", py.display());
+    let ok = Command::new(&py)
+        .args(["-c", "import pxr, numpy"])
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(
+        ok,
+        "{}: no usd-core; run `bash scripts/test.sh` (it installs usd-core into .venv)",
+        py.display()
+    );
     py
 }
 
 /// A three-link quad tube chain: 3 rigid parts, quads only.
 pub fn quad_anim() -> Articulated {
-    let chain = TubeChain { links: 3, rings_per_link: 8, sides: 10, quads: true, ..Default::default() };
+    let chain = TubeChain {
+        links: 3,
+        rings_per_link: 8,
+        sides: 10,
+        quads: true,
+        ..Default::default()
+    };
     Articulated::new(vec![chain], FRAMES)
 }
 
 pub fn write_npy_f32(path: &Path, shape: &[usize], values: &[f32]) {
     let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({},), }}", dims.join(", "));
+    let header = format!(
+        "{{'descr': '<f4', 'fortran_order': False, 'shape': ({},), }}",
+        dims.join(", ")
+    );
     let pad = (64 - (10 + header.len() + 1) % 64) % 64;
     let mut out = b"\x93NUMPY\x01\x00".to_vec();
     out.extend_from_slice(&((header.len() + pad + 1) as u16).to_le_bytes());
     out.extend_from_slice(header.as_bytes());
     out.extend(std::iter::repeat_n(b' ', pad));
     out.push(b'\n');
-    values.iter().for_each(|v| out.extend_from_slice(&v.to_le_bytes()));
+    values
+        .iter()
+        .for_each(|v| out.extend_from_slice(&v.to_le_bytes()));
     std::fs::write(path, out).unwrap();
 }
 
@@ -54,11 +72,20 @@ pub fn topology(polys: &[Vec<u32>]) -> (Vec<i32>, Vec<i32>) {
 }
 
 pub fn polygons(anim: &Articulated) -> Vec<Vec<u32>> {
-    (0..anim.mesh.face_count()).map(|f| anim.mesh.face(f).to_vec()).collect()
+    (0..anim.mesh.face_count())
+        .map(|f| anim.mesh.face(f).to_vec())
+        .collect()
 }
 
 /// Builds a points-animated stage of `polys` over the frames of `anim`; `extra` are build_stage.py flags.
-pub fn mesh_stage(dir: &Path, name: &str, anim: &Articulated, polys: &[Vec<u32>], holes: &[i32], extra: &[&str]) -> PathBuf {
+pub fn mesh_stage(
+    dir: &Path,
+    name: &str,
+    anim: &Articulated,
+    polys: &[Vec<u32>],
+    holes: &[i32],
+    extra: &[&str],
+) -> PathBuf {
     let (counts, indices) = topology(polys);
     let npy = |n: &str, v: &[i32]| {
         let p = dir.join(n);
@@ -67,35 +94,70 @@ pub fn mesh_stage(dir: &Path, name: &str, anim: &Articulated, polys: &[Vec<u32>]
     };
     let frames: Vec<f32> = (0..FRAMES).flat_map(|t| anim.frame(t)).collect();
     let frames_path = dir.join(format!("{name}-frames.npy"));
-    write_npy_f32(&frames_path, &[FRAMES, anim.mesh.vertex_count(), 3], &frames);
+    write_npy_f32(
+        &frames_path,
+        &[FRAMES, anim.mesh.vertex_count(), 3],
+        &frames,
+    );
     let stage = dir.join(name);
     let mut cmd = Command::new(python());
-    cmd.arg(crate_dir().join("tests/usd/build_stage.py")).arg("mesh").arg(&stage);
-    cmd.arg("--counts").arg(npy(&format!("{name}-counts.npy"), &counts));
-    cmd.arg("--indices").arg(npy(&format!("{name}-indices.npy"), &indices));
-    cmd.arg("--frames").arg(&frames_path).args(["--start", &FIRST_TIME.to_string()]);
+    cmd.arg(crate_dir().join("tests/usd/build_stage.py"))
+        .arg("mesh")
+        .arg(&stage);
+    cmd.arg("--counts")
+        .arg(npy(&format!("{name}-counts.npy"), &counts));
+    cmd.arg("--indices")
+        .arg(npy(&format!("{name}-indices.npy"), &indices));
+    cmd.arg("--frames")
+        .arg(&frames_path)
+        .args(["--start", &FIRST_TIME.to_string()]);
     if !holes.is_empty() {
-        cmd.arg("--holes").arg(npy(&format!("{name}-holes.npy"), holes));
+        cmd.arg("--holes")
+            .arg(npy(&format!("{name}-holes.npy"), holes));
     }
     cmd.args(extra);
     let out = cmd.output().unwrap();
-    assert!(out.status.success(), "build_stage.py: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "build_stage.py: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     stage
 }
 
 /// Builds the UsdSkel character; returns the stage and the joint each face is bound to.
 pub fn skel_stage(dir: &Path) -> (PathBuf, Vec<u32>) {
     let stage = dir.join("skel.usda");
-    let out = Command::new(python()).arg(crate_dir().join("tests/usd/build_stage.py")).arg("skel").arg(&stage).output().unwrap();
-    assert!(out.status.success(), "build_stage.py skel: {}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(python())
+        .arg(crate_dir().join("tests/usd/build_stage.py"))
+        .arg("skel")
+        .arg(&stage)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "build_stage.py skel: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    let joints = v["face_joint"].as_array().unwrap().iter().map(|j| j.as_u64().unwrap() as u32).collect();
+    let joints = v["face_joint"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j.as_u64().unwrap() as u32)
+        .collect();
     (stage, joints)
 }
 
 /// Runs `rigidseg segment ARGS` with the test Python.
 pub fn rigidseg(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rigidseg")).arg("segment").args(args).env("RIGIDSEG_PYTHON", python()).stdin(Stdio::null()).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+        .arg("segment")
+        .args(args)
+        .env("RIGIDSEG_PYTHON", python())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap()
 }
 
 #[macro_export]
@@ -104,14 +166,25 @@ macro_rules! args {
 }
 
 pub fn ok(out: &Output) {
-    assert!(out.status.success(), "rigidseg failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "rigidseg failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// The failure's message: exactly one `rigidseg: error:` line.
 pub fn error_line(out: &Output) -> String {
-    assert!(!out.status.success(), "expected a failure; stdout: {}", String::from_utf8_lossy(&out.stdout));
+    assert!(
+        !out.status.success(),
+        "expected a failure; stdout: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     let text = String::from_utf8_lossy(&out.stderr);
-    let errors: Vec<&str> = text.lines().filter(|l| l.starts_with("rigidseg: error:")).collect();
+    let errors: Vec<&str> = text
+        .lines()
+        .filter(|l| l.starts_with("rigidseg: error:"))
+        .collect();
     assert_eq!(errors.len(), 1, "want one error line, got: {text}");
     errors[0].to_string()
 }
@@ -126,13 +199,26 @@ pub fn report(dir: &Path) -> Value {
 
 /// What `layer` composes to for `prims` (tests/usd/inspect_layer.py).
 pub fn inspect(layer: &Path, prims: &[&str]) -> Value {
-    let out = Command::new(python()).arg(crate_dir().join("tests/usd/inspect_layer.py")).arg(layer).args(prims).output().unwrap();
-    assert!(out.status.success(), "inspect_layer.py: {}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(python())
+        .arg(crate_dir().join("tests/usd/inspect_layer.py"))
+        .arg(layer)
+        .args(prims)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "inspect_layer.py: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
 pub fn ints(v: &Value) -> Vec<i64> {
-    v.as_array().unwrap().iter().map(|x| x.as_i64().unwrap()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_i64().unwrap())
+        .collect()
 }
 
 /// Asserts the composed prim carries the labels in `outdir` as issue 4 specifies.
@@ -147,17 +233,37 @@ pub fn assert_layer_matches(info: &Value, outdir: &Path, subsets: bool) {
     assert_eq!(ints(&info["vertex"]["values"]), vertices);
     let segments = report(outdir)["segments"].as_u64().unwrap() as usize;
     assert_eq!(info["colour_interpolation"], "uniform");
-    assert_eq!(info["colours"].as_array().unwrap().len(), segments, "one distinct colour per segment");
-    assert_eq!(info["custom"]["segments"].as_u64().unwrap() as usize, segments);
-    assert_eq!(info["custom"]["t1"].as_f64().unwrap(), report(outdir)["t1"].as_f64().unwrap());
+    assert_eq!(
+        info["colours"].as_array().unwrap().len(),
+        segments,
+        "one distinct colour per segment"
+    );
+    assert_eq!(
+        info["custom"]["segments"].as_u64().unwrap() as usize,
+        segments
+    );
+    assert_eq!(
+        info["custom"]["t1"].as_f64().unwrap(),
+        report(outdir)["t1"].as_f64().unwrap()
+    );
     if subsets {
-        assert!(info["subsets_valid"].as_bool().unwrap(), "{}", info["subsets_reason"]);
+        assert!(
+            info["subsets_valid"].as_bool().unwrap(),
+            "{}",
+            info["subsets_reason"]
+        );
         assert_eq!(info["family_type"], "partition");
         let subsets = info["subsets"].as_array().unwrap();
         assert_eq!(subsets.len(), segments);
         for (k, s) in subsets.iter().enumerate() {
-            let want: Vec<i64> = (0..faces.len() as i64).filter(|&f| faces[f as usize] == k as i64).collect();
-            assert_eq!(ints(s), want, "subset {k} holds exactly the faces labelled {k}");
+            let want: Vec<i64> = (0..faces.len() as i64)
+                .filter(|&f| faces[f as usize] == k as i64)
+                .collect();
+            assert_eq!(
+                ints(s),
+                want,
+                "subset {k} holds exactly the faces labelled {k}"
+            );
         }
     }
 }
