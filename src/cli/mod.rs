@@ -5,6 +5,7 @@ pub mod farm;
 pub mod map;
 pub mod reduce;
 pub mod segment;
+pub mod usd;
 
 use clap::{Parser, Subcommand};
 
@@ -20,6 +21,7 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
+#[allow(clippy::large_enum_variant)] // parsed once per process; boxing would buy nothing
 pub enum Command {
     /// Segment a mesh from its poses (OBJ files) or an animation cache.
     Segment(segment::Args),

@@ -2,6 +2,7 @@
 //!
 //! Every format implements [`FrameSource`]; the reader thread in [`crate::stream`] drives it.
 
+pub mod dump;
 pub mod memory;
 pub mod obj_seq;
 
