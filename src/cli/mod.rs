@@ -1,8 +1,12 @@
 //! The `rigidseg` command line: one module per subcommand, each an `Args` and a `run`.
 
 pub mod demo;
+pub mod farm;
 pub mod inputs;
+pub mod map;
+pub mod reduce;
 pub mod segment;
+pub mod usd;
 
 use clap::{Parser, Subcommand};
 
@@ -18,11 +22,18 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
+#[allow(clippy::large_enum_variant)] // parsed once per process; boxing would buy nothing
 pub enum Command {
     /// Segment a mesh from its poses (OBJ files) or an animation cache.
     Segment(segment::Args),
     /// Build an articulated creature in code, segment it and check the parts.
     Demo(demo::Args),
+    /// Accumulate one frame chunk of a cache into a farm partial.
+    Map(map::Args),
+    /// Check and merge farm partials, then segment: the same labels as one `segment`.
+    Reduce(reduce::Args),
+    /// Write a ready map/reduce job for a farm engine (openjd, slurm, opencue, deadline).
+    Farm(farm::Args),
 }
 
 /// Runs the parsed command line.
@@ -30,6 +41,9 @@ pub fn run(cli: Cli) -> crate::Result<()> {
     match cli.command {
         Command::Segment(a) => segment::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Map(a) => map::run(a),
+        Command::Reduce(a) => reduce::run(a),
+        Command::Farm(a) => farm::run(a),
     }
 }
 

@@ -7,8 +7,9 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Pose OBJ files (same vertices in the same order), or one animation cache (PC2, MDD, EXR).
-    #[arg(required = true)]
+    /// Pose OBJ files (same vertices in the same order), or one animation cache (PC2, MDD, EXR)
+    /// or USD stage.
+    #[arg(required_unless_present = "dump")]
     pub inputs: Vec<PathBuf>,
     /// Output directory for report.json, face_labels.npy, vertex_labels.npy and state.
     #[arg(short, long)]
@@ -44,6 +45,8 @@ pub struct Args {
     pub input: Box<super::inputs::InputArgs>,
     #[command(flatten)]
     pub progress: super::ProgressArgs,
+    #[command(flatten)]
+    pub usd: super::usd::UsdArgs,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -96,6 +99,32 @@ impl Args {
 
 pub fn run(args: Args) -> Result<()> {
     let opts = args.options()?;
+    if args.usd.applies(&args.inputs) {
+        let results = super::usd::run(
+            &args.usd,
+            &args.inputs,
+            args.mesh.as_deref(),
+            &args.output,
+            &opts,
+        )?;
+        if args.json {
+            let reports: Vec<_> = results.iter().map(|r| r.run.report()).collect();
+            let value = if reports.len() == 1 {
+                reports[0].clone()
+            } else {
+                serde_json::Value::Array(reports)
+            };
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&value).unwrap_or_default()
+            );
+        } else if !args.progress.quiet {
+            for r in &results {
+                summarise(&r.run, &args.output.join(&r.subdir));
+            }
+        }
+        return Ok(());
+    }
     let input = args.input.options()?;
     let mesh_path = match &args.mesh {
         Some(m) => m.clone(),
@@ -111,17 +140,21 @@ pub fn run(args: Args) -> Result<()> {
             serde_json::to_string_pretty(&run.report()).unwrap_or_default()
         );
     } else if !args.progress.quiet {
-        let s = &run.segmentation;
-        println!(
-            "rigidseg: {} faces, {} frames: t1 = {:.4} rad cut {} segments, t2 = {:.1} faces merged to {}; wrote {}",
-            s.face_count,
-            run.stream.frames.len(),
-            s.t1,
-            s.d1,
-            s.t2,
-            s.d2,
-            args.output.display()
-        );
+        summarise(&run, &args.output);
     }
     Ok(())
+}
+
+fn summarise(run: &pipeline::SegmentRun, outdir: &std::path::Path) {
+    let s = &run.segmentation;
+    println!(
+        "rigidseg: {} faces, {} frames: t1 = {:.4} rad cut {} segments, t2 = {:.1} faces merged to {}; wrote {}",
+        s.face_count,
+        run.stream.frames.len(),
+        s.t1,
+        s.d1,
+        s.t2,
+        s.d2,
+        outdir.display()
+    );
 }
