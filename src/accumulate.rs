@@ -10,7 +10,8 @@ use crate::mesh::Mesh;
 use crate::topology::DualGraph;
 use glam::Vec3;
 
-/// What the hot loop reads for each arc: faces, directed edge and orientation, packed in 16 bytes.
+/// What the hot loop reads for each arc: on all-triangle meshes the four corners (see
+/// [`crate::kernel`]), else faces, directed edge and orientation packed in 16 bytes.
 #[derive(Debug, Clone)]
 pub struct ArcTable {
     /// [face0, face1 | flip << 31, edge from, edge to]

@@ -27,6 +27,14 @@ impl Format {
         ("exr", Format::Exr),
     ];
 
+    /// The name `--format` takes and the report shows.
+    pub fn name(self) -> &'static str {
+        Format::NAMES
+            .iter()
+            .find(|(_, f)| *f == self)
+            .map_or("?", |(n, _)| n)
+    }
+
     pub fn parse(name: &str) -> Result<Format> {
         let lower = name.to_ascii_lowercase();
         Format::NAMES
@@ -115,7 +123,10 @@ pub fn require_obj_for_mesh(inputs: &[PathBuf], opts: &InputOptions) -> Result<P
         Some(Format::Obj) | None => Ok(first.clone()),
         Some(f) => Err(Error::file(
             first,
-            format!("{f:?} caches hold no faces; give the rest mesh with --mesh REST.obj"),
+            format!(
+                "a {} cache holds no faces; give the rest mesh with --mesh REST.obj",
+                f.name()
+            ),
         )),
     }
 }
@@ -145,7 +156,8 @@ pub fn open_inputs_with(
     };
     if format != Format::Obj && inputs.len() != 1 {
         return Err(Error::msg(format!(
-            "{format:?} caches are read one file at a time; got {} files",
+            "{} caches are read one file at a time; got {} files",
+            format.name(),
             inputs.len()
         )));
     }
@@ -188,6 +200,9 @@ mod tests {
         assert_eq!(detect(b"# exported\nv 1 2 3\n", 19), Some(Format::Obj));
         assert_eq!(detect(b"\x01\x02binary", 8), None);
         assert_eq!(Format::parse("PC2").unwrap(), Format::Pc2);
+        for &(name, f) in Format::NAMES {
+            assert_eq!(Format::parse(f.name()).unwrap(), f, "{name}");
+        }
         assert!(Format::parse("fbx")
             .unwrap_err()
             .to_string()
