@@ -541,3 +541,37 @@ fn long_pc2_read_through_many_map_windows_equals_the_frames_in_memory() {
         assert_eq!(got, want, "{selection:?}");
     }
 }
+
+#[test]
+fn progress_goes_to_stderr_as_plain_lines_off_a_terminal() {
+    let fx = Fixture::new();
+    let pc2 = fx.path("anim.pc2");
+    w::pc2(&pc2, &frames(&fx.anim, 6), 1.0, 1.0);
+    let out = fx.path("out");
+    let r = rigidseg(&["segment", s(&pc2), "--mesh", s(&fx.rest), "-o", s(&out)]);
+    assert!(r.status.success());
+    let err = String::from_utf8_lossy(&r.stderr);
+    let last = err
+        .lines()
+        .rev()
+        .find(|l| l.contains("frames/s"))
+        .unwrap_or_else(|| panic!("no progress line in {err:?}"));
+    assert!(
+        last.contains("6/6 frames") && last.contains("MB/s") && last.contains("ETA"),
+        "{last}"
+    );
+    assert!(
+        !err.contains('\r'),
+        "no bar redraws when stderr is not a terminal"
+    );
+    let quiet = rigidseg(&[
+        "segment",
+        s(&pc2),
+        "--mesh",
+        s(&fx.rest),
+        "-o",
+        s(&out),
+        "-q",
+    ]);
+    assert!(quiet.status.success() && quiet.stderr.is_empty());
+}
