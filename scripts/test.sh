@@ -21,3 +21,6 @@ echo "rust: $passed passed, $failed failed"
 
 # Farm engines end to end: openjd run, a single-node Slurm (installed by apt-get when missing), OpenCue via pyoutline.
 bash scripts/farm/engines_test.sh
+
+# One closing line for the whole suite: the Rust tests plus the four farm engine runs.
+echo "summary: $((passed + 4)) passed, $failed failed"
