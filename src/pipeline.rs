@@ -183,15 +183,18 @@ impl SegmentRun {
 
     /// Writes report.json, face_labels.npy, vertex_labels.npy and the state file.
     pub fn write(&self, outdir: &Path, mesh: &Mesh) -> Result<()> {
+        let report = self.report();
         let state = State {
             vertex_count: mesh.vertex_count(),
             face_starts: mesh.face_starts.clone(),
             face_vertices: mesh.face_vertices.clone(),
+            positions: mesh.positions.clone(),
             arc_count: self.arc_count,
             dual_mean: self.weights.iter().map(|&w| w as f64).sum::<f64>() / self.weights.len().max(1) as f64,
             segmentation: self.segmentation.clone(),
+            report: report.to_string(),
         };
-        write_labels(outdir, &self.report(), &self.segmentation.face_labels, &self.vertex_labels, Some(&state))
+        write_labels(outdir, &report, &self.segmentation.face_labels, &self.vertex_labels, Some(&state))
     }
 }
 
