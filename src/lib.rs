@@ -17,6 +17,7 @@ pub mod obj;
 pub mod output;
 pub mod pipeline;
 pub mod progress;
+pub mod relabel;
 pub mod segmentation;
 pub mod source;
 pub mod state;

@@ -1,6 +1,8 @@
 //! The `rigidseg` command line: one module per subcommand, each an `Args` and a `run`.
 
 pub mod demo;
+pub mod levels;
+pub mod relabel;
 pub mod segment;
 
 use clap::{Parser, Subcommand};
@@ -18,6 +20,10 @@ pub enum Command {
     Segment(segment::Args),
     /// Build an articulated creature in code, segment it and check the parts.
     Demo(demo::Args),
+    /// New labels from OUTDIR's state: any segment count of the hierarchy, or new t1/t2.
+    Relabel(relabel::Args),
+    /// The segment counts the hierarchy offers, with the arc weight at each step.
+    Levels(levels::Args),
 }
 
 /// Runs the parsed command line.
@@ -25,6 +31,8 @@ pub fn run(cli: Cli) -> crate::Result<()> {
     match cli.command {
         Command::Segment(a) => segment::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Relabel(a) => relabel::run(a),
+        Command::Levels(a) => levels::run(a),
     }
 }
 

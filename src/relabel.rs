@@ -1,0 +1,108 @@
+//! `relabel`: new labels and report from the stored state, without re-reading frames — at any
+//! count of the hierarchy, or re-cut/re-merged at new thresholds.
+
+use crate::error::{Error, Result};
+use crate::hierarchy;
+use crate::labels::vertex_labels;
+use crate::state::State;
+use serde_json::{json, Map, Value};
+use std::path::Path;
+use std::time::Instant;
+
+/// What to derive the labels from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Request {
+    /// The hierarchy level with this many segments.
+    Segments(usize),
+    /// Re-cut at `t1` (default: stored) and re-merge at `t2` (default: refitted).
+    Thresholds { t1: Option<f64>, t2: Option<f64> },
+}
+
+#[derive(Debug, Clone)]
+pub struct Relabelled {
+    pub face_labels: Vec<u32>,
+    pub vertex_labels: Vec<i32>,
+    /// report.json: the segment run's report with the segmentation fields replaced.
+    pub report: Value,
+}
+
+/// Labels and report for `request`. `from` and `load_seconds` only go into the report.
+pub fn relabel(state: &State, request: Request, from: &Path, load_seconds: f64) -> Result<Relabelled> {
+    let base = &state.segmentation;
+    let mut report = match serde_json::from_str::<Value>(&state.report) {
+        Ok(Value::Object(m)) => m,
+        _ => return Err(Error::msg("the state's stored report is not a JSON object; re-run `rigidseg segment`")),
+    };
+    let start = Instant::now();
+    let (lo, hi) = hierarchy::count_range(base);
+    let mut detail = Map::new();
+    detail.insert("from".into(), json!(from.display().to_string()));
+    detail.insert("base".into(), json!({"t1": base.t1, "t2": base.t2, "d1": base.d1, "d2": base.d2}));
+    detail.insert("hierarchy_segments".into(), json!({"min": lo, "max": hi}));
+    let face_labels = match request {
+        Request::Segments(d) => {
+            let labels = hierarchy::labels_at(base, d)?;
+            detail.insert("segments".into(), json!(d));
+            detail.insert("joins".into(), json!(base.face_count - d));
+            detail.insert("how".into(), json!(describe_level(base.d1, base.d2, d)));
+            report.insert("labels_from".into(), json!("relabel --segments"));
+            labels
+        }
+        Request::Thresholds { t1, t2 } => {
+            let seg = hierarchy::rethreshold(base, t1, t2)?;
+            if t1.is_some() {
+                report.insert("t1_source".into(), json!("user (relabel)"));
+            }
+            let t2_source = if t2.is_some() { "user (relabel)" } else { "gaussian fit to t1 segment sizes" };
+            report.insert("t2_source".into(), json!(t2_source));
+            for (k, v) in [("t1", json!(seg.t1)), ("t2", json!(seg.t2)), ("d1", json!(seg.d1)), ("d2", json!(seg.d2))] {
+                report.insert(k.into(), v);
+            }
+            report.insert("merges".into(), json!(seg.merges.len()));
+            detail.insert("t1".into(), json!(t1));
+            detail.insert("t2".into(), json!(t2));
+            let how = match (t1, t2) {
+                (Some(_), _) => "tree re-cut at the new t1, then merged at t2 from the new t1 components",
+                (None, _) => "stored t1 components re-merged at the new t2",
+            };
+            detail.insert("how".into(), json!(how));
+            report.insert("labels_from".into(), json!(if t1.is_some() { "relabel --t1" } else { "relabel --t2" }));
+            seg.face_labels
+        }
+    };
+    let label_seconds = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    let vertex_labels = vertex_labels(&state.face_starts, &state.face_vertices, state.vertex_count, &face_labels);
+    let vertex_seconds = start.elapsed().as_secs_f64();
+    let segments = face_labels.iter().max().map_or(0, |&m| m as usize + 1);
+    let mut sizes = vec![0u32; segments];
+    for &l in &face_labels {
+        sizes[l as usize] += 1;
+    }
+    report.insert("segments".into(), json!(segments));
+    report.insert("segment_sizes".into(), json!(sizes));
+    report.insert("relabel".into(), Value::Object(detail));
+    if let Some(seconds) = report.remove("seconds") {
+        report.insert("segment_seconds".into(), seconds);
+    }
+    report.insert(
+        "seconds".into(),
+        json!({"load_state": load_seconds, "labels": label_seconds, "vertex_labels": vertex_seconds}),
+    );
+    Ok(Relabelled { face_labels, vertex_labels, report: Value::Object(report) })
+}
+
+/// Which of the method's moves a level amounts to, relative to the base.
+fn describe_level(d1: usize, d2: usize, d: usize) -> String {
+    if d == d2 {
+        "the base segmentation (d2)".into()
+    } else if d == d1 {
+        "the t1 cut before merging (d1)".into()
+    } else if d > d2 && d < d1 {
+        format!("the last {} of the base's t2 merges undone", d - d2)
+    } else if d > d1 {
+        format!("the t1 cut with its {} heaviest uncut tree arcs also cut", d - d1)
+    } else {
+        format!("the base merged further along its {} lightest remaining cut arcs", d2 - d)
+    }
+}
