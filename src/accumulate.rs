@@ -25,7 +25,14 @@ impl ArcTable {
         let records = graph
             .arcs
             .iter()
-            .map(|a| [a.faces[0], a.faces[1] | ((a.flip as u32) << 31), a.edge[0], a.edge[1]])
+            .map(|a| {
+                [
+                    a.faces[0],
+                    a.faces[1] | ((a.flip as u32) << 31),
+                    a.edge[0],
+                    a.edge[1],
+                ]
+            })
             .collect();
         let all_triangles = mesh.face_starts.windows(2).all(|w| w[1] - w[0] == 3);
         ArcTable {
@@ -74,14 +81,23 @@ impl Accumulator {
 
     /// Folds one frame (xyz interleaved, one triple per vertex) into the extremes.
     pub fn add_frame(&mut self, table: &ArcTable, points: &[f32]) {
-        assert_eq!(points.len(), 3 * table.vertex_count, "frame size must match the mesh");
+        assert_eq!(
+            points.len(),
+            3 * table.vertex_count,
+            "frame size must match the mesh"
+        );
         let p = |v: u32| -> Vec3 {
             let i = 3 * v as usize;
             Vec3::new(points[i], points[i + 1], points[i + 2])
         };
         face_normals(table, &p, &mut self.normals, &mut self.degenerate);
         let normals = &self.normals;
-        for ((rec, lo), hi) in table.records.iter().zip(self.min.iter_mut()).zip(self.max.iter_mut()) {
+        for ((rec, lo), hi) in table
+            .records
+            .iter()
+            .zip(self.min.iter_mut())
+            .zip(self.max.iter_mut())
+        {
             let n0 = normals[rec[0] as usize];
             let flip = f32::from_bits(0x3f80_0000 | (rec[1] & 0x8000_0000));
             let n1 = normals[(rec[1] & 0x7fff_ffff) as usize] * flip;
@@ -137,16 +153,26 @@ pub fn weights_from_extremes(min: &[f32], max: &[f32], noise_floor: f32) -> Vec<
         .collect()
 }
 
-fn face_normals(table: &ArcTable, p: &impl Fn(u32) -> Vec3, normals: &mut [Vec3], degenerate: &mut [bool]) {
+fn face_normals(
+    table: &ArcTable,
+    p: &impl Fn(u32) -> Vec3,
+    normals: &mut [Vec3],
+    degenerate: &mut [bool],
+) {
     if table.all_triangles {
-        for ((n, d), tri) in normals.iter_mut().zip(degenerate.iter_mut()).zip(table.face_vertices.chunks_exact(3)) {
+        for ((n, d), tri) in normals
+            .iter_mut()
+            .zip(degenerate.iter_mut())
+            .zip(table.face_vertices.chunks_exact(3))
+        {
             let a = p(tri[0]);
             *n = (p(tri[1]) - a).cross(p(tri[2]) - a);
             *d |= *n == Vec3::ZERO;
         }
     } else {
         for (f, (n, d)) in normals.iter_mut().zip(degenerate.iter_mut()).enumerate() {
-            let face = &table.face_vertices[table.face_starts[f] as usize..table.face_starts[f + 1] as usize];
+            let face = &table.face_vertices
+                [table.face_starts[f] as usize..table.face_starts[f + 1] as usize];
             *n = newell_normal(face.iter().map(|&v| p(v)));
             *d |= *n == Vec3::ZERO;
         }
@@ -156,8 +182,12 @@ fn face_normals(table: &ArcTable, p: &impl Fn(u32) -> Vec3, normals: &mut [Vec3]
 /// Newell's normal of a polygon (twice its vector area), taken relative to its first corner so
 /// that meshes far from the origin keep their precision.
 pub fn newell_normal(mut corners: impl Iterator<Item = Vec3>) -> Vec3 {
-    let Some(origin) = corners.next() else { return Vec3::ZERO };
-    let Some(mut prev) = corners.next().map(|c| c - origin) else { return Vec3::ZERO };
+    let Some(origin) = corners.next() else {
+        return Vec3::ZERO;
+    };
+    let Some(mut prev) = corners.next().map(|c| c - origin) else {
+        return Vec3::ZERO;
+    };
     let mut n = Vec3::ZERO;
     for c in corners {
         let c = c - origin;
@@ -205,7 +235,9 @@ mod tests {
     fn diamond_angle_round_trips_and_is_monotone() {
         let mut last = f64::NEG_INFINITY;
         for i in 0..=2000 {
-            let t = -std::f64::consts::PI + 1e-6 + i as f64 * (2.0 * std::f64::consts::PI - 2e-6) / 2000.0;
+            let t = -std::f64::consts::PI
+                + 1e-6
+                + i as f64 * (2.0 * std::f64::consts::PI - 2e-6) / 2000.0;
             let (x, y) = (t.cos() as f32 * 3.7, t.sin() as f32 * 3.7);
             let q = diamond_angle(x, y);
             let back = diamond_to_radians(q);
@@ -224,7 +256,11 @@ mod tests {
 
     #[test]
     fn newell_matches_cross_product_on_a_triangle() {
-        let (a, b, c) = (Vec3::new(1.0, 2.0, 3.0), Vec3::new(2.0, 2.5, 3.0), Vec3::new(1.0, 4.0, 5.0));
+        let (a, b, c) = (
+            Vec3::new(1.0, 2.0, 3.0),
+            Vec3::new(2.0, 2.5, 3.0),
+            Vec3::new(1.0, 4.0, 5.0),
+        );
         let n = newell_normal([a, b, c].into_iter());
         assert!((n - (b - a).cross(c - a)).length() < 1e-5);
     }

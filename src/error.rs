@@ -14,12 +14,16 @@ pub type Result<T> = std::result::Result<T, Error>;
 impl Error {
     /// An error not tied to one file (bad flags, inconsistent inputs).
     pub fn msg(message: impl Into<String>) -> Error {
-        Error { message: message.into() }
+        Error {
+            message: message.into(),
+        }
     }
 
     /// An error about one file: rendered as `path: problem`.
     pub fn file(path: impl AsRef<Path>, problem: impl fmt::Display) -> Error {
-        Error { message: format!("{}: {}", path.as_ref().display(), problem) }
+        Error {
+            message: format!("{}: {}", path.as_ref().display(), problem),
+        }
     }
 
     /// An I/O failure on `path`, phrased for a user.

@@ -65,7 +65,11 @@ pub fn check_count(seg: &Segmentation, segments: usize) -> Result<()> {
 pub fn labels_at(seg: &Segmentation, segments: usize) -> Result<Vec<u32>> {
     check_count(seg, segments)?;
     let order = seg.join_order();
-    Ok(tree::labels_after_joins(seg.face_count, &seg.tree, &order[..seg.face_count - segments]))
+    Ok(tree::labels_after_joins(
+        seg.face_count,
+        &seg.tree,
+        &order[..seg.face_count - segments],
+    ))
 }
 
 /// The phase of join number `k` of the join order.
@@ -89,7 +93,12 @@ pub fn levels(seg: &Segmentation) -> Vec<Level> {
     count_of_size[1] = n as u32;
     let (mut smallest, mut largest) = (1u32, 1u32);
     let mut out = Vec::with_capacity(n);
-    out.push(Level { segments: n, join: None, smallest, largest });
+    out.push(Level {
+        segments: n,
+        join: None,
+        smallest,
+        largest,
+    });
     for (k, &j) in seg.join_order().iter().enumerate() {
         let arc = seg.tree[j as usize];
         let (a, b) = (uf.size_of(arc.faces[0]), uf.size_of(arc.faces[1]));
@@ -101,7 +110,12 @@ pub fn levels(seg: &Segmentation) -> Vec<Level> {
         while count_of_size[smallest as usize] == 0 {
             smallest += 1;
         }
-        out.push(Level { segments: n - k - 1, join: Some((arc.weight, phase_of(seg, k))), smallest, largest });
+        out.push(Level {
+            segments: n - k - 1,
+            join: Some((arc.weight, phase_of(seg, k))),
+            smallest,
+            largest,
+        });
     }
     out.reverse();
     out
@@ -113,12 +127,20 @@ pub fn rethreshold(seg: &Segmentation, t1: Option<f64>, t2: Option<f64>) -> Resu
     for (flag, v) in [("--t1", t1), ("--t2", t2)] {
         if let Some(v) = v {
             if !v.is_finite() || v < 0.0 {
-                return Err(Error::msg(format!("{flag} {v}: must be a finite number ≥ 0")));
+                return Err(Error::msg(format!(
+                    "{flag} {v}: must be a finite number ≥ 0"
+                )));
             }
         }
     }
     // With only t2 given the t1 components are the stored ones: same tree, same t1.
-    Ok(Segmentation::from_tree(seg.face_count, seg.components, seg.tree.clone(), t1.unwrap_or(seg.t1), t2))
+    Ok(Segmentation::from_tree(
+        seg.face_count,
+        seg.components,
+        seg.tree.clone(),
+        t1.unwrap_or(seg.t1),
+        t2,
+    ))
 }
 
 #[cfg(test)]
@@ -130,18 +152,36 @@ mod tests {
 
     /// Two chains (two components), small enough to check every level.
     fn base() -> Segmentation {
-        let small = TubeChain { links: 3, rings_per_link: 8, sides: 8, ..Default::default() };
+        let small = TubeChain {
+            links: 3,
+            rings_per_link: 8,
+            sides: 8,
+            ..Default::default()
+        };
         let placement = glam::DAffine3::from_translation(glam::DVec3::new(0.0, 2.0, 0.0));
-        let other = TubeChain { links: 2, rings_per_link: 8, sides: 8, placement, ..Default::default() };
+        let other = TubeChain {
+            links: 2,
+            rings_per_link: 8,
+            sides: 8,
+            placement,
+            ..Default::default()
+        };
         let anim = Arc::new(Articulated::new(vec![small, other], 12));
-        let run = segment(&anim.mesh, Box::new(SynthSource::new(anim.clone(), 12)), &SegmentOptions::default()).unwrap();
+        let run = segment(
+            &anim.mesh,
+            Box::new(SynthSource::new(anim.clone(), 12)),
+            &SegmentOptions::default(),
+        )
+        .unwrap();
         run.segmentation
     }
 
     /// `coarse` is a union of `fine`'s segments: every fine segment maps to one coarse one.
     fn nested(fine: &[u32], coarse: &[u32]) -> bool {
         let mut map = vec![None; fine.len()];
-        fine.iter().zip(coarse).all(|(&f, &c)| *map[f as usize].get_or_insert(c) == c)
+        fine.iter()
+            .zip(coarse)
+            .all(|(&f, &c)| *map[f as usize].get_or_insert(c) == c)
     }
 
     fn count(labels: &[u32]) -> usize {
@@ -153,13 +193,22 @@ mod tests {
         let seg = base();
         let (lo, hi) = count_range(&seg);
         assert_eq!(lo, 2, "two chains: two components");
-        assert!(seg.d2 < seg.d1 && seg.d1 < hi, "the shape exercises all three phases: d2 {} d1 {}", seg.d2, seg.d1);
+        assert!(
+            seg.d2 < seg.d1 && seg.d1 < hi,
+            "the shape exercises all three phases: d2 {} d1 {}",
+            seg.d2,
+            seg.d1
+        );
         let mut above = labels_at(&seg, hi).unwrap();
         assert_eq!(above, (0..hi as u32).collect::<Vec<_>>());
         for d in (lo..hi).rev() {
             let labels = labels_at(&seg, d).unwrap();
             assert_eq!(count(&labels), d);
-            assert!(nested(&above, &labels), "level {d} is not a union of level {}", d + 1);
+            assert!(
+                nested(&above, &labels),
+                "level {d} is not a union of level {}",
+                d + 1
+            );
             above = labels;
         }
     }
@@ -177,7 +226,11 @@ mod tests {
         let seg = base();
         for d in [0, 1, seg.face_count + 1] {
             let e = labels_at(&seg, d).unwrap_err().to_string();
-            assert!(e.contains(&format!("--segments {d}")) && e.contains(&format!("2 to {}", seg.face_count)), "{e}");
+            assert!(
+                e.contains(&format!("--segments {d}"))
+                    && e.contains(&format!("2 to {}", seg.face_count)),
+                "{e}"
+            );
         }
     }
 
@@ -189,17 +242,35 @@ mod tests {
         for (i, level) in table.iter().enumerate() {
             assert_eq!(level.segments, 2 + i);
         }
-        for d in [2, seg.d2, seg.d2 + 1, seg.d1, seg.d1 + 3, seg.face_count - 1, seg.face_count] {
+        for d in [
+            2,
+            seg.d2,
+            seg.d2 + 1,
+            seg.d1,
+            seg.d1 + 3,
+            seg.face_count - 1,
+            seg.face_count,
+        ] {
             let labels = labels_at(&seg, d).unwrap();
             let mut sizes = vec![0u32; d];
             labels.iter().for_each(|&l| sizes[l as usize] += 1);
             let level = table[d - 2];
-            assert_eq!((level.smallest, level.largest), (*sizes.iter().min().unwrap(), *sizes.iter().max().unwrap()), "level {d}");
+            assert_eq!(
+                (level.smallest, level.largest),
+                (*sizes.iter().min().unwrap(), *sizes.iter().max().unwrap()),
+                "level {d}"
+            );
         }
         let phase = |d: usize| table[d - 2].join.unwrap().1;
         // d1 is reached by the last uncut arc, d2 by the last merge.
-        assert_eq!((phase(seg.d1), phase(seg.d1 - 1)), (Phase::Uncut, Phase::Merge));
-        assert_eq!((phase(seg.d2), phase(seg.d2 - 1)), (Phase::Merge, Phase::Cut));
+        assert_eq!(
+            (phase(seg.d1), phase(seg.d1 - 1)),
+            (Phase::Uncut, Phase::Merge)
+        );
+        assert_eq!(
+            (phase(seg.d2), phase(seg.d2 - 1)),
+            (Phase::Merge, Phase::Cut)
+        );
         assert!(table[seg.face_count - 2].join.is_none());
         // Down to d1 the joins are the uncut arcs, heaviest at the lowest count.
         let w = |d: usize| table[d - 2].join.unwrap().0;
@@ -214,14 +285,26 @@ mod tests {
         assert_eq!(rethreshold(&seg, Some(seg.t1), None).unwrap(), seg);
         // t2 = 0 merges nothing: the t1 cut itself.
         let unmerged = rethreshold(&seg, None, Some(0.0)).unwrap();
-        assert_eq!((unmerged.d2, unmerged.face_labels.clone()), (seg.d1, labels_at(&seg, seg.d1).unwrap()));
+        assert_eq!(
+            (unmerged.d2, unmerged.face_labels.clone()),
+            (seg.d1, labels_at(&seg, seg.d1).unwrap())
+        );
         // A huge t2 merges each component into one segment.
         assert_eq!(rethreshold(&seg, None, Some(1e9)).unwrap().d2, 2);
         // A higher t1 cuts fewer arcs.
         let recut = rethreshold(&seg, Some(seg.t1 * 2.0), Some(0.0)).unwrap();
         assert!(recut.d1 < seg.d1);
-        assert_eq!(recut.d1, seg.face_count - tree::uncut_count(&seg.tree, seg.t1 * 2.0));
-        assert!(rethreshold(&seg, Some(f64::NAN), None).unwrap_err().to_string().contains("--t1"));
-        assert!(rethreshold(&seg, None, Some(-1.0)).unwrap_err().to_string().contains("--t2 -1"));
+        assert_eq!(
+            recut.d1,
+            seg.face_count - tree::uncut_count(&seg.tree, seg.t1 * 2.0)
+        );
+        assert!(rethreshold(&seg, Some(f64::NAN), None)
+            .unwrap_err()
+            .to_string()
+            .contains("--t1"));
+        assert!(rethreshold(&seg, None, Some(-1.0))
+            .unwrap_err()
+            .to_string()
+            .contains("--t2 -1"));
     }
 }

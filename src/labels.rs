@@ -2,7 +2,12 @@
 
 /// Each vertex takes the label of the segment holding most of its incident faces (ties go to
 /// the lower label); a vertex on no face gets −1.
-pub fn vertex_labels(face_starts: &[u32], face_vertices: &[u32], vertex_count: usize, face_labels: &[u32]) -> Vec<i32> {
+pub fn vertex_labels(
+    face_starts: &[u32],
+    face_vertices: &[u32],
+    vertex_count: usize,
+    face_labels: &[u32],
+) -> Vec<i32> {
     // Vertex → incident faces, by counting sort.
     let mut start = vec![0u32; vertex_count + 1];
     for &v in face_vertices {
@@ -25,7 +30,11 @@ pub fn vertex_labels(face_starts: &[u32], face_vertices: &[u32], vertex_count: u
         labels.sort_unstable();
         let (mut best, mut best_run, mut run) = (-1i32, 0usize, 0usize);
         for i in 0..labels.len() {
-            run = if i > 0 && labels[i] == labels[i - 1] { run + 1 } else { 1 };
+            run = if i > 0 && labels[i] == labels[i - 1] {
+                run + 1
+            } else {
+                1
+            };
             // Strictly longer runs win; sorted ascending, so ties keep the lower label.
             if run > best_run {
                 best_run = run;

@@ -22,7 +22,11 @@ impl Mesh {
             face_vertices.extend_from_slice(p);
             face_starts.push(face_vertices.len() as u32);
         }
-        let mesh = Mesh { positions, face_starts, face_vertices };
+        let mesh = Mesh {
+            positions,
+            face_starts,
+            face_vertices,
+        };
         mesh.validate().map_err(Error::msg)?;
         Ok(mesh)
     }
@@ -51,10 +55,15 @@ impl Mesh {
         for f in 0..self.face_count() {
             let face = self.face(f);
             if face.len() < 3 {
-                return Err(format!("face {f} has {} vertices; a face needs at least 3", face.len()));
+                return Err(format!(
+                    "face {f} has {} vertices; a face needs at least 3",
+                    face.len()
+                ));
             }
             if let Some(&v) = face.iter().find(|&&v| v >= n) {
-                return Err(format!("face {f} uses vertex {v} but the mesh has {n} vertices"));
+                return Err(format!(
+                    "face {f} uses vertex {v} but the mesh has {n} vertices"
+                ));
             }
         }
         if let Some(i) = self.positions.iter().position(|x| !x.is_finite()) {

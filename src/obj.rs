@@ -23,10 +23,16 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
         face_vertices: data.face_vertices,
     };
     if mesh.vertex_count() == 0 {
-        return Err(Error::file(path, "no vertices (`v` records); is this an OBJ file?"));
+        return Err(Error::file(
+            path,
+            "no vertices (`v` records); is this an OBJ file?",
+        ));
     }
     if mesh.face_count() == 0 {
-        return Err(Error::file(path, "no faces (`f` records); a mesh needs at least one face"));
+        return Err(Error::file(
+            path,
+            "no faces (`f` records); a mesh needs at least one face",
+        ));
     }
     Ok(mesh)
 }
@@ -50,7 +56,10 @@ pub fn parse_positions(bytes: &[u8], out: &mut Vec<f32>) -> std::result::Result<
 
 /// Parses an OBJ file. With `faces` false, `f` records are skipped unread.
 pub fn parse(bytes: &[u8], faces: bool) -> std::result::Result<ObjData, String> {
-    let mut data = ObjData { face_starts: vec![0], ..Default::default() };
+    let mut data = ObjData {
+        face_starts: vec![0],
+        ..Default::default()
+    };
     // Positive indices may refer to vertices defined later in the file; check them at the end.
     let mut max_index = (0u32, 0usize);
     for_each_line(bytes, |line_no, line| {
@@ -61,7 +70,8 @@ pub fn parse(bytes: &[u8], faces: bool) -> std::result::Result<ObjData, String> 
                 let defined = data.positions.len() / 3;
                 let start = data.face_vertices.len();
                 for token in tokens(rest) {
-                    let v = parse_index(token, defined).map_err(|e| format!("line {line_no}: {e}"))?;
+                    let v =
+                        parse_index(token, defined).map_err(|e| format!("line {line_no}: {e}"))?;
                     if v >= max_index.0 {
                         max_index = (v, line_no);
                     }
@@ -69,7 +79,9 @@ pub fn parse(bytes: &[u8], faces: bool) -> std::result::Result<ObjData, String> 
                 }
                 let corners = data.face_vertices.len() - start;
                 if corners < 3 {
-                    return Err(format!("line {line_no}: face has {corners} vertices; a face needs at least 3"));
+                    return Err(format!(
+                        "line {line_no}: face has {corners} vertices; a face needs at least 3"
+                    ));
                 }
                 data.face_starts.push(data.face_vertices.len() as u32);
             }
@@ -98,7 +110,11 @@ fn for_each_line(
         line_no += 1;
         let end = memchr::memchr(b'\n', rest).unwrap_or(rest.len());
         let mut line = &rest[..end];
-        rest = if end < rest.len() { &rest[end + 1..] } else { &[] };
+        rest = if end < rest.len() {
+            &rest[end + 1..]
+        } else {
+            &[]
+        };
         if let [head @ .., b'\r'] = line {
             line = head;
         }
@@ -124,16 +140,23 @@ fn trim_start(s: &[u8]) -> &[u8] {
 }
 
 fn tokens(s: &[u8]) -> impl Iterator<Item = &[u8]> {
-    s.split(|c| *c == b' ' || *c == b'\t').filter(|t| !t.is_empty())
+    s.split(|c| *c == b' ' || *c == b'\t')
+        .filter(|t| !t.is_empty())
 }
 
 fn parse_vertex(rest: &[u8], out: &mut Vec<f32>) -> std::result::Result<(), String> {
     let mut n = 0;
     for token in tokens(rest).take(3) {
-        let text = std::str::from_utf8(token).map_err(|_| "vertex coordinate is not text".to_string())?;
-        let x: f32 = text.parse().map_err(|_| format!("bad vertex coordinate {text:?}"))?;
+        let text =
+            std::str::from_utf8(token).map_err(|_| "vertex coordinate is not text".to_string())?;
+        let x: f32 = text
+            .parse()
+            .map_err(|_| format!("bad vertex coordinate {text:?}"))?;
         if !x.is_finite() {
-            return Err(format!("vertex {} has a non-finite coordinate {text:?}", out.len() / 3 + 1));
+            return Err(format!(
+                "vertex {} has a non-finite coordinate {text:?}",
+                out.len() / 3 + 1
+            ));
         }
         out.push(x);
         n += 1;
@@ -148,13 +171,17 @@ fn parse_vertex(rest: &[u8], out: &mut Vec<f32>) -> std::result::Result<(), Stri
 fn parse_index(token: &[u8], defined: usize) -> std::result::Result<u32, String> {
     let head = token.split(|c| *c == b'/').next().unwrap_or(token);
     let text = std::str::from_utf8(head).map_err(|_| "face index is not text".to_string())?;
-    let i: i64 = text.parse().map_err(|_| format!("bad face index {text:?}"))?;
+    let i: i64 = text
+        .parse()
+        .map_err(|_| format!("bad face index {text:?}"))?;
     if i > 0 {
         u32::try_from(i - 1).map_err(|_| format!("face index {i} out of range"))
     } else if i < 0 {
         let v = defined as i64 + i;
         if v < 0 {
-            return Err(format!("relative face index {i} points before the first vertex ({defined} defined so far)"));
+            return Err(format!(
+                "relative face index {i} points before the first vertex ({defined} defined so far)"
+            ));
         }
         Ok(v as u32)
     } else {
@@ -168,7 +195,8 @@ mod tests {
 
     #[test]
     fn parses_index_forms_negative_indices_and_ignores_other_records() {
-        let text = b"# c\nmtllib x.mtl\no thing\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n\
+        let text =
+            b"# c\nmtllib x.mtl\no thing\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n\
                      g grp\ns 1\nusemtl m\nf 1/1/1 2/1/1 3/1/1 4/1/1\nf -4//1 -2//1 -1//1\nl 1 2\n";
         let d = parse(text, true).unwrap();
         assert_eq!(d.positions.len(), 12);
@@ -187,7 +215,10 @@ mod tests {
         let e = parse(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 5\n", true).unwrap_err();
         assert!(e.contains("line 4") && e.contains("out of range"), "{e}");
         let e = parse(b"v 0 0 0\nv 1 0 x\n", true).unwrap_err();
-        assert!(e.contains("line 2") && e.contains("bad vertex coordinate"), "{e}");
+        assert!(
+            e.contains("line 2") && e.contains("bad vertex coordinate"),
+            "{e}"
+        );
         let e = parse(b"v 0 0 0\nv nan 0 0\n", true).unwrap_err();
         assert!(e.contains("line 2") && e.contains("non-finite"), "{e}");
         let e = parse(b"v 0 0 0\nf 0 1 1\n", true).unwrap_err();

@@ -6,7 +6,10 @@ use std::path::{Path, PathBuf};
 
 /// An NPY (format 1.0) file holding a 1-D little-endian int32 array, as numpy.save writes it.
 pub fn npy_i32(values: impl ExactSizeIterator<Item = i32>) -> Vec<u8> {
-    let header = format!("{{'descr': '<i4', 'fortran_order': False, 'shape': ({},), }}", values.len());
+    let header = format!(
+        "{{'descr': '<i4', 'fortran_order': False, 'shape': ({},), }}",
+        values.len()
+    );
     // Magic (6) + version (2) + header length (2) + header + padding + '\n', a multiple of 64.
     let unpadded = 10 + header.len() + 1;
     let padding = (64 - unpadded % 64) % 64;
@@ -34,16 +37,28 @@ pub fn parse_npy_ints(bytes: &[u8]) -> std::result::Result<Vec<i64>, String> {
     }
     let (header_len, header_start) = match bytes[6] {
         1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        2 | 3 if bytes.len() >= 12 => (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12),
+        2 | 3 if bytes.len() >= 12 => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
         v => return Err(format!("unsupported NPY version {v}")),
     };
     let data_start = header_start + header_len;
-    let header = bytes.get(header_start..data_start).ok_or("truncated NPY header")?;
+    let header = bytes
+        .get(header_start..data_start)
+        .ok_or("truncated NPY header")?;
     let header = String::from_utf8_lossy(header);
-    let descr = ["<i4", "<i8", ">i4", ">i8", "|i1", "<i2", "<u4", "<u2", "|u1"]
-        .into_iter()
-        .find(|d| header.contains(&format!("'{d}'")))
-        .ok_or_else(|| format!("NPY dtype must be an integer type; header is {}", header.trim()))?;
+    let descr = [
+        "<i4", "<i8", ">i4", ">i8", "|i1", "<i2", "<u4", "<u2", "|u1",
+    ]
+    .into_iter()
+    .find(|d| header.contains(&format!("'{d}'")))
+    .ok_or_else(|| {
+        format!(
+            "NPY dtype must be an integer type; header is {}",
+            header.trim()
+        )
+    })?;
     if header.contains("'fortran_order': True") {
         return Err("Fortran-ordered NPY arrays are not supported".into());
     }
@@ -86,7 +101,10 @@ pub struct AtomicFiles {
 impl AtomicFiles {
     pub fn new(dir: &Path) -> Result<AtomicFiles> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
-        Ok(AtomicFiles { dir: dir.to_path_buf(), pending: Vec::new() })
+        Ok(AtomicFiles {
+            dir: dir.to_path_buf(),
+            pending: Vec::new(),
+        })
     }
 
     pub fn add(&mut self, name: &str, bytes: &[u8]) -> Result<()> {
@@ -121,7 +139,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let name = path.file_name().ok_or_else(|| Error::file(path, "not a file name"))?;
+    let name = path
+        .file_name()
+        .ok_or_else(|| Error::file(path, "not a file name"))?;
     let mut files = AtomicFiles::new(&dir)?;
     files.add(&name.to_string_lossy(), bytes)?;
     files.commit()

@@ -45,7 +45,9 @@ impl Default for SegmentOptions {
 }
 
 pub fn default_threads() -> usize {
-    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
 }
 
 /// Everything one run produced.
@@ -77,14 +79,28 @@ pub fn prepare(mesh: &Mesh) -> Prepared {
     let start = Instant::now();
     let graph = dual_graph(mesh);
     let table = ArcTable::new(mesh, &graph);
-    Prepared { graph, table, seconds: start.elapsed().as_secs_f64() }
+    Prepared {
+        graph,
+        table,
+        seconds: start.elapsed().as_secs_f64(),
+    }
 }
 
 /// Streams the frames of `source` and segments the mesh.
-pub fn segment(mesh: &Mesh, source: Box<dyn FrameSource>, opts: &SegmentOptions) -> Result<SegmentRun> {
+pub fn segment(
+    mesh: &Mesh,
+    source: Box<dyn FrameSource>,
+    opts: &SegmentOptions,
+) -> Result<SegmentRun> {
     let total = Instant::now();
     let prepared = prepare(mesh);
-    let (acc, report) = stream::accumulate(&prepared.table, source, &opts.selection, opts.threads, opts.progress)?;
+    let (acc, report) = stream::accumulate(
+        &prepared.table,
+        source,
+        &opts.selection,
+        opts.threads,
+        opts.progress,
+    )?;
     let mut run = segment_accumulated(mesh, &prepared, &acc, report, opts)?;
     run.seconds.insert(0, ("topology", prepared.seconds));
     run.seconds.push(("total", total.elapsed().as_secs_f64()));
@@ -102,7 +118,9 @@ pub fn segment_accumulated(
     for (flag, v) in [("--t1", opts.t1), ("--t2", opts.t2)] {
         if let Some(v) = v {
             if !v.is_finite() || v < 0.0 {
-                return Err(Error::msg(format!("{flag} {v}: must be a finite number ≥ 0")));
+                return Err(Error::msg(format!(
+                    "{flag} {v}: must be a finite number ≥ 0"
+                )));
             }
         }
     }
@@ -112,11 +130,24 @@ pub fn segment_accumulated(
     let tree = minimum_spanning_forest(mesh.face_count(), &arc_faces, &weights);
     let tree_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let t1 = opts.t1.unwrap_or_else(|| auto_t1(opts.t1_fit, &tree, &weights));
-    let segmentation = Segmentation::from_tree(mesh.face_count(), prepared.graph.components, tree, t1, opts.t2);
+    let t1 = opts
+        .t1
+        .unwrap_or_else(|| auto_t1(opts.t1_fit, &tree, &weights));
+    let segmentation = Segmentation::from_tree(
+        mesh.face_count(),
+        prepared.graph.components,
+        tree,
+        t1,
+        opts.t2,
+    );
     let merge_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let vertex_labels = vertex_labels(&mesh.face_starts, &mesh.face_vertices, mesh.vertex_count(), &segmentation.face_labels);
+    let vertex_labels = vertex_labels(
+        &mesh.face_starts,
+        &mesh.face_vertices,
+        mesh.vertex_count(),
+        &segmentation.face_labels,
+    );
     let label_seconds = start.elapsed().as_secs_f64();
     Ok(SegmentRun {
         vertex_count: mesh.vertex_count(),
@@ -124,7 +155,12 @@ pub fn segment_accumulated(
         boundary_edges: prepared.graph.boundary_edges,
         nonmanifold_edges: prepared.graph.nonmanifold_edges,
         degenerate_faces: acc.degenerate_faces(),
-        seconds: vec![("frames", stream.seconds), ("tree", tree_seconds), ("merge", merge_seconds), ("labels", label_seconds)],
+        seconds: vec![
+            ("frames", stream.seconds),
+            ("tree", tree_seconds),
+            ("merge", merge_seconds),
+            ("labels", label_seconds),
+        ],
         stream,
         weights,
         segmentation,
@@ -134,7 +170,11 @@ pub fn segment_accumulated(
             (None, T1Fit::Tree) => "exponential fit to tree arc weights",
             (None, T1Fit::Dual) => "exponential fit to all arc weights",
         },
-        t2_source: if opts.t2.is_some() { "user" } else { "gaussian fit to t1 segment sizes" },
+        t2_source: if opts.t2.is_some() {
+            "user"
+        } else {
+            "gaussian fit to t1 segment sizes"
+        },
     })
 }
 
@@ -190,18 +230,34 @@ impl SegmentRun {
             face_vertices: mesh.face_vertices.clone(),
             positions: mesh.positions.clone(),
             arc_count: self.arc_count,
-            dual_mean: self.weights.iter().map(|&w| w as f64).sum::<f64>() / self.weights.len().max(1) as f64,
+            dual_mean: self.weights.iter().map(|&w| w as f64).sum::<f64>()
+                / self.weights.len().max(1) as f64,
             segmentation: self.segmentation.clone(),
             report: report.to_string(),
         };
-        write_labels(outdir, &report, &self.segmentation.face_labels, &self.vertex_labels, Some(&state))
+        write_labels(
+            outdir,
+            &report,
+            &self.segmentation.face_labels,
+            &self.vertex_labels,
+            Some(&state),
+        )
     }
 }
 
 /// Writes the label files and the report (and state, when given) atomically into `outdir`.
-pub fn write_labels(outdir: &Path, report: &Value, face_labels: &[u32], vertex_labels: &[i32], state: Option<&State>) -> Result<()> {
+pub fn write_labels(
+    outdir: &Path,
+    report: &Value,
+    face_labels: &[u32],
+    vertex_labels: &[i32],
+    state: Option<&State>,
+) -> Result<()> {
     let mut files = AtomicFiles::new(outdir)?;
-    files.add("face_labels.npy", &npy_i32(face_labels.iter().map(|&l| l as i32)))?;
+    files.add(
+        "face_labels.npy",
+        &npy_i32(face_labels.iter().map(|&l| l as i32)),
+    )?;
     files.add("vertex_labels.npy", &npy_i32(vertex_labels.iter().copied()))?;
     if let Some(state) = state {
         files.add(STATE_FILE, &state.to_bytes())?;
@@ -218,7 +274,11 @@ pub fn frame_list(frames: &[f64]) -> Value {
     let mut i = 0;
     while i < frames.len() {
         let mut j = i + 1;
-        let step = if j < frames.len() { frames[j] - frames[i] } else { 1.0 };
+        let step = if j < frames.len() {
+            frames[j] - frames[i]
+        } else {
+            1.0
+        };
         while j < frames.len() && ((frames[j] - frames[j - 1]) - step).abs() < 1e-9 {
             j += 1;
         }

@@ -40,7 +40,15 @@ impl Progress {
             _ => Duration::from_secs(5),
         };
         let now = Instant::now();
-        Progress { mode, label: label.to_string(), total, start: now, last: now, interval, drawn: false }
+        Progress {
+            mode,
+            label: label.to_string(),
+            total,
+            start: now,
+            last: now,
+            interval,
+            drawn: false,
+        }
     }
 
     /// Reports `done` of `total` frames and `bytes` read so far; rate-limited.
@@ -56,12 +64,19 @@ impl Progress {
         let secs = now.duration_since(self.start).as_secs_f64().max(1e-9);
         let fps = done as f64 / secs;
         let mbps = bytes as f64 / secs / 1e6;
-        let eta = if fps > 0.0 { (self.total - done.min(self.total)) as f64 / fps } else { 0.0 };
+        let eta = if fps > 0.0 {
+            (self.total - done.min(self.total)) as f64 / fps
+        } else {
+            0.0
+        };
         let mut err = std::io::stderr().lock();
         match self.mode {
             ProgressMode::Bar => {
                 let width = 30;
-                let filled = (width * done).checked_div(self.total).unwrap_or(width).min(width);
+                let filled = (width * done)
+                    .checked_div(self.total)
+                    .unwrap_or(width)
+                    .min(width);
                 let bar: String = "=".repeat(filled) + &" ".repeat(width - filled);
                 let _ = write!(
                     err,

@@ -27,17 +27,29 @@ pub struct Relabelled {
 }
 
 /// Labels and report for `request`. `from` and `load_seconds` only go into the report.
-pub fn relabel(state: &State, request: Request, from: &Path, load_seconds: f64) -> Result<Relabelled> {
+pub fn relabel(
+    state: &State,
+    request: Request,
+    from: &Path,
+    load_seconds: f64,
+) -> Result<Relabelled> {
     let base = &state.segmentation;
     let mut report = match serde_json::from_str::<Value>(&state.report) {
         Ok(Value::Object(m)) => m,
-        _ => return Err(Error::msg("the state's stored report is not a JSON object; re-run `rigidseg segment`")),
+        _ => {
+            return Err(Error::msg(
+                "the state's stored report is not a JSON object; re-run `rigidseg segment`",
+            ))
+        }
     };
     let start = Instant::now();
     let (lo, hi) = hierarchy::count_range(base);
     let mut detail = Map::new();
     detail.insert("from".into(), json!(from.display().to_string()));
-    detail.insert("base".into(), json!({"t1": base.t1, "t2": base.t2, "d1": base.d1, "d2": base.d2}));
+    detail.insert(
+        "base".into(),
+        json!({"t1": base.t1, "t2": base.t2, "d1": base.d1, "d2": base.d2}),
+    );
     detail.insert("hierarchy_segments".into(), json!({"min": lo, "max": hi}));
     let face_labels = match request {
         Request::Segments(d) => {
@@ -53,26 +65,49 @@ pub fn relabel(state: &State, request: Request, from: &Path, load_seconds: f64) 
             if t1.is_some() {
                 report.insert("t1_source".into(), json!("user (relabel)"));
             }
-            let t2_source = if t2.is_some() { "user (relabel)" } else { "gaussian fit to t1 segment sizes" };
+            let t2_source = if t2.is_some() {
+                "user (relabel)"
+            } else {
+                "gaussian fit to t1 segment sizes"
+            };
             report.insert("t2_source".into(), json!(t2_source));
-            for (k, v) in [("t1", json!(seg.t1)), ("t2", json!(seg.t2)), ("d1", json!(seg.d1)), ("d2", json!(seg.d2))] {
+            for (k, v) in [
+                ("t1", json!(seg.t1)),
+                ("t2", json!(seg.t2)),
+                ("d1", json!(seg.d1)),
+                ("d2", json!(seg.d2)),
+            ] {
                 report.insert(k.into(), v);
             }
             report.insert("merges".into(), json!(seg.merges.len()));
             detail.insert("t1".into(), json!(t1));
             detail.insert("t2".into(), json!(t2));
             let how = match (t1, t2) {
-                (Some(_), _) => "tree re-cut at the new t1, then merged at t2 from the new t1 components",
+                (Some(_), _) => {
+                    "tree re-cut at the new t1, then merged at t2 from the new t1 components"
+                }
                 (None, _) => "stored t1 components re-merged at the new t2",
             };
             detail.insert("how".into(), json!(how));
-            report.insert("labels_from".into(), json!(if t1.is_some() { "relabel --t1" } else { "relabel --t2" }));
+            report.insert(
+                "labels_from".into(),
+                json!(if t1.is_some() {
+                    "relabel --t1"
+                } else {
+                    "relabel --t2"
+                }),
+            );
             seg.face_labels
         }
     };
     let label_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let vertex_labels = vertex_labels(&state.face_starts, &state.face_vertices, state.vertex_count, &face_labels);
+    let vertex_labels = vertex_labels(
+        &state.face_starts,
+        &state.face_vertices,
+        state.vertex_count,
+        &face_labels,
+    );
     let vertex_seconds = start.elapsed().as_secs_f64();
     let segments = face_labels.iter().max().map_or(0, |&m| m as usize + 1);
     let mut sizes = vec![0u32; segments];
@@ -89,7 +124,11 @@ pub fn relabel(state: &State, request: Request, from: &Path, load_seconds: f64) 
         "seconds".into(),
         json!({"load_state": load_seconds, "labels": label_seconds, "vertex_labels": vertex_seconds}),
     );
-    Ok(Relabelled { face_labels, vertex_labels, report: Value::Object(report) })
+    Ok(Relabelled {
+        face_labels,
+        vertex_labels,
+        report: Value::Object(report),
+    })
 }
 
 /// Which of the method's moves a level amounts to, relative to the base.
@@ -101,8 +140,14 @@ fn describe_level(d1: usize, d2: usize, d: usize) -> String {
     } else if d > d2 && d < d1 {
         format!("the last {} of the base's t2 merges undone", d - d2)
     } else if d > d1 {
-        format!("the t1 cut with its {} heaviest uncut tree arcs also cut", d - d1)
+        format!(
+            "the t1 cut with its {} heaviest uncut tree arcs also cut",
+            d - d1
+        )
     } else {
-        format!("the base merged further along its {} lightest remaining cut arcs", d2 - d)
+        format!(
+            "the base merged further along its {} lightest remaining cut arcs",
+            d2 - d
+        )
     }
 }

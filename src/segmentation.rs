@@ -46,7 +46,13 @@ pub fn auto_t1(fit: T1Fit, tree: &[TreeArc], all_weights: &[f32]) -> f64 {
 
 impl Segmentation {
     /// Cuts the tree at `t1`, fits t2 to the t1 segment sizes (unless given) and merges.
-    pub fn from_tree(face_count: usize, components: usize, tree: Vec<TreeArc>, t1: f64, t2: Option<f64>) -> Segmentation {
+    pub fn from_tree(
+        face_count: usize,
+        components: usize,
+        tree: Vec<TreeArc>,
+        t1: f64,
+        t2: Option<f64>,
+    ) -> Segmentation {
         let uncut = tree::uncut_count(&tree, t1);
         let mut uf = tree::t1_components(face_count, &tree, uncut);
         let d1 = uf.set_count();
@@ -58,7 +64,19 @@ impl Segmentation {
         for &l in &face_labels {
             sizes[l as usize] += 1;
         }
-        Segmentation { face_count, components, tree, t1, t2, uncut, merges, d1, d2, face_labels, sizes }
+        Segmentation {
+            face_count,
+            components,
+            tree,
+            t1,
+            t2,
+            uncut,
+            merges,
+            d1,
+            d2,
+            face_labels,
+            sizes,
+        }
     }
 
     /// The hierarchy's joins in order; the first `face_count − D` give D segments.

@@ -35,7 +35,11 @@ pub struct State {
 impl State {
     pub fn to_bytes(&self) -> Vec<u8> {
         let s = &self.segmentation;
-        let words = 4 * s.tree.len() + s.merges.len() + self.face_starts.len() + self.face_vertices.len() + self.positions.len();
+        let words = 4 * s.tree.len()
+            + s.merges.len()
+            + self.face_starts.len()
+            + self.face_vertices.len()
+            + self.positions.len();
         let mut b = Vec::with_capacity(HEADER_LEN + 4 * words + self.report.len() + 8);
         b.extend_from_slice(MAGIC);
         put_u32(&mut b, STATE_VERSION);
@@ -60,7 +64,12 @@ impl State {
                 put_u32(&mut b, v);
             }
         }
-        for &v in s.merges.iter().chain(&self.face_starts).chain(&self.face_vertices) {
+        for &v in s
+            .merges
+            .iter()
+            .chain(&self.face_starts)
+            .chain(&self.face_vertices)
+        {
             put_u32(&mut b, v);
         }
         for &p in &self.positions {
@@ -81,15 +90,26 @@ impl State {
     pub fn load_dir(outdir: &Path) -> Result<State> {
         let path = outdir.join(STATE_FILE);
         if !path.exists() {
-            let what = if outdir.is_dir() { "no state file; run `rigidseg segment -o` into this directory first" } else { "no such directory" };
-            return Err(Error::file(if outdir.is_dir() { &path } else { outdir }, what));
+            let what = if outdir.is_dir() {
+                "no state file; run `rigidseg segment -o` into this directory first"
+            } else {
+                "no such directory"
+            };
+            return Err(Error::file(
+                if outdir.is_dir() { &path } else { outdir },
+                what,
+            ));
         }
         State::load(&path)
     }
 
     /// The rest mesh.
     pub fn mesh(&self) -> Mesh {
-        Mesh { positions: self.positions.clone(), face_starts: self.face_starts.clone(), face_vertices: self.face_vertices.clone() }
+        Mesh {
+            positions: self.positions.clone(),
+            face_starts: self.face_starts.clone(),
+            face_vertices: self.face_vertices.clone(),
+        }
     }
 
     pub fn from_bytes(bytes: &[u8]) -> std::result::Result<State, String> {
@@ -102,7 +122,10 @@ impl State {
                 "state format version {version}, but this rigidseg reads version {STATE_VERSION}; re-run `rigidseg segment`"
             ));
         }
-        let damaged = || "state file is damaged (checksum mismatch or truncated); re-run `rigidseg segment`".to_string();
+        let damaged = || {
+            "state file is damaged (checksum mismatch or truncated); re-run `rigidseg segment`"
+                .to_string()
+        };
         if bytes.len() < HEADER_LEN + 8 {
             return Err(damaged());
         }
@@ -110,7 +133,10 @@ impl State {
         if fnv64(body) != u64::from_le_bytes(sum.try_into().map_err(|_| damaged())?) {
             return Err(damaged());
         }
-        let mut r = Reader { bytes: body, at: 12 };
+        let mut r = Reader {
+            bytes: body,
+            at: 12,
+        };
         let counts = r.u32s(8).ok_or_else(damaged)?;
         let [vertex_count, face_count, arc_count, components, tree_len, merges_len, fv_len, report_len] =
             std::array::from_fn(|i| counts[i] as usize);
@@ -118,22 +144,43 @@ impl State {
         let t2 = r.f64().ok_or_else(damaged)?;
         let dual_mean = r.f64().ok_or_else(damaged)?;
         let words = 4 * tree_len + merges_len + face_count + 1 + fv_len + 3 * vertex_count;
-        if body.len() != HEADER_LEN + 4 * words + report_len || tree_len >= face_count.max(1) || components + tree_len != face_count {
+        if body.len() != HEADER_LEN + 4 * words + report_len
+            || tree_len >= face_count.max(1)
+            || components + tree_len != face_count
+        {
             return Err(damaged());
         }
         let raw = r.u32s(4 * tree_len).ok_or_else(damaged)?;
-        let tree: Vec<TreeArc> =
-            raw.chunks_exact(4).map(|c| TreeArc { arc: c[0], faces: [c[1], c[2]], weight: f32::from_bits(c[3]) }).collect();
-        let ascending = tree.windows(2).all(|w| (w[0].weight, w[0].arc) < (w[1].weight, w[1].arc));
-        let in_range = tree.iter().all(|a| (a.faces[0] as usize) < face_count && (a.faces[1] as usize) < face_count);
+        let tree: Vec<TreeArc> = raw
+            .chunks_exact(4)
+            .map(|c| TreeArc {
+                arc: c[0],
+                faces: [c[1], c[2]],
+                weight: f32::from_bits(c[3]),
+            })
+            .collect();
+        let ascending = tree
+            .windows(2)
+            .all(|w| (w[0].weight, w[0].arc) < (w[1].weight, w[1].arc));
+        let in_range = tree
+            .iter()
+            .all(|a| (a.faces[0] as usize) < face_count && (a.faces[1] as usize) < face_count);
         if !ascending || !in_range {
             return Err(damaged());
         }
         let merges = r.u32s(merges_len).ok_or_else(damaged)?;
         let face_starts = r.u32s(face_count + 1).ok_or_else(damaged)?;
         let face_vertices = r.u32s(fv_len).ok_or_else(damaged)?;
-        let positions: Vec<f32> = r.u32s(3 * vertex_count).ok_or_else(damaged)?.into_iter().map(f32::from_bits).collect();
-        let report = r.bytes(report_len).and_then(|b| String::from_utf8(b.to_vec()).ok()).ok_or_else(damaged)?;
+        let positions: Vec<f32> = r
+            .u32s(3 * vertex_count)
+            .ok_or_else(damaged)?
+            .into_iter()
+            .map(f32::from_bits)
+            .collect();
+        let report = r
+            .bytes(report_len)
+            .and_then(|b| String::from_utf8(b.to_vec()).ok())
+            .ok_or_else(damaged)?;
         if merges.iter().any(|&m| m as usize >= tree_len)
             || face_starts.windows(2).any(|w| w[0] > w[1])
             || face_starts.last() != Some(&(fv_len as u32))
@@ -146,7 +193,16 @@ impl State {
         if seg.merges != merges {
             return Err(damaged());
         }
-        Ok(State { vertex_count, face_starts, face_vertices, positions, arc_count, dual_mean, segmentation: seg, report })
+        Ok(State {
+            vertex_count,
+            face_starts,
+            face_vertices,
+            positions,
+            arc_count,
+            dual_mean,
+            segmentation: seg,
+            report,
+        })
     }
 }
 
@@ -168,7 +224,11 @@ impl Reader<'_> {
 
     fn u32s(&mut self, n: usize) -> Option<Vec<u32>> {
         let v = self.bytes(n.checked_mul(4)?)?;
-        Some(v.chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+        Some(
+            v.chunks_exact(4)
+                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect(),
+        )
     }
 
     fn f64(&mut self) -> Option<f64> {
@@ -184,7 +244,9 @@ mod tests {
 
     /// A strip of 6 triangles (a path in the dual graph) with a few heavy arcs.
     fn small_state() -> State {
-        let positions: Vec<f32> = (0..8).flat_map(|i| [(i / 2) as f32, (i % 2) as f32, 0.0]).collect();
+        let positions: Vec<f32> = (0..8)
+            .flat_map(|i| [(i / 2) as f32, (i % 2) as f32, 0.0])
+            .collect();
         let polys: Vec<Vec<u32>> = (0..6).map(|i| vec![i, i + 1, i + 2]).collect();
         let mesh = Mesh::from_polygons(positions, &polys).unwrap();
         let arcs: Vec<[u32; 2]> = (0..5).map(|i| [i, i + 1]).collect();
@@ -216,13 +278,23 @@ mod tests {
         let mut old = bytes.clone();
         old[8..12].copy_from_slice(&1u32.to_le_bytes());
         let e = State::from_bytes(&old).unwrap_err();
-        assert!(e.contains("version 1") && e.contains("reads version 2"), "{e}");
+        assert!(
+            e.contains("version 1") && e.contains("reads version 2"),
+            "{e}"
+        );
         for at in [20, HEADER_LEN + 5, bytes.len() - 20] {
             let mut bad = bytes.clone();
             bad[at] ^= 0x40;
-            assert!(State::from_bytes(&bad).unwrap_err().contains("damaged"), "flip at {at}");
+            assert!(
+                State::from_bytes(&bad).unwrap_err().contains("damaged"),
+                "flip at {at}"
+            );
         }
-        assert!(State::from_bytes(&bytes[..bytes.len() - 3]).unwrap_err().contains("damaged"));
-        assert!(State::from_bytes(b"RGSTATE").unwrap_err().contains("bad magic"));
+        assert!(State::from_bytes(&bytes[..bytes.len() - 3])
+            .unwrap_err()
+            .contains("damaged"));
+        assert!(State::from_bytes(b"RGSTATE")
+            .unwrap_err()
+            .contains("bad magic"));
     }
 }

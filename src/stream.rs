@@ -84,7 +84,9 @@ pub fn accumulate(
             })
             .collect();
         drop(full_rx);
-        let read_result = reader.join().unwrap_or_else(|_| Err(Error::msg("the reader thread panicked")));
+        let read_result = reader
+            .join()
+            .unwrap_or_else(|_| Err(Error::msg("the reader thread panicked")));
         drop(free_rx);
         let accs: Vec<Accumulator> = workers.into_iter().filter_map(|w| w.join().ok()).collect();
         (read_result, accs)
@@ -116,6 +118,10 @@ pub fn check_finite(name: &str, frame: f64, points: &[f32]) -> Result<()> {
     let i = points.iter().position(|x| !x.is_finite()).unwrap_or(0);
     Err(Error::file(
         name,
-        format!("frame {frame}: vertex {} has a non-finite coordinate ({})", i / 3, points[i]),
+        format!(
+            "frame {frame}: vertex {} has a non-finite coordinate ({})",
+            i / 3,
+            points[i]
+        ),
     ))
 }

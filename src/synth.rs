@@ -69,7 +69,8 @@ impl Articulated {
     pub fn new(chains: Vec<TubeChain>, period: usize) -> Articulated {
         let mut positions = Vec::new();
         let mut polys: Vec<Vec<u32>> = Vec::new();
-        let (mut face_part, mut face_in_joint, mut vertex_part, mut skin) = (vec![], vec![], vec![], vec![]);
+        let (mut face_part, mut face_in_joint, mut vertex_part, mut skin) =
+            (vec![], vec![], vec![], vec![]);
         let mut rng = Lcg(0x9e37_79b9_7f4a_7c15);
         let mut part_base = 0u32;
         for (ci, c) in chains.iter().enumerate() {
@@ -80,21 +81,34 @@ impl Articulated {
                 for s in 0..c.sides {
                     let phi = std::f64::consts::TAU * s as f64 / c.sides as f64;
                     // Jitter breaks exact symmetry so that no two arcs tie by construction.
-                    let jitter = DVec3::new(rng.next() - 0.5, rng.next() - 0.5, rng.next() - 0.5) * 0.02 * dx;
-                    let local = DVec3::new(r as f64 * dx, c.radius * phi.cos(), c.radius * phi.sin()) + jitter;
+                    let jitter = DVec3::new(rng.next() - 0.5, rng.next() - 0.5, rng.next() - 0.5)
+                        * 0.02
+                        * dx;
+                    let local =
+                        DVec3::new(r as f64 * dx, c.radius * phi.cos(), c.radius * phi.sin())
+                            + jitter;
                     let (link, prev_weight) = c.skin_at(local.x);
                     let world = c.placement.transform_point3(local);
                     positions.extend([world.x as f32, world.y as f32, world.z as f32]);
                     let bone = if prev_weight > 0.5 { link - 1 } else { link };
                     vertex_part.push(part_base + bone as u32);
-                    skin.push(Skin { chain: ci as u32, link: link as u32, prev_weight, local });
+                    skin.push(Skin {
+                        chain: ci as u32,
+                        link: link as u32,
+                        prev_weight,
+                        local,
+                    });
                 }
             }
             for r in 0..rings - 1 {
                 for s in 0..c.sides {
                     let v = |rr: usize, ss: usize| base + (rr * c.sides + ss % c.sides) as u32;
                     let (a, b, cc, d) = (v(r, s), v(r + 1, s), v(r + 1, s + 1), v(r, s + 1));
-                    let quads: Vec<Vec<u32>> = if c.quads { vec![vec![a, b, cc, d]] } else { vec![vec![a, b, cc], vec![a, cc, d]] };
+                    let quads: Vec<Vec<u32>> = if c.quads {
+                        vec![vec![a, b, cc, d]]
+                    } else {
+                        vec![vec![a, b, cc], vec![a, cc, d]]
+                    };
                     for q in quads {
                         let xs = (r as f64 + 0.5) * dx;
                         let link = ((xs / c.link_length) as usize).min(c.links - 1);
@@ -111,17 +125,43 @@ impl Articulated {
             part_base += c.links as u32;
         }
         let mesh = Mesh::from_polygons(positions, &polys).expect("synthetic mesh is valid");
-        Articulated { chains, mesh, face_part, face_in_joint, vertex_part, period: period.max(1), global_motion: true, skin }
+        Articulated {
+            chains,
+            mesh,
+            face_part,
+            face_in_joint,
+            vertex_part,
+            period: period.max(1),
+            global_motion: true,
+            skin,
+        }
     }
 
     /// A jointed creature: a four-link spine (head, chest, belly, tail) and four two-link legs.
     pub fn creature() -> Articulated {
-        let spine = TubeChain { links: 4, radius: 0.25, rings_per_link: 14, sides: 14, ..Default::default() };
+        let spine = TubeChain {
+            links: 4,
+            radius: 0.25,
+            rings_per_link: 14,
+            sides: 14,
+            ..Default::default()
+        };
         let mut chains = vec![spine];
-        for (i, (x, z)) in [(0.9, 0.45), (0.9, -0.45), (2.9, 0.45), (2.9, -0.45)].into_iter().enumerate() {
+        for (i, (x, z)) in [(0.9, 0.45), (0.9, -0.45), (2.9, 0.45), (2.9, -0.45)]
+            .into_iter()
+            .enumerate()
+        {
             let placement = DAffine3::from_translation(DVec3::new(x, -0.3, z))
                 * DAffine3::from_rotation_z(-std::f64::consts::FRAC_PI_2 + 0.1 * i as f64);
-            chains.push(TubeChain { links: 2, link_length: 0.8, radius: 0.12, rings_per_link: 14, sides: 14, placement, ..Default::default() });
+            chains.push(TubeChain {
+                links: 2,
+                link_length: 0.8,
+                radius: 0.12,
+                rings_per_link: 14,
+                sides: 14,
+                placement,
+                ..Default::default()
+            });
         }
         Articulated::new(chains, 24)
     }
@@ -134,8 +174,11 @@ impl Articulated {
     pub fn frame(&self, t: usize) -> Vec<f32> {
         let phase = std::f64::consts::TAU * t as f64 / self.period as f64;
         let global = if self.global_motion {
-            DAffine3::from_translation(DVec3::new(0.3 * phase.sin(), 0.1 * t as f64 / self.period as f64, -0.2 * phase.cos()))
-                * DAffine3::from_rotation_y(0.4 * phase.sin())
+            DAffine3::from_translation(DVec3::new(
+                0.3 * phase.sin(),
+                0.1 * t as f64 / self.period as f64,
+                -0.2 * phase.cos(),
+            )) * DAffine3::from_rotation_y(0.4 * phase.sin())
         } else {
             DAffine3::IDENTITY
         };
@@ -150,9 +193,12 @@ impl Articulated {
                     // Two bending axes with different phases, like a ball joint: a hinge alone
                     // would leave the faces whose normal is its axis unmoved.
                     let a = phase + 1.3 * j as f64 + 0.7 * ci as f64;
-                    let rot = glam::DQuat::from_rotation_z(c.amplitude * a.sin()) * glam::DQuat::from_rotation_y(0.8 * c.amplitude * (2.0 * a).cos());
+                    let rot = glam::DQuat::from_rotation_z(c.amplitude * a.sin())
+                        * glam::DQuat::from_rotation_y(0.8 * c.amplitude * (2.0 * a).cos());
                     let joint = DVec3::new(j as f64 * c.link_length, 0.0, 0.0);
-                    let bend = DAffine3::from_translation(joint) * DAffine3::from_quat(rot) * DAffine3::from_translation(-joint);
+                    let bend = DAffine3::from_translation(joint)
+                        * DAffine3::from_quat(rot)
+                        * DAffine3::from_translation(-joint);
                     let prev = links[j - 1];
                     links.push(prev * bend);
                 }
@@ -164,7 +210,8 @@ impl Articulated {
             let t = &transforms[s.chain as usize];
             let p = t[s.link as usize].transform_point3(s.local);
             let p = if s.prev_weight > 0.0 {
-                p * (1.0 - s.prev_weight) + t[s.link as usize - 1].transform_point3(s.local) * s.prev_weight
+                p * (1.0 - s.prev_weight)
+                    + t[s.link as usize - 1].transform_point3(s.local) * s.prev_weight
             } else {
                 p
             };
@@ -214,7 +261,10 @@ pub struct Lcg(pub u64);
 impl Lcg {
     /// Uniform in [0, 1).
     pub fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 }
@@ -227,7 +277,10 @@ pub struct SynthSource {
 
 impl SynthSource {
     pub fn new(anim: std::sync::Arc<Articulated>, frames: usize) -> SynthSource {
-        SynthSource { anim, numbers: (1..=frames).map(|i| i as f64).collect() }
+        SynthSource {
+            anim,
+            numbers: (1..=frames).map(|i| i as f64).collect(),
+        }
     }
 }
 
@@ -273,7 +326,12 @@ pub fn part_agreement(anim: &Articulated, face_labels: &[u32]) -> (f64, bool) {
     let mut best_segment = Vec::new();
     for c in &counts {
         let total: usize = c.iter().sum();
-        let (best, n) = c.iter().enumerate().max_by_key(|(_, n)| **n).map(|(i, n)| (i, *n)).unwrap_or((0, 0));
+        let (best, n) = c
+            .iter()
+            .enumerate()
+            .max_by_key(|(_, n)| **n)
+            .map(|(i, n)| (i, *n))
+            .unwrap_or((0, 0));
         worst = worst.min(n as f64 / total.max(1) as f64);
         best_segment.push(best);
     }

@@ -66,7 +66,11 @@ pub fn dual_graph(mesh: &Mesh) -> DualGraph {
                     continue; // a face that runs over the same edge twice
                 }
                 let edge = if s0.2 { [lo, hi] } else { [hi, lo] };
-                arcs.push(DualArc { faces: [s0.1, s1.1], edge, flip: s0.2 == s1.2 });
+                arcs.push(DualArc {
+                    faces: [s0.1, s1.1],
+                    edge,
+                    flip: s0.2 == s1.2,
+                });
             }
         }
         start = end;
@@ -76,7 +80,12 @@ pub fn dual_graph(mesh: &Mesh) -> DualGraph {
     for arc in &arcs {
         uf.union(arc.faces[0], arc.faces[1]);
     }
-    DualGraph { arcs, boundary_edges, nonmanifold_edges, components: uf.set_count() }
+    DualGraph {
+        arcs,
+        boundary_edges,
+        nonmanifold_edges,
+        components: uf.set_count(),
+    }
 }
 
 #[cfg(test)]

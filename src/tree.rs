@@ -17,8 +17,16 @@ fn key(weight: f32, arc: u32) -> u64 {
 
 /// Kruskal's minimum spanning forest; ties broken by arc index. The arcs come back in
 /// ascending (weight, arc index) order.
-pub fn minimum_spanning_forest(face_count: usize, arc_faces: &[[u32; 2]], weights: &[f32]) -> Vec<TreeArc> {
-    let mut order: Vec<u64> = weights.iter().enumerate().map(|(i, &w)| key(w, i as u32)).collect();
+pub fn minimum_spanning_forest(
+    face_count: usize,
+    arc_faces: &[[u32; 2]],
+    weights: &[f32],
+) -> Vec<TreeArc> {
+    let mut order: Vec<u64> = weights
+        .iter()
+        .enumerate()
+        .map(|(i, &w)| key(w, i as u32))
+        .collect();
     order.sort_unstable();
     let mut uf = UnionFind::new(face_count);
     let mut tree = Vec::with_capacity(face_count.saturating_sub(1));
@@ -26,7 +34,11 @@ pub fn minimum_spanning_forest(face_count: usize, arc_faces: &[[u32; 2]], weight
         let arc = k as u32;
         let faces = arc_faces[arc as usize];
         if uf.union(faces[0], faces[1]) {
-            tree.push(TreeArc { arc, faces, weight: weights[arc as usize] });
+            tree.push(TreeArc {
+                arc,
+                faces,
+                weight: weights[arc as usize],
+            });
             if tree.len() + 1 == face_count {
                 break;
             }
@@ -146,9 +158,15 @@ mod tests {
         // A 4-cycle of faces with equal weights: arcs 0, 1, 2 win, arc 3 closes the cycle.
         let arcs = [[0, 1], [1, 2], [2, 3], [3, 0]];
         let tree = minimum_spanning_forest(4, &arcs, &[1.0; 4]);
-        assert_eq!(tree.iter().map(|a| a.arc).collect::<Vec<_>>(), vec![0, 1, 2]);
+        assert_eq!(
+            tree.iter().map(|a| a.arc).collect::<Vec<_>>(),
+            vec![0, 1, 2]
+        );
         let tree = minimum_spanning_forest(4, &arcs, &[1.0, 5.0, 1.0, 1.0]);
-        assert_eq!(tree.iter().map(|a| a.arc).collect::<Vec<_>>(), vec![0, 2, 3]);
+        assert_eq!(
+            tree.iter().map(|a| a.arc).collect::<Vec<_>>(),
+            vec![0, 2, 3]
+        );
     }
 
     #[test]
@@ -163,7 +181,13 @@ mod tests {
         assert_eq!(segment_sizes(&mut uf), vec![3, 1, 2, 2]);
         let merges = merge_small(&mut uf, &tree, uncut, 2.0);
         // Only {3} is small: its lighter arc (3-4, w 4) is taken; then nothing small remains.
-        assert_eq!(merges.iter().map(|&m| tree[m as usize].arc).collect::<Vec<_>>(), vec![3]);
+        assert_eq!(
+            merges
+                .iter()
+                .map(|&m| tree[m as usize].arc)
+                .collect::<Vec<_>>(),
+            vec![3]
+        );
         assert_eq!(uf.labels(), vec![0, 0, 0, 1, 1, 1, 2, 2]);
         let order = join_order(&tree, uncut, &merges);
         assert_eq!(order.len(), 7);

@@ -20,14 +20,26 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let anim = Arc::new(Articulated::creature());
-    let opts = SegmentOptions { progress: ProgressMode::detect(args.progress.quiet), ..Default::default() };
+    let opts = SegmentOptions {
+        progress: ProgressMode::detect(args.progress.quiet),
+        ..Default::default()
+    };
     let source = Box::new(SynthSource::new(anim.clone(), args.frames.max(1)));
     let run = pipeline::segment(&anim.mesh, source, &opts)?;
     run.write(&args.output, &anim.mesh)?;
     let mut extra = crate::output::AtomicFiles::new(&args.output)?;
-    extra.add("demo_mesh.obj", anim.obj_text(&anim.mesh.positions).as_bytes())?;
-    extra.add("truth_face_parts.npy", &npy_i32(anim.face_part.iter().map(|&p| p as i32)))?;
-    extra.add("truth_vertex_parts.npy", &npy_i32(anim.vertex_part.iter().map(|&p| p as i32)))?;
+    extra.add(
+        "demo_mesh.obj",
+        anim.obj_text(&anim.mesh.positions).as_bytes(),
+    )?;
+    extra.add(
+        "truth_face_parts.npy",
+        &npy_i32(anim.face_part.iter().map(|&p| p as i32)),
+    )?;
+    extra.add(
+        "truth_vertex_parts.npy",
+        &npy_i32(anim.vertex_part.iter().map(|&p| p as i32)),
+    )?;
     extra.commit()?;
     let (worst, one_to_one) = part_agreement(&anim, &run.segmentation.face_labels);
     let s = &run.segmentation;
@@ -37,15 +49,27 @@ pub fn run(args: Args) -> Result<()> {
         s.face_count,
         run.stream.frames.len()
     );
-    println!("  t1 = {:.4} rad -> d1 = {} segments; t2 = {:.1} faces -> d2 = {} segments", s.t1, s.d1, s.t2, s.d2);
+    println!(
+        "  t1 = {:.4} rad -> d1 = {} segments; t2 = {:.1} faces -> d2 = {} segments",
+        s.t1, s.d1, s.t2, s.d2
+    );
     println!(
         "  {}: every part's faces (outside joints) at least {:.1}% in one segment",
-        if one_to_one { "one segment per rigid part" } else { "segments do NOT match the parts" },
+        if one_to_one {
+            "one segment per rigid part"
+        } else {
+            "segments do NOT match the parts"
+        },
         100.0 * worst
     );
-    println!("  wrote {} (report.json, face_labels.npy, vertex_labels.npy, demo_mesh.obj)", args.output.display());
+    println!(
+        "  wrote {} (report.json, face_labels.npy, vertex_labels.npy, demo_mesh.obj)",
+        args.output.display()
+    );
     if !one_to_one {
-        return Err(crate::Error::msg("demo segmentation did not recover the rigid parts"));
+        return Err(crate::Error::msg(
+            "demo segmentation did not recover the rigid parts",
+        ));
     }
     Ok(())
 }

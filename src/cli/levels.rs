@@ -23,7 +23,9 @@ pub fn run(args: Args) -> Result<()> {
     let (lo, hi) = count_range(seg);
     let up_to = args.up_to.unwrap_or((2 * seg.d2).max(seg.d2 + 20)).min(hi);
     if up_to < lo {
-        return Err(Error::msg(format!("--up-to {up_to}: the hierarchy offers {lo} to {hi} segments")));
+        return Err(Error::msg(format!(
+            "--up-to {up_to}: the hierarchy offers {lo} to {hi} segments"
+        )));
     }
     let all = levels(seg);
     let shown = &all[..=up_to - lo];
@@ -51,21 +53,42 @@ pub fn run(args: Args) -> Result<()> {
             "faces": seg.face_count, "min_segments": lo, "max_segments": hi,
             "t1": seg.t1, "t2": seg.t2, "d1": seg.d1, "d2": seg.d2, "levels": rows,
         });
-        println!("{}", serde_json::to_string_pretty(&doc).map_err(|e| Error::msg(e.to_string()))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&doc).map_err(|e| Error::msg(e.to_string()))?
+        );
         return Ok(());
     }
     println!(
         "{} faces: the hierarchy offers {lo} to {hi} segments; t1 = {:.4} rad cuts to d1 = {}, t2 = {:.1} faces merges to d2 = {}",
         seg.face_count, seg.t1, seg.d1, seg.t2, seg.d2
     );
-    println!("{:>9}  {:>12}  {:>6}  {:>9}  {:>9}  mark", "segments", "join (rad)", "phase", "smallest", "largest");
+    println!(
+        "{:>9}  {:>12}  {:>6}  {:>9}  {:>9}  mark",
+        "segments", "join (rad)", "phase", "smallest", "largest"
+    );
     for l in shown {
-        let (w, phase) = l.join.map_or(("-".to_string(), "-"), |(w, p)| (format!("{w:.5}"), p.name()));
-        println!("{:>9}  {w:>12}  {phase:>6}  {:>9}  {:>9}  {}", l.segments, l.smallest, l.largest, mark(l));
+        let (w, phase) = l.join.map_or(("-".to_string(), "-"), |(w, p)| {
+            (format!("{w:.5}"), p.name())
+        });
+        println!(
+            "{:>9}  {w:>12}  {phase:>6}  {:>9}  {:>9}  {}",
+            l.segments,
+            l.smallest,
+            l.largest,
+            mark(l)
+        );
     }
     if up_to < hi {
-        let d1 = if seg.d1 > up_to { format!(", d1 = {} among them", seg.d1) } else { String::new() };
-        println!("({} more levels up to {hi}{d1}; --up-to N shows them)", hi - up_to);
+        let d1 = if seg.d1 > up_to {
+            format!(", d1 = {} among them", seg.d1)
+        } else {
+            String::new()
+        };
+        println!(
+            "({} more levels up to {hi}{d1}; --up-to N shows them)",
+            hi - up_to
+        );
     }
     Ok(())
 }

@@ -8,7 +8,11 @@ pub mod segment;
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]
-#[command(name = "rigidseg", version, about = "Split an animated mesh into near-rigid parts")]
+#[command(
+    name = "rigidseg",
+    version,
+    about = "Split an animated mesh into near-rigid parts"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

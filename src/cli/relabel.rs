@@ -36,20 +36,38 @@ pub fn run(args: Args) -> Result<()> {
     let load_seconds = start.elapsed().as_secs_f64();
     let request = match args.segments {
         Some(d) => Request::Segments(d),
-        None => Request::Thresholds { t1: args.t1, t2: args.t2 },
+        None => Request::Thresholds {
+            t1: args.t1,
+            t2: args.t2,
+        },
     };
     let out = relabel(&state, request, &args.outdir, load_seconds)?;
     let newdir = args.output.clone().unwrap_or_else(|| args.outdir.clone());
     // A new directory gets the state too, so it can be relabelled in turn; the state itself
     // never changes (every relabel starts from the segment run).
-    let state_copy = if same_dir(&args.outdir, &newdir) { None } else { Some(&state) };
-    write_labels(&newdir, &out.report, &out.face_labels, &out.vertex_labels, state_copy)?;
+    let state_copy = if same_dir(&args.outdir, &newdir) {
+        None
+    } else {
+        Some(&state)
+    };
+    write_labels(
+        &newdir,
+        &out.report,
+        &out.face_labels,
+        &out.vertex_labels,
+        state_copy,
+    )?;
     if args.json {
-        let text = serde_json::to_string_pretty(&out.report).map_err(|e| Error::msg(e.to_string()))?;
+        let text =
+            serde_json::to_string_pretty(&out.report).map_err(|e| Error::msg(e.to_string()))?;
         println!("{text}");
     } else if !args.quiet {
         let how = out.report["relabel"]["how"].as_str().unwrap_or_default();
-        println!("rigidseg: {} segments ({how}); wrote {}", out.report["segments"], newdir.display());
+        println!(
+            "rigidseg: {} segments ({how}); wrote {}",
+            out.report["segments"],
+            newdir.display()
+        );
     }
     Ok(())
 }

@@ -61,7 +61,11 @@ impl Args {
         if !(self.noise_floor.is_finite() && self.noise_floor >= 0.0) {
             return Err(Error::msg("--noise-floor must be a finite number ≥ 0"));
         }
-        let range = self.frames.as_deref().map(FrameSelection::parse_range).transpose()?;
+        let range = self
+            .frames
+            .as_deref()
+            .map(FrameSelection::parse_range)
+            .transpose()?;
         Ok(SegmentOptions {
             t1: self.t1,
             t2: self.t2,
@@ -71,7 +75,10 @@ impl Args {
             },
             noise_floor: self.noise_floor,
             threads: self.threads.unwrap_or_else(pipeline::default_threads),
-            selection: FrameSelection { range, step: self.step },
+            selection: FrameSelection {
+                range,
+                step: self.step,
+            },
             progress: ProgressMode::detect(self.progress.quiet),
         })
     }
@@ -85,7 +92,10 @@ pub fn run(args: Args) -> Result<()> {
     let run = pipeline::segment(&mesh, source, &opts)?;
     run.write(&args.output, &mesh)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&run.report()).unwrap_or_default());
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&run.report()).unwrap_or_default()
+        );
     } else if !args.progress.quiet {
         let s = &run.segmentation;
         println!(

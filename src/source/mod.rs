@@ -15,7 +15,11 @@ pub use obj_seq::ObjSequence;
 pub enum FrameBuf {
     Owned(Vec<f32>),
     /// Little-endian f32 triples starting at byte `offset` of the map, `len` floats long.
-    Mapped { map: Arc<memmap2::Mmap>, offset: usize, len: usize },
+    Mapped {
+        map: Arc<memmap2::Mmap>,
+        offset: usize,
+        len: usize,
+    },
 }
 
 impl Default for FrameBuf {
@@ -49,7 +53,10 @@ impl FrameBuf {
 fn mapped_f32(bytes: &[u8]) -> &[f32] {
     // SAFETY: every bit pattern is a valid f32; align_to only yields the aligned middle part.
     let (head, floats, tail) = unsafe { bytes.align_to::<f32>() };
-    assert!(head.is_empty() && tail.is_empty(), "mapped frame must be 4-byte aligned");
+    assert!(
+        head.is_empty() && tail.is_empty(),
+        "mapped frame must be 4-byte aligned"
+    );
     floats
 }
 
@@ -84,7 +91,12 @@ impl FrameSelection {
     /// Parses `START-END` (inclusive; numbers may be negative or fractional, e.g. `-5--1`).
     pub fn parse_range(text: &str) -> Result<(f64, f64)> {
         let bad = || Error::msg(format!("--frames {text:?}: expected START-END, e.g. 1-100"));
-        let split = text.char_indices().skip(1).find(|&(_, c)| c == '-').map(|(i, _)| i).ok_or_else(bad)?;
+        let split = text
+            .char_indices()
+            .skip(1)
+            .find(|&(_, c)| c == '-')
+            .map(|(i, _)| i)
+            .ok_or_else(bad)?;
         let (a, b) = (&text[..split], &text[split + 1..]);
         let a: f64 = a.trim().parse().map_err(|_| bad())?;
         let b: f64 = b.trim().parse().map_err(|_| bad())?;
@@ -112,7 +124,9 @@ impl FrameSelection {
                         format!("frames {a}-{b} lie outside the cache, which holds frames {first}-{last}"),
                     ));
                 }
-                (0..numbers.len()).filter(|&i| numbers[i] >= a - eps && numbers[i] <= b + eps).collect()
+                (0..numbers.len())
+                    .filter(|&i| numbers[i] >= a - eps && numbers[i] <= b + eps)
+                    .collect()
             }
         };
         let chosen: Vec<usize> = chosen.into_iter().step_by(step).collect();
@@ -134,15 +148,28 @@ mod tests {
         assert!(FrameSelection::parse_range("7-3").is_err());
         assert!(FrameSelection::parse_range("x").is_err());
         let numbers: Vec<f64> = (1..=10).map(|i| i as f64).collect();
-        let sel = FrameSelection { range: Some((2.0, 8.0)), step: 3 };
+        let sel = FrameSelection {
+            range: Some((2.0, 8.0)),
+            step: 3,
+        };
         assert_eq!(sel.select("c", &numbers).unwrap(), vec![1, 4, 7]);
-        let sel = FrameSelection { range: Some((0.0, 8.0)), step: 1 };
-        assert!(sel.select("c", &numbers).unwrap_err().to_string().contains("outside"));
+        let sel = FrameSelection {
+            range: Some((0.0, 8.0)),
+            step: 1,
+        };
+        assert!(sel
+            .select("c", &numbers)
+            .unwrap_err()
+            .to_string()
+            .contains("outside"));
     }
 }
 
 /// Opens the frame source for the inputs of `rigidseg segment`: a list of pose OBJ files.
-pub fn open_inputs(inputs: &[std::path::PathBuf], vertex_count: usize) -> Result<Box<dyn FrameSource>> {
+pub fn open_inputs(
+    inputs: &[std::path::PathBuf],
+    vertex_count: usize,
+) -> Result<Box<dyn FrameSource>> {
     for p in inputs {
         if !p.exists() {
             return Err(Error::file(p, "no such file"));

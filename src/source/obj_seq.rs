@@ -23,7 +23,13 @@ impl ObjSequence {
             1 => paths[0].display().to_string(),
             n => format!("{} (+{} more OBJ files)", paths[0].display(), n - 1),
         };
-        Ok(ObjSequence { paths, numbers, vertex_count, bytes_read: 0, name })
+        Ok(ObjSequence {
+            paths,
+            numbers,
+            vertex_count,
+            bytes_read: 0,
+            name,
+        })
     }
 }
 
