@@ -13,6 +13,7 @@ pub mod error;
 pub mod hierarchy;
 pub mod labels;
 pub mod mesh;
+pub mod metrics;
 pub mod obj;
 pub mod output;
 pub mod pipeline;
