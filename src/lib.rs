@@ -10,6 +10,7 @@ pub mod accumulate;
 pub mod checksum;
 pub mod cli;
 pub mod error;
+pub mod eval;
 pub mod hierarchy;
 pub mod labels;
 pub mod mesh;

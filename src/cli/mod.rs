@@ -1,6 +1,7 @@
 //! The `rigidseg` command line: one module per subcommand, each an `Args` and a `run`.
 
 pub mod demo;
+pub mod eval;
 pub mod levels;
 pub mod relabel;
 pub mod segment;
@@ -28,6 +29,8 @@ pub enum Command {
     Relabel(relabel::Args),
     /// The segment counts the hierarchy offers, with the arc weight at each step.
     Levels(levels::Args),
+    /// Compare OUTDIR's segments with ground-truth labels (coverage, Rand index, Hamming, GCE/LCE).
+    Eval(eval::Args),
 }
 
 /// Runs the parsed command line.
@@ -37,6 +40,7 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::Demo(a) => demo::run(a),
         Command::Relabel(a) => relabel::run(a),
         Command::Levels(a) => levels::run(a),
+        Command::Eval(a) => eval::run(a),
     }
 }
 
