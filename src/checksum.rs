@@ -34,3 +34,53 @@ pub fn fnv64(bytes: &[u8]) -> u64 {
     h.write(bytes);
     h.finish()
 }
+
+/// A fast checksum for large files: FNV-1a-style multiply over 8-byte words in four
+/// independent lanes (so the multiplies overlap), folded with the length and the tail. Any
+/// change confined to one word is always detected (xor, then multiply by an odd constant, is a
+/// bijection); it guards against damage, not against tampering.
+pub fn words64(bytes: &[u8]) -> u64 {
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    let mut lanes = [
+        0xcbf2_9ce4_8422_2325u64,
+        0x9e37_79b9_7f4a_7c15,
+        0xc2b2_ae3d_27d4_eb4f,
+        0x1656_67b1_9e37_79f9,
+    ];
+    let mut blocks = bytes.chunks_exact(32);
+    for block in &mut blocks {
+        for (lane, word) in lanes.iter_mut().zip(block.chunks_exact(8)) {
+            let w = u64::from_le_bytes([
+                word[0], word[1], word[2], word[3], word[4], word[5], word[6], word[7],
+            ]);
+            *lane = (*lane ^ w).wrapping_mul(PRIME);
+        }
+    }
+    let mut h = Fnv64(lanes[0]);
+    for lane in &lanes[1..] {
+        h.write(&lane.to_le_bytes());
+    }
+    h.write(blocks.remainder());
+    h.write(&(bytes.len() as u64).to_le_bytes());
+    h.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn words64_sees_every_single_bit_flip_and_the_length() {
+        let bytes: Vec<u8> = (0..100u32).map(|i| (i * 37 % 251) as u8).collect();
+        let sum = words64(&bytes);
+        for i in 0..bytes.len() {
+            for bit in 0..8 {
+                let mut b = bytes.clone();
+                b[i] ^= 1 << bit;
+                assert_ne!(words64(&b), sum, "byte {i} bit {bit}");
+            }
+        }
+        assert_ne!(words64(&bytes[..99]), sum);
+        assert_ne!(words64(&[0u8; 32]), words64(&[0u8; 64]));
+    }
+}

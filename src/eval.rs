@@ -32,23 +32,38 @@ impl Domain {
 /// Ground-truth labels: an NPY integer array, or text with one integer per line; −1 = unlabelled.
 pub fn read_truth(path: &Path) -> Result<Vec<i64>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
-    let labels = if bytes.starts_with(b"\x93NUMPY") { parse_npy_ints(&bytes) } else { parse_text_labels(&bytes) };
+    let labels = if bytes.starts_with(b"\x93NUMPY") {
+        parse_npy_ints(&bytes)
+    } else {
+        parse_text_labels(&bytes)
+    };
     let labels = labels.map_err(|e| Error::file(path, e))?;
     if let Some(i) = labels.iter().position(|&l| l < -1) {
-        return Err(Error::file(path, format!("label {} at position {i}: labels are ≥ 0, or −1 for unlabelled", labels[i])));
+        return Err(Error::file(
+            path,
+            format!(
+                "label {} at position {i}: labels are ≥ 0, or −1 for unlabelled",
+                labels[i]
+            ),
+        ));
     }
     Ok(labels)
 }
 
 fn parse_text_labels(bytes: &[u8]) -> std::result::Result<Vec<i64>, String> {
-    let text = std::str::from_utf8(bytes).map_err(|_| "not UTF-8 text (expected one integer per line, or .npy)".to_string())?;
+    let text = std::str::from_utf8(bytes)
+        .map_err(|_| "not UTF-8 text (expected one integer per line, or .npy)".to_string())?;
     let text = text.trim_end();
     if text.is_empty() {
         return Err("no labels".into());
     }
     text.lines()
         .enumerate()
-        .map(|(i, line)| line.trim().parse::<i64>().map_err(|_| format!("line {}: {:?} is not an integer label", i + 1, line.trim())))
+        .map(|(i, line)| {
+            line.trim()
+                .parse::<i64>()
+                .map_err(|_| format!("line {}: {:?} is not an integer label", i + 1, line.trim()))
+        })
         .collect()
 }
 
@@ -58,7 +73,14 @@ pub fn face_areas(state: &State) -> Vec<f64> {
     state
         .face_starts
         .windows(2)
-        .map(|w| 0.5 * newell_normal(state.face_vertices[w[0] as usize..w[1] as usize].iter().map(|&v| p(v))).length() as f64)
+        .map(|w| {
+            0.5 * newell_normal(
+                state.face_vertices[w[0] as usize..w[1] as usize]
+                    .iter()
+                    .map(|&v| p(v)),
+            )
+            .length() as f64
+        })
         .collect()
 }
 
@@ -72,7 +94,10 @@ pub fn disconnected_segments(state: &State, domain: Domain, labels: &[i64]) -> u
         }
     };
     match domain {
-        Domain::Face => dual_graph(&state.mesh()).arcs.iter().for_each(|a| join(a.faces[0], a.faces[1])),
+        Domain::Face => dual_graph(&state.mesh())
+            .arcs
+            .iter()
+            .for_each(|a| join(a.faces[0], a.faces[1])),
         Domain::Vertex => {
             for w in state.face_starts.windows(2) {
                 let face = &state.face_vertices[w[0] as usize..w[1] as usize];
@@ -83,13 +108,19 @@ pub fn disconnected_segments(state: &State, domain: Domain, labels: &[i64]) -> u
         }
     }
     // Count distinct (label, piece) pairs and distinct labels.
-    let mut pieces: Vec<(i64, u32)> = (0..labels.len() as u32).filter(|&e| labels[e as usize] >= 0).map(|e| (labels[e as usize], uf.find(e))).collect();
+    let mut pieces: Vec<(i64, u32)> = (0..labels.len() as u32)
+        .filter(|&e| labels[e as usize] >= 0)
+        .map(|e| (labels[e as usize], uf.find(e)))
+        .collect();
     pieces.sort_unstable();
     pieces.dedup();
     let mut split = 0;
     let mut i = 0;
     while i < pieces.len() {
-        let j = pieces[i..].iter().position(|p| p.0 != pieces[i].0).map_or(pieces.len(), |k| i + k);
+        let j = pieces[i..]
+            .iter()
+            .position(|p| p.0 != pieces[i].0)
+            .map_or(pieces.len(), |k| i + k);
         split += usize::from(j - i > 1);
         i = j;
     }
@@ -122,15 +153,39 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
     let domain = match req.on {
         Some(d) => d,
         None if truth.len() == faces && truth.len() == vertices => {
-            return Err(Error::file(req.truth_path, format!("{faces} labels fit both faces and vertices; say which with --on face|vertex")))
+            return Err(Error::file(
+                req.truth_path,
+                format!(
+                    "{faces} labels fit both faces and vertices; say which with --on face|vertex"
+                ),
+            ))
         }
         None if truth.len() == faces => Domain::Face,
         None if truth.len() == vertices => Domain::Vertex,
-        None => return Err(Error::file(req.truth_path, format!("{} labels, but the mesh has {faces} faces and {vertices} vertices", truth.len()))),
+        None => {
+            return Err(Error::file(
+                req.truth_path,
+                format!(
+                    "{} labels, but the mesh has {faces} faces and {vertices} vertices",
+                    truth.len()
+                ),
+            ))
+        }
     };
-    let expected = if domain == Domain::Face { faces } else { vertices };
+    let expected = if domain == Domain::Face {
+        faces
+    } else {
+        vertices
+    };
     if truth.len() != expected {
-        return Err(Error::file(req.truth_path, format!("{} labels, but --on {} needs {expected} (one per {0})", truth.len(), domain.name())));
+        return Err(Error::file(
+            req.truth_path,
+            format!(
+                "{} labels, but --on {} needs {expected} (one per {0})",
+                truth.len(),
+                domain.name()
+            ),
+        ));
     }
     let (predicted, predicted_from) = if req.segments_from_truth {
         let mut distinct: Vec<i64> = truth.iter().copied().filter(|&l| l >= 0).collect();
@@ -139,20 +194,44 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
         let d = distinct.len();
         let (lo, hi) = hierarchy::count_range(&state.segmentation);
         if d < lo || d > hi {
-            return Err(Error::file(req.truth_path, format!("the truth has {d} segments; the hierarchy offers {lo} to {hi}")));
+            return Err(Error::file(
+                req.truth_path,
+                format!("the truth has {d} segments; the hierarchy offers {lo} to {hi}"),
+            ));
         }
         let face_labels = hierarchy::labels_at(&state.segmentation, d)?;
         let labels: Vec<i64> = match domain {
             Domain::Face => face_labels.iter().map(|&l| l as i64).collect(),
-            Domain::Vertex => vertex_labels(&state.face_starts, &state.face_vertices, vertices, &face_labels).into_iter().map(i64::from).collect(),
+            Domain::Vertex => vertex_labels(
+                &state.face_starts,
+                &state.face_vertices,
+                vertices,
+                &face_labels,
+            )
+            .into_iter()
+            .map(i64::from)
+            .collect(),
         };
-        (labels, format!("hierarchy level with {d} segments (the truth's count)"))
+        (
+            labels,
+            format!("hierarchy level with {d} segments (the truth's count)"),
+        )
     } else {
-        let name = if domain == Domain::Face { "face_labels.npy" } else { "vertex_labels.npy" };
+        let name = if domain == Domain::Face {
+            "face_labels.npy"
+        } else {
+            "vertex_labels.npy"
+        };
         let path = req.outdir.join(name);
         let labels = read_npy_ints(&path)?;
         if labels.len() != expected {
-            return Err(Error::file(&path, format!("{} labels, but the state's mesh has {expected}; re-run `rigidseg segment`", labels.len())));
+            return Err(Error::file(
+                &path,
+                format!(
+                    "{} labels, but the state's mesh has {expected}; re-run `rigidseg segment`",
+                    labels.len()
+                ),
+            ));
         }
         (labels, name.to_string())
     };
@@ -172,7 +251,8 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
 impl Evaluation {
     pub fn to_json(&self) -> Value {
         let c = &self.comparison;
-        let spread = |s: crate::metrics::Spread| json!({"mean": s.mean, "min": s.min, "max": s.max});
+        let spread =
+            |s: crate::metrics::Spread| json!({"mean": s.mean, "min": s.min, "max": s.max});
         json!({
             "on": self.domain.name(),
             "weights": if self.domain == Domain::Face { "rest-pose face area" } else { "one per vertex" },
@@ -204,7 +284,11 @@ impl Evaluation {
     pub fn summary(&self) -> String {
         let c = &self.comparison;
         let pct = |x: f64| format!("{:.1}%", 100.0 * x);
-        let weights = if self.domain == Domain::Face { "faces, area-weighted" } else { "vertices" };
+        let weights = if self.domain == Domain::Face {
+            "faces, area-weighted"
+        } else {
+            "vertices"
+        };
         [
             format!("rigidseg eval: {} {weights} ({} unlabelled, {} unassigned left out); predicted: {}", c.elements, c.unlabelled, c.unassigned, self.predicted_from),
             format!(

@@ -9,6 +9,7 @@
 
 use crate::error::{Error, Result};
 use crate::segmentation::Segmentation;
+#[cfg(test)]
 use crate::tree;
 
 /// Which part of the join order the join that reaches a level belongs to.
@@ -65,11 +66,40 @@ pub fn check_count(seg: &Segmentation, segments: usize) -> Result<()> {
 pub fn labels_at(seg: &Segmentation, segments: usize) -> Result<Vec<u32>> {
     check_count(seg, segments)?;
     let order = seg.join_order();
-    Ok(tree::labels_after_joins(
-        seg.face_count,
-        &seg.tree,
+    Ok(labels_after_joins_local(
+        seg,
         &order[..seg.face_count - segments],
     ))
+}
+
+/// [`tree::labels_after_joins`], faster: the partition does not depend on the order of the
+/// joins, so they are applied sorted by face (a counting sort), and the union-find then walks
+/// its arrays almost in order instead of jumping across the mesh in weight order.
+fn labels_after_joins_local(seg: &Segmentation, joins: &[u32]) -> Vec<u32> {
+    let n = seg.face_count;
+    let mut end = vec![0u32; n + 1];
+    for &j in joins {
+        end[seg.tree[j as usize].faces[0] as usize + 1] += 1;
+    }
+    for f in 0..n {
+        end[f + 1] += end[f];
+    }
+    // Fill each face's run; afterwards end[f] is where face f's run ends (face f − 1's start).
+    let mut other = vec![0u32; joins.len()];
+    for &j in joins {
+        let [a, b] = seg.tree[j as usize].faces;
+        other[end[a as usize] as usize] = b;
+        end[a as usize] += 1;
+    }
+    let mut uf = crate::unionfind::UnionFind::new(n);
+    let mut begin = 0;
+    for (f, &stop) in end[..n].iter().enumerate() {
+        for &b in &other[begin..stop as usize] {
+            uf.union(f as u32, b);
+        }
+        begin = stop as usize;
+    }
+    uf.labels()
 }
 
 /// The phase of join number `k` of the join order.

@@ -27,6 +27,13 @@ pub fn vertex_labels(
     let mut out = Vec::with_capacity(vertex_count);
     for v in 0..vertex_count {
         let labels = &mut incident[start[v] as usize..start[v + 1] as usize];
+        // Most vertices lie inside one segment: no sort needed.
+        if let Some(&first) = labels.first() {
+            if labels.iter().all(|&l| l == first) {
+                out.push(first as i32);
+                continue;
+            }
+        }
         labels.sort_unstable();
         let (mut best, mut best_run, mut run) = (-1i32, 0usize, 0usize);
         for i in 0..labels.len() {

@@ -16,14 +16,22 @@ pub struct Spread {
 impl Spread {
     fn of(values: &[f64]) -> Spread {
         if values.is_empty() {
-            return Spread { mean: f64::NAN, min: f64::NAN, max: f64::NAN };
+            return Spread {
+                mean: f64::NAN,
+                min: f64::NAN,
+                max: f64::NAN,
+            };
         }
         let (mut min, mut max) = (f64::INFINITY, f64::NEG_INFINITY);
         for &v in values {
             min = min.min(v);
             max = max.max(v);
         }
-        Spread { mean: values.iter().sum::<f64>() / values.len() as f64, min, max }
+        Spread {
+            mean: values.iter().sum::<f64>() / values.len() as f64,
+            min,
+            max,
+        }
     }
 }
 
@@ -94,7 +102,13 @@ pub fn compare(truth: &[i64], predicted: &[i64], weight: &[f64]) -> Comparison {
     let (nt, np) = (truth_ids.len(), pred_ids.len());
     let cell_ids: Vec<(usize, usize, f64)> = table
         .iter()
-        .map(|&(t, p, w)| (truth_ids.binary_search(&t).unwrap_or(0), pred_ids.binary_search(&p).unwrap_or(0), w))
+        .map(|&(t, p, w)| {
+            (
+                truth_ids.binary_search(&t).unwrap_or(0),
+                pred_ids.binary_search(&p).unwrap_or(0),
+                w,
+            )
+        })
         .collect();
     let (mut row, mut col) = (vec![0.0f64; nt], vec![0.0f64; np]);
     let (mut row_best, mut col_best) = (vec![(0.0f64, 0usize); nt], vec![(0.0f64, 0usize); np]);
@@ -114,14 +128,23 @@ pub fn compare(truth: &[i64], predicted: &[i64], weight: &[f64]) -> Comparison {
     let coverage: Vec<f64> = (0..nt).map(|i| share(row_best[i].0, row[i])).collect();
     let purity: Vec<f64> = (0..np).map(|j| share(col_best[j].0, col[j])).collect();
     let truth_detail = (0..nt)
-        .map(|i| TruthSegment { label: truth_ids[i], weight: row[i], best_predicted: pred_ids[row_best[i].1], covered: coverage[i] })
+        .map(|i| TruthSegment {
+            label: truth_ids[i],
+            weight: row[i],
+            best_predicted: pred_ids[row_best[i].1],
+            covered: coverage[i],
+        })
         .collect();
 
     let sq = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>();
     let both: f64 = cell_ids.iter().map(|c| c.2 * c.2).sum();
     // Pairs of distinct elements, weighted w_a·w_b: they disagree when together on one side only.
     let pairs = total * total - self_pairs;
-    let rand_index = if pairs > 0.0 { 1.0 - (sq(&row) + sq(&col) - 2.0 * both) / pairs } else { 1.0 };
+    let rand_index = if pairs > 0.0 {
+        1.0 - (sq(&row) + sq(&col) - 2.0 * both) / pairs
+    } else {
+        1.0
+    };
     let ratio = |x: f64| if total > 0.0 { x / total } else { 0.0 };
     let missing_rate = ratio(total - row_best.iter().map(|b| b.0).sum::<f64>());
     let false_alarm_rate = ratio(total - col_best.iter().map(|b| b.0).sum::<f64>());
@@ -129,8 +152,16 @@ pub fn compare(truth: &[i64], predicted: &[i64], weight: &[f64]) -> Comparison {
     // E(P→T) = (n_j − n_ij)/n_j; every element of a cell has the same pair.
     let (mut truth_in_pred, mut pred_in_truth, mut local) = (0.0, 0.0, 0.0);
     for &(i, j, w) in &cell_ids {
-        let a = if row[i] > 0.0 { (row[i] - w) / row[i] } else { 0.0 };
-        let b = if col[j] > 0.0 { (col[j] - w) / col[j] } else { 0.0 };
+        let a = if row[i] > 0.0 {
+            (row[i] - w) / row[i]
+        } else {
+            0.0
+        };
+        let b = if col[j] > 0.0 {
+            (col[j] - w) / col[j]
+        } else {
+            0.0
+        };
         truth_in_pred += w * a;
         pred_in_truth += w * b;
         local += w * a.min(b);
@@ -176,12 +207,43 @@ mod tests {
         let renamed = [7, 7, 3, 3, 3, 9, 5, 9];
         let w = [1.0, 2.0, 0.5, 0.5, 3.0, 1.0, 4.0, 2.0];
         let c = compare(&truth, &renamed, &w);
-        assert_eq!((c.elements, c.unlabelled, c.truth_segments, c.predicted_segments), (7, 1, 3, 3));
+        assert_eq!(
+            (
+                c.elements,
+                c.unlabelled,
+                c.truth_segments,
+                c.predicted_segments
+            ),
+            (7, 1, 3, 3)
+        );
         assert!(close(c.total_weight, 10.0));
-        assert_eq!(c.coverage, Spread { mean: 1.0, min: 1.0, max: 1.0 });
-        assert_eq!(c.purity, Spread { mean: 1.0, min: 1.0, max: 1.0 });
+        assert_eq!(
+            c.coverage,
+            Spread {
+                mean: 1.0,
+                min: 1.0,
+                max: 1.0
+            }
+        );
+        assert_eq!(
+            c.purity,
+            Spread {
+                mean: 1.0,
+                min: 1.0,
+                max: 1.0
+            }
+        );
         assert!(close(c.rand_index, 1.0));
-        assert_eq!((c.missing_rate, c.false_alarm_rate, c.hamming_distance, c.gce, c.lce), (0.0, 0.0, 0.0, 0.0, 0.0));
+        assert_eq!(
+            (
+                c.missing_rate,
+                c.false_alarm_rate,
+                c.hamming_distance,
+                c.gce,
+                c.lce
+            ),
+            (0.0, 0.0, 0.0, 0.0, 0.0)
+        );
         assert_eq!(c.truth_detail[1].best_predicted, 3);
     }
 
@@ -201,7 +263,9 @@ mod tests {
         // Only element 3 has both errors non-zero: min(1/2, 2/3) = 1/2.
         assert!(close(c.lce, 1.0 / 12.0));
         // Coverage: 1, 1, 1, 2/3; purity 1/2, 1/2, 1.
-        assert!(close(c.coverage.mean, (3.0 + 2.0 / 3.0) / 4.0) && close(c.coverage.min, 2.0 / 3.0));
+        assert!(
+            close(c.coverage.mean, (3.0 + 2.0 / 3.0) / 4.0) && close(c.coverage.min, 2.0 / 3.0)
+        );
         assert!(close(c.purity.mean, 2.0 / 3.0) && close(c.purity.max, 1.0));
     }
 
@@ -215,7 +279,10 @@ mod tests {
         assert!(close(weighted.coverage.mean, copies.coverage.mean));
         // The Rand index sees the same disagreeing pairs but lacks the copies' own pair (which
         // always agrees): 10 ordered pairs of distinct elements instead of 12.
-        assert!(close(1.0 - weighted.rand_index, (1.0 - copies.rand_index) * 12.0 / 10.0));
+        assert!(close(
+            1.0 - weighted.rand_index,
+            (1.0 - copies.rand_index) * 12.0 / 10.0
+        ));
     }
 
     #[test]

@@ -2,16 +2,17 @@
 //! re-reading frames: topology, rest positions, tree arcs with weights, thresholds, merge order
 //! and the segment run's report (no frame data).
 
-use crate::checksum::fnv64;
+use crate::checksum::words64;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use crate::segmentation::Segmentation;
-use crate::tree::TreeArc;
+use crate::tree::{self, TreeArc};
 use std::path::Path;
 
 pub const STATE_FILE: &str = "state.rsg";
 const MAGIC: &[u8; 8] = b"RGSTATE\0";
-/// Version 2 added rest positions (face areas for `eval`) and the segment report (for `relabel`).
+/// Version 2 added rest positions (face areas for `eval`), the base labels (so loading needs no
+/// union-find pass), the segment report (for `relabel`) and a faster checksum.
 pub const STATE_VERSION: u32 = 2;
 /// Magic, version, eight counts, three f64s.
 const HEADER_LEN: usize = 8 + 4 + 4 * 8 + 8 * 3;
@@ -39,7 +40,8 @@ impl State {
             + s.merges.len()
             + self.face_starts.len()
             + self.face_vertices.len()
-            + self.positions.len();
+            + self.positions.len()
+            + s.face_count;
         let mut b = Vec::with_capacity(HEADER_LEN + 4 * words + self.report.len() + 8);
         b.extend_from_slice(MAGIC);
         put_u32(&mut b, STATE_VERSION);
@@ -75,8 +77,11 @@ impl State {
         for &p in &self.positions {
             put_u32(&mut b, p.to_bits());
         }
+        for &l in &s.face_labels {
+            put_u32(&mut b, l);
+        }
         b.extend_from_slice(self.report.as_bytes());
-        let sum = fnv64(&b);
+        let sum = words64(&b);
         b.extend_from_slice(&sum.to_le_bytes());
         b
     }
@@ -130,7 +135,7 @@ impl State {
             return Err(damaged());
         }
         let (body, sum) = bytes.split_at(bytes.len() - 8);
-        if fnv64(body) != u64::from_le_bytes(sum.try_into().map_err(|_| damaged())?) {
+        if words64(body) != u64::from_le_bytes(sum.try_into().map_err(|_| damaged())?) {
             return Err(damaged());
         }
         let mut r = Reader {
@@ -143,7 +148,8 @@ impl State {
         let t1 = r.f64().ok_or_else(damaged)?;
         let t2 = r.f64().ok_or_else(damaged)?;
         let dual_mean = r.f64().ok_or_else(damaged)?;
-        let words = 4 * tree_len + merges_len + face_count + 1 + fv_len + 3 * vertex_count;
+        let words =
+            4 * tree_len + merges_len + face_count + 1 + fv_len + 3 * vertex_count + face_count;
         if body.len() != HEADER_LEN + 4 * words + report_len
             || tree_len >= face_count.max(1)
             || components + tree_len != face_count
@@ -177,6 +183,7 @@ impl State {
             .into_iter()
             .map(f32::from_bits)
             .collect();
+        let face_labels = r.u32s(face_count).ok_or_else(damaged)?;
         let report = r
             .bytes(report_len)
             .and_then(|b| String::from_utf8(b.to_vec()).ok())
@@ -188,11 +195,33 @@ impl State {
         {
             return Err(damaged());
         }
-        // Rebuild the derived parts exactly as `segment` did.
-        let seg = Segmentation::from_tree(face_count, components, tree, t1, Some(t2));
-        if seg.merges != merges {
+        // The derived counts, as `Segmentation::from_tree` gives them.
+        let uncut = tree::uncut_count(&tree, t1);
+        let d1 = face_count - uncut;
+        let d2 = d1
+            .checked_sub(merges_len)
+            .filter(|&d2| d2 >= components)
+            .ok_or_else(damaged)?;
+        let mut sizes = vec![0u32; d2];
+        for &l in &face_labels {
+            *sizes.get_mut(l as usize).ok_or_else(damaged)? += 1;
+        }
+        if sizes.contains(&0) {
             return Err(damaged());
         }
+        let seg = Segmentation {
+            face_count,
+            components,
+            tree,
+            t1,
+            t2,
+            uncut,
+            merges,
+            d1,
+            d2,
+            face_labels,
+            sizes,
+        };
         Ok(State {
             vertex_count,
             face_starts,

@@ -31,10 +31,19 @@ pub fn run(args: Args) -> Result<()> {
         OnArg::Vertex => Domain::Vertex,
         OnArg::Face => Domain::Face,
     });
-    let req = EvalRequest { outdir: &args.outdir, truth_path: &args.truth, on, segments_from_truth: args.segments_from_truth };
+    let req = EvalRequest {
+        outdir: &args.outdir,
+        truth_path: &args.truth,
+        on,
+        segments_from_truth: args.segments_from_truth,
+    };
     let result = evaluate(&req)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&result.to_json()).map_err(|e| Error::msg(e.to_string()))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&result.to_json())
+                .map_err(|e| Error::msg(e.to_string()))?
+        );
     } else {
         println!("{}", result.summary());
     }
