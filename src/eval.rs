@@ -199,7 +199,7 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
                 format!("the truth has {d} segments; the hierarchy offers {lo} to {hi}"),
             ));
         }
-        let face_labels = hierarchy::labels_at(&state.segmentation, d)?;
+        let face_labels = hierarchy::labels_at(&state.segmentation, &state.t1_labels, d)?;
         let labels: Vec<i64> = match domain {
             Domain::Face => face_labels.iter().map(|&l| l as i64).collect(),
             Domain::Vertex => vertex_labels(

@@ -233,6 +233,7 @@ impl SegmentRun {
             dual_mean: self.weights.iter().map(|&w| w as f64).sum::<f64>()
                 / self.weights.len().max(1) as f64,
             segmentation: self.segmentation.clone(),
+            t1_labels: crate::hierarchy::t1_labels(&self.segmentation),
             report: report.to_string(),
         };
         write_labels(

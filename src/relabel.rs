@@ -53,7 +53,7 @@ pub fn relabel(
     detail.insert("hierarchy_segments".into(), json!({"min": lo, "max": hi}));
     let face_labels = match request {
         Request::Segments(d) => {
-            let labels = hierarchy::labels_at(base, d)?;
+            let labels = hierarchy::labels_at(base, &state.t1_labels, d)?;
             detail.insert("segments".into(), json!(d));
             detail.insert("joins".into(), json!(base.face_count - d));
             detail.insert("how".into(), json!(describe_level(base.d1, base.d2, d)));
@@ -61,7 +61,7 @@ pub fn relabel(
             labels
         }
         Request::Thresholds { t1, t2 } => {
-            let seg = hierarchy::rethreshold(base, t1, t2)?;
+            let seg = hierarchy::rethreshold(base, &state.t1_labels, t1, t2)?;
             if t1.is_some() {
                 report.insert("t1_source".into(), json!("user (relabel)"));
             }

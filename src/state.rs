@@ -11,8 +11,8 @@ use std::path::Path;
 
 pub const STATE_FILE: &str = "state.rsg";
 const MAGIC: &[u8; 8] = b"RGSTATE\0";
-/// Version 2 added rest positions (face areas for `eval`), the base labels (so loading needs no
-/// union-find pass), the segment report (for `relabel`) and a faster checksum.
+/// Version 2 added rest positions (face areas for `eval`), the base and t1 labels (so loading
+/// and relabelling need no union-find pass over faces), the segment report (for `relabel`) and a faster checksum.
 pub const STATE_VERSION: u32 = 2;
 /// Magic, version, eight counts, three f64s.
 const HEADER_LEN: usize = 8 + 4 + 4 * 8 + 8 * 3;
@@ -29,6 +29,8 @@ pub struct State {
     /// Mean of every arc weight (for refitting t1 over the dual graph).
     pub dual_mean: f64,
     pub segmentation: Segmentation,
+    /// The t1 component of every face (`hierarchy::t1_labels`): relabelling starts from it.
+    pub t1_labels: Vec<u32>,
     /// The report.json `segment` wrote, so later commands can report the same facts.
     pub report: String,
 }
@@ -41,7 +43,7 @@ impl State {
             + self.face_starts.len()
             + self.face_vertices.len()
             + self.positions.len()
-            + s.face_count;
+            + 2 * s.face_count;
         let mut b = Vec::with_capacity(HEADER_LEN + 4 * words + self.report.len() + 8);
         b.extend_from_slice(MAGIC);
         put_u32(&mut b, STATE_VERSION);
@@ -77,7 +79,7 @@ impl State {
         for &p in &self.positions {
             put_u32(&mut b, p.to_bits());
         }
-        for &l in &s.face_labels {
+        for &l in s.face_labels.iter().chain(&self.t1_labels) {
             put_u32(&mut b, l);
         }
         b.extend_from_slice(self.report.as_bytes());
@@ -149,7 +151,7 @@ impl State {
         let t2 = r.f64().ok_or_else(damaged)?;
         let dual_mean = r.f64().ok_or_else(damaged)?;
         let words =
-            4 * tree_len + merges_len + face_count + 1 + fv_len + 3 * vertex_count + face_count;
+            4 * tree_len + merges_len + face_count + 1 + fv_len + 3 * vertex_count + 2 * face_count;
         if body.len() != HEADER_LEN + 4 * words + report_len
             || tree_len >= face_count.max(1)
             || components + tree_len != face_count
@@ -184,6 +186,7 @@ impl State {
             .map(f32::from_bits)
             .collect();
         let face_labels = r.u32s(face_count).ok_or_else(damaged)?;
+        let t1_labels = r.u32s(face_count).ok_or_else(damaged)?;
         let report = r
             .bytes(report_len)
             .and_then(|b| String::from_utf8(b.to_vec()).ok())
@@ -206,7 +209,7 @@ impl State {
         for &l in &face_labels {
             *sizes.get_mut(l as usize).ok_or_else(damaged)? += 1;
         }
-        if sizes.contains(&0) {
+        if sizes.contains(&0) || t1_labels.iter().any(|&c| c as usize >= d1) {
             return Err(damaged());
         }
         let seg = Segmentation {
@@ -230,6 +233,7 @@ impl State {
             arc_count,
             dual_mean,
             segmentation: seg,
+            t1_labels,
             report,
         })
     }
@@ -280,6 +284,7 @@ mod tests {
         let mesh = Mesh::from_polygons(positions, &polys).unwrap();
         let arcs: Vec<[u32; 2]> = (0..5).map(|i| [i, i + 1]).collect();
         let tree = minimum_spanning_forest(6, &arcs, &[0.1, 3.0, 0.2, 2.0, 0.1]);
+        let seg = Segmentation::from_tree(6, 1, tree, 1.0, None);
         State {
             vertex_count: mesh.vertex_count(),
             face_starts: mesh.face_starts.clone(),
@@ -287,7 +292,8 @@ mod tests {
             positions: mesh.positions.clone(),
             arc_count: 5,
             dual_mean: 1.08,
-            segmentation: Segmentation::from_tree(6, 1, tree, 1.0, None),
+            t1_labels: crate::hierarchy::t1_labels(&seg),
+            segmentation: seg,
             report: "{\"faces\": 6}".into(),
         }
     }

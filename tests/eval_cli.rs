@@ -208,6 +208,7 @@ fn tiny(dir: &Path, predicted: &[u32]) {
     let graph = dual_graph(&mesh);
     let arcs: Vec<[u32; 2]> = graph.arcs.iter().map(|a| a.faces).collect();
     let tree = minimum_spanning_forest(4, &arcs, &[0.1, 0.5, 0.2]);
+    let seg = Segmentation::from_tree(4, 1, tree, 0.3, Some(0.0));
     let state = State {
         vertex_count: 7,
         face_starts: mesh.face_starts.clone(),
@@ -215,7 +216,8 @@ fn tiny(dir: &Path, predicted: &[u32]) {
         positions: mesh.positions.clone(),
         arc_count: arcs.len(),
         dual_mean: 0.8 / 3.0,
-        segmentation: Segmentation::from_tree(4, 1, tree, 0.3, Some(0.0)),
+        t1_labels: rigidseg::hierarchy::t1_labels(&seg),
+        segmentation: seg,
         report: "{}".into(),
     };
     let vertex =

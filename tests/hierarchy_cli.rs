@@ -192,7 +192,7 @@ fn t2_at_its_automatic_value_reproduces_the_base_and_t1_recuts() {
         s(&new),
         "-q",
     ]);
-    let expect = hierarchy::rethreshold(&seg, Some(t1), None).unwrap();
+    let expect = hierarchy::rethreshold(&seg, &hierarchy::t1_labels(&seg), Some(t1), None).unwrap();
     let r = report(&new);
     assert_eq!(
         (r["t1"].as_f64(), r["d1"].as_u64(), r["d2"].as_u64()),

@@ -7,9 +7,10 @@
 //! interaction), above d1 it splits the heaviest uncut arcs and below d2 it keeps merging along
 //! the lightest cut arcs; each level is a union of segments of the level above.
 
+mod components;
+
 use crate::error::{Error, Result};
 use crate::segmentation::Segmentation;
-#[cfg(test)]
 use crate::tree;
 
 /// Which part of the join order the join that reaches a level belongs to.
@@ -62,44 +63,23 @@ pub fn check_count(seg: &Segmentation, segments: usize) -> Result<()> {
     Ok(())
 }
 
-/// Face labels at `segments` segments, numbered by each segment's lowest face (as the base is).
-pub fn labels_at(seg: &Segmentation, segments: usize) -> Result<Vec<u32>> {
-    check_count(seg, segments)?;
-    let order = seg.join_order();
-    Ok(labels_after_joins_local(
-        seg,
-        &order[..seg.face_count - segments],
-    ))
+/// The t1 component of every face (numbered by lowest face), which the fast paths start from;
+/// the state file stores it.
+pub fn t1_labels(seg: &Segmentation) -> Vec<u32> {
+    tree::t1_components(seg.face_count, &seg.tree, seg.uncut).labels()
 }
 
-/// [`tree::labels_after_joins`], faster: the partition does not depend on the order of the
-/// joins, so they are applied sorted by face (a counting sort), and the union-find then walks
-/// its arrays almost in order instead of jumping across the mesh in weight order.
-fn labels_after_joins_local(seg: &Segmentation, joins: &[u32]) -> Vec<u32> {
-    let n = seg.face_count;
-    let mut end = vec![0u32; n + 1];
-    for &j in joins {
-        end[seg.tree[j as usize].faces[0] as usize + 1] += 1;
-    }
-    for f in 0..n {
-        end[f + 1] += end[f];
-    }
-    // Fill each face's run; afterwards end[f] is where face f's run ends (face f − 1's start).
-    let mut other = vec![0u32; joins.len()];
-    for &j in joins {
-        let [a, b] = seg.tree[j as usize].faces;
-        other[end[a as usize] as usize] = b;
-        end[a as usize] += 1;
-    }
-    let mut uf = crate::unionfind::UnionFind::new(n);
-    let mut begin = 0;
-    for (f, &stop) in end[..n].iter().enumerate() {
-        for &b in &other[begin..stop as usize] {
-            uf.union(f as u32, b);
-        }
-        begin = stop as usize;
-    }
-    uf.labels()
+/// Face labels at `segments` segments, numbered by each segment's lowest face (as the base is).
+/// `t1_labels` is [`t1_labels`]`(seg)`.
+pub fn labels_at(seg: &Segmentation, t1_labels: &[u32], segments: usize) -> Result<Vec<u32>> {
+    check_count(seg, segments)?;
+    let order = seg.join_order();
+    let joins = seg.face_count - segments;
+    Ok(if segments <= seg.d1 {
+        components::labels_after_cut_joins(seg, t1_labels, &order[seg.uncut..joins])
+    } else {
+        tree::labels_after_joins(seg.face_count, &seg.tree, &order[..joins])
+    })
 }
 
 /// The phase of join number `k` of the join order.
@@ -153,7 +133,12 @@ pub fn levels(seg: &Segmentation) -> Vec<Level> {
 
 /// The base segmentation re-cut at `t1` (default: the stored one) and re-merged at `t2`
 /// (default: refitted to the new t1 segment sizes). Both are validated here.
-pub fn rethreshold(seg: &Segmentation, t1: Option<f64>, t2: Option<f64>) -> Result<Segmentation> {
+pub fn rethreshold(
+    seg: &Segmentation,
+    t1_labels: &[u32],
+    t1: Option<f64>,
+    t2: Option<f64>,
+) -> Result<Segmentation> {
     for (flag, v) in [("--t1", t1), ("--t2", t2)] {
         if let Some(v) = v {
             if !v.is_finite() || v < 0.0 {
@@ -163,12 +148,16 @@ pub fn rethreshold(seg: &Segmentation, t1: Option<f64>, t2: Option<f64>) -> Resu
             }
         }
     }
-    // With only t2 given the t1 components are the stored ones: same tree, same t1.
+    let t1 = t1.unwrap_or(seg.t1);
+    if tree::uncut_count(&seg.tree, t1) == seg.uncut {
+        // The same arcs are cut: the stored t1 components, merged at the new t2.
+        return Ok(components::remerge(seg, t1_labels, t1, t2));
+    }
     Ok(Segmentation::from_tree(
         seg.face_count,
         seg.components,
         seg.tree.clone(),
-        t1.unwrap_or(seg.t1),
+        t1,
         t2,
     ))
 }
@@ -214,6 +203,48 @@ mod tests {
             .all(|(&f, &c)| *map[f as usize].get_or_insert(c) == c)
     }
 
+    fn at(seg: &Segmentation, d: usize) -> Result<Vec<u32>> {
+        labels_at(seg, &t1_labels(seg), d)
+    }
+
+    fn re(seg: &Segmentation, t1: Option<f64>, t2: Option<f64>) -> Result<Segmentation> {
+        rethreshold(seg, &t1_labels(seg), t1, t2)
+    }
+
+    #[test]
+    fn fast_paths_agree_with_the_face_level_definitions() {
+        let seg = base();
+        let order = seg.join_order();
+        for d in seg.min_segments()..=seg.face_count {
+            let slow =
+                tree::labels_after_joins(seg.face_count, &seg.tree, &order[..seg.face_count - d]);
+            assert_eq!(at(&seg, d).unwrap(), slow, "level {d}");
+        }
+        for t2 in [
+            None,
+            Some(0.0),
+            Some(1.0),
+            Some(2.5),
+            Some(seg.t2),
+            Some(3.0 * seg.t2),
+            Some(1e9),
+        ] {
+            let slow = Segmentation::from_tree(
+                seg.face_count,
+                seg.components,
+                seg.tree.clone(),
+                seg.t1,
+                t2,
+            );
+            assert_eq!(re(&seg, None, t2).unwrap(), slow, "t2 {t2:?}");
+        }
+        // A t1 between the heaviest uncut and the lightest cut arc cuts the same arcs: fast path.
+        let t1 = (seg.tree[seg.uncut - 1].weight as f64 + seg.tree[seg.uncut].weight as f64) / 2.0;
+        let slow =
+            Segmentation::from_tree(seg.face_count, seg.components, seg.tree.clone(), t1, None);
+        assert_eq!(re(&seg, Some(t1), None).unwrap(), slow);
+    }
+
     fn count(labels: &[u32]) -> usize {
         labels.iter().max().map_or(0, |m| *m as usize + 1)
     }
@@ -229,10 +260,10 @@ mod tests {
             seg.d2,
             seg.d1
         );
-        let mut above = labels_at(&seg, hi).unwrap();
+        let mut above = at(&seg, hi).unwrap();
         assert_eq!(above, (0..hi as u32).collect::<Vec<_>>());
         for d in (lo..hi).rev() {
-            let labels = labels_at(&seg, d).unwrap();
+            let labels = at(&seg, d).unwrap();
             assert_eq!(count(&labels), d);
             assert!(
                 nested(&above, &labels),
@@ -246,16 +277,16 @@ mod tests {
     #[test]
     fn d2_is_the_base_and_d1_the_t1_cut() {
         let seg = base();
-        assert_eq!(labels_at(&seg, seg.d2).unwrap(), seg.face_labels);
+        assert_eq!(at(&seg, seg.d2).unwrap(), seg.face_labels);
         let mut uf = tree::t1_components(seg.face_count, &seg.tree, seg.uncut);
-        assert_eq!(labels_at(&seg, seg.d1).unwrap(), uf.labels());
+        assert_eq!(at(&seg, seg.d1).unwrap(), uf.labels());
     }
 
     #[test]
     fn counts_outside_the_hierarchy_name_the_range() {
         let seg = base();
         for d in [0, 1, seg.face_count + 1] {
-            let e = labels_at(&seg, d).unwrap_err().to_string();
+            let e = at(&seg, d).unwrap_err().to_string();
             assert!(
                 e.contains(&format!("--segments {d}"))
                     && e.contains(&format!("2 to {}", seg.face_count)),
@@ -281,7 +312,7 @@ mod tests {
             seg.face_count - 1,
             seg.face_count,
         ] {
-            let labels = labels_at(&seg, d).unwrap();
+            let labels = at(&seg, d).unwrap();
             let mut sizes = vec![0u32; d];
             labels.iter().for_each(|&l| sizes[l as usize] += 1);
             let level = table[d - 2];
@@ -311,28 +342,28 @@ mod tests {
     #[test]
     fn rethresholding_at_the_automatic_values_reproduces_the_base() {
         let seg = base();
-        assert_eq!(rethreshold(&seg, None, Some(seg.t2)).unwrap(), seg);
-        assert_eq!(rethreshold(&seg, Some(seg.t1), None).unwrap(), seg);
+        assert_eq!(re(&seg, None, Some(seg.t2)).unwrap(), seg);
+        assert_eq!(re(&seg, Some(seg.t1), None).unwrap(), seg);
         // t2 = 0 merges nothing: the t1 cut itself.
-        let unmerged = rethreshold(&seg, None, Some(0.0)).unwrap();
+        let unmerged = re(&seg, None, Some(0.0)).unwrap();
         assert_eq!(
             (unmerged.d2, unmerged.face_labels.clone()),
-            (seg.d1, labels_at(&seg, seg.d1).unwrap())
+            (seg.d1, at(&seg, seg.d1).unwrap())
         );
         // A huge t2 merges each component into one segment.
-        assert_eq!(rethreshold(&seg, None, Some(1e9)).unwrap().d2, 2);
+        assert_eq!(re(&seg, None, Some(1e9)).unwrap().d2, 2);
         // A higher t1 cuts fewer arcs.
-        let recut = rethreshold(&seg, Some(seg.t1 * 2.0), Some(0.0)).unwrap();
+        let recut = re(&seg, Some(seg.t1 * 2.0), Some(0.0)).unwrap();
         assert!(recut.d1 < seg.d1);
         assert_eq!(
             recut.d1,
             seg.face_count - tree::uncut_count(&seg.tree, seg.t1 * 2.0)
         );
-        assert!(rethreshold(&seg, Some(f64::NAN), None)
+        assert!(re(&seg, Some(f64::NAN), None)
             .unwrap_err()
             .to_string()
             .contains("--t1"));
-        assert!(rethreshold(&seg, None, Some(-1.0))
+        assert!(re(&seg, None, Some(-1.0))
             .unwrap_err()
             .to_string()
             .contains("--t2 -1"));
