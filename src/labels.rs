@@ -8,36 +8,39 @@ pub fn vertex_labels(
     vertex_count: usize,
     face_labels: &[u32],
 ) -> Vec<i32> {
-    // Vertex → incident faces, by counting sort.
-    let mut start = vec![0u32; vertex_count + 1];
-    for &v in face_vertices {
-        start[v as usize + 1] += 1;
-    }
-    for i in 0..vertex_count {
-        start[i + 1] += start[i];
-    }
-    let mut fill = start.clone();
-    let mut incident = vec![0u32; face_vertices.len()];
-    for f in 0..face_starts.len() - 1 {
-        for &v in &face_vertices[face_starts[f] as usize..face_starts[f + 1] as usize] {
-            incident[fill[v as usize] as usize] = face_labels[f];
-            fill[v as usize] += 1;
-        }
-    }
-    let mut out = Vec::with_capacity(vertex_count);
-    for v in 0..vertex_count {
-        let labels = &mut incident[start[v] as usize..start[v + 1] as usize];
-        // Most vertices lie inside one segment: no sort needed.
-        if let Some(&first) = labels.first() {
-            if labels.iter().all(|&l| l == first) {
-                out.push(first as i32);
-                continue;
+    // Most vertices lie inside one segment: one pass finds them, and only the vertices on
+    // segment borders need their incident labels gathered and counted.
+    const NONE: u32 = u32::MAX;
+    const MIXED: u32 = u32::MAX - 1;
+    let mut only = vec![NONE; vertex_count];
+    for (f, w) in face_starts.windows(2).enumerate() {
+        let l = face_labels[f];
+        for &v in &face_vertices[w[0] as usize..w[1] as usize] {
+            let o = &mut only[v as usize];
+            if *o == NONE {
+                *o = l;
+            } else if *o != l {
+                *o = MIXED;
             }
         }
-        labels.sort_unstable();
-        let (mut best, mut best_run, mut run) = (-1i32, 0usize, 0usize);
-        for i in 0..labels.len() {
-            run = if i > 0 && labels[i] == labels[i - 1] {
+    }
+    // (vertex, label) for every corner at a border vertex, sorted: runs of equal labels.
+    let mut corners: Vec<(u32, u32)> = Vec::new();
+    for (f, w) in face_starts.windows(2).enumerate() {
+        for &v in &face_vertices[w[0] as usize..w[1] as usize] {
+            if only[v as usize] == MIXED {
+                corners.push((v, face_labels[f]));
+            }
+        }
+    }
+    corners.sort_unstable();
+    let mut i = 0;
+    while i < corners.len() {
+        let v = corners[i].0;
+        let (mut best, mut best_run, mut run) = (NONE, 0usize, 0usize);
+        let mut k = i;
+        while k < corners.len() && corners[k].0 == v {
+            run = if k > i && corners[k].1 == corners[k - 1].1 {
                 run + 1
             } else {
                 1
@@ -45,12 +48,16 @@ pub fn vertex_labels(
             // Strictly longer runs win; sorted ascending, so ties keep the lower label.
             if run > best_run {
                 best_run = run;
-                best = labels[i] as i32;
+                best = corners[k].1;
             }
+            k += 1;
         }
-        out.push(best);
+        only[v as usize] = best;
+        i = k;
     }
-    out
+    only.into_iter()
+        .map(|l| if l == NONE { -1 } else { l as i32 })
+        .collect()
 }
 
 #[cfg(test)]
@@ -67,5 +74,35 @@ mod tests {
         assert_eq!(labels[2], 1); // faces 0 (2) and 1 (1): tie → 1
         assert_eq!(labels[4], 2);
         assert_eq!(labels[5], -1);
+    }
+
+    #[test]
+    fn matches_counting_every_incident_face() {
+        // A fan of 12 triangles around vertex 0 with mixed labels, and a quad strip.
+        let mut polys: Vec<Vec<u32>> = (0..12).map(|i| vec![0, 1 + i, 1 + (i + 1) % 12]).collect();
+        polys.extend((0..6).map(|i| vec![13 + i, 14 + i, 21 + i, 20 + i]));
+        let (starts, verts) = crate::mesh::Mesh::from_polygons(vec![0.0; 3 * 28], &polys)
+            .map(|m| (m.face_starts, m.face_vertices))
+            .unwrap();
+        let mut rng = crate::synth::Lcg(7);
+        for _ in 0..50 {
+            let labels: Vec<u32> = (0..polys.len())
+                .map(|_| (rng.next() * 4.0) as u32)
+                .collect();
+            let got = vertex_labels(&starts, &verts, 28, &labels);
+            for v in 0..28u32 {
+                let mut count = [0usize; 4];
+                for (f, p) in polys.iter().enumerate() {
+                    count[labels[f] as usize] += p.iter().filter(|&&x| x == v).count();
+                }
+                let max = *count.iter().max().unwrap();
+                let want = if max == 0 {
+                    -1
+                } else {
+                    count.iter().position(|&c| c == max).unwrap() as i32
+                };
+                assert_eq!(got[v as usize], want, "vertex {v}");
+            }
+        }
     }
 }

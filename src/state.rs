@@ -257,11 +257,13 @@ impl Reader<'_> {
 
     fn u32s(&mut self, n: usize) -> Option<Vec<u32>> {
         let v = self.bytes(n.checked_mul(4)?)?;
-        Some(
-            v.chunks_exact(4)
-                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect(),
-        )
+        // Fill a zeroed vector in place: a collect over chunks cannot size itself up front and
+        // decodes several times slower.
+        let mut out = vec![0u32; n];
+        for (o, c) in out.iter_mut().zip(v.chunks_exact(4)) {
+            *o = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        }
+        Some(out)
     }
 
     fn f64(&mut self) -> Option<f64> {
