@@ -45,7 +45,7 @@ impl Mesh {
 
     /// Checks the structural invariants; the message names the first problem.
     pub fn validate(&self) -> std::result::Result<(), String> {
-        if self.positions.len() % 3 != 0 {
+        if !self.positions.len().is_multiple_of(3) {
             return Err("positions are not xyz triples".into());
         }
         if self.face_count() == 0 {

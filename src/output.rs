@@ -64,7 +64,7 @@ pub fn parse_npy_ints(bytes: &[u8]) -> std::result::Result<Vec<i64>, String> {
     }
     let size: usize = descr[2..].parse().map_err(|_| "bad dtype")?;
     let data = &bytes[data_start..];
-    if data.len() % size != 0 {
+    if !data.len().is_multiple_of(size) {
         return Err("NPY data is truncated".into());
     }
     let big = descr.starts_with('>');

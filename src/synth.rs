@@ -260,6 +260,7 @@ pub struct Lcg(pub u64);
 
 impl Lcg {
     /// Uniform in [0, 1).
+    #[allow(clippy::should_implement_trait)] // never ends, so not an Iterator
     pub fn next(&mut self) -> f64 {
         self.0 = self
             .0

@@ -138,6 +138,7 @@ impl FrameSelection {
 }
 
 #[cfg(test)]
+#[allow(clippy::items_after_test_module)]
 mod tests {
     use super::*;
 
