@@ -2,11 +2,14 @@
 //!
 //! Every format implements [`FrameSource`]; the reader thread in [`crate::stream`] drives it.
 
+pub mod dump;
+pub mod memory;
 pub mod obj_seq;
 
 use crate::error::{Error, Result};
 use std::sync::Arc;
 
+pub use memory::MemoryFrames;
 pub use obj_seq::ObjSequence;
 
 /// The positions of one frame, xyz interleaved: decoded into an owned buffer (recycled by the
@@ -137,8 +140,20 @@ impl FrameSelection {
     }
 }
 
+/// Opens the frame source for the inputs of `rigidseg segment`: a list of pose OBJ files.
+pub fn open_inputs(
+    inputs: &[std::path::PathBuf],
+    vertex_count: usize,
+) -> Result<Box<dyn FrameSource>> {
+    for p in inputs {
+        if !p.exists() {
+            return Err(Error::file(p, "no such file"));
+        }
+    }
+    Ok(Box::new(ObjSequence::new(inputs.to_vec(), vertex_count)?))
+}
+
 #[cfg(test)]
-#[allow(clippy::items_after_test_module)]
 mod tests {
     use super::*;
 
@@ -164,17 +179,4 @@ mod tests {
             .to_string()
             .contains("outside"));
     }
-}
-
-/// Opens the frame source for the inputs of `rigidseg segment`: a list of pose OBJ files.
-pub fn open_inputs(
-    inputs: &[std::path::PathBuf],
-    vertex_count: usize,
-) -> Result<Box<dyn FrameSource>> {
-    for p in inputs {
-        if !p.exists() {
-            return Err(Error::file(p, "no such file"));
-        }
-    }
-    Ok(Box::new(ObjSequence::new(inputs.to_vec(), vertex_count)?))
 }
