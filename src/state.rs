@@ -2,7 +2,7 @@
 //! re-reading frames: topology, rest positions, tree arcs with weights, thresholds, merge order
 //! and the segment run's report (no frame data).
 
-use crate::checksum::words64;
+use crate::checksum::{words64, Words64};
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use crate::segmentation::Segmentation;
@@ -88,9 +88,32 @@ impl State {
         b
     }
 
+    /// Reads and checks a state file. The file goes through a small buffer rather than into
+    /// one allocation the size of the file: on a 10 MB state that saves a few thousand page
+    /// faults, a good part of the load time.
     pub fn load(path: &Path) -> Result<State> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
-        State::from_bytes(&bytes).map_err(|e| Error::file(path, e))
+        let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
+        let len = file.metadata().map_err(|e| Error::io(path, &e))?.len() as usize;
+        let source = Source::File {
+            file,
+            buf: vec![0; CHUNK],
+            start: 0,
+            end: 0,
+        };
+        let mut r = Reader {
+            source,
+            left: len.saturating_sub(8),
+            hash: Words64::new(),
+        };
+        if len < 12 {
+            return Err(Error::file(path, BAD_MAGIC));
+        }
+        let header = r
+            .bytes(12)
+            .ok_or_else(damaged)
+            .map_err(|e| Error::file(path, e))?;
+        check_header(header).map_err(|e| Error::file(path, e))?;
+        parse(r, len).map_err(|e| Error::file(path, e))
     }
 
     /// The state of OUTDIR, with a message pointing at `segment` when there is none.
@@ -120,148 +143,240 @@ impl State {
     }
 
     pub fn from_bytes(bytes: &[u8]) -> std::result::Result<State, String> {
-        if bytes.len() < 12 || &bytes[..8] != MAGIC {
-            return Err("not a rigidseg state file (bad magic)".into());
-        }
-        let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
-        if version != STATE_VERSION {
-            return Err(format!(
-                "state format version {version}, but this rigidseg reads version {STATE_VERSION}; re-run `rigidseg segment`"
-            ));
-        }
-        let damaged = || {
-            "state file is damaged (checksum mismatch or truncated); re-run `rigidseg segment`"
-                .to_string()
-        };
-        if bytes.len() < HEADER_LEN + 8 {
-            return Err(damaged());
-        }
-        let (body, sum) = bytes.split_at(bytes.len() - 8);
-        if words64(body) != u64::from_le_bytes(sum.try_into().map_err(|_| damaged())?) {
-            return Err(damaged());
-        }
+        check_header(bytes.get(..12).ok_or(BAD_MAGIC)?)?;
         let mut r = Reader {
-            bytes: body,
-            at: 12,
+            source: Source::Slice(bytes),
+            left: bytes.len().saturating_sub(8),
+            hash: Words64::new(),
         };
-        let counts = r.u32s(8).ok_or_else(damaged)?;
-        let [vertex_count, face_count, arc_count, components, tree_len, merges_len, fv_len, report_len] =
-            std::array::from_fn(|i| counts[i] as usize);
-        let t1 = r.f64().ok_or_else(damaged)?;
-        let t2 = r.f64().ok_or_else(damaged)?;
-        let dual_mean = r.f64().ok_or_else(damaged)?;
-        let words =
-            4 * tree_len + merges_len + face_count + 1 + fv_len + 3 * vertex_count + 2 * face_count;
-        if body.len() != HEADER_LEN + 4 * words + report_len
-            || tree_len >= face_count.max(1)
-            || components + tree_len != face_count
-        {
-            return Err(damaged());
-        }
-        let raw = r.u32s(4 * tree_len).ok_or_else(damaged)?;
-        let tree: Vec<TreeArc> = raw
-            .chunks_exact(4)
-            .map(|c| TreeArc {
-                arc: c[0],
-                faces: [c[1], c[2]],
-                weight: f32::from_bits(c[3]),
-            })
-            .collect();
-        let ascending = tree
-            .windows(2)
-            .all(|w| (w[0].weight, w[0].arc) < (w[1].weight, w[1].arc));
-        let in_range = tree
-            .iter()
-            .all(|a| (a.faces[0] as usize) < face_count && (a.faces[1] as usize) < face_count);
-        if !ascending || !in_range {
-            return Err(damaged());
-        }
-        let merges = r.u32s(merges_len).ok_or_else(damaged)?;
-        let face_starts = r.u32s(face_count + 1).ok_or_else(damaged)?;
-        let face_vertices = r.u32s(fv_len).ok_or_else(damaged)?;
-        let positions: Vec<f32> = r
-            .u32s(3 * vertex_count)
-            .ok_or_else(damaged)?
-            .into_iter()
-            .map(f32::from_bits)
-            .collect();
-        let face_labels = r.u32s(face_count).ok_or_else(damaged)?;
-        let t1_labels = r.u32s(face_count).ok_or_else(damaged)?;
-        let report = r
-            .bytes(report_len)
-            .and_then(|b| String::from_utf8(b.to_vec()).ok())
-            .ok_or_else(damaged)?;
-        if merges.iter().any(|&m| m as usize >= tree_len)
-            || face_starts.windows(2).any(|w| w[0] > w[1])
-            || face_starts.last() != Some(&(fv_len as u32))
-            || face_vertices.iter().any(|&v| v as usize >= vertex_count)
-        {
-            return Err(damaged());
-        }
-        // The derived counts, as `Segmentation::from_tree` gives them.
-        let uncut = tree::uncut_count(&tree, t1);
-        let d1 = face_count - uncut;
-        let d2 = d1
-            .checked_sub(merges_len)
-            .filter(|&d2| d2 >= components)
-            .ok_or_else(damaged)?;
-        let mut sizes = vec![0u32; d2];
-        for &l in &face_labels {
-            *sizes.get_mut(l as usize).ok_or_else(damaged)? += 1;
-        }
-        if sizes.contains(&0) || t1_labels.iter().any(|&c| c as usize >= d1) {
-            return Err(damaged());
-        }
-        let seg = Segmentation {
-            face_count,
-            components,
-            tree,
-            t1,
-            t2,
-            uncut,
-            merges,
-            d1,
-            d2,
-            face_labels,
-            sizes,
-        };
-        Ok(State {
-            vertex_count,
-            face_starts,
-            face_vertices,
-            positions,
-            arc_count,
-            dual_mean,
-            segmentation: seg,
-            t1_labels,
-            report,
-        })
+        r.bytes(12).ok_or_else(damaged)?;
+        parse(r, bytes.len())
     }
+}
+
+const BAD_MAGIC: &str = "not a rigidseg state file (bad magic)";
+
+fn damaged() -> String {
+    "state file is damaged (checksum mismatch or truncated); re-run `rigidseg segment`".to_string()
+}
+
+fn check_header(header: &[u8]) -> std::result::Result<(), String> {
+    if &header[..8] != MAGIC {
+        return Err(BAD_MAGIC.into());
+    }
+    let version = u32::from_le_bytes([header[8], header[9], header[10], header[11]]);
+    if version != STATE_VERSION {
+        return Err(format!(
+            "state format version {version}, but this rigidseg reads version {STATE_VERSION}; re-run `rigidseg segment`"
+        ));
+    }
+    Ok(())
+}
+
+/// Everything after the 12 header bytes; `len` is the whole file's. Sizes are checked against
+/// `len` before anything is allocated, and the checksum once everything is read.
+fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
+    if len < HEADER_LEN + 8 {
+        return Err(damaged());
+    }
+    let counts = r.u32s(8).ok_or_else(damaged)?;
+    let [vertex_count, face_count, arc_count, components, tree_len, merges_len, fv_len, report_len] =
+        std::array::from_fn(|i| counts[i] as usize);
+    let t1 = r.f64().ok_or_else(damaged)?;
+    let t2 = r.f64().ok_or_else(damaged)?;
+    let dual_mean = r.f64().ok_or_else(damaged)?;
+    let words =
+        4 * tree_len + merges_len + face_count + 1 + fv_len + 3 * vertex_count + 2 * face_count;
+    if len - 8 != HEADER_LEN + 4 * words + report_len
+        || tree_len >= face_count.max(1)
+        || components + tree_len != face_count
+    {
+        return Err(damaged());
+    }
+    let raw = r.u32s(4 * tree_len).ok_or_else(damaged)?;
+    let tree: Vec<TreeArc> = raw
+        .chunks_exact(4)
+        .map(|c| TreeArc {
+            arc: c[0],
+            faces: [c[1], c[2]],
+            weight: f32::from_bits(c[3]),
+        })
+        .collect();
+    let ascending = tree
+        .windows(2)
+        .all(|w| (w[0].weight, w[0].arc) < (w[1].weight, w[1].arc));
+    let in_range = tree
+        .iter()
+        .all(|a| (a.faces[0] as usize) < face_count && (a.faces[1] as usize) < face_count);
+    if !ascending || !in_range {
+        return Err(damaged());
+    }
+    let merges = r.u32s(merges_len).ok_or_else(damaged)?;
+    let face_starts = r.u32s(face_count + 1).ok_or_else(damaged)?;
+    let face_vertices = r.u32s(fv_len).ok_or_else(damaged)?;
+    let positions: Vec<f32> = r
+        .u32s(3 * vertex_count)
+        .ok_or_else(damaged)?
+        .into_iter()
+        .map(f32::from_bits)
+        .collect();
+    let face_labels = r.u32s(face_count).ok_or_else(damaged)?;
+    let t1_labels = r.u32s(face_count).ok_or_else(damaged)?;
+    let report = r
+        .vec(report_len)
+        .and_then(|b| String::from_utf8(b).ok())
+        .ok_or_else(damaged)?;
+    if r.trailer() != Some(r.hash.finish()) {
+        return Err(damaged());
+    }
+    if merges.iter().any(|&m| m as usize >= tree_len)
+        || face_starts.windows(2).any(|w| w[0] > w[1])
+        || face_starts.last() != Some(&(fv_len as u32))
+        || face_vertices.iter().any(|&v| v as usize >= vertex_count)
+    {
+        return Err(damaged());
+    }
+    // The derived counts, as `Segmentation::from_tree` gives them.
+    let uncut = tree::uncut_count(&tree, t1);
+    let d1 = face_count - uncut;
+    let d2 = d1
+        .checked_sub(merges_len)
+        .filter(|&d2| d2 >= components)
+        .ok_or_else(damaged)?;
+    let mut sizes = vec![0u32; d2];
+    for &l in &face_labels {
+        *sizes.get_mut(l as usize).ok_or_else(damaged)? += 1;
+    }
+    if sizes.contains(&0) || t1_labels.iter().any(|&c| c as usize >= d1) {
+        return Err(damaged());
+    }
+    let seg = Segmentation {
+        face_count,
+        components,
+        tree,
+        t1,
+        t2,
+        uncut,
+        merges,
+        d1,
+        d2,
+        face_labels,
+        sizes,
+    };
+    Ok(State {
+        vertex_count,
+        face_starts,
+        face_vertices,
+        positions,
+        arc_count,
+        dual_mean,
+        segmentation: seg,
+        t1_labels,
+        report,
+    })
 }
 
 fn put_u32(b: &mut Vec<u8>, v: u32) {
     b.extend_from_slice(&v.to_le_bytes());
 }
 
+/// Bytes a file is read in; also the most `Reader::bytes` hands out at once.
+const CHUNK: usize = 1 << 18;
+
+/// Where the bytes come from: all in memory, or a file read through a buffer.
+enum Source<'a> {
+    Slice(&'a [u8]),
+    File {
+        file: std::fs::File,
+        buf: Vec<u8>,
+        start: usize,
+        end: usize,
+    },
+}
+
+impl Source<'_> {
+    /// The next `n` bytes, unhashed.
+    fn take(&mut self, n: usize) -> Option<&[u8]> {
+        match self {
+            Source::Slice(s) => {
+                let (v, rest) = s.split_at_checked(n)?;
+                *s = rest;
+                Some(v)
+            }
+            Source::File {
+                file,
+                buf,
+                start,
+                end,
+            } => {
+                if *end - *start < n {
+                    buf.copy_within(*start..*end, 0);
+                    *end -= *start;
+                    *start = 0;
+                    while *end < n {
+                        let got = std::io::Read::read(file, &mut buf[*end..]).ok()?;
+                        if got == 0 {
+                            return None;
+                        }
+                        *end += got;
+                    }
+                }
+                *start += n;
+                Some(&buf[*start - n..*start])
+            }
+        }
+    }
+}
+
+/// The body of a state file, hashed as it is read; `left` counts body bytes not yet read (the
+/// 8-byte checksum after the body is not part of it).
 struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
+    source: Source<'a>,
+    left: usize,
+    hash: Words64,
 }
 
 impl Reader<'_> {
+    /// The next `n` bytes of the body (n ≤ CHUNK).
     fn bytes(&mut self, n: usize) -> Option<&[u8]> {
-        let v = self.bytes.get(self.at..self.at.checked_add(n)?)?;
-        self.at += n;
+        if n > self.left {
+            return None;
+        }
+        self.left -= n;
+        let v = self.source.take(n)?;
+        self.hash.update(v);
         Some(v)
     }
 
+    /// The stored checksum after the body.
+    fn trailer(&mut self) -> Option<u64> {
+        if self.left != 0 {
+            return None;
+        }
+        Some(u64::from_le_bytes(self.source.take(8)?.try_into().ok()?))
+    }
+
+    fn vec(&mut self, n: usize) -> Option<Vec<u8>> {
+        let mut out = Vec::with_capacity(n.min(self.left));
+        while out.len() < n {
+            let piece = (n - out.len()).min(CHUNK);
+            out.extend_from_slice(self.bytes(piece)?);
+        }
+        Some(out)
+    }
+
     fn u32s(&mut self, n: usize) -> Option<Vec<u32>> {
-        let v = self.bytes(n.checked_mul(4)?)?;
+        if n.checked_mul(4)? > self.left {
+            return None;
+        }
         // Fill a zeroed vector in place: a collect over chunks cannot size itself up front and
         // decodes several times slower.
         let mut out = vec![0u32; n];
-        for (o, c) in out.iter_mut().zip(v.chunks_exact(4)) {
-            *o = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        for piece in out.chunks_mut(CHUNK / 4) {
+            let v = self.bytes(4 * piece.len())?;
+            for (o, c) in piece.iter_mut().zip(v.chunks_exact(4)) {
+                *o = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+            }
         }
         Some(out)
     }
@@ -307,6 +422,67 @@ mod tests {
         let back = State::from_bytes(&bytes).unwrap();
         assert_eq!(back, s);
         assert_eq!(back.to_bytes(), bytes);
+    }
+
+    #[test]
+    fn files_larger_than_the_read_buffer_load_and_damage_is_found() {
+        // A strip of 40,000 triangles: the tree alone is several read chunks.
+        let n = 40_000u32;
+        let positions: Vec<f32> = (0..n + 2)
+            .flat_map(|i| [(i / 2) as f32, (i % 2) as f32, 0.0])
+            .collect();
+        let polys: Vec<Vec<u32>> = (0..n).map(|i| vec![i, i + 1, i + 2]).collect();
+        let mesh = Mesh::from_polygons(positions, &polys).unwrap();
+        let arcs: Vec<[u32; 2]> = (0..n - 1).map(|i| [i, i + 1]).collect();
+        let weights: Vec<f32> = (0..n - 1)
+            .map(|i| ((i * 7919) % 1000) as f32 / 100.0)
+            .collect();
+        let seg = Segmentation::from_tree(
+            n as usize,
+            1,
+            minimum_spanning_forest(n as usize, &arcs, &weights),
+            8.0,
+            None,
+        );
+        let state = State {
+            vertex_count: mesh.vertex_count(),
+            face_starts: mesh.face_starts.clone(),
+            face_vertices: mesh.face_vertices.clone(),
+            positions: mesh.positions.clone(),
+            arc_count: arcs.len(),
+            dual_mean: 5.0,
+            t1_labels: crate::hierarchy::t1_labels(&seg),
+            segmentation: seg,
+            report: "x".repeat(3 * CHUNK),
+        };
+        let bytes = state.to_bytes();
+        assert!(bytes.len() > 4 * CHUNK);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(STATE_FILE);
+        std::fs::write(&path, &bytes).unwrap();
+        assert_eq!(State::load(&path).unwrap(), state);
+        for at in [CHUNK - 1, CHUNK + 3, bytes.len() - 9, bytes.len() - 1] {
+            let mut bad = bytes.clone();
+            bad[at] ^= 0x10;
+            std::fs::write(&path, &bad).unwrap();
+            assert!(
+                State::load(&path)
+                    .unwrap_err()
+                    .to_string()
+                    .contains("damaged"),
+                "flip at {at}"
+            );
+        }
+        std::fs::write(&path, &bytes[..bytes.len() - 100]).unwrap();
+        assert!(State::load(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("damaged"));
+        std::fs::write(&path, &bytes[..10]).unwrap();
+        assert!(State::load(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("bad magic"));
     }
 
     #[test]
