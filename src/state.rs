@@ -1,15 +1,21 @@
 //! The compact state `segment` leaves in OUTDIR so the hierarchy can be explored without
-//! re-reading frames: topology, tree arcs with weights, thresholds and merge order.
+//! re-reading frames: topology, rest positions, tree arcs with weights, thresholds, merge order
+//! and the segment run's report (no frame data).
 
-use crate::checksum::fnv64;
+use crate::checksum::{words64, Words64};
 use crate::error::{Error, Result};
+use crate::mesh::Mesh;
 use crate::segmentation::Segmentation;
-use crate::tree::TreeArc;
+use crate::tree::{self, TreeArc};
 use std::path::Path;
 
 pub const STATE_FILE: &str = "state.rsg";
 const MAGIC: &[u8; 8] = b"RGSTATE\0";
-pub const STATE_VERSION: u32 = 1;
+/// Version 2 added rest positions (face areas for `eval`), the base and t1 labels (so loading
+/// and relabelling need no union-find pass over faces), the segment report (for `relabel`) and a faster checksum.
+pub const STATE_VERSION: u32 = 2;
+/// Magic, version, eight counts, three f64s.
+const HEADER_LEN: usize = 8 + 4 + 4 * 8 + 8 * 3;
 
 /// Everything in the state file.
 #[derive(Debug, Clone, PartialEq)]
@@ -17,21 +23,31 @@ pub struct State {
     pub vertex_count: usize,
     pub face_starts: Vec<u32>,
     pub face_vertices: Vec<u32>,
+    /// Rest positions, xyz interleaved (3 × vertex count).
+    pub positions: Vec<f32>,
     pub arc_count: usize,
     /// Mean of every arc weight (for refitting t1 over the dual graph).
     pub dual_mean: f64,
     pub segmentation: Segmentation,
+    /// The t1 component of every face (`hierarchy::t1_labels`): relabelling starts from it.
+    pub t1_labels: Vec<u32>,
+    /// The report.json `segment` wrote, so later commands can report the same facts.
+    pub report: String,
 }
 
 impl State {
     pub fn to_bytes(&self) -> Vec<u8> {
         let s = &self.segmentation;
-        let mut b = Vec::with_capacity(
-            64 + 16 * s.tree.len() + 4 * (self.face_starts.len() + self.face_vertices.len()),
-        );
+        let words = 4 * s.tree.len()
+            + s.merges.len()
+            + self.face_starts.len()
+            + self.face_vertices.len()
+            + self.positions.len()
+            + 2 * s.face_count;
+        let mut b = Vec::with_capacity(HEADER_LEN + 4 * words + self.report.len() + 8);
         b.extend_from_slice(MAGIC);
         put_u32(&mut b, STATE_VERSION);
-        for n in [
+        let counts = [
             self.vertex_count,
             s.face_count,
             self.arc_count,
@@ -39,7 +55,9 @@ impl State {
             s.tree.len(),
             s.merges.len(),
             self.face_vertices.len(),
-        ] {
+            self.report.len(),
+        ];
+        for n in counts {
             put_u32(&mut b, n as u32);
         }
         for x in [s.t1, s.t2, self.dual_mean] {
@@ -50,131 +68,446 @@ impl State {
                 put_u32(&mut b, v);
             }
         }
-        for &m in &s.merges {
-            put_u32(&mut b, m);
-        }
-        for &v in self.face_starts.iter().chain(&self.face_vertices) {
+        for &v in s
+            .merges
+            .iter()
+            .chain(&self.face_starts)
+            .chain(&self.face_vertices)
+        {
             put_u32(&mut b, v);
         }
-        let sum = fnv64(&b);
+        for &p in &self.positions {
+            put_u32(&mut b, p.to_bits());
+        }
+        for &l in s.face_labels.iter().chain(&self.t1_labels) {
+            put_u32(&mut b, l);
+        }
+        b.extend_from_slice(self.report.as_bytes());
+        let sum = words64(&b);
         b.extend_from_slice(&sum.to_le_bytes());
         b
     }
 
+    /// Reads and checks a state file. The file goes through a small buffer rather than into
+    /// one allocation the size of the file: on a 10 MB state that saves a few thousand page
+    /// faults, a good part of the load time.
     pub fn load(path: &Path) -> Result<State> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
-        State::from_bytes(&bytes).map_err(|e| Error::file(path, e))
+        let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
+        let len = file.metadata().map_err(|e| Error::io(path, &e))?.len() as usize;
+        let source = Source::File {
+            file,
+            buf: vec![0; CHUNK],
+            start: 0,
+            end: 0,
+        };
+        let mut r = Reader {
+            source,
+            left: len.saturating_sub(8),
+            hash: Words64::new(),
+        };
+        if len < 12 {
+            return Err(Error::file(path, BAD_MAGIC));
+        }
+        let header = r
+            .bytes(12)
+            .ok_or_else(damaged)
+            .map_err(|e| Error::file(path, e))?;
+        check_header(header).map_err(|e| Error::file(path, e))?;
+        parse(r, len).map_err(|e| Error::file(path, e))
+    }
+
+    /// The state of OUTDIR, with a message pointing at `segment` when there is none.
+    pub fn load_dir(outdir: &Path) -> Result<State> {
+        let path = outdir.join(STATE_FILE);
+        if !path.exists() {
+            let what = if outdir.is_dir() {
+                "no state file; run `rigidseg segment -o` into this directory first"
+            } else {
+                "no such directory"
+            };
+            return Err(Error::file(
+                if outdir.is_dir() { &path } else { outdir },
+                what,
+            ));
+        }
+        State::load(&path)
+    }
+
+    /// The rest mesh.
+    pub fn mesh(&self) -> Mesh {
+        Mesh {
+            positions: self.positions.clone(),
+            face_starts: self.face_starts.clone(),
+            face_vertices: self.face_vertices.clone(),
+        }
     }
 
     pub fn from_bytes(bytes: &[u8]) -> std::result::Result<State, String> {
-        if bytes.len() < 12 || &bytes[..8] != MAGIC {
-            return Err("not a rigidseg state file (bad magic)".into());
-        }
-        let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
-        if version != STATE_VERSION {
-            return Err(format!(
-                "state format version {version}, but this rigidseg reads version {STATE_VERSION}; re-run `rigidseg segment`"
-            ));
-        }
-        let damaged = || {
-            "state file is damaged (checksum mismatch or truncated); re-run `rigidseg segment`"
-                .to_string()
-        };
-        if bytes.len() < 20 {
-            return Err(damaged());
-        }
-        let (body, sum) = bytes.split_at(bytes.len() - 8);
-        if fnv64(body) != u64::from_le_bytes(sum.try_into().map_err(|_| damaged())?) {
-            return Err(damaged());
-        }
+        check_header(bytes.get(..12).ok_or(BAD_MAGIC)?)?;
         let mut r = Reader {
-            bytes: body,
-            at: 12,
+            source: Source::Slice(bytes),
+            left: bytes.len().saturating_sub(8),
+            hash: Words64::new(),
         };
-        let mut counts = [0usize; 7];
-        for c in &mut counts {
-            *c = r.u32().ok_or_else(damaged)? as usize;
-        }
-        let [vertex_count, face_count, arc_count, components, tree_len, merges_len, fv_len] =
-            counts;
-        let t1 = r.f64().ok_or_else(damaged)?;
-        let t2 = r.f64().ok_or_else(damaged)?;
-        let dual_mean = r.f64().ok_or_else(damaged)?;
-        let expected =
-            12 + 28 + 24 + 16 * tree_len + 4 * merges_len + 4 * (face_count + 1 + fv_len);
-        if body.len() != expected
-            || tree_len >= face_count.max(1)
-            || components + tree_len != face_count
-        {
-            return Err(damaged());
-        }
-        let mut tree = Vec::with_capacity(tree_len);
-        for _ in 0..tree_len {
-            let (arc, f0, f1, w) = (r.u32(), r.u32(), r.u32(), r.u32());
-            let (Some(arc), Some(f0), Some(f1), Some(w)) = (arc, f0, f1, w) else {
-                return Err(damaged());
-            };
-            if f0 as usize >= face_count || f1 as usize >= face_count {
-                return Err(damaged());
-            }
-            tree.push(TreeArc {
-                arc,
-                faces: [f0, f1],
-                weight: f32::from_bits(w),
-            });
-        }
-        let merges: Vec<u32> = (0..merges_len)
-            .map(|_| r.u32().unwrap_or(u32::MAX))
-            .collect();
-        if merges.iter().any(|&m| m as usize >= tree_len) {
-            return Err(damaged());
-        }
-        let face_starts: Vec<u32> = (0..=face_count)
-            .map(|_| r.u32().unwrap_or(u32::MAX))
-            .collect();
-        let face_vertices: Vec<u32> = (0..fv_len).map(|_| r.u32().unwrap_or(u32::MAX)).collect();
-        if face_starts.windows(2).any(|w| w[0] > w[1])
-            || face_starts.last() != Some(&(fv_len as u32))
-            || face_vertices.iter().any(|&v| v as usize >= vertex_count)
-        {
-            return Err(damaged());
-        }
-        // Rebuild the derived parts exactly as `segment` did.
-        let mut seg = Segmentation::from_tree(face_count, components, tree, t1, Some(t2));
-        if seg.merges != merges {
-            return Err(damaged());
-        }
-        seg.merges = merges;
-        Ok(State {
-            vertex_count,
-            face_starts,
-            face_vertices,
-            arc_count,
-            dual_mean,
-            segmentation: seg,
-        })
+        r.bytes(12).ok_or_else(damaged)?;
+        parse(r, bytes.len())
     }
+}
+
+const BAD_MAGIC: &str = "not a rigidseg state file (bad magic)";
+
+fn damaged() -> String {
+    "state file is damaged (checksum mismatch or truncated); re-run `rigidseg segment`".to_string()
+}
+
+fn check_header(header: &[u8]) -> std::result::Result<(), String> {
+    if &header[..8] != MAGIC {
+        return Err(BAD_MAGIC.into());
+    }
+    let version = u32::from_le_bytes([header[8], header[9], header[10], header[11]]);
+    if version != STATE_VERSION {
+        return Err(format!(
+            "state format version {version}, but this rigidseg reads version {STATE_VERSION}; re-run `rigidseg segment`"
+        ));
+    }
+    Ok(())
+}
+
+/// Everything after the 12 header bytes; `len` is the whole file's. Sizes are checked against
+/// `len` before anything is allocated, and the checksum once everything is read.
+fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
+    if len < HEADER_LEN + 8 {
+        return Err(damaged());
+    }
+    let counts = r.u32s(8).ok_or_else(damaged)?;
+    let [vertex_count, face_count, arc_count, components, tree_len, merges_len, fv_len, report_len] =
+        std::array::from_fn(|i| counts[i] as usize);
+    let t1 = r.f64().ok_or_else(damaged)?;
+    let t2 = r.f64().ok_or_else(damaged)?;
+    let dual_mean = r.f64().ok_or_else(damaged)?;
+    let words =
+        4 * tree_len + merges_len + face_count + 1 + fv_len + 3 * vertex_count + 2 * face_count;
+    if len - 8 != HEADER_LEN + 4 * words + report_len
+        || tree_len >= face_count.max(1)
+        || components + tree_len != face_count
+    {
+        return Err(damaged());
+    }
+    let raw = r.u32s(4 * tree_len).ok_or_else(damaged)?;
+    let tree: Vec<TreeArc> = raw
+        .chunks_exact(4)
+        .map(|c| TreeArc {
+            arc: c[0],
+            faces: [c[1], c[2]],
+            weight: f32::from_bits(c[3]),
+        })
+        .collect();
+    let ascending = tree
+        .windows(2)
+        .all(|w| (w[0].weight, w[0].arc) < (w[1].weight, w[1].arc));
+    let in_range = tree
+        .iter()
+        .all(|a| (a.faces[0] as usize) < face_count && (a.faces[1] as usize) < face_count);
+    if !ascending || !in_range {
+        return Err(damaged());
+    }
+    let merges = r.u32s(merges_len).ok_or_else(damaged)?;
+    let face_starts = r.u32s(face_count + 1).ok_or_else(damaged)?;
+    let face_vertices = r.u32s(fv_len).ok_or_else(damaged)?;
+    let positions: Vec<f32> = r
+        .u32s(3 * vertex_count)
+        .ok_or_else(damaged)?
+        .into_iter()
+        .map(f32::from_bits)
+        .collect();
+    let face_labels = r.u32s(face_count).ok_or_else(damaged)?;
+    let t1_labels = r.u32s(face_count).ok_or_else(damaged)?;
+    let report = r
+        .vec(report_len)
+        .and_then(|b| String::from_utf8(b).ok())
+        .ok_or_else(damaged)?;
+    if r.trailer() != Some(r.hash.finish()) {
+        return Err(damaged());
+    }
+    if merges.iter().any(|&m| m as usize >= tree_len)
+        || face_starts.windows(2).any(|w| w[0] > w[1])
+        || face_starts.last() != Some(&(fv_len as u32))
+        || face_vertices.iter().any(|&v| v as usize >= vertex_count)
+    {
+        return Err(damaged());
+    }
+    // The derived counts, as `Segmentation::from_tree` gives them.
+    let uncut = tree::uncut_count(&tree, t1);
+    let d1 = face_count - uncut;
+    let d2 = d1
+        .checked_sub(merges_len)
+        .filter(|&d2| d2 >= components)
+        .ok_or_else(damaged)?;
+    let mut sizes = vec![0u32; d2];
+    for &l in &face_labels {
+        *sizes.get_mut(l as usize).ok_or_else(damaged)? += 1;
+    }
+    if sizes.contains(&0) || t1_labels.iter().any(|&c| c as usize >= d1) {
+        return Err(damaged());
+    }
+    let seg = Segmentation {
+        face_count,
+        components,
+        tree,
+        t1,
+        t2,
+        uncut,
+        merges,
+        d1,
+        d2,
+        face_labels,
+        sizes,
+    };
+    Ok(State {
+        vertex_count,
+        face_starts,
+        face_vertices,
+        positions,
+        arc_count,
+        dual_mean,
+        segmentation: seg,
+        t1_labels,
+        report,
+    })
 }
 
 fn put_u32(b: &mut Vec<u8>, v: u32) {
     b.extend_from_slice(&v.to_le_bytes());
 }
 
+/// Bytes a file is read in; also the most `Reader::bytes` hands out at once.
+const CHUNK: usize = 1 << 18;
+
+/// Where the bytes come from: all in memory, or a file read through a buffer.
+enum Source<'a> {
+    Slice(&'a [u8]),
+    File {
+        file: std::fs::File,
+        buf: Vec<u8>,
+        start: usize,
+        end: usize,
+    },
+}
+
+impl Source<'_> {
+    /// The next `n` bytes, unhashed.
+    fn take(&mut self, n: usize) -> Option<&[u8]> {
+        match self {
+            Source::Slice(s) => {
+                let (v, rest) = s.split_at_checked(n)?;
+                *s = rest;
+                Some(v)
+            }
+            Source::File {
+                file,
+                buf,
+                start,
+                end,
+            } => {
+                if *end - *start < n {
+                    buf.copy_within(*start..*end, 0);
+                    *end -= *start;
+                    *start = 0;
+                    while *end < n {
+                        let got = std::io::Read::read(file, &mut buf[*end..]).ok()?;
+                        if got == 0 {
+                            return None;
+                        }
+                        *end += got;
+                    }
+                }
+                *start += n;
+                Some(&buf[*start - n..*start])
+            }
+        }
+    }
+}
+
+/// The body of a state file, hashed as it is read; `left` counts body bytes not yet read (the
+/// 8-byte checksum after the body is not part of it).
 struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
+    source: Source<'a>,
+    left: usize,
+    hash: Words64,
 }
 
 impl Reader<'_> {
-    fn u32(&mut self) -> Option<u32> {
-        let v = self.bytes.get(self.at..self.at + 4)?;
-        self.at += 4;
-        Some(u32::from_le_bytes(v.try_into().ok()?))
+    /// The next `n` bytes of the body (n ≤ CHUNK).
+    fn bytes(&mut self, n: usize) -> Option<&[u8]> {
+        if n > self.left {
+            return None;
+        }
+        self.left -= n;
+        let v = self.source.take(n)?;
+        self.hash.update(v);
+        Some(v)
+    }
+
+    /// The stored checksum after the body.
+    fn trailer(&mut self) -> Option<u64> {
+        if self.left != 0 {
+            return None;
+        }
+        Some(u64::from_le_bytes(self.source.take(8)?.try_into().ok()?))
+    }
+
+    fn vec(&mut self, n: usize) -> Option<Vec<u8>> {
+        let mut out = Vec::with_capacity(n.min(self.left));
+        while out.len() < n {
+            let piece = (n - out.len()).min(CHUNK);
+            out.extend_from_slice(self.bytes(piece)?);
+        }
+        Some(out)
+    }
+
+    fn u32s(&mut self, n: usize) -> Option<Vec<u32>> {
+        if n.checked_mul(4)? > self.left {
+            return None;
+        }
+        // Fill a zeroed vector in place: a collect over chunks cannot size itself up front and
+        // decodes several times slower.
+        let mut out = vec![0u32; n];
+        for piece in out.chunks_mut(CHUNK / 4) {
+            let v = self.bytes(4 * piece.len())?;
+            for (o, c) in piece.iter_mut().zip(v.chunks_exact(4)) {
+                *o = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+            }
+        }
+        Some(out)
     }
 
     fn f64(&mut self) -> Option<f64> {
-        let v = self.bytes.get(self.at..self.at + 8)?;
-        self.at += 8;
+        let v = self.bytes(8)?;
         Some(f64::from_le_bytes(v.try_into().ok()?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tree::minimum_spanning_forest;
+
+    /// A strip of 6 triangles (a path in the dual graph) with a few heavy arcs.
+    fn small_state() -> State {
+        let positions: Vec<f32> = (0..8)
+            .flat_map(|i| [(i / 2) as f32, (i % 2) as f32, 0.0])
+            .collect();
+        let polys: Vec<Vec<u32>> = (0..6).map(|i| vec![i, i + 1, i + 2]).collect();
+        let mesh = Mesh::from_polygons(positions, &polys).unwrap();
+        let arcs: Vec<[u32; 2]> = (0..5).map(|i| [i, i + 1]).collect();
+        let tree = minimum_spanning_forest(6, &arcs, &[0.1, 3.0, 0.2, 2.0, 0.1]);
+        let seg = Segmentation::from_tree(6, 1, tree, 1.0, None);
+        State {
+            vertex_count: mesh.vertex_count(),
+            face_starts: mesh.face_starts.clone(),
+            face_vertices: mesh.face_vertices.clone(),
+            positions: mesh.positions.clone(),
+            arc_count: 5,
+            dual_mean: 1.08,
+            t1_labels: crate::hierarchy::t1_labels(&seg),
+            segmentation: seg,
+            report: "{\"faces\": 6}".into(),
+        }
+    }
+
+    #[test]
+    fn round_trips_byte_for_byte() {
+        let s = small_state();
+        let bytes = s.to_bytes();
+        let back = State::from_bytes(&bytes).unwrap();
+        assert_eq!(back, s);
+        assert_eq!(back.to_bytes(), bytes);
+    }
+
+    #[test]
+    fn files_larger_than_the_read_buffer_load_and_damage_is_found() {
+        // A strip of 40,000 triangles: the tree alone is several read chunks.
+        let n = 40_000u32;
+        let positions: Vec<f32> = (0..n + 2)
+            .flat_map(|i| [(i / 2) as f32, (i % 2) as f32, 0.0])
+            .collect();
+        let polys: Vec<Vec<u32>> = (0..n).map(|i| vec![i, i + 1, i + 2]).collect();
+        let mesh = Mesh::from_polygons(positions, &polys).unwrap();
+        let arcs: Vec<[u32; 2]> = (0..n - 1).map(|i| [i, i + 1]).collect();
+        let weights: Vec<f32> = (0..n - 1)
+            .map(|i| ((i * 7919) % 1000) as f32 / 100.0)
+            .collect();
+        let seg = Segmentation::from_tree(
+            n as usize,
+            1,
+            minimum_spanning_forest(n as usize, &arcs, &weights),
+            8.0,
+            None,
+        );
+        let state = State {
+            vertex_count: mesh.vertex_count(),
+            face_starts: mesh.face_starts.clone(),
+            face_vertices: mesh.face_vertices.clone(),
+            positions: mesh.positions.clone(),
+            arc_count: arcs.len(),
+            dual_mean: 5.0,
+            t1_labels: crate::hierarchy::t1_labels(&seg),
+            segmentation: seg,
+            report: "x".repeat(3 * CHUNK),
+        };
+        let bytes = state.to_bytes();
+        assert!(bytes.len() > 4 * CHUNK);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(STATE_FILE);
+        std::fs::write(&path, &bytes).unwrap();
+        assert_eq!(State::load(&path).unwrap(), state);
+        for at in [CHUNK - 1, CHUNK + 3, bytes.len() - 9, bytes.len() - 1] {
+            let mut bad = bytes.clone();
+            bad[at] ^= 0x10;
+            std::fs::write(&path, &bad).unwrap();
+            assert!(
+                State::load(&path)
+                    .unwrap_err()
+                    .to_string()
+                    .contains("damaged"),
+                "flip at {at}"
+            );
+        }
+        std::fs::write(&path, &bytes[..bytes.len() - 100]).unwrap();
+        assert!(State::load(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("damaged"));
+        std::fs::write(&path, &bytes[..10]).unwrap();
+        assert!(State::load(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("bad magic"));
+    }
+
+    #[test]
+    fn refuses_other_versions_damage_and_truncation() {
+        let bytes = small_state().to_bytes();
+        let mut old = bytes.clone();
+        old[8..12].copy_from_slice(&1u32.to_le_bytes());
+        let e = State::from_bytes(&old).unwrap_err();
+        assert!(
+            e.contains("version 1") && e.contains("reads version 2"),
+            "{e}"
+        );
+        for at in [20, HEADER_LEN + 5, bytes.len() - 20] {
+            let mut bad = bytes.clone();
+            bad[at] ^= 0x40;
+            assert!(
+                State::from_bytes(&bad).unwrap_err().contains("damaged"),
+                "flip at {at}"
+            );
+        }
+        assert!(State::from_bytes(&bytes[..bytes.len() - 3])
+            .unwrap_err()
+            .contains("damaged"));
+        assert!(State::from_bytes(b"RGSTATE")
+            .unwrap_err()
+            .contains("bad magic"));
     }
 }

@@ -1,9 +1,12 @@
 //! The `rigidseg` command line: one module per subcommand, each an `Args` and a `run`.
 
 pub mod demo;
+pub mod eval;
 pub mod farm;
+pub mod levels;
 pub mod map;
 pub mod reduce;
+pub mod relabel;
 pub mod segment;
 pub mod usd;
 
@@ -33,6 +36,12 @@ pub enum Command {
     Reduce(reduce::Args),
     /// Write a ready map/reduce job for a farm engine (openjd, slurm, opencue, deadline).
     Farm(farm::Args),
+    /// New labels from OUTDIR's state: any segment count of the hierarchy, or new t1/t2.
+    Relabel(relabel::Args),
+    /// The segment counts the hierarchy offers, with the arc weight at each step.
+    Levels(levels::Args),
+    /// Compare OUTDIR's segments with ground-truth labels (coverage, Rand index, Hamming, GCE/LCE).
+    Eval(eval::Args),
 }
 
 /// Runs the parsed command line.
@@ -43,6 +52,9 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::Map(a) => map::run(a),
         Command::Reduce(a) => reduce::run(a),
         Command::Farm(a) => farm::run(a),
+        Command::Relabel(a) => relabel::run(a),
+        Command::Levels(a) => levels::run(a),
+        Command::Eval(a) => eval::run(a),
     }
 }
 
