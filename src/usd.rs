@@ -190,11 +190,15 @@ pub fn segment_stream(
                 "the dump holds several meshes but is not flagged --all-meshes",
             ));
         }
-        let mesh = header
+        let mut mesh = header
             .mesh()
             .map_err(|e| Error::file(&name, format!("{}: {e}", header.prim)))?;
         let source = Box::new(DumpSource::new(stream.clone(), &header));
+        let first_frame = source.first_frame();
         let run = pipeline::segment(&mesh, source, opts)?;
+        // The first frame read is the rest pose the state keeps (face areas for `eval`).
+        mesh.positions =
+            std::mem::take(&mut *first_frame.lock().unwrap_or_else(|e| e.into_inner()));
         dump::lock(&stream).finish_mesh()?;
         let subdir = if header.flags & FLAG_ALL_MESHES != 0 {
             prim_dir(&header.prim)
