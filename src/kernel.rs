@@ -296,10 +296,28 @@ mod avx2 {
                 let mut vhi = _mm256_loadu_ps(hi.as_ptr().add(at));
                 for p in frames {
                     let base = p.as_ptr();
+                    // x, y as one 64-bit pair per vertex (as in the AVX-512 path), then
+                    // de-interleaved: lo = x0 y0 x1 y1 | x2 y2 x3 y3, hi = x4 y4 … | x6 y6 ….
                     let gather = |i: __m256i| {
+                        let pairs = |idx: __m128i| {
+                            _mm256_castsi256_ps(_mm256_i32gather_epi64::<4>(
+                                base as *const i64,
+                                idx,
+                            ))
+                        };
+                        let (lo, hi) = (
+                            pairs(_mm256_castsi256_si128(i)),
+                            pairs(_mm256_extracti128_si256::<1>(i)),
+                        );
+                        // Shuffles give x0 x1 x4 x5 | x2 x3 x6 x7; the permute restores the order.
+                        let order = |v: __m256| {
+                            _mm256_castpd_ps(_mm256_permute4x64_pd::<0b11_01_10_00>(
+                                _mm256_castps_pd(v),
+                            ))
+                        };
                         (
-                            _mm256_i32gather_ps::<4>(base, i),
-                            _mm256_i32gather_ps::<4>(base.add(1), i),
+                            order(_mm256_shuffle_ps::<0b10_00_10_00>(lo, hi)),
+                            order(_mm256_shuffle_ps::<0b11_01_11_01>(lo, hi)),
                             _mm256_i32gather_ps::<4>(base.add(2), i),
                         )
                     };

@@ -2,7 +2,7 @@
 //!
 //!   rigidseg-bench blend --frames N -o OUT.pc2 POSE.obj...   poses blended into an N-frame PC2
 //!   rigidseg-bench read FILE                                 seconds to read FILE (page cache)
-//!   rigidseg-bench kernel MESH.obj CACHE [--frames N] [--batch B] [--scalar]
+//!   rigidseg-bench kernel MESH.obj CACHE [--frames N] [--batch B] [--scalar | --avx2]
 //!                                  one thread folding N in-memory frames: arc updates per
 //!                                  second of wall time and of this thread's CPU time
 //!
@@ -131,13 +131,15 @@ fn read(args: &[String]) -> Result<(), String> {
 /// Times the accumulator alone, on one thread, over frames already in memory. CPU time comes
 /// from the scheduler (/proc/thread-self/schedstat), which on a shared VM excludes stolen time.
 fn kernel(args: &[String]) -> Result<(), String> {
-    let (mut frames, mut batch, mut scalar, mut paths) = (usize::MAX, 1usize, false, Vec::new());
+    let (mut frames, mut batch, mut scalar, mut avx2, mut paths) =
+        (usize::MAX, 1usize, false, false, Vec::new());
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
             "--frames" => frames = it.next().and_then(|v| v.parse().ok()).ok_or("--frames N")?,
             "--batch" => batch = it.next().and_then(|v| v.parse().ok()).ok_or("--batch B")?,
             "--scalar" => scalar = true,
+            "--avx2" => avx2 = true,
             p => paths.push(PathBuf::from(p)),
         }
     }
@@ -156,9 +158,11 @@ fn kernel(args: &[String]) -> Result<(), String> {
         data.push(buf.as_slice().to_vec());
     }
     let mut prepared = rigidseg::pipeline::prepare(&mesh);
-    if scalar {
-        if let Some(t) = prepared.table.triangle_path_mut() {
+    if let Some(t) = prepared.table.triangle_path_mut() {
+        if scalar {
             t.force_scalar();
+        } else if avx2 && !t.force_avx2() {
+            return Err("this CPU has no AVX2".into());
         }
     }
     let table = &prepared.table;
