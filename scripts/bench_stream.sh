@@ -17,7 +17,7 @@ runs=${RUNS:-5}
 out=bench-out
 mkdir -p "$out"
 
-cargo build --release --quiet --bin rigidseg --bin rigidseg-bench
+cargo build --release --quiet --bin rigidseg --example bench_tools
 bin=target/release
 if [ ! -x .venv/bin/python ]; then python3 -m venv .venv; fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r scripts/requirements.txt
@@ -38,7 +38,7 @@ echo "== memory: peak RSS of rigidseg segment on the cat blended into N frames (
 printf "%8s %12s %14s\n" frames "cache MB" "peak RSS KB"
 for n in 10 1000 10000; do
     cache="$out/cat-$n.pc2"
-    [ -f "$cache" ] || "$bin/rigidseg-bench" blend --frames "$n" -o "$cache" "${cat_poses[@]}" >/dev/null
+    [ -f "$cache" ] || "$bin/examples/bench_tools" blend --frames "$n" -o "$cache" "${cat_poses[@]}" >/dev/null
     rss=$(for _ in $(seq "$runs"); do
         /usr/bin/time -f "%M" "$bin/rigidseg" segment "$cache" --mesh "$rest" -o "$out/seg-$n" -q 2>&1 >/dev/null | tail -1
     done | median)
@@ -49,11 +49,11 @@ echo "== throughput: Loop-subdivided cat x 1,000 frames (PC2)"
 sub="$out/cat-sub2"
 [ -f "$sub/cat-reference.obj" ] || "$py" scripts/loop_subdivide.py --levels 2 -o "$sub" "${cat_poses[@]}"
 cache="$out/cat-sub2-1000.pc2"
-[ -f "$cache" ] || "$bin/rigidseg-bench" blend --frames 1000 -o "$cache" "$sub"/cat-reference.obj "$sub"/cat-0*.obj
-"$bin/rigidseg-bench" read "$cache" >/dev/null # warm the page cache
+[ -f "$cache" ] || "$bin/examples/bench_tools" blend --frames 1000 -o "$cache" "$sub"/cat-reference.obj "$sub"/cat-0*.obj
+"$bin/examples/bench_tools" read "$cache" >/dev/null # warm the page cache
 reads=() streams=() rates=() users=() steals=()
 for _ in $(seq "$runs"); do
-    reads+=("$("$bin/rigidseg-bench" read "$cache" | awk '{print $4}')")
+    reads+=("$("$bin/examples/bench_tools" read "$cache" | awk '{print $4}')")
     before=$(stat_line)
     line=$(/usr/bin/time -f "USER %U" "$bin/rigidseg" segment "$cache" --mesh "$sub/cat-reference.obj" -o "$out/seg-sub" -q --json 2>&1)
     after=$(stat_line)
@@ -77,5 +77,5 @@ awk -v r="$rate" -v s="$stream_s" -v rd="$read_s" -v u="$user_s" -v st="$steal" 
 
 echo "== accumulator alone, one thread, 200 in-memory frames of the subdivided cat"
 for b in 1 4; do
-    "$bin/rigidseg-bench" kernel "$sub/cat-reference.obj" "$cache" --frames 200 --batch "$b"
+    "$bin/examples/bench_tools" kernel "$sub/cat-reference.obj" "$cache" --frames 200 --batch "$b"
 done

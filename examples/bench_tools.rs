@@ -1,8 +1,10 @@
-//! Benchmark helpers for scripts/bench_stream.sh.
+//! Benchmark helpers for scripts/bench_stream.sh (an example, so the project ships one binary).
 //!
-//!   rigidseg-bench blend --frames N -o OUT.pc2 POSE.obj...   poses blended into an N-frame PC2
-//!   rigidseg-bench read FILE                                 seconds to read FILE (page cache)
-//!   rigidseg-bench kernel MESH.obj CACHE [--frames N] [--batch B] [--scalar | --avx2]
+//!   cargo run --release --example bench_tools -- blend|read|kernel ...
+//!
+//!   bench_tools blend --frames N -o OUT.pc2 POSE.obj...   poses blended into an N-frame PC2
+//!   bench_tools read FILE                                 seconds to read FILE (page cache)
+//!   bench_tools kernel MESH.obj CACHE [--frames N] [--batch B] [--scalar | --avx2]
 //!                                  one thread folding N in-memory frames: arc updates per
 //!                                  second of wall time and of this thread's CPU time
 //!
@@ -19,11 +21,11 @@ fn main() {
         Some("read") => read(&args[1..]),
         Some("kernel") => kernel(&args[1..]),
         _ => Err(
-            "usage: rigidseg-bench blend --frames N -o OUT.pc2 POSE.obj... | read FILE".to_string(),
+            "usage: bench_tools blend --frames N -o OUT.pc2 POSE.obj... | read FILE".to_string(),
         ),
     };
     if let Err(e) = result {
-        eprintln!("rigidseg-bench: error: {e}");
+        eprintln!("bench_tools: error: {e}");
         std::process::exit(1);
     }
 }
