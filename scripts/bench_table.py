@@ -1,0 +1,129 @@
+#!/usr/bin/env python3
+"""Runs every quoted benchmark and prints one table (called by scripts/bench.sh).
+
+Each row is one whole-process command, run RUNS times: median wall time and the largest peak
+RSS (from the kernel's rusage of the child), plus the frames/s and arc updates/s that the run's
+report.json states for its frame stream.
+"""
+import argparse
+import glob
+import json
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
+EXE = os.path.join(ROOT, "target", "release", "rigidseg")
+TOOLS = os.path.join(ROOT, "target", "release", "examples", "bench_tools")
+OUT = os.path.join(ROOT, "bench-out")
+PY = sys.executable
+
+
+def run_once(cmd):
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    err = proc.stderr.read().decode(errors="replace")
+    proc.stderr.close()
+    if os.waitstatus_to_exitcode(status) != 0:
+        sys.exit(f"bench: {' '.join(cmd)} failed: {err.strip()}")
+    return wall, usage.ru_maxrss / 1024.0
+
+
+def measure(cmd, runs, report=None):
+    run_once(cmd)  # warm the page cache
+    results = [run_once(cmd) for _ in range(runs)]
+    row = {"median_s": statistics.median(w for w, _ in results), "rss_mb": max(r for _, r in results)}
+    if report and os.path.exists(report):
+        src = json.load(open(report)).get("source", {})
+        row["fps"] = src.get("frames_per_second")
+        row["aps"] = src.get("arc_updates_per_second")
+    return row
+
+
+def sh(cmd):
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+
+
+def poses(d, name):
+    return [os.path.join(d, f"{name}-reference.obj")] + sorted(glob.glob(os.path.join(d, f"{name}-0*.obj")))
+
+
+def subdivided(cat, levels):
+    d = os.path.join(OUT, f"cat-x{4 ** levels}")
+    if not os.path.exists(os.path.join(d, "cat-reference.obj")):
+        sh([PY, os.path.join(ROOT, "scripts", "loop_subdivide.py"), "--levels", str(levels), "-o", d] + cat)
+    return poses(d, "cat")
+
+
+def blended(pose_files, frames, name):
+    path = os.path.join(OUT, f"{name}-{frames}.pc2")
+    if not os.path.exists(path):
+        sh([TOOLS, "blend", "--frames", str(frames), "-o", path] + pose_files)
+    return path
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", default=os.path.join(ROOT, "..", "shared", "data", "sumner"))
+    ap.add_argument("--runs", type=int, default=5)
+    a = ap.parse_args()
+    os.makedirs(OUT, exist_ok=True)
+    rows = []
+
+    def row(label, cmd, outdir=None):
+        r = measure(cmd, a.runs, os.path.join(outdir, "report.json") if outdir else None)
+        r["label"] = label
+        rows.append(r)
+        print(f"  {label}: {r['median_s'] * 1e3:.1f} ms", file=sys.stderr)
+
+    o = lambda name: os.path.join(OUT, "t-" + name)  # noqa: E731
+    row("demo (synthetic creature, 24 frames)", [EXE, "demo", "-o", o("demo"), "-q"], o("demo"))
+    have_data = os.path.isdir(os.path.join(a.data, "cat-poses"))
+    if have_data:
+        cat, lion = poses(os.path.join(a.data, "cat-poses"), "cat"), poses(os.path.join(a.data, "lion-poses"), "lion")
+        row("cat, 10 OBJ poses, 14,410 tris", [EXE, "segment", *cat, "-o", o("cat"), "-q"], o("cat"))
+        row("lion, 10 OBJ poses, 9,996 tris", [EXE, "segment", *lion, "-o", o("lion"), "-q"], o("lion"))
+        x4, x16 = subdivided(cat, 1), subdivided(cat, 2)
+        row("cat x4, 10 OBJ poses, 57,640 tris", [EXE, "segment", *x4, "-o", o("x4"), "-q"], o("x4"))
+        row("cat x16, 10 OBJ poses, 230,560 tris", [EXE, "segment", *x16, "-o", o("x16"), "-q"], o("x16"))
+        for frames in (1000, 10000):
+            pc2 = blended(cat, frames, "cat")
+            row(f"cat, {frames:,} blended frames (PC2)", [EXE, "segment", pc2, "--mesh", cat[0], "-o", o(f"c{frames}"), "-q"], o(f"c{frames}"))
+        pc2 = blended(x16, 1000, "cat-x16")
+        row("cat x16, 1,000 frames (PC2, 1.4 GB)", [EXE, "segment", pc2, "--mesh", x16[0], "-o", o("x16pc2"), "-q"], o("x16pc2"))
+        state = o("x16pc2")
+        row("relabel --segments 30 (cat x16)", [EXE, "relabel", state, "--segments", "30", "-o", o("rl"), "-q"])
+        t2 = json.load(open(os.path.join(state, "report.json")))["t2"]
+        row("relabel --t2 auto/2 (cat x16)", [EXE, "relabel", state, "--t2", f"{t2 / 2:.3f}", "-o", o("rl2"), "-q"])
+        parts = os.path.join(OUT, "parts-x16")
+        shutil.rmtree(parts, ignore_errors=True)
+        os.makedirs(parts)
+        for i in range(40):
+            first = 1 + 25 * i
+            sh([EXE, "map", pc2, "--mesh", x16[0], "--frames", f"{first}-{first + 24}", "-o", os.path.join(parts, f"p{i:02}.part"), "-q"])
+        row("map one 25-frame chunk (cat x16)", [EXE, "map", pc2, "--mesh", x16[0], "--frames", "1-25", "-o", o("one.part"), "-q"])
+        row("reduce 40 partials (cat x16)", [EXE, "reduce", parts, "--mesh", x16[0], "-o", o("red"), "-q"], o("red"))
+    else:
+        print(f"bench: {a.data} not found: only the synthetic rows", file=sys.stderr)
+
+    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), platform.processor())
+    print(f"\nMachine: {os.cpu_count()} cores, {cpu}, {platform.system()} {platform.release()}; medians of {a.runs} runs "
+          f"(`RUNS={a.runs} bash scripts/bench.sh`)\n")
+    print("| job | median | peak RSS | frames/s | arc updates/s |")
+    print("| --- | ---: | ---: | ---: | ---: |")
+    for r in rows:
+        fps = f"{r['fps']:,.0f}" if r.get("fps") else "–"
+        aps = f"{r['aps'] / 1e6:,.1f} M" if r.get("aps") else "–"
+        t = r["median_s"]
+        ts = f"{t * 1e3:.1f} ms" if t < 10 else f"{t:.2f} s"
+        print(f"| {r['label']} | {ts} | {r['rss_mb']:.1f} MB | {fps} | {aps} |")
+
+
+if __name__ == "__main__":
+    main()
