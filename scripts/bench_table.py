@@ -14,25 +14,15 @@ import shutil
 import statistics
 import subprocess
 import sys
-import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from timecmd import run_once  # noqa: E402
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 EXE = os.path.join(ROOT, "target", "release", "rigidseg")
 TOOLS = os.path.join(ROOT, "target", "release", "examples", "bench_tools")
 OUT = os.path.join(ROOT, "bench-out")
 PY = sys.executable
-
-
-def run_once(cmd):
-    start = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - start
-    err = proc.stderr.read().decode(errors="replace")
-    proc.stderr.close()
-    if os.waitstatus_to_exitcode(status) != 0:
-        sys.exit(f"bench: {' '.join(cmd)} failed: {err.strip()}")
-    return wall, usage.ru_maxrss / 1024.0
 
 
 def measure(cmd, runs, report=None):
@@ -106,8 +96,8 @@ def main():
         os.makedirs(parts)
         for i in range(40):
             first = 1 + 25 * i
-            sh([EXE, "map", pc2, "--mesh", x16[0], "--frames", f"{first}-{first + 24}", "-o", os.path.join(parts, f"p{i:02}.part"), "-q"])
-        row("map one 25-frame chunk (cat x16)", [EXE, "map", pc2, "--mesh", x16[0], "--frames", "1-25", "-o", o("one.part"), "-q"])
+            sh([EXE, "map", pc2, "--mesh", x16[0], "--frames", f"{first}-{first + 24}", "-o", os.path.join(parts, f"p{i:02}.rsp"), "-q"])
+        row("map one 25-frame chunk (cat x16)", [EXE, "map", pc2, "--mesh", x16[0], "--frames", "1-25", "-o", o("one.rsp"), "-q"])
         row("reduce 40 partials (cat x16)", [EXE, "reduce", parts, "--mesh", x16[0], "-o", o("red"), "-q"], o("red"))
     else:
         print(f"bench: {a.data} not found: only the synthetic rows", file=sys.stderr)

@@ -32,33 +32,22 @@ import os
 import struct
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from usd_common import PIP_HINT, fail, require_usd  # noqa: E402,F401
+
 MAGIC = b"RSEGDUMP"
 VERSION = 1
 FLAG_ALL_MESHES = 1
 # Time codes baked per UsdSkel.BakeSkinning call: bounds the baked points held in memory.
 SKEL_CHUNK = 32
-PIP_HINT = "pip install usd-core numpy"
 
 
 class DumpError(Exception):
     """A problem with the input, reported as one line naming the file."""
 
 
-def fail(message):
-    sys.stderr.write(f"usd_dump.py: error: {message}\n")
-    sys.exit(2)
-
-
 def import_usd():
-    try:
-        from pxr import Gf, Usd, UsdGeom, UsdSkel  # noqa: F401
-    except ImportError:
-        fail(f"{sys.executable}: cannot import pxr: usd-core is not installed for this Python; "
-             f"fix with: {sys.executable} -m {PIP_HINT}")
-    try:
-        import numpy  # noqa: F401
-    except ImportError:
-        fail(f"{sys.executable}: cannot import numpy; fix with: {sys.executable} -m {PIP_HINT}")
+    require_usd()
 
 
 def parse_frames(text):

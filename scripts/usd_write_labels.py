@@ -27,7 +27,9 @@ import json
 import os
 import sys
 
-PIP_HINT = "pip install usd-core numpy"
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from usd_common import PIP_HINT, fail, require_usd  # noqa: E402,F401
+
 GOLDEN = 0.618033988749895
 
 
@@ -35,21 +37,8 @@ class LabelError(Exception):
     """A problem with the inputs, reported as one line naming the file."""
 
 
-def fail(message):
-    sys.stderr.write(f"usd_write_labels.py: error: {message}\n")
-    sys.exit(2)
-
-
 def import_usd():
-    try:
-        from pxr import Sdf, Usd, UsdGeom  # noqa: F401
-    except ImportError:
-        fail(f"{sys.executable}: cannot import pxr: usd-core is not installed for this Python; "
-             f"fix with: {sys.executable} -m {PIP_HINT}")
-    try:
-        import numpy  # noqa: F401
-    except ImportError:
-        fail(f"{sys.executable}: cannot import numpy; fix with: {sys.executable} -m {PIP_HINT}")
+    require_usd()
 
 
 def segment_colours(count):

@@ -4,7 +4,7 @@
 #   2. map throughput for one 50-frame chunk;
 #   3. reduce time for 40 partials (25 frames each);
 #   4. total time for 1,000 frames as 1 chunk (map + reduce) vs 20 chunks run two at a time.
-# Medians of scripts/timeit.py runs; every command is printed with its figure.
+# Medians of scripts/timecmd.py runs; every command is printed with its figure.
 #
 #   bash scripts/farm/bench.sh [OUTDIR]      (default bench-out/farm; CAT_POSES, RUNS override)
 #
@@ -31,7 +31,7 @@ timed() { # timed LABEL COMMAND...: median wall time over $runs runs (after one 
     local label=$1
     shift
     local median
-    median=$(python3 scripts/timeit.py -n "$runs" --json -- "$@" | python3 -c 'import json,sys; print(json.load(sys.stdin)["median_s"])')
+    median=$(python3 scripts/timecmd.py -n "$runs" --json -- "$@" | python3 -c 'import json,sys; print(json.load(sys.stdin)["median_s"])')
     printf '%s: median %.3f s over %s runs\n    $ %s\n' "$label" "$median" "$runs" "$*"
     echo "$median"  >"$out/last.txt"
 }

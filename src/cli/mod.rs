@@ -9,6 +9,7 @@ pub mod map;
 pub mod reduce;
 pub mod relabel;
 pub mod segment;
+pub mod thresholds;
 pub mod usd;
 
 use clap::{Parser, Subcommand};

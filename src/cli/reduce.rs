@@ -1,10 +1,8 @@
 //! `rigidseg reduce`: check and merge farm partials, then segment as `segment` would.
 
-use super::segment::T1FitArg;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::farm::mapreduce::{self, ReduceOptions};
-use crate::pipeline::{self, SegmentOptions};
-use crate::segmentation::T1Fit;
+use crate::pipeline;
 use crate::source::FrameSelection;
 use std::path::PathBuf;
 
@@ -25,18 +23,8 @@ pub struct Args {
     /// Segment even if frames are missing (they are listed in the report).
     #[arg(long)]
     pub allow_gaps: bool,
-    /// Override t1 (radians): tree arcs heavier than this are cut.
-    #[arg(long)]
-    pub t1: Option<f64>,
-    /// Override t2 (faces): segments smaller than this are merged.
-    #[arg(long)]
-    pub t2: Option<f64>,
-    /// Arc weights the exponential fit for t1 sees.
-    #[arg(long, value_enum, default_value = "tree")]
-    pub t1_fit: T1FitArg,
-    /// Weights below this (radians) count as zero: float noise on rigid parts.
-    #[arg(long, default_value_t = pipeline::DEFAULT_NOISE_FLOOR)]
-    pub noise_floor: f32,
+    #[command(flatten)]
+    pub thresholds: super::thresholds::ThresholdArgs,
     /// Print report.json to stdout instead of a summary.
     #[arg(long)]
     pub json: bool,
@@ -45,20 +33,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    if !(args.noise_floor.is_finite() && args.noise_floor >= 0.0) {
-        return Err(Error::msg("--noise-floor must be a finite number ≥ 0"));
-    }
     let opts = ReduceOptions {
-        segment: SegmentOptions {
-            t1: args.t1,
-            t2: args.t2,
-            t1_fit: match args.t1_fit {
-                T1FitArg::Tree => T1Fit::Tree,
-                T1FitArg::Dual => T1Fit::Dual,
-            },
-            noise_floor: args.noise_floor,
-            ..Default::default()
-        },
+        segment: args.thresholds.options()?,
         expected: args
             .frames
             .as_deref()

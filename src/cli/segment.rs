@@ -1,7 +1,6 @@
 use crate::error::{Error, Result};
 use crate::pipeline::{self, SegmentOptions};
 use crate::progress::ProgressMode;
-use crate::segmentation::T1Fit;
 use crate::source::{self, FrameSelection};
 use std::path::PathBuf;
 
@@ -17,18 +16,8 @@ pub struct Args {
     /// Mesh giving the connectivity (default: the first pose; required for a cache).
     #[arg(long)]
     pub mesh: Option<PathBuf>,
-    /// Override t1 (radians): tree arcs heavier than this are cut.
-    #[arg(long, allow_negative_numbers = true)]
-    pub t1: Option<f64>,
-    /// Override t2 (faces): segments smaller than this are merged.
-    #[arg(long, allow_negative_numbers = true)]
-    pub t2: Option<f64>,
-    /// Arc weights the exponential fit for t1 sees.
-    #[arg(long, value_enum, default_value = "tree")]
-    pub t1_fit: T1FitArg,
-    /// Weights below this (radians) count as zero: float noise on rigid parts.
-    #[arg(long, default_value_t = pipeline::DEFAULT_NOISE_FLOOR)]
-    pub noise_floor: f32,
+    #[command(flatten)]
+    pub thresholds: super::thresholds::ThresholdArgs,
     /// Accumulator threads (default: all cores). Labels do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -49,12 +38,6 @@ pub struct Args {
     pub usd: super::usd::UsdArgs,
 }
 
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum T1FitArg {
-    Tree,
-    Dual,
-}
-
 impl Args {
     pub fn options(&self) -> Result<SegmentOptions> {
         if self.step == 0 {
@@ -63,36 +46,19 @@ impl Args {
         if self.threads == Some(0) {
             return Err(Error::msg("--threads 0: need at least one thread"));
         }
-        for (flag, v) in [("--t1", self.t1), ("--t2", self.t2)] {
-            if v.is_some_and(|v| !(v.is_finite() && v >= 0.0)) {
-                return Err(Error::msg(format!(
-                    "{flag} {}: must be a finite number ≥ 0",
-                    v.unwrap_or_default()
-                )));
-            }
-        }
-        if !(self.noise_floor.is_finite() && self.noise_floor >= 0.0) {
-            return Err(Error::msg("--noise-floor must be a finite number ≥ 0"));
-        }
         let range = self
             .frames
             .as_deref()
             .map(FrameSelection::parse_range)
             .transpose()?;
         Ok(SegmentOptions {
-            t1: self.t1,
-            t2: self.t2,
-            t1_fit: match self.t1_fit {
-                T1FitArg::Tree => T1Fit::Tree,
-                T1FitArg::Dual => T1Fit::Dual,
-            },
-            noise_floor: self.noise_floor,
             threads: self.threads.unwrap_or_else(pipeline::default_threads),
             selection: FrameSelection {
                 range,
                 step: self.step,
             },
             progress: ProgressMode::detect(self.progress.quiet),
+            ..self.thresholds.options()?
         })
     }
 }

@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """Whole-process timing: median wall time and peak RSS of a command over repeated runs.
 
-    python3 scripts/timeit.py [-n RUNS] [--warmup N] [--json] -- COMMAND ARGS...
+    python3 scripts/timecmd.py [-n RUNS] [--warmup N] [--json] -- COMMAND ARGS...
 
-Standard library only. Peak RSS comes from the kernel's rusage of each child (ru_maxrss).
+Standard library only (plus /usr/bin/time, when present, for peak RSS).
 """
 import argparse
 import json
@@ -11,20 +11,24 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 
 def run_once(cmd):
-    start = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - start
-    err = proc.stderr.read().decode(errors="replace")
-    proc.stderr.close()
-    code = os.waitstatus_to_exitcode(status)
-    if code != 0:
-        sys.exit(f"timeit: command failed with exit {code}: {err.strip()}")
-    return wall, usage.ru_maxrss / 1024.0
+    """(wall seconds, peak RSS MB) of one run. The RSS comes from /usr/bin/time, whose small
+    process forks the command: a child forked from Python itself would report Python's RSS for
+    short runs (ru_maxrss keeps the high-water mark from before exec)."""
+    with tempfile.NamedTemporaryFile("r") as rss:
+        wrapped = (["/usr/bin/time", "-f", "%M", "-o", rss.name] if os.path.exists("/usr/bin/time") else []) + cmd
+        start = time.perf_counter()
+        proc = subprocess.run(wrapped, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        wall = time.perf_counter() - start
+        if proc.returncode != 0:
+            err = proc.stderr.decode(errors="replace").strip()
+            sys.exit(f"timecmd: {' '.join(cmd)} failed with exit {proc.returncode}: {err}")
+        text = rss.read().strip().splitlines()
+    return wall, (int(text[-1]) / 1024.0 if text else float("nan"))
 
 
 def main():
@@ -36,7 +40,7 @@ def main():
     a = ap.parse_args()
     cmd = a.cmd[1:] if a.cmd and a.cmd[0] == "--" else a.cmd
     if not cmd:
-        sys.exit("timeit: no command given")
+        sys.exit("timecmd: no command given")
     for _ in range(a.warmup):
         run_once(cmd)
     runs = [run_once(cmd) for _ in range(a.runs)]

@@ -1,0 +1,53 @@
+//! The threshold flags `segment` and `reduce` share.
+
+use crate::error::{Error, Result};
+use crate::pipeline::{self, SegmentOptions};
+use crate::segmentation::T1Fit;
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct ThresholdArgs {
+    /// Override t1 (radians): tree arcs heavier than this are cut.
+    #[arg(long, allow_negative_numbers = true)]
+    pub t1: Option<f64>,
+    /// Override t2 (faces): segments smaller than this are merged.
+    #[arg(long, allow_negative_numbers = true)]
+    pub t2: Option<f64>,
+    /// Arc weights the exponential fit for t1 sees.
+    #[arg(long, value_enum, default_value = "tree")]
+    pub t1_fit: T1FitArg,
+    /// Weights below this (radians) count as zero: float noise on rigid parts.
+    #[arg(long, default_value_t = pipeline::DEFAULT_NOISE_FLOOR)]
+    pub noise_floor: f32,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum T1FitArg {
+    Tree,
+    Dual,
+}
+
+impl ThresholdArgs {
+    /// Checks the values and returns default options carrying them.
+    pub fn options(&self) -> Result<SegmentOptions> {
+        for (flag, v) in [("--t1", self.t1), ("--t2", self.t2)] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err(Error::msg(format!(
+                    "{flag} {v}: must be a finite number ≥ 0"
+                )));
+            }
+        }
+        if !(self.noise_floor.is_finite() && self.noise_floor >= 0.0) {
+            return Err(Error::msg("--noise-floor must be a finite number ≥ 0"));
+        }
+        Ok(SegmentOptions {
+            t1: self.t1,
+            t2: self.t2,
+            t1_fit: match self.t1_fit {
+                T1FitArg::Tree => T1Fit::Tree,
+                T1FitArg::Dual => T1Fit::Dual,
+            },
+            noise_floor: self.noise_floor,
+            ..Default::default()
+        })
+    }
+}
