@@ -281,7 +281,8 @@ def write(args):
         if os.path.exists(temp):
             os.remove(temp)
     total = sum(m.segments for m in meshes)
-    print(f"usd_write_labels.py: wrote {args.output}: {len(meshes)} mesh(es), {total} segments over {source}")
+    if not args.quiet:
+        print(f"usd_write_labels.py: wrote {args.output}: {len(meshes)} mesh(es), {total} segments over {source}")
 
 
 def main():
@@ -297,6 +298,7 @@ def main():
     parser.add_argument("--face-primvar", default="rigidSegment")
     parser.add_argument("--vertex-primvar", default="rigidSegmentVertex")
     parser.add_argument("--family", default="rigidSegment", help="subset family name (and subset name prefix)")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no summary line")
     parser.add_argument("--no-display-color", action="store_true", help="leave primvars:displayColor alone")
     args = parser.parse_args()
     import_usd()

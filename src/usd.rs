@@ -304,6 +304,8 @@ pub fn segment_stage(job: &StageJob, opts: &SegmentOptions) -> Result<Vec<MeshRe
 pub struct LayerOptions {
     pub subsets: bool,
     pub reference: bool,
+    /// No summary line from the helper.
+    pub quiet: bool,
 }
 
 /// Runs usd_write_labels.py: the layer at `layer` over `job.stage`, from the labels in `outdir`.
@@ -320,6 +322,9 @@ pub fn write_layer(job: &StageJob, outdir: &Path, layer: &Path, opts: &LayerOpti
     }
     if opts.reference {
         args.push("--reference".into());
+    }
+    if opts.quiet {
+        args.push("--quiet".into());
     }
     Helper::spawn(&job.python, WRITE_SCRIPT, &args, false)?.wait()
 }

@@ -93,6 +93,7 @@ pub fn run(
             let layer_opts = LayerOptions {
                 subsets: usd_args.subsets,
                 reference: usd_args.reference,
+                quiet: opts.progress == crate::progress::ProgressMode::Quiet,
             };
             usd::write_layer(&job, outdir, layer, &layer_opts)?;
         }
