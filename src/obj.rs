@@ -147,15 +147,13 @@ fn tokens(s: &[u8]) -> impl Iterator<Item = &[u8]> {
 fn parse_vertex(rest: &[u8], out: &mut Vec<f32>) -> std::result::Result<(), String> {
     let mut n = 0;
     for token in tokens(rest).take(3) {
-        let text =
-            std::str::from_utf8(token).map_err(|_| "vertex coordinate is not text".to_string())?;
-        let x: f32 = text
-            .parse()
-            .map_err(|_| format!("bad vertex coordinate {text:?}"))?;
+        let x = parse_f32(token)
+            .ok_or_else(|| format!("bad vertex coordinate {:?}", String::from_utf8_lossy(token)))?;
         if !x.is_finite() {
             return Err(format!(
-                "vertex {} has a non-finite coordinate {text:?}",
-                out.len() / 3 + 1
+                "vertex {} has a non-finite coordinate {:?}",
+                out.len() / 3 + 1,
+                String::from_utf8_lossy(token)
             ));
         }
         out.push(x);
@@ -165,6 +163,54 @@ fn parse_vertex(rest: &[u8], out: &mut Vec<f32>) -> std::result::Result<(), Stri
         return Err(format!("vertex record has {n} coordinates; expected x y z"));
     }
     Ok(())
+}
+
+/// A decimal number as f32, correctly rounded. Plain decimals whose significant digits fit in
+/// 24 bits once trailing zeros are dropped (what exporters write) take Clinger's fast path — an
+/// exact integer divided by an exact power of ten is one correctly rounded IEEE operation;
+/// anything else goes to the standard parser, so the result is always what `str::parse` gives.
+fn parse_f32(token: &[u8]) -> Option<f32> {
+    const POW10: [f32; 11] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10];
+    let (neg, body) = match token.first()? {
+        b'-' => (true, &token[1..]),
+        b'+' => (false, &token[1..]),
+        _ => (false, token),
+    };
+    let (mut mantissa, mut digits, mut frac, mut seen_dot, mut any) =
+        (0u64, 0u32, 0usize, false, false);
+    for &c in body {
+        match c {
+            b'0'..=b'9' => {
+                any = true;
+                if mantissa != 0 || c != b'0' {
+                    digits += 1;
+                    if digits > 18 {
+                        return parse_f32_slow(token);
+                    }
+                }
+                mantissa = mantissa * 10 + (c - b'0') as u64;
+                frac += seen_dot as usize;
+            }
+            b'.' if !seen_dot => seen_dot = true,
+            _ => return parse_f32_slow(token),
+        }
+    }
+    while frac > 0 && mantissa != 0 && mantissa % 10 == 0 {
+        mantissa /= 10;
+        frac -= 1;
+    }
+    if mantissa == 0 {
+        frac = 0;
+    }
+    if !any || frac >= POW10.len() || mantissa > 1 << 24 {
+        return parse_f32_slow(token);
+    }
+    let x = mantissa as f32 / POW10[frac];
+    Some(if neg { -x } else { x })
+}
+
+fn parse_f32_slow(token: &[u8]) -> Option<f32> {
+    std::str::from_utf8(token).ok()?.parse().ok()
 }
 
 /// Parses one face corner (`i`, `i/t`, `i//n`, `i/t/n`) to a zero-based vertex index.
@@ -210,6 +256,43 @@ fn parse_int(s: &[u8]) -> Option<i64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_float_path_matches_the_standard_parser() {
+        let mut rng = crate::synth::Lcg(42);
+        let mut texts: Vec<String> = [
+            "0",
+            "-0",
+            "+1.5",
+            ".5",
+            "5.",
+            "1e3",
+            "-2.5E-3",
+            "0.000000123",
+            "123456789.5",
+            "nan",
+            "inf",
+            "-",
+            ".",
+            "1.2.3",
+            "0x10",
+            "1_0",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        for _ in 0..20000 {
+            let v = (rng.next() - 0.5) * 10f64.powi((rng.next() * 12.0) as i32 - 6);
+            let digits = 1 + (rng.next() * 9.0) as usize;
+            texts.push(format!("{v:.digits$}"));
+            texts.push(format!("{}", v as f32));
+        }
+        for t in &texts {
+            let want: Option<f32> = t.parse().ok();
+            let got = parse_f32(t.as_bytes());
+            assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{t}");
+        }
+    }
 
     #[test]
     fn parses_index_forms_negative_indices_and_ignores_other_records() {

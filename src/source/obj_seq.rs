@@ -33,7 +33,7 @@ impl ObjSequence {
             1 => paths[0].display().to_string(),
             n => format!("{} (+{} more OBJ files)", paths[0].display(), n - 1),
         };
-        let ahead = crate::pipeline::default_threads().clamp(1, 4);
+        let ahead = (crate::pipeline::default_threads() * 2).clamp(2, 8);
         let mut seq = ObjSequence {
             paths,
             numbers,
