@@ -356,20 +356,7 @@ fn fails(fx: &Fixture, cache: &Path, flags: &[&str], expect: &[&str]) {
         "-q",
     ];
     args.extend_from_slice(flags);
-    let r = rigidseg(&args);
-    assert!(!r.status.success(), "should fail: {args:?}");
-    let err = String::from_utf8_lossy(&r.stderr);
-    let lines: Vec<&str> = err.lines().filter(|l| !l.is_empty()).collect();
-    assert_eq!(lines.len(), 1, "one line expected, got: {err}");
-    for e in expect {
-        assert!(
-            lines[0].contains(e),
-            "error {:?} should mention {e:?}",
-            lines[0]
-        );
-    }
-    let leftovers = std::fs::read_dir(&out).map(|d| d.count()).unwrap_or(0);
-    assert_eq!(leftovers, 0, "nothing may be written on failure");
+    assert_fails_cleanly(&args, &out, expect);
 }
 
 #[test]

@@ -90,24 +90,6 @@ fn demo_finds_one_segment_per_rigid_part() {
     assert_eq!(labels.iter().max(), truth.iter().max());
 }
 
-/// Runs a failing command and checks the one-line error and that OUTDIR holds nothing.
-fn fails(args: &[&str], out: &Path, expect: &[&str]) {
-    let r = rigidseg(args);
-    assert!(!r.status.success(), "should fail: {args:?}");
-    let err = String::from_utf8_lossy(&r.stderr);
-    let lines: Vec<&str> = err.lines().filter(|l| !l.is_empty()).collect();
-    assert_eq!(lines.len(), 1, "one line expected, got: {err}");
-    for e in expect {
-        assert!(
-            lines[0].contains(e),
-            "error {:?} should mention {e:?}",
-            lines[0]
-        );
-    }
-    let leftovers = std::fs::read_dir(out).map(|d| d.count()).unwrap_or(0);
-    assert_eq!(leftovers, 0, "nothing may be written on failure");
-}
-
 #[test]
 fn bad_input_gets_one_clear_line_and_no_output() {
     let dir = tempfile::tempdir().unwrap();
@@ -122,28 +104,28 @@ fn bad_input_gets_one_clear_line_and_no_output() {
     };
 
     let missing = dir.path().join("missing.obj");
-    fails(
+    assert_fails_cleanly(
         &["segment", "-o", s(&out), good, s(&missing)],
         &out,
         &["missing.obj", "no such file"],
     );
 
     let bad_index = write("bad_index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n");
-    fails(
+    assert_fails_cleanly(
         &["segment", "-o", s(&out), s(&bad_index)],
         &out,
         &["bad_index.obj", "line 4", "bad face index"],
     );
 
     let out_of_range = write("range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
-    fails(
+    assert_fails_cleanly(
         &["segment", "-o", s(&out), s(&out_of_range)],
         &out,
         &["range.obj", "out of range"],
     );
 
     let few = write("few.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
-    fails(
+    assert_fails_cleanly(
         &["segment", "-o", s(&out), good, s(&few)],
         &out,
         &["few.obj", "3 vertices", "same vertices"],
@@ -154,7 +136,7 @@ fn bad_input_gets_one_clear_line_and_no_output() {
         .replacen("v ", "v nan ", 1)
         .replacen("v nan ", "v nan 0 0 #", 1);
     let nan = write("nan.obj", &text);
-    fails(
+    assert_fails_cleanly(
         &["segment", "-o", s(&out), good, s(&nan)],
         &out,
         &["nan.obj", "non-finite"],
@@ -166,36 +148,36 @@ fn bad_input_gets_one_clear_line_and_no_output() {
             .obj_text(&anim.frame(1))
             .replacen("v ", "v inf 0 0 #", 1),
     );
-    fails(
+    assert_fails_cleanly(
         &["segment", "-o", s(&out), good, s(&inf)],
         &out,
         &["inf.obj", "non-finite"],
     );
 
     let empty = write("empty.obj", "# nothing here\n");
-    fails(
+    assert_fails_cleanly(
         &["segment", "-o", s(&out), s(&empty)],
         &out,
         &["empty.obj", "no vertices"],
     );
     let no_faces = write("nofaces.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n");
-    fails(
+    assert_fails_cleanly(
         &["segment", "-o", s(&out), s(&no_faces)],
         &out,
         &["nofaces.obj", "no faces"],
     );
 
-    fails(
+    assert_fails_cleanly(
         &["segment", "-o", s(&out), good, good2, "--step", "0"],
         &out,
         &["--step"],
     );
-    fails(
+    assert_fails_cleanly(
         &["segment", "-o", s(&out), good, good2, "--frames", "2-9"],
         &out,
         &["outside"],
     );
-    fails(
+    assert_fails_cleanly(
         &["segment", "-o", s(&out), good, good2, "--t1", "-1"],
         &out,
         &["--t1"],

@@ -63,3 +63,21 @@ pub fn same_partition(a: &[u32], b: &[u32]) -> bool {
 pub fn read_labels(path: &Path) -> Vec<i64> {
     rigidseg::output::read_npy_ints(path).expect("labels readable")
 }
+
+/// Runs a failing command and checks the one-line error and that OUTDIR holds nothing.
+pub fn assert_fails_cleanly(args: &[&str], out: &Path, expect: &[&str]) {
+    let r = rigidseg(args);
+    assert!(!r.status.success(), "should fail: {args:?}");
+    let err = String::from_utf8_lossy(&r.stderr);
+    let lines: Vec<&str> = err.lines().filter(|l| !l.is_empty()).collect();
+    assert_eq!(lines.len(), 1, "one line expected, got: {err}");
+    for e in expect {
+        assert!(
+            lines[0].contains(e),
+            "error {:?} should mention {e:?}",
+            lines[0]
+        );
+    }
+    let leftovers = std::fs::read_dir(out).map(|d| d.count()).unwrap_or(0);
+    assert_eq!(leftovers, 0, "nothing may be written on failure");
+}
