@@ -5,11 +5,11 @@
 //! With no directory it uses ../shared/data/sumner/cat-poses when present, else the built-in
 //! synthetic creature. Prints one line per stage: median, min and max milliseconds.
 
-use rigidseg::accumulate::{Accumulator, ArcTable};
-use rigidseg::labels::vertex_labels;
-use rigidseg::segmentation::{auto_t1, Segmentation, T1Fit};
-use rigidseg::topology::dual_graph;
-use rigidseg::tree::minimum_spanning_forest;
+use rigidseg::method::accumulate::{Accumulator, ArcTable};
+use rigidseg::method::labels::vertex_labels;
+use rigidseg::method::segmentation::{auto_t1, Segmentation, T1Fit};
+use rigidseg::method::topology::dual_graph;
+use rigidseg::method::tree::minimum_spanning_forest;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -39,21 +39,21 @@ fn main() {
                 .filter(|p| p.extension().is_some_and(|x| x == "obj"))
                 .collect();
             paths.sort();
-            let mesh = rigidseg::obj::read_mesh(&paths[0]).expect("mesh");
+            let mesh = rigidseg::io::obj::read_mesh(&paths[0]).expect("mesh");
             let bytes: Vec<Vec<u8>> = paths
                 .iter()
                 .map(|p| std::fs::read(p).expect("pose"))
                 .collect();
             let (ms, lo, hi) = median_ms(21, || {
                 let mut out = Vec::new();
-                rigidseg::obj::parse_positions(&bytes[1], &mut out).expect("parse");
+                rigidseg::io::obj::parse_positions(&bytes[1], &mut out).expect("parse");
             });
             println!(
                 "obj parse positions (one {:.2} MB file)  median {ms:.3} ms  [{lo:.3}, {hi:.3}]",
                 bytes[1].len() as f64 / 1e6
             );
             let (ms, lo, hi) = median_ms(11, || {
-                rigidseg::obj::parse(&bytes[0], true).expect("parse");
+                rigidseg::io::obj::parse(&bytes[0], true).expect("parse");
             });
             println!(
                 "obj parse mesh                           median {ms:.3} ms  [{lo:.3}, {hi:.3}]"
@@ -62,7 +62,7 @@ fn main() {
                 .iter()
                 .map(|b| {
                     let mut out = Vec::new();
-                    rigidseg::obj::parse_positions(b, &mut out).expect("parse");
+                    rigidseg::io::obj::parse_positions(b, &mut out).expect("parse");
                     out
                 })
                 .collect();

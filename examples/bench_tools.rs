@@ -49,7 +49,7 @@ fn blend(args: &[String]) -> Result<(), String> {
     let mut shapes = Vec::new();
     for p in &poses {
         let mut v = Vec::new();
-        rigidseg::obj::read_positions(p, &mut v).map_err(|e| e.to_string())?;
+        rigidseg::io::obj::read_positions(p, &mut v).map_err(|e| e.to_string())?;
         if shapes
             .first()
             .is_some_and(|s: &Vec<f32>| s.len() != v.len())
@@ -148,7 +148,7 @@ fn kernel(args: &[String]) -> Result<(), String> {
     let [mesh, cache] = paths.as_slice() else {
         return Err("kernel MESH.obj CACHE".into());
     };
-    let mesh = rigidseg::obj::read_mesh(mesh).map_err(|e| e.to_string())?;
+    let mesh = rigidseg::io::obj::read_mesh(mesh).map_err(|e| e.to_string())?;
     let mut source =
         rigidseg::source::open_inputs(std::slice::from_ref(cache), mesh.vertex_count())
             .map_err(|e| e.to_string())?;
@@ -168,7 +168,7 @@ fn kernel(args: &[String]) -> Result<(), String> {
         }
     }
     let table = &prepared.table;
-    let mut acc = rigidseg::accumulate::Accumulator::new(table);
+    let mut acc = rigidseg::method::accumulate::Accumulator::new(table);
     let (wall, cpu, ticks) = (Instant::now(), thread_cpu_ns(), user_ticks());
     for chunk in data.chunks(batch.max(1)) {
         let views: Vec<&[f32]> = chunk.iter().map(Vec::as_slice).collect();

@@ -74,7 +74,7 @@ impl Mesh {
 
     /// A 64-bit FNV-1a hash of the face-vertex lists: identifies the connectivity.
     pub fn topology_hash(&self) -> u64 {
-        let mut h = crate::checksum::Fnv64::new();
+        let mut h = crate::io::checksum::Fnv64::new();
         h.write(&(self.vertex_count() as u64).to_le_bytes());
         h.write(&(self.face_count() as u64).to_le_bytes());
         for &s in &self.face_starts {

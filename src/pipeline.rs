@@ -1,17 +1,17 @@
 //! The whole `segment` job as library calls: mesh + frame source → labels, report and state.
 
-use crate::accumulate::{Accumulator, ArcTable};
 use crate::error::{Error, Result};
-use crate::labels::vertex_labels;
+use crate::io::output::{npy_i32, AtomicFiles};
+use crate::io::state::{State, STATE_FILE};
 use crate::mesh::Mesh;
-use crate::output::{npy_i32, AtomicFiles};
+use crate::method::accumulate::{Accumulator, ArcTable};
+use crate::method::labels::vertex_labels;
+use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
+use crate::method::topology::{dual_graph, DualGraph};
+use crate::method::tree::minimum_spanning_forest;
 use crate::progress::ProgressMode;
-use crate::segmentation::{auto_t1, Segmentation, T1Fit};
 use crate::source::{FrameSelection, FrameSource};
-use crate::state::{State, STATE_FILE};
 use crate::stream::{self, StreamReport};
-use crate::topology::{dual_graph, DualGraph};
-use crate::tree::minimum_spanning_forest;
 use serde_json::{json, Value};
 use std::path::Path;
 use std::time::Instant;

@@ -4,8 +4,8 @@
 //! own min/max accumulator and the accumulators are folded together at the end. Min and max are
 //! exact and order-free, so the result does not depend on thread count or frame order.
 
-use crate::accumulate::{Accumulator, ArcTable};
 use crate::error::{Error, Result};
+use crate::method::accumulate::{Accumulator, ArcTable};
 use crate::progress::{Progress, ProgressMode};
 use crate::source::{FrameBuf, FrameSelection, FrameSource};
 use crossbeam_channel::bounded;

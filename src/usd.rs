@@ -232,7 +232,7 @@ pub fn write_results(outdir: &Path, results: &[MeshResult]) -> Result<()> {
         let mut text = serde_json::to_string_pretty(&json!({ "meshes": meshes }))
             .map_err(|e| Error::msg(e.to_string()))?;
         text.push('\n');
-        crate::output::write_atomic(&outdir.join(MESH_INDEX), text.as_bytes())?;
+        crate::io::output::write_atomic(&outdir.join(MESH_INDEX), text.as_bytes())?;
     }
     Ok(())
 }

@@ -490,7 +490,7 @@ fn bad_caches_fail_with_one_line_naming_file_and_problem() {
 
 #[test]
 fn long_pc2_read_through_many_map_windows_equals_the_frames_in_memory() {
-    use rigidseg::accumulate::ArcTable;
+    use rigidseg::method::accumulate::ArcTable;
     use rigidseg::progress::ProgressMode;
     use rigidseg::source::{open_inputs, FrameSelection, MemoryFrames};
     let fx = Fixture::new();
@@ -499,7 +499,7 @@ fn long_pc2_read_through_many_map_windows_equals_the_frames_in_memory() {
     let pc2 = fx.path("long.pc2");
     w::pc2(&pc2, &frames, 1.0, 1.0);
     let mesh = &fx.anim.mesh;
-    let table = ArcTable::new(mesh, &rigidseg::topology::dual_graph(mesh));
+    let table = ArcTable::new(mesh, &rigidseg::method::topology::dual_graph(mesh));
     for selection in [
         FrameSelection::default(),
         FrameSelection {

@@ -3,8 +3,8 @@
 mod common;
 
 use common::*;
+use rigidseg::method::segmentation::T1Fit;
 use rigidseg::pipeline::SegmentOptions;
-use rigidseg::segmentation::T1Fit;
 use rigidseg::synth::{part_agreement, Articulated, TubeChain};
 use rigidseg::Mesh;
 

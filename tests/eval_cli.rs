@@ -2,14 +2,14 @@
 //! tiny mesh whose metrics are worked out by hand.
 
 use rigidseg::eval::{evaluate, Domain, EvalRequest};
+use rigidseg::io::output::npy_i32;
+use rigidseg::io::state::State;
 use rigidseg::mesh::Mesh;
-use rigidseg::output::npy_i32;
+use rigidseg::method::segmentation::Segmentation;
+use rigidseg::method::topology::dual_graph;
+use rigidseg::method::tree::minimum_spanning_forest;
 use rigidseg::pipeline::{segment, write_labels, SegmentOptions};
-use rigidseg::segmentation::Segmentation;
-use rigidseg::state::State;
 use rigidseg::synth::{Articulated, SynthSource};
-use rigidseg::topology::dual_graph;
-use rigidseg::tree::minimum_spanning_forest;
 use serde_json::Value;
 use std::path::Path;
 use std::process::Command;
@@ -136,7 +136,7 @@ fn identical_partitions_score_perfectly_and_names_do_not_matter() {
         assert_eq!(m.as_f64(), Some(0.0));
     }
     // The same partition under other names, as text, with a few faces left unlabelled.
-    let labels = rigidseg::output::read_npy_ints(&own).unwrap();
+    let labels = rigidseg::io::output::read_npy_ints(&own).unwrap();
     let renamed = tmp.path().join("renamed.txt");
     write_text(
         &renamed,
@@ -220,8 +220,12 @@ fn tiny(dir: &Path, predicted: &[u32]) {
         segmentation: seg,
         report: "{}".into(),
     };
-    let vertex =
-        rigidseg::labels::vertex_labels(&mesh.face_starts, &mesh.face_vertices, 7, predicted);
+    let vertex = rigidseg::method::labels::vertex_labels(
+        &mesh.face_starts,
+        &mesh.face_vertices,
+        7,
+        predicted,
+    );
     write_labels(
         dir,
         &serde_json::json!({}),

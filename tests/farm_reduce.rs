@@ -4,7 +4,7 @@
 mod common;
 
 use rigidseg::farm::mapreduce::{self, ReduceOptions};
-use rigidseg::partial::Partial;
+use rigidseg::io::partial::Partial;
 use rigidseg::pipeline::{self, Prepared, SegmentOptions, SegmentRun};
 use rigidseg::progress::ProgressMode;
 use rigidseg::source::MemoryFrames;

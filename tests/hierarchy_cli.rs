@@ -2,10 +2,10 @@
 //! synthetic articulated animation.
 
 use rigidseg::hierarchy;
-use rigidseg::output::read_npy_ints;
+use rigidseg::io::output::read_npy_ints;
+use rigidseg::io::state::{State, STATE_FILE};
+use rigidseg::method::segmentation::Segmentation;
 use rigidseg::pipeline::{segment, SegmentOptions};
-use rigidseg::segmentation::Segmentation;
-use rigidseg::state::{State, STATE_FILE};
 use rigidseg::synth::{Articulated, SynthSource, TubeChain};
 use serde_json::Value;
 use std::path::Path;
@@ -126,7 +126,7 @@ fn d1_gives_the_t1_cut_and_every_count_is_nested() {
         labels(&dir, "face_labels.npy")
     };
     let cut = at(seg.d1);
-    let mut uf = rigidseg::tree::t1_components(seg.face_count, &seg.tree, seg.uncut);
+    let mut uf = rigidseg::method::tree::t1_components(seg.face_count, &seg.tree, seg.uncut);
     assert_eq!(
         cut,
         uf.labels().into_iter().map(i64::from).collect::<Vec<_>>()

@@ -4,10 +4,10 @@
 mod common;
 
 use common::*;
-use rigidseg::accumulate::{Accumulator, ArcTable};
+use rigidseg::method::accumulate::{Accumulator, ArcTable};
+use rigidseg::method::topology::dual_graph;
 use rigidseg::progress::ProgressMode;
 use rigidseg::source::{FrameSelection, MemoryFrames};
-use rigidseg::topology::dual_graph;
 use rigidseg::Mesh;
 
 /// The creature plus one isolated triangle (in no arc), with frames where some faces collapse
@@ -163,11 +163,17 @@ fn labels_match_between_the_two_paths() {
     let labels = |acc: &Accumulator| {
         let weights = acc.weights(rigidseg::pipeline::DEFAULT_NOISE_FLOOR);
         let faces: Vec<[u32; 2]> = graph.arcs.iter().map(|a| a.faces).collect();
-        let tree =
-            rigidseg::tree::minimum_spanning_forest(anim.mesh.face_count(), &faces, &weights);
-        let t1 =
-            rigidseg::segmentation::auto_t1(rigidseg::segmentation::T1Fit::Tree, &tree, &weights);
-        rigidseg::segmentation::Segmentation::from_tree(
+        let tree = rigidseg::method::tree::minimum_spanning_forest(
+            anim.mesh.face_count(),
+            &faces,
+            &weights,
+        );
+        let t1 = rigidseg::method::segmentation::auto_t1(
+            rigidseg::method::segmentation::T1Fit::Tree,
+            &tree,
+            &weights,
+        );
+        rigidseg::method::segmentation::Segmentation::from_tree(
             anim.mesh.face_count(),
             graph.components,
             tree,

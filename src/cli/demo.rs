@@ -1,5 +1,5 @@
 use crate::error::Result;
-use crate::output::npy_i32;
+use crate::io::output::npy_i32;
 use crate::pipeline::{self, SegmentOptions};
 use crate::progress::ProgressMode;
 use crate::synth::{part_agreement, Articulated, SynthSource};
@@ -27,7 +27,7 @@ pub fn run(args: Args) -> Result<()> {
     let source = Box::new(SynthSource::new(anim.clone(), args.frames.max(1)));
     let run = pipeline::segment(&anim.mesh, source, &opts)?;
     run.write(&args.output, &anim.mesh)?;
-    let mut extra = crate::output::AtomicFiles::new(&args.output)?;
+    let mut extra = crate::io::output::AtomicFiles::new(&args.output)?;
     extra.add(
         "demo_mesh.obj",
         anim.obj_text(&anim.mesh.positions).as_bytes(),

@@ -1,6 +1,6 @@
 use crate::error::{Error, Result};
 use crate::hierarchy::{count_range, levels, Level};
-use crate::state::State;
+use crate::io::state::State;
 use serde_json::json;
 use std::path::PathBuf;
 

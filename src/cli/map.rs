@@ -45,7 +45,7 @@ pub fn run(args: Args) -> Result<()> {
         .as_deref()
         .map(FrameSelection::parse_range)
         .transpose()?;
-    let mesh = crate::obj::read_mesh(&args.mesh)?;
+    let mesh = crate::io::obj::read_mesh(&args.mesh)?;
     let prepared = pipeline::prepare(&mesh);
     let threads = args.threads.unwrap_or_else(pipeline::default_threads);
     let progress = ProgressMode::detect(args.progress.quiet);

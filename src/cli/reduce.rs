@@ -42,7 +42,7 @@ pub fn run(args: Args) -> Result<()> {
             .transpose()?,
         allow_gaps: args.allow_gaps,
     };
-    let mesh = crate::obj::read_mesh(&args.mesh)?;
+    let mesh = crate::io::obj::read_mesh(&args.mesh)?;
     let prepared = pipeline::prepare(&mesh);
     let reduced = mapreduce::reduce(&mesh, &prepared, &args.partials, &opts)?;
     reduced.write(&args.output, &mesh)?;

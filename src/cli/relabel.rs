@@ -1,7 +1,7 @@
 use crate::error::{Error, Result};
+use crate::hierarchy::relabel::{relabel, Request};
+use crate::io::state::State;
 use crate::pipeline::write_labels;
-use crate::relabel::{relabel, Request};
-use crate::state::State;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

@@ -96,7 +96,7 @@ pub fn run(args: Args) -> Result<()> {
         Some(m) => m.clone(),
         None => source::open::require_obj_for_mesh(&args.inputs, &input)?,
     };
-    let mesh = crate::obj::read_mesh(&mesh_path)?;
+    let mesh = crate::io::obj::read_mesh(&mesh_path)?;
     let source = source::open_inputs_with(&args.inputs, &input, mesh.vertex_count())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
     run.write(&args.output, &mesh)?;

@@ -1,8 +1,8 @@
 //! The threshold flags `segment` and `reduce` share.
 
 use crate::error::{Error, Result};
+use crate::method::segmentation::T1Fit;
 use crate::pipeline::{self, SegmentOptions};
-use crate::segmentation::T1Fit;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct ThresholdArgs {

@@ -3,7 +3,7 @@
 //! Each partial knows the cache frames just before and after what it read, so a gap is found
 //! in the cache's own numbering (whatever its step or offset) without reopening the cache.
 
-use crate::partial::Partial;
+use crate::io::partial::Partial;
 
 /// An inclusive run of frame numbers.
 pub type Span = (f64, f64);

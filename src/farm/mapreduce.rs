@@ -2,11 +2,11 @@
 //! one `segment` over all their frames.
 
 use super::coverage::{coverage, format_spans, Coverage, Span};
-use crate::accumulate::Accumulator;
 use crate::error::{Error, Result};
+use crate::io::output::AtomicFiles;
+use crate::io::partial::{Partial, PARTIAL_EXTENSION};
 use crate::mesh::Mesh;
-use crate::output::AtomicFiles;
-use crate::partial::{Partial, PARTIAL_EXTENSION};
+use crate::method::accumulate::Accumulator;
 use crate::pipeline::{self, Prepared, SegmentOptions, SegmentRun};
 use crate::progress::ProgressMode;
 use crate::source::{self, FrameSelection, FrameSource};

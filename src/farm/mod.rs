@@ -12,7 +12,7 @@ pub mod openjd;
 pub mod slurm;
 
 use crate::error::{Error, Result};
-use crate::output::AtomicFiles;
+use crate::io::output::AtomicFiles;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

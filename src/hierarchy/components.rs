@@ -3,8 +3,8 @@
 //! on their ids (tens of thousands, cache-resident) instead of faces (hundreds of thousands,
 //! visited in weight order, i.e. all over memory) makes relabelling a few milliseconds.
 
-use crate::segmentation::Segmentation;
-use crate::tree;
+use crate::method::segmentation::Segmentation;
+use crate::method::tree;
 
 /// Disjoint sets over component ids whose sizes start at the components' face counts.
 struct WeightedSets {

@@ -1,17 +1,18 @@
 //! The segment-count hierarchy over a base segmentation: every count from one segment per
 //! connected component to one per face, nested, plus re-thresholding at a new t1 or t2.
 //!
-//! Counts come from one sequence of joins ([`crate::tree::join_order`]): uncut tree arcs lightest
+//! Counts come from one sequence of joins ([`crate::method::tree::join_order`]): uncut tree arcs lightest
 //! first, then the t2 merges in order, then the other cut arcs lightest first. The first F − D
 //! joins give D segments, so between d2 and d1 this undoes the last merges (the method's first
 //! interaction), above d1 it splits the heaviest uncut arcs and below d2 it keeps merging along
 //! the lightest cut arcs; each level is a union of segments of the level above.
 
 mod components;
+pub mod relabel;
 
 use crate::error::{Error, Result};
-use crate::segmentation::Segmentation;
-use crate::tree;
+use crate::method::segmentation::Segmentation;
+use crate::method::tree;
 
 /// Which part of the join order the join that reaches a level belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -98,7 +99,7 @@ fn phase_of(seg: &Segmentation, k: usize) -> Phase {
 /// entries only grow as segments join.
 pub fn levels(seg: &Segmentation) -> Vec<Level> {
     let n = seg.face_count;
-    let mut uf = crate::unionfind::UnionFind::new(n);
+    let mut uf = crate::method::unionfind::UnionFind::new(n);
     let mut count_of_size = vec![0u32; n + 1];
     count_of_size[1] = n as u32;
     let (mut smallest, mut largest) = (1u32, 1u32);

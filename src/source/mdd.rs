@@ -71,7 +71,7 @@ impl Mdd {
             s => {
                 return Err(Error::file(
                     path,
-                    super::open::size_mismatch(s, plain, points, frames),
+                    super::size_mismatch(s, plain, points, frames),
                 ))
             }
         };

@@ -154,6 +154,16 @@ pub fn open_inputs(
     open_inputs_with(inputs, &InputOptions::default(), vertex_count)
 }
 
+/// "size disagrees with the header" for caches of `frames` × `points` xyz f32.
+pub(crate) fn size_mismatch(actual: u64, expected: u64, points: usize, frames: usize) -> String {
+    let what = if actual < expected {
+        "truncated"
+    } else {
+        "longer than its header says"
+    };
+    format!("{what}: {actual} bytes, but the header's {frames} frames of {points} points need {expected}")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

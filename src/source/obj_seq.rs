@@ -60,7 +60,7 @@ impl ObjSequence {
 fn parse_pose(path: &std::path::Path, vertex_count: usize) -> Parsed {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
     let mut out = Vec::with_capacity(3 * vertex_count);
-    crate::obj::parse_positions(&bytes, &mut out).map_err(|e| Error::file(path, e))?;
+    crate::io::obj::parse_positions(&bytes, &mut out).map_err(|e| Error::file(path, e))?;
     let n = out.len() / 3;
     if n != vertex_count {
         return Err(Error::file(

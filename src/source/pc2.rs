@@ -87,7 +87,7 @@ impl Pc2 {
         if size != expected {
             return Err(Error::file(
                 path,
-                super::open::size_mismatch(size, expected, points, samples),
+                super::size_mismatch(size, expected, points, samples),
             ));
         }
         Ok(Pc2 {

@@ -61,7 +61,7 @@ pub fn same_partition(a: &[u32], b: &[u32]) -> bool {
 
 /// Reads an int32 NPY file as written by rigidseg.
 pub fn read_labels(path: &Path) -> Vec<i64> {
-    rigidseg::output::read_npy_ints(path).expect("labels readable")
+    rigidseg::io::output::read_npy_ints(path).expect("labels readable")
 }
 
 /// Runs a failing command and checks the one-line error and that OUTDIR holds nothing.

@@ -1,7 +1,7 @@
 //! Shared by the USD tests: the Python with usd-core, stage building, running rigidseg.
 #![allow(dead_code)] // each test file uses its own share of these
 
-use rigidseg::output::{npy_i32, read_npy_ints};
+use rigidseg::io::output::{npy_i32, read_npy_ints};
 use rigidseg::synth::{Articulated, TubeChain};
 use serde_json::Value;
 use std::path::{Path, PathBuf};

@@ -9,10 +9,10 @@
 //! [`Partial`], the arrays, and an FNV-1a checksum of everything before it. Nothing depends on
 //! the time, the process or the thread count, so re-running a chunk writes identical bytes.
 
-use crate::accumulate::Accumulator;
-use crate::checksum::fnv64;
 use crate::error::{Error, Result};
-use crate::output::AtomicFiles;
+use crate::io::checksum::fnv64;
+use crate::io::output::AtomicFiles;
+use crate::method::accumulate::Accumulator;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"RSGPART\0";

@@ -2,11 +2,11 @@
 //! re-reading frames: topology, rest positions, tree arcs with weights, thresholds, merge order
 //! and the segment run's report (no frame data).
 
-use crate::checksum::{words64, Words64};
 use crate::error::{Error, Result};
+use crate::io::checksum::{words64, Words64};
 use crate::mesh::Mesh;
-use crate::segmentation::Segmentation;
-use crate::tree::{self, TreeArc};
+use crate::method::segmentation::Segmentation;
+use crate::method::tree::{self, TreeArc};
 use std::path::Path;
 
 pub const STATE_FILE: &str = "state.rsg";
@@ -390,7 +390,7 @@ impl Reader<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tree::minimum_spanning_forest;
+    use crate::method::tree::minimum_spanning_forest;
 
     /// A strip of 6 triangles (a path in the dual graph) with a few heavy arcs.
     fn small_state() -> State {

@@ -1,6 +1,6 @@
 //! From arc weights to segments: tree, t1 cut, t2 merge, labels.
 
-use crate::tree::{self, TreeArc};
+use crate::method::tree::{self, TreeArc};
 
 /// Which weights the exponential fit for t1 sees.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

@@ -1,15 +1,17 @@
 //! `eval`: how close an OUTDIR's segments come to ground-truth labels, per face (weighted by
-//! rest-pose area) or per vertex (each counts once). The metrics live in [`crate::metrics`].
+//! rest-pose area) or per vertex (each counts once). The metrics live in [`crate::eval::metrics`].
 
-use crate::accumulate::newell_normal;
+pub mod metrics;
+
 use crate::error::{Error, Result};
+use crate::eval::metrics::{compare, Comparison};
 use crate::hierarchy;
-use crate::labels::vertex_labels;
-use crate::metrics::{compare, Comparison};
-use crate::output::{parse_npy_ints, read_npy_ints};
-use crate::state::State;
-use crate::topology::dual_graph;
-use crate::unionfind::UnionFind;
+use crate::io::output::{parse_npy_ints, read_npy_ints};
+use crate::io::state::State;
+use crate::method::accumulate::newell_normal;
+use crate::method::labels::vertex_labels;
+use crate::method::topology::dual_graph;
+use crate::method::unionfind::UnionFind;
 use glam::Vec3;
 use serde_json::{json, Value};
 use std::path::Path;
@@ -252,7 +254,7 @@ impl Evaluation {
     pub fn to_json(&self) -> Value {
         let c = &self.comparison;
         let spread =
-            |s: crate::metrics::Spread| json!({"mean": s.mean, "min": s.min, "max": s.max});
+            |s: crate::eval::metrics::Spread| json!({"mean": s.mean, "min": s.min, "max": s.max});
         json!({
             "on": self.domain.name(),
             "weights": if self.domain == Domain::Face { "rest-pose face area" } else { "one per vertex" },

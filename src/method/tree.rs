@@ -1,6 +1,6 @@
 //! Minimum spanning forest of the dual graph, the t1 cut and the small-segment merge.
 
-use crate::unionfind::UnionFind;
+use crate::method::unionfind::UnionFind;
 
 /// A tree arc: the dual-graph arc it came from, its two faces and its weight.
 #[derive(Debug, Clone, Copy, PartialEq)]

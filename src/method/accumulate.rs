@@ -5,13 +5,13 @@
 //! factor and keeps the extremes of the "diamond angle" of (x, y), a branch-free, scale-free,
 //! monotone stand-in for atan2. The two extremes are turned into radians once, at the end.
 
-use crate::kernel::TriArcs;
 use crate::mesh::Mesh;
-use crate::topology::DualGraph;
+use crate::method::kernel::TriArcs;
+use crate::method::topology::DualGraph;
 use glam::Vec3;
 
 /// What the hot loop reads for each arc: on all-triangle meshes the four corners (see
-/// [`crate::kernel`]), else faces, directed edge and orientation packed in 16 bytes.
+/// [`crate::method::kernel`]), else faces, directed edge and orientation packed in 16 bytes.
 #[derive(Debug, Clone)]
 pub struct ArcTable {
     /// [face0, face1 | flip << 31, edge from, edge to]
@@ -78,7 +78,7 @@ impl ArcTable {
 }
 
 fn records(graph: &DualGraph) -> Vec<[u32; 4]> {
-    let record = |a: &crate::topology::DualArc| {
+    let record = |a: &crate::method::topology::DualArc| {
         [
             a.faces[0],
             a.faces[1] | ((a.flip as u32) << 31),

@@ -3,8 +3,8 @@
 
 use crate::error::{Error, Result};
 use crate::hierarchy;
-use crate::labels::vertex_labels;
-use crate::state::State;
+use crate::io::state::State;
+use crate::method::labels::vertex_labels;
 use serde_json::{json, Map, Value};
 use std::path::Path;
 use std::time::Instant;

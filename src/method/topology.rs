@@ -1,7 +1,7 @@
 //! The dual graph: a node per face, an arc per pair of faces sharing an edge.
 
 use crate::mesh::Mesh;
-use crate::unionfind::UnionFind;
+use crate::method::unionfind::UnionFind;
 
 /// One arc of the dual graph: two faces and the edge they share.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -8,7 +8,7 @@
 //! eight with AVX2, when the CPU has it; the scalar path performs the same IEEE operations in the same order (no FMA), so
 //! results are bitwise identical on every CPU, in any thread count.
 
-use crate::topology::DualGraph;
+use crate::method::topology::DualGraph;
 
 /// Arcs as corner indices, pre-multiplied by 3 (index of x in an xyz-interleaved frame).
 #[derive(Debug, Clone)]
