@@ -62,6 +62,8 @@ pub struct Comparison {
     pub truth_detail: Vec<TruthSegment>,
     /// Share of element pairs on which both partitions agree (same/different segment); 1 = same.
     pub rand_index: f64,
+    /// The Rand index corrected for chance: 1 = same partition, ≈ 0 for a trivial answer.
+    pub adjusted_rand_index: f64,
     /// Directional Hamming distances over W: truth segments' parts outside their best predicted
     /// segment (missing), and predicted segments' parts outside their best truth segment
     /// (false alarm); the distance is their mean.
@@ -91,10 +93,20 @@ pub fn compare(truth: &[i64], predicted: &[i64], weight: &[f64]) -> Comparison {
     // Sort by (truth, predicted) and sum runs: the non-empty cells of the contingency table.
     cells.sort_unstable_by_key(|c| (c.0, c.1));
     let mut table: Vec<(i64, i64, f64)> = Vec::new();
+    // Per cell, Σ w² too: the weight of an element's pair with itself, left out of pair counts.
+    let mut cell_self: Vec<f64> = Vec::new();
     for (t, p, w) in cells {
         match table.last_mut() {
-            Some(last) if last.0 == t && last.1 == p => last.2 += w,
-            _ => table.push((t, p, w)),
+            Some(last) if last.0 == t && last.1 == p => {
+                last.2 += w;
+                if let Some(s) = cell_self.last_mut() {
+                    *s += w * w;
+                }
+            }
+            _ => {
+                table.push((t, p, w));
+                cell_self.push(w * w);
+            }
         }
     }
     let truth_ids = dense(table.iter().map(|c| c.0));
@@ -111,10 +123,13 @@ pub fn compare(truth: &[i64], predicted: &[i64], weight: &[f64]) -> Comparison {
         })
         .collect();
     let (mut row, mut col) = (vec![0.0f64; nt], vec![0.0f64; np]);
+    let (mut row_self, mut col_self) = (vec![0.0f64; nt], vec![0.0f64; np]);
     let (mut row_best, mut col_best) = (vec![(0.0f64, 0usize); nt], vec![(0.0f64, 0usize); np]);
-    for &(i, j, w) in &cell_ids {
+    for (&(i, j, w), &ss) in cell_ids.iter().zip(&cell_self) {
         row[i] += w;
         col[j] += w;
+        row_self[i] += ss;
+        col_self[j] += ss;
         // Ties go to the lower label: cells come sorted, and only a larger overlap replaces.
         if w > row_best[i].0 {
             row_best[i] = (w, j);
@@ -142,6 +157,27 @@ pub fn compare(truth: &[i64], predicted: &[i64], weight: &[f64]) -> Comparison {
     let pairs = total * total - self_pairs;
     let rand_index = if pairs > 0.0 {
         1.0 - (sq(&row) + sq(&col) - 2.0 * both) / pairs
+    } else {
+        1.0
+    };
+    // Adjusted Rand index (Hubert & Arabie 1985) over weighted pairs of distinct elements: 1 for
+    // the same partition, about 0 for one unrelated to the truth (all in one, or all apart).
+    let pairs_of = |sums: &[f64], selfs: &[f64]| -> f64 {
+        sums.iter().zip(selfs).map(|(a, s)| (a * a - s) / 2.0).sum()
+    };
+    let index = pairs_of(
+        &cell_ids.iter().map(|c| c.2).collect::<Vec<_>>(),
+        &cell_self,
+    );
+    let (rows_pairs, cols_pairs) = (pairs_of(&row, &row_self), pairs_of(&col, &col_self));
+    let expected = if pairs > 0.0 {
+        rows_pairs * cols_pairs / (pairs / 2.0)
+    } else {
+        0.0
+    };
+    let max_index = (rows_pairs + cols_pairs) / 2.0;
+    let adjusted_rand_index = if max_index - expected > 0.0 {
+        (index - expected) / (max_index - expected)
     } else {
         1.0
     };
@@ -177,6 +213,7 @@ pub fn compare(truth: &[i64], predicted: &[i64], weight: &[f64]) -> Comparison {
         purity: Spread::of(&purity),
         truth_detail,
         rand_index,
+        adjusted_rand_index,
         missing_rate,
         false_alarm_rate,
         hamming_distance: (missing_rate + false_alarm_rate) / 2.0,
@@ -233,7 +270,7 @@ mod tests {
                 max: 1.0
             }
         );
-        assert!(close(c.rand_index, 1.0));
+        assert!(close(c.rand_index, 1.0) && close(c.adjusted_rand_index, 1.0));
         assert_eq!(
             (
                 c.missing_rate,
@@ -258,6 +295,9 @@ mod tests {
         assert!(close(c.hamming_distance, 0.25));
         // Σn_i² = 12, Σn_j² = 12, Σn_ij² = 8: disagreeing pairs (12 + 12 − 16)/30.
         assert!(close(c.rand_index, 1.0 - 8.0 / 30.0));
+        // ARI: Σ C(n_ij, 2) = 1, Σ C(a_i, 2) = 3, Σ C(b_j, 2) = 3, C(6, 2) = 15: expected 3·3/15,
+        // so (1 − 0.6) / (3 − 0.6) = 1/6.
+        assert!(close(c.adjusted_rand_index, 1.0 / 6.0));
         // Σ E(P→T) = 4 × 1/2 = 2; Σ E(T→P) = 2/3 + 1/3 + 1/3 = 4/3; GCE = (4/3)/6.
         assert!(close(c.gce, 2.0 / 9.0));
         // Only element 3 has both errors non-zero: min(1/2, 2/3) = 1/2.
@@ -293,6 +333,10 @@ mod tests {
         assert!(close(c.missing_rate, 0.0) && close(c.false_alarm_rate, 0.5));
         // Pairs: 6, of which the 4 across truth segments disagree.
         assert!(close(c.rand_index, 2.0 / 6.0));
+        // Chance-corrected, one segment for everything and one per element both score 0.
+        assert!(close(c.adjusted_rand_index, 0.0));
+        let apart = compare(&[0, 0, 1, 1], &[0, 1, 2, 3], &[1.0; 4]);
+        assert!(close(apart.adjusted_rand_index, 0.0));
         // Refinement: truth refines the prediction, so GCE is 0 but the Hamming distance is not.
         assert!(close(c.gce, 0.0) && close(c.lce, 0.0));
     }

@@ -271,6 +271,7 @@ impl Evaluation {
             },
             "coverage": spread(c.coverage),
             "purity": spread(c.purity),
+            "ari": c.adjusted_rand_index,
             "rand_index": c.rand_index,
             "rand_index_error": 1.0 - c.rand_index,
             "hamming": {"distance": c.hamming_distance, "missing_rate": c.missing_rate, "false_alarm_rate": c.false_alarm_rate},
@@ -300,8 +301,8 @@ impl Evaluation {
             format!("  coverage (truth segment in its best predicted one): mean {} min {} max {}", pct(c.coverage.mean), pct(c.coverage.min), pct(c.coverage.max)),
             format!("  purity (predicted segment in its best truth one):   mean {} min {} max {}", pct(c.purity.mean), pct(c.purity.min), pct(c.purity.max)),
             format!(
-                "  Rand index {:.4}; Hamming {:.4} (missing {:.4}, false alarm {:.4}); GCE {:.4}; LCE {:.4}",
-                c.rand_index, c.hamming_distance, c.missing_rate, c.false_alarm_rate, c.gce, c.lce
+                "  adjusted Rand index {:.4}; Rand index {:.4}; Hamming {:.4} (missing {:.4}, false alarm {:.4}); GCE {:.4}; LCE {:.4}",
+                c.adjusted_rand_index, c.rand_index, c.hamming_distance, c.missing_rate, c.false_alarm_rate, c.gce, c.lce
             ),
         ]
         .join("\n")
