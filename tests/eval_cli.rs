@@ -247,8 +247,22 @@ fn tiny_mesh_by_hand_with_area_weights() {
         truth_path: &truth,
         on: Some(Domain::Face),
         segments_from_truth: false,
+        predicted: None,
     })
     .unwrap();
+    // The same labels given as a file score the same.
+    let file = tmp.path().join("peer.txt");
+    std::fs::write(&file, "0\n1\n1\n0\n").unwrap();
+    let peer = evaluate(&EvalRequest {
+        outdir: tmp.path(),
+        truth_path: &truth,
+        on: Some(Domain::Face),
+        segments_from_truth: false,
+        predicted: Some(&file),
+    })
+    .unwrap();
+    assert_eq!(peer.comparison.rand_index, e.comparison.rand_index);
+    assert_eq!(peer.predicted_from, file.display().to_string());
     let c = &e.comparison;
     let close = |a: f64, b: f64| (a - b).abs() < 1e-6;
     // Areas 0.5, 0.5, 1, 0.5: cells (t0,p0) 0.5, (t0,p1) 0.5, (t1,p1) 1, (t1,p0) 0.5; W = 2.5.

@@ -15,6 +15,10 @@ pub struct Args {
     /// Evaluate the hierarchy level with as many segments as the truth has, not OUTDIR's labels.
     #[arg(long)]
     pub segments_from_truth: bool,
+    /// Score these labels instead of OUTDIR's (one per face or vertex as the truth, text or .npy;
+    /// e.g. a peer's output); OUTDIR then only gives the mesh.
+    #[arg(long, conflicts_with = "segments_from_truth")]
+    pub predicted: Option<PathBuf>,
     /// Print the metrics as JSON.
     #[arg(long)]
     pub json: bool,
@@ -36,6 +40,7 @@ pub fn run(args: Args) -> Result<()> {
         truth_path: &args.truth,
         on,
         segments_from_truth: args.segments_from_truth,
+        predicted: args.predicted.as_deref(),
     };
     let result = evaluate(&req)?;
     if args.json {

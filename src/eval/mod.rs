@@ -137,6 +137,8 @@ pub struct EvalRequest<'a> {
     pub on: Option<Domain>,
     /// Evaluate the hierarchy level with as many segments as the truth has.
     pub segments_from_truth: bool,
+    /// Labels to score instead of OUTDIR's own (e.g. a peer's), same domain as the truth.
+    pub predicted: Option<&'a Path>,
 }
 
 #[derive(Debug, Clone)]
@@ -224,8 +226,14 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
         } else {
             "vertex_labels.npy"
         };
-        let path = req.outdir.join(name);
-        let labels = read_npy_ints(&path)?;
+        let path = req
+            .predicted
+            .map_or(req.outdir.join(name), Path::to_path_buf);
+        let labels = if req.predicted.is_some() {
+            read_truth(&path)?
+        } else {
+            read_npy_ints(&path)?
+        };
         if labels.len() != expected {
             return Err(Error::file(
                 &path,
@@ -235,7 +243,11 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
                 ),
             ));
         }
-        (labels, name.to_string())
+        (
+            labels,
+            req.predicted
+                .map_or(name.to_string(), |p| p.display().to_string()),
+        )
     };
     let weight = match domain {
         Domain::Face => face_areas(&state),
