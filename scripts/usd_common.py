@@ -23,3 +23,61 @@ def require_usd():
         import numpy  # noqa: F401
     except ImportError:
         fail(f"{sys.executable}: cannot import numpy; fix with: {sys.executable} -m {PIP_HINT}")
+
+
+LAYER_EXTENSIONS = (".usda", ".usdc", ".usd")
+
+
+def topology_fingerprint(points, counts, indices):
+    """`sha256:<hex>` of a mesh's stored connectivity, as rigidseg records it in report.json:
+    point, face and index counts (u64 LE), then faceVertexCounts and faceVertexIndices (i32 LE)."""
+    import hashlib
+    import struct
+    import numpy as np
+    counts = np.asarray(counts, dtype="<i4")
+    indices = np.asarray(indices, dtype="<i4")
+    h = hashlib.sha256(struct.pack("<3Q", points, len(counts), len(indices)))
+    h.update(counts.tobytes())
+    h.update(indices.tobytes())
+    return "sha256:" + h.hexdigest()
+
+
+def layer_path_problem(path):
+    """Why the labels layer cannot be written at `path` (None if it can): its ending, a folder
+    in the way, or a folder that takes no new files. usd-core makes missing folders, so the
+    nearest existing one is tried, with a file created and removed (the only sure test)."""
+    if os.path.splitext(path)[1].lower() not in LAYER_EXTENSIONS:
+        return f"{path}: the layer must end in .usda, .usdc or .usd"
+    if os.path.isdir(path):
+        return f"{path}: is a folder, not a layer file"
+    folder = os.path.dirname(os.path.abspath(path))
+    while not os.path.exists(folder):
+        folder = os.path.dirname(folder)
+    if not os.path.isdir(folder):
+        return f"{path}: cannot write here: {folder} is a file, not a folder"
+    probe = os.path.join(folder, f".rigidseg-probe-{os.getpid()}")
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+        os.remove(probe)
+    except OSError as e:
+        return f"{path}: cannot write a layer in {folder}: {(e.strerror or str(e)).lower()}"
+    return None
+
+
+def source_layer_problem(stage, path):
+    """None unless `path` is one of the layers `stage` is made of."""
+    real = os.path.realpath(path)
+    for layer in stage.GetUsedLayers():
+        if layer.realPath and os.path.realpath(layer.realPath) == real:
+            return f"{path}: is a layer of the source stage; refusing to overwrite it"
+    return None
+
+
+def subset_name_problem(prim, family):
+    """None unless the prim already has children named like the subsets we would author."""
+    prefix = family + "_"
+    for child in prim.GetChildren():
+        name = child.GetName()
+        if name.startswith(prefix) and name[len(prefix):].isdigit():
+            return f"{child.GetPath()} already exists in the source; choose another --family"
+    return None

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Stream an animated USD mesh as a rigidseg dump: topology once, then the points of every sample.
 
-    usd_dump.py STAGE --prim PATH [--frames A-B] [-o FILE|-]
-    usd_dump.py STAGE --all-meshes [--frames A-B] [-o FILE|-]
+    usd_dump.py STAGE --prim PATH [--frames A-B] [-o FILE|-] [--check-layer LAYER [--subsets]]
+    usd_dump.py STAGE --all-meshes [--frames A-B] [-o FILE|-] [--check-layer LAYER [--subsets]]
 
 Reads one time sample at a time, so memory stays at a few frames whatever the length of the shot.
 A mesh skinned with UsdSkel is baked with UsdSkel.BakeSkinning into the stage's anonymous session
@@ -22,6 +22,12 @@ The stream (every number little-endian), one record per mesh, records back to ba
     i32 x H   holeIndices
     N times:  f64 time code, then f32 x 3V points (xyz per vertex)
 
+--all-meshes leaves out meshes whose points (or skeleton) have no time samples and says so, one
+line each on stderr: "usd_dump.py: skipped PRIM: why". --check-layer (rigidseg segment --usd-out)
+checks, before a byte is written, that the labels layer can be written there over this stage: a
+.usda/.usdc/.usd name in a writable folder, not one of the stage's layers, and with --subsets no
+child of a mesh already named like a subset (rigidSegment_<k>).
+
 Errors are one line on stderr, "usd_dump.py: error: FILE: problem", with exit status 2. With -o FILE
 a regular file is written under a temporary name and renamed when complete; a device or pipe
 is written in place.
@@ -33,7 +39,8 @@ import struct
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from usd_common import PIP_HINT, fail, require_usd  # noqa: E402,F401
+from usd_common import (PIP_HINT, fail, layer_path_problem, require_usd,  # noqa: E402,F401
+                        source_layer_problem, subset_name_problem)
 
 MAGIC = b"RSEGDUMP"
 VERSION = 1
@@ -283,8 +290,11 @@ def animated_meshes(stage, name, frames):
         try:
             jobs.append(MeshJob(stage, name, stage.GetPrimAtPath(path), frames))
         except DumpError as e:
-            if "is not animated" not in str(e):
+            marker = f"{path} is not animated: "
+            if marker not in str(e):
                 raise
+            why = str(e).split(marker, 1)[1]
+            sys.stderr.write(f"usd_dump.py: skipped {path}: not animated ({why})\n")
     if not jobs:
         raise DumpError(f"{name}: no animated Mesh in the stage ({some_meshes(stage)})")
     return jobs
@@ -298,10 +308,21 @@ def dump(args, out):
         jobs, flags = animated_meshes(stage, args.stage, frames), FLAG_ALL_MESHES
     else:
         jobs, flags = [MeshJob(stage, args.stage, find_mesh(stage, args.stage, args.prim), frames)], 0
+    if args.check_layer:
+        check_layer(stage, jobs, args)
     for i, job in enumerate(jobs):
         write_mesh(out, job, i, len(jobs), flags)
     if stage.GetRootLayer().dirty and not root_was_dirty:
         raise DumpError(f"{args.stage}: internal error: the source layer was edited in memory")
+
+
+def check_layer(stage, jobs, args):
+    """The checks usd_write_labels.py will make of the layer, done before the frames are read."""
+    problem = layer_path_problem(args.check_layer) or source_layer_problem(stage, args.check_layer)
+    for job in jobs if args.subsets else []:
+        problem = problem or subset_name_problem(job.prim, args.family)
+    if problem:
+        raise DumpError(problem)
 
 
 def main():
@@ -312,6 +333,9 @@ def main():
     which.add_argument("--all-meshes", action="store_true", help="every Mesh with animated points")
     parser.add_argument("--frames", help="only time codes START-END (inclusive)")
     parser.add_argument("-o", "--output", default="-", help="output file, or - for stdout (default)")
+    parser.add_argument("--check-layer", metavar="LAYER", help="first check that a labels layer can be written at LAYER")
+    parser.add_argument("--subsets", action="store_true", help="with --check-layer: the layer will hold GeomSubsets")
+    parser.add_argument("--family", default="rigidSegment", help="with --check-layer --subsets: their family name")
     args = parser.parse_args()
     import_usd()
 

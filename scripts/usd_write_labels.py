@@ -12,12 +12,19 @@ extension of LAYER) sublayers STAGE, or with --reference references its root pri
     int[]     primvars:rigidSegment        uniform: one segment per face, holes and n-gons included
     int[]     primvars:rigidSegmentVertex  vertex: the segment holding most of the vertex's faces
     color3f[] primvars:displayColor        uniform: a distinct deterministic colour per segment
-    customData["rigidseg"]                 version, t1, t2, segment count, source layer, frames
+    customData["rigidseg"]                 version, t1, t2, segment count, source layer, frames,
+                                           labels folder (both paths relative to the layer), topology
     --subsets: GeomSubset children rigidSegment_<k> (elementType face, familyName rigidSegment),
                the family typed "partition" on the mesh
 
-Before the layer is moved into place it is opened over the source and every length is checked
-against the composed mesh; a mismatch is refused. The source layers are never written.
+The labels are refused unless they were computed for this mesh: report.json's usd.prim must be
+the prim and usd.topology the fingerprint of the composed mesh's connectivity (SHA-256 of point,
+face and index counts, faceVertexCounts and faceVertexIndices), so labels for another export of
+the same character (other welding, other face order) cannot land on it even when the counts agree;
+--no-topology-check accepts labels without a fingerprint (from an OBJ or cache run) on counts
+alone. Before the layer is moved into place it is opened over the source and every length and the
+fingerprint are checked against the composed mesh. The source layers are never written; nothing is
+written until every check has passed.
 Errors are one line on stderr, "usd_write_labels.py: error: FILE: problem", with exit status 2.
 """
 
@@ -28,7 +35,8 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from usd_common import PIP_HINT, fail, require_usd  # noqa: E402,F401
+from usd_common import (PIP_HINT, fail, layer_path_problem, require_usd,  # noqa: E402,F401
+                        source_layer_problem, subset_name_problem, topology_fingerprint)
 
 GOLDEN = 0.618033988749895
 
@@ -68,8 +76,9 @@ def load_labels(folder, prim):
             report = json.load(f)
     except (ValueError, OSError) as e:
         raise LabelError(f"{files['report.json']}: unreadable report: {e}")
+    usd = report.get("usd") if isinstance(report.get("usd"), dict) else {}
     notes = report.get("source", {}).get("notes", [])
-    recorded = [n[len("USD prim "):] for n in notes if n.startswith("USD prim ")]
+    recorded = [usd["prim"]] if usd.get("prim") else [n[len("USD prim "):] for n in notes if n.startswith("USD prim ")]
     if recorded and recorded[0] != prim:
         raise LabelError(f"{folder}: these labels are for {recorded[0]}, not {prim}")
     return faces, vertices, report
@@ -107,28 +116,53 @@ def asset_path(target, layer_path):
 class Mesh:
     """One mesh's composed facts (from the source) and labels (from OUTDIR)."""
 
-    def __init__(self, stage, source, prim_path, folder):
+    def __init__(self, stage, source, prim_path, folder, record, args):
         from pxr import UsdGeom
         prim = stage.GetPrimAtPath(prim_path)
         if not prim or not prim.IsA(UsdGeom.Mesh):
             what = "no prim" if not prim else f"a {prim.GetTypeName() or 'typeless prim'}, not a Mesh,"
             raise LabelError(f"{source}: {what} at {prim_path}")
-        self.path, self.folder = prim_path, folder
+        if args.subsets:
+            problem = subset_name_problem(prim, args.family)
+            if problem:
+                raise LabelError(problem)
+        # `record`: where the labels live once committed (what customData names).
+        self.path, self.folder, self.record = prim_path, folder, record
         self.faces, self.vertices, self.report = load_labels(folder, prim_path)
         self.segments = int(self.faces.max()) + 1 if len(self.faces) else 0
-        self.face_count, self.point_count = composed_counts(UsdGeom.Mesh(prim))
+        self.face_count, self.point_count, self.topology = composed_topology(UsdGeom.Mesh(prim))
         check_lengths(source, prim_path, self, self.face_count, self.point_count)
+        usd = self.report.get("usd") if isinstance(self.report.get("usd"), dict) else {}
+        self.recorded_topology = usd.get("topology")
+        if self.recorded_topology is None and not args.no_topology_check:
+            raise LabelError(f"{folder}: report.json records no topology fingerprint (usd.topology), so these "
+                             f"labels cannot be checked against {prim_path}; re-run rigidseg segment on the stage, "
+                             f"or pass --no-topology-check to trust the counts alone")
+        check_topology(source, prim_path, self, self.topology)
 
 
-def composed_counts(mesh):
-    """Faces and points of the composed mesh, at its first points sample (or its default)."""
+def composed_topology(mesh):
+    """Faces, points and topology fingerprint of the composed mesh, at its first points sample
+    (or its default)."""
     from pxr import Usd
     points = mesh.GetPointsAttr()
     samples = points.GetTimeSamples()
     time = Usd.TimeCode(samples[0]) if samples else Usd.TimeCode.Default()
     counts = mesh.GetFaceVertexCountsAttr().Get(time)
+    indices = mesh.GetFaceVertexIndicesAttr().Get(time)
     value = points.Get(time)
-    return (len(counts) if counts is not None else 0), (len(value) if value is not None else 0)
+    counts = [] if counts is None else counts
+    indices = [] if indices is None else indices
+    point_count = len(value) if value is not None else 0
+    return len(counts), point_count, topology_fingerprint(point_count, counts, indices)
+
+
+def check_topology(where, prim_path, labels, topology):
+    recorded = labels.recorded_topology
+    if recorded is not None and recorded != topology:
+        raise LabelError(f"{where}: {prim_path} has other connectivity than the mesh {labels.folder} was "
+                         f"segmented from (topology {topology[:19]}..., the labels' {str(recorded)[:19]}...: same "
+                         f"counts, other faces); the labels are for another export of this mesh")
 
 
 def check_lengths(where, prim_path, labels, face_count, point_count):
@@ -191,7 +225,8 @@ def author(layer, stage, source, meshes, args):
             "sourceLayer": source_asset,
             "frames": frames_text(report),
             "framesRead": int(report.get("source", {}).get("frames_read", 0)),
-            "labels": os.path.abspath(m.folder),
+            "labels": asset_path(m.record, args.output),
+            "topology": m.topology,
         }}
         if args.subsets:
             author_subsets(spec, src_prim, m, args.family)
@@ -225,8 +260,9 @@ def verify(path, meshes, args):
         if not prim or not prim.IsA(UsdGeom.Mesh):
             raise LabelError(f"{args.output}: {m.path} does not compose as a Mesh over the source")
         mesh = UsdGeom.Mesh(prim)
-        faces, points = composed_counts(mesh)
+        faces, points, topology = composed_topology(mesh)
         check_lengths(args.output, m.path, m, faces, points)
+        check_topology(args.output, m.path, m, topology)
         api = UsdGeom.PrimvarsAPI(prim)
         expect = [(args.face_primvar, "uniform", faces, m.faces), (args.vertex_primvar, "vertex", points, m.vertices)]
         if not args.no_display_color:
@@ -252,19 +288,22 @@ def write(args):
     if not os.path.isfile(source):
         raise LabelError(f"{source}: no such file")
     ext = os.path.splitext(args.output)[1].lower()
-    if ext not in (".usda", ".usdc", ".usd"):
-        raise LabelError(f"{args.output}: the layer must end in .usda, .usdc or .usd")
+    problem = layer_path_problem(args.output)
+    if problem:
+        raise LabelError(problem)
     try:
         stage = Usd.Stage.Open(source)
     except Tf.ErrorException as e:
-        raise LabelError(f"{source}: cannot open the stage: {' '.join(str(e).split())}")
-    out_real = os.path.realpath(args.output)
-    if any(layer.realPath and os.path.realpath(layer.realPath) == out_real for layer in stage.GetUsedLayers()):
-        raise LabelError(f"{args.output}: is a layer of the source stage; refusing to overwrite it")
+        raise LabelError(f"{source}: cannot open the stage: {one_line(e)}")
+    problem = source_layer_problem(stage, args.output)
+    if problem:
+        raise LabelError(problem)
     for name in (args.face_primvar, args.vertex_primvar, args.family):
         if not Sdf.Path.IsValidIdentifier(name):
             raise LabelError(f"{name!r}: not a valid USD identifier for a primvar or family name")
-    meshes = [Mesh(stage, source, prim, folder) for prim, folder in jobs_from(args)]
+    record_root = args.labels_dir or args.outdir
+    meshes = [Mesh(stage, source, prim, folder, os.path.join(record_root, os.path.relpath(folder, args.outdir)), args)
+              for prim, folder in jobs_from(args)]
     layer = Sdf.Layer.CreateAnonymous("rigidseg" + ext)
     author(layer, stage, source, meshes, args)
     if stage.GetRootLayer().dirty:
@@ -273,7 +312,11 @@ def write(args):
     folder = os.path.dirname(os.path.abspath(args.output))
     temp = os.path.join(folder, f".{os.path.basename(args.output)}.tmp-{os.getpid()}{ext}")
     try:
-        if not layer.Export(temp):
+        try:
+            exported = layer.Export(temp)
+        except Tf.ErrorException as e:
+            raise LabelError(f"{args.output}: could not write the layer: {usd_reason(e)}")
+        if not exported:
             raise LabelError(f"{args.output}: could not write the layer")
         verify(temp, meshes, args)
         os.replace(temp, args.output)
@@ -283,6 +326,16 @@ def write(args):
     total = sum(m.segments for m in meshes)
     if not args.quiet:
         print(f"usd_write_labels.py: wrote {args.output}: {len(meshes)} mesh(es), {total} segments over {source}")
+
+
+def one_line(text):
+    return " ".join(str(text).split())
+
+
+def usd_reason(error):
+    """The last of usd-core's 'Error in ...' messages, without its C++ location."""
+    text = one_line(error)
+    return text.rsplit(" : ", 1)[-1].strip("'") if " : " in text else text
 
 
 def main():
@@ -300,6 +353,9 @@ def main():
     parser.add_argument("--family", default="rigidSegment", help="subset family name (and subset name prefix)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no summary line")
     parser.add_argument("--no-display-color", action="store_true", help="leave primvars:displayColor alone")
+    parser.add_argument("--labels-dir", help="the folder customData records as holding the labels (default: OUTDIR)")
+    parser.add_argument("--no-topology-check", action="store_true",
+                        help="accept labels whose report.json has no topology fingerprint (checked by counts only)")
     args = parser.parse_args()
     import_usd()
     try:

@@ -223,7 +223,12 @@ impl SegmentRun {
 
     /// Writes report.json, face_labels.npy, vertex_labels.npy and the state file.
     pub fn write(&self, outdir: &Path, mesh: &Mesh) -> Result<()> {
-        let report = self.report();
+        self.write_with_report(outdir, mesh, &self.report())
+    }
+
+    /// [`SegmentRun::write`] with a report the caller extended (the USD route adds where the
+    /// labels belong); the state keeps that report for `relabel`.
+    pub fn write_with_report(&self, outdir: &Path, mesh: &Mesh, report: &Value) -> Result<()> {
         let state = State {
             vertex_count: mesh.vertex_count(),
             face_starts: mesh.face_starts.clone(),
@@ -238,7 +243,7 @@ impl SegmentRun {
         };
         write_labels(
             outdir,
-            &report,
+            report,
             &self.segmentation.face_labels,
             &self.vertex_labels,
             Some(&state),

@@ -5,10 +5,12 @@
 //! ("usd_dump.py: error: FILE: problem") become ours.
 
 use crate::error::{Error, Result};
+use crate::io::fingerprint::topology_fingerprint;
+use crate::io::owned::{Previous, SEGMENT_FILES};
 use crate::mesh::Mesh;
 use crate::pipeline::{self, SegmentOptions, SegmentRun};
 use crate::source::dump::{self, DumpSource, DumpStream, FLAG_ALL_MESHES};
-use serde_json::json;
+use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -65,11 +67,19 @@ pub fn scripts_dir() -> Result<PathBuf> {
 }
 
 /// A helper script running as a child, its stderr watched on a thread: lines it marks as its
-/// error are kept, everything else (usd-core warnings) is passed through.
+/// error are kept, lines saying it skipped a mesh are kept and shown, everything else (usd-core
+/// warnings) is passed through.
 pub struct Helper {
     child: Child,
     script: &'static str,
-    errors: Option<JoinHandle<Vec<String>>>,
+    errors: Option<JoinHandle<(Vec<String>, Vec<Skipped>)>>,
+}
+
+/// A mesh of the stage that `--all-meshes` left out, and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Skipped {
+    pub prim: String,
+    pub why: String,
 }
 
 impl Helper {
@@ -105,18 +115,29 @@ impl Helper {
         })?;
         let stderr = child.stderr.take().map(BufReader::new);
         let prefix = format!("{script}: error: ");
+        let skip_prefix = format!("{script}: skipped ");
         let errors = std::thread::spawn(move || {
-            let mut kept = Vec::new();
+            let (mut kept, mut skipped) = (Vec::new(), Vec::new());
             for line in stderr
                 .into_iter()
                 .flat_map(|r| r.lines().map_while(|l| l.ok()))
             {
-                match line.strip_prefix(&prefix) {
-                    Some(problem) => kept.push(problem.to_string()),
-                    None => eprintln!("{line}"),
+                if let Some(problem) = line.strip_prefix(&prefix) {
+                    kept.push(problem.to_string());
+                    continue;
                 }
+                if let Some((prim, why)) = line
+                    .strip_prefix(&skip_prefix)
+                    .and_then(|rest| rest.split_once(": "))
+                {
+                    skipped.push(Skipped {
+                        prim: prim.to_string(),
+                        why: why.to_string(),
+                    });
+                }
+                eprintln!("{line}");
             }
-            kept
+            (kept, skipped)
         });
         Ok(Helper {
             child,
@@ -130,18 +151,19 @@ impl Helper {
     }
 
     /// Waits for the child; a failure becomes its own error line, or a note of its exit status.
-    pub fn wait(mut self) -> Result<()> {
+    /// Returns the meshes it said it skipped.
+    pub fn wait(mut self) -> Result<Vec<Skipped>> {
         let status = self
             .child
             .wait()
             .map_err(|e| Error::msg(format!("{}: {e}", self.script)))?;
-        let errors = self
+        let (errors, skipped) = self
             .errors
             .take()
             .and_then(|h| h.join().ok())
             .unwrap_or_default();
         if status.success() {
-            return Ok(());
+            return Ok(skipped);
         }
         match errors.last() {
             Some(problem) => Err(Error::msg(problem.clone())),
@@ -169,15 +191,37 @@ pub struct MeshResult {
     pub run: SegmentRun,
     /// Where its labels go, relative to OUTDIR ("" for a single-mesh dump).
     pub subdir: PathBuf,
+    /// report.json's `usd`: the stage (absolute; null for a dump stream), the prim and the
+    /// topology fingerprint of the mesh as stored, which usd_write_labels.py checks.
+    pub usd: Value,
 }
 
-/// Segments every mesh of a dump stream. Nothing is written here: the caller writes all
-/// results once every mesh has been read, so a bad stream leaves no output.
+impl MeshResult {
+    /// The run's report with the `usd` block.
+    pub fn report(&self) -> Value {
+        let mut report = self.run.report();
+        report["usd"] = self.usd.clone();
+        report
+    }
+}
+
+/// What a stage or dump gave: the meshes segmented, and those `--all-meshes` skipped.
+#[derive(Default)]
+pub struct UsdRun {
+    pub results: Vec<MeshResult>,
+    pub skipped: Vec<Skipped>,
+}
+
+/// Segments every mesh of a dump stream read from `stage` (None: a dump file or stdin).
+/// Nothing is written here: the caller writes all results once every mesh has been read, so a
+/// bad stream leaves no output.
 pub fn segment_stream(
     stream: Arc<Mutex<DumpStream>>,
     opts: &SegmentOptions,
+    stage: Option<&Path>,
 ) -> Result<Vec<MeshResult>> {
     let mut results = Vec::new();
+    let stage = stage.map(|s| s.canonicalize().unwrap_or_else(|_| s.to_path_buf()));
     loop {
         let header = match dump::lock(&stream).next_header()? {
             Some(h) => h,
@@ -193,6 +237,12 @@ pub fn segment_stream(
         let mut mesh = header
             .mesh()
             .map_err(|e| Error::file(&name, format!("{}: {e}", header.prim)))?;
+        // Of the connectivity as stored, before anything (welding) derives another from it.
+        let topology = topology_fingerprint(
+            header.vertex_count,
+            &header.face_vertex_counts,
+            &header.face_vertex_indices,
+        );
         let source = Box::new(DumpSource::new(stream.clone(), &header));
         let first_frame = source.first_frame();
         let run = pipeline::segment(&mesh, source, opts)?;
@@ -205,11 +255,17 @@ pub fn segment_stream(
         } else {
             PathBuf::new()
         };
+        let usd = json!({
+            "stage": stage.as_ref().map(|s| s.to_string_lossy().into_owned()),
+            "prim": header.prim,
+            "topology": topology,
+        });
         results.push(MeshResult {
             prim: header.prim,
             mesh,
             run,
             subdir,
+            usd,
         });
     }
 }
@@ -219,22 +275,56 @@ pub fn prim_dir(prim: &str) -> PathBuf {
     prim.split('/').filter(|s| !s.is_empty()).collect()
 }
 
-/// Writes every mesh's labels (and the index of a multi-mesh dump) under `outdir`.
-pub fn write_results(outdir: &Path, results: &[MeshResult]) -> Result<()> {
-    for r in results {
-        r.run.write(&outdir.join(&r.subdir), &r.mesh)?;
+/// Writes every mesh's labels, report and state (and the index of a multi-mesh dump) under
+/// `outdir`, then removes the outputs of an earlier run that this one did not write
+/// ([`crate::io::owned`]).
+pub fn write_results(outdir: &Path, run: &UsdRun) -> Result<()> {
+    let previous = Previous::scan(outdir);
+    let written = write_files(outdir, run, true)?;
+    previous.remove_stale(outdir, &written)?;
+    Ok(())
+}
+
+/// The files of [`write_results`] (the state only `with_state`); returns their paths relative
+/// to `outdir`.
+fn write_files(outdir: &Path, run: &UsdRun, with_state: bool) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    for r in &run.results {
+        let dir = outdir.join(&r.subdir);
+        let report = r.report();
+        if with_state {
+            r.run.write_with_report(&dir, &r.mesh, &report)?;
+        } else {
+            pipeline::write_labels(
+                &dir,
+                &report,
+                &r.run.segmentation.face_labels,
+                &r.run.vertex_labels,
+                None,
+            )?;
+        }
+        let files = if with_state { 4 } else { 3 };
+        written.extend(SEGMENT_FILES[..files].iter().map(|f| r.subdir.join(f)));
     }
-    if results.iter().any(|r| !r.subdir.as_os_str().is_empty()) {
-        let meshes: Vec<_> = results
+    if run.results.iter().any(|r| !r.subdir.as_os_str().is_empty()) {
+        let meshes: Vec<_> = run
+            .results
             .iter()
             .map(|r| json!({"prim": r.prim, "dir": r.subdir.to_string_lossy(), "segments": r.run.segmentation.d2}))
             .collect();
-        let mut text = serde_json::to_string_pretty(&json!({ "meshes": meshes }))
-            .map_err(|e| Error::msg(e.to_string()))?;
+        let skipped: Vec<_> = run
+            .skipped
+            .iter()
+            .map(|s| json!({"prim": s.prim, "why": s.why}))
+            .collect();
+        let mut text =
+            serde_json::to_string_pretty(&json!({ "meshes": meshes, "skipped": skipped }))
+                .map_err(|e| Error::msg(e.to_string()))?;
         text.push('\n');
         crate::io::output::write_atomic(&outdir.join(MESH_INDEX), text.as_bytes())?;
+        written.push(PathBuf::from(MESH_INDEX));
     }
-    Ok(())
+    Ok(written)
 }
 
 /// Reads a dump from a file, or stdin for "-".
@@ -259,11 +349,22 @@ pub struct StageJob {
 }
 
 impl StageJob {
-    fn dump_args(&self, opts: &SegmentOptions) -> Vec<std::ffi::OsString> {
+    fn dump_args(
+        &self,
+        opts: &SegmentOptions,
+        layer: Option<(&Path, &LayerOptions)>,
+    ) -> Vec<std::ffi::OsString> {
         let mut args: Vec<std::ffi::OsString> = vec![self.stage.clone().into()];
         match &self.prim {
             Some(p) => args.extend(["--prim".into(), p.into()]),
             None => args.push("--all-meshes".into()),
+        }
+        if let Some((layer, layer_opts)) = layer {
+            // The checks of the labels layer that need the stage, before a frame is read.
+            args.extend(["--check-layer".into(), layer.into()]);
+            if layer_opts.subsets {
+                args.push("--subsets".into());
+            }
         }
         if let Some((a, b)) = opts.selection.range {
             // The script reads only these samples; the reader's own selection is then a no-op.
@@ -273,19 +374,26 @@ impl StageJob {
     }
 }
 
-/// Runs usd_dump.py on the stage and segments what it streams.
-pub fn segment_stage(job: &StageJob, opts: &SegmentOptions) -> Result<Vec<MeshResult>> {
-    let mut helper = Helper::spawn(&job.python, DUMP_SCRIPT, &job.dump_args(opts), true)?;
+/// Runs usd_dump.py on the stage and segments what it streams. With `layer`, the script first
+/// checks that the labels layer can be written over this stage (not one of its layers, subset
+/// names free), so that failure comes before the frames are read.
+pub fn segment_stage(
+    job: &StageJob,
+    opts: &SegmentOptions,
+    layer: Option<(&Path, &LayerOptions)>,
+) -> Result<UsdRun> {
+    let args = job.dump_args(opts, layer);
+    let mut helper = Helper::spawn(&job.python, DUMP_SCRIPT, &args, true)?;
     let stdout = helper
         .take_stdout()
         .ok_or_else(|| Error::msg("internal: no stdout from usd_dump.py"))?;
     let name = format!("{} (via {DUMP_SCRIPT})", job.stage.display());
     let reader: Box<dyn Read + Send> = Box::new(BufReader::with_capacity(1 << 20, stdout));
     let stream = Arc::new(Mutex::new(DumpStream::new(&name, reader)));
-    match segment_stream(stream.clone(), opts) {
+    match segment_stream(stream.clone(), opts, Some(&job.stage)) {
         Ok(results) => {
-            helper.wait()?;
-            Ok(results)
+            let skipped = helper.wait()?;
+            Ok(UsdRun { results, skipped })
         }
         Err(e) => {
             // A stream cut short usually means the script failed: its message says why.
@@ -299,6 +407,39 @@ pub fn segment_stage(job: &StageJob, opts: &SegmentOptions) -> Result<Vec<MeshRe
     }
 }
 
+/// The stage and prim a run's labels belong to, from its report.json `usd` block (for
+/// `relabel --usd-out`).
+pub fn job_from_report(report: &Value, outdir: &Path, python: PathBuf) -> Result<StageJob> {
+    let usd = &report["usd"];
+    let prim = usd["prim"].as_str().ok_or_else(|| {
+        Error::file(
+            outdir,
+            "these labels are not from a USD stage (report.json has no usd.prim); --usd-out needs a `rigidseg segment STAGE --prim PATH` run",
+        )
+    })?;
+    let stage = usd["stage"].as_str().ok_or_else(|| {
+        Error::file(
+            outdir,
+            format!("the segment run read a dump stream, so the stage is not known; write the layer with scripts/usd_write_labels.py {} --source STAGE --prim {prim} -o LAYER", outdir.display()),
+        )
+    })?;
+    let stage = PathBuf::from(stage);
+    if !stage.is_file() {
+        return Err(Error::file(
+            &stage,
+            format!(
+                "the stage {}'s labels were computed from is gone (recorded in report.json as usd.stage)",
+                outdir.display()
+            ),
+        ));
+    }
+    Ok(StageJob {
+        stage,
+        prim: Some(prim.to_string()),
+        python,
+    })
+}
+
 /// Options of the labels layer.
 #[derive(Debug, Clone, Default)]
 pub struct LayerOptions {
@@ -308,10 +449,22 @@ pub struct LayerOptions {
     pub quiet: bool,
 }
 
-/// Runs usd_write_labels.py: the layer at `layer` over `job.stage`, from the labels in `outdir`.
-pub fn write_layer(job: &StageJob, outdir: &Path, layer: &Path, opts: &LayerOptions) -> Result<()> {
-    let mut args: Vec<std::ffi::OsString> =
-        vec![outdir.into(), "--source".into(), job.stage.clone().into()];
+/// Runs usd_write_labels.py: the layer at `layer` over `job.stage`, from the labels in
+/// `labels`, recording `record` as where they live (the folder they are committed to).
+pub fn write_layer(
+    job: &StageJob,
+    labels: &Path,
+    record: &Path,
+    layer: &Path,
+    opts: &LayerOptions,
+) -> Result<()> {
+    let mut args: Vec<std::ffi::OsString> = vec![
+        labels.into(),
+        "--source".into(),
+        job.stage.clone().into(),
+        "--labels-dir".into(),
+        record.into(),
+    ];
     match &job.prim {
         Some(p) => args.extend(["--prim".into(), p.into()]),
         None => args.push("--all-meshes".into()),
@@ -326,7 +479,140 @@ pub fn write_layer(job: &StageJob, outdir: &Path, layer: &Path, opts: &LayerOpti
     if opts.quiet {
         args.push("--quiet".into());
     }
-    Helper::spawn(&job.python, WRITE_SCRIPT, &args, false)?.wait()
+    Helper::spawn(&job.python, WRITE_SCRIPT, &args, false)?
+        .wait()
+        .map(|_| ())
+}
+
+/// Writes the labels layer of `run` before `run` is written to `outdir`: the helper reads a
+/// staged copy of the labels (in the system's temporary folder), so a layer that fails leaves
+/// OUTDIR untouched; the caller then writes OUTDIR.
+pub fn write_layer_staged(
+    job: &StageJob,
+    run: &UsdRun,
+    outdir: &Path,
+    layer: &Path,
+    opts: &LayerOptions,
+) -> Result<()> {
+    let staging = Staging::new()?;
+    write_files(staging.path(), run, false)?;
+    write_layer(job, staging.path(), outdir, layer, opts)
+}
+
+/// A fresh folder under the system's temporary folder, removed with everything in it on drop.
+pub struct Staging(PathBuf);
+
+impl Staging {
+    pub fn new() -> Result<Staging> {
+        let base = std::env::temp_dir();
+        for attempt in 0..100u32 {
+            let nanos = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.subsec_nanos());
+            let dir = base.join(format!(
+                "rigidseg-labels-{}-{nanos}-{attempt}",
+                std::process::id()
+            ));
+            match std::fs::create_dir(&dir) {
+                Ok(()) => return Ok(Staging(dir)),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(Error::io(&base, &e)),
+            }
+        }
+        Err(Error::file(
+            &base,
+            "cannot make a temporary folder for the labels",
+        ))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Layer endings usd_write_labels.py writes.
+const LAYER_EXTENSIONS: [&str; 3] = ["usda", "usdc", "usd"];
+
+/// Checks, before any frame is read, that `layer` can be written: a .usda/.usdc/.usd name, not
+/// a folder, not the source stage itself, and a folder that exists (or can be made: usd-core
+/// makes missing folders) and takes new files. The check against every layer of the stage
+/// (sublayers, references) is usd_dump.py's `--check-layer` or the helper's own.
+pub fn check_layer_path(layer: &Path, stage: Option<&Path>) -> Result<()> {
+    let ext = layer
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !ext.is_some_and(|e| LAYER_EXTENSIONS.contains(&e.as_str())) {
+        return Err(Error::file(
+            layer,
+            "the layer must end in .usda, .usdc or .usd",
+        ));
+    }
+    if layer.is_dir() {
+        return Err(Error::file(layer, "is a folder, not a layer file"));
+    }
+    if let Some(stage) = stage {
+        if let (Ok(a), Ok(b)) = (layer.canonicalize(), stage.canonicalize()) {
+            if a == b {
+                return Err(Error::file(
+                    layer,
+                    "is a layer of the source stage; refusing to overwrite it",
+                ));
+            }
+        }
+    }
+    let absolute = std::path::absolute(layer).map_err(|e| Error::io(layer, &e))?;
+    let mut folder = absolute.parent().map(Path::to_path_buf);
+    while let Some(dir) = folder.take() {
+        match std::fs::metadata(&dir) {
+            Ok(m) if m.is_dir() => return probe_writable(&dir, layer),
+            Ok(_) => {
+                return Err(Error::file(
+                    layer,
+                    format!(
+                        "cannot write here: {} is a file, not a folder",
+                        dir.display()
+                    ),
+                ))
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                folder = dir.parent().map(Path::to_path_buf)
+            }
+            Err(e) => return Err(Error::io(&dir, &e)),
+        }
+    }
+    Ok(())
+}
+
+/// Creates and removes a file in `dir`: the only sure test that it takes new files.
+fn probe_writable(dir: &Path, layer: &Path) -> Result<()> {
+    let probe = dir.join(format!(".rigidseg-probe-{}", std::process::id()));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => {
+            let why = match e.kind() {
+                std::io::ErrorKind::PermissionDenied => "permission denied".to_string(),
+                _ => e.to_string(),
+            };
+            Err(Error::file(
+                layer,
+                format!("cannot write a layer in {}: {why}", dir.display()),
+            ))
+        }
+    }
 }
 
 #[cfg(test)]

@@ -217,7 +217,7 @@ fn labels_of_another_mesh_are_refused() {
     let report = skel_out.join("report.json");
     let text = std::fs::read_to_string(&report)
         .unwrap()
-        .replace("USD prim /World/Rig/Body", "USD prim /World/Char/Body");
+        .replace("/World/Rig/Body", "/World/Char/Body");
     std::fs::write(&report, text).unwrap();
     let run = std::process::Command::new(python())
         .arg(crate_dir().join("scripts/usd_write_labels.py"))

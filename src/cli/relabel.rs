@@ -1,7 +1,9 @@
 use crate::error::{Error, Result};
 use crate::hierarchy::relabel::{relabel, Request};
-use crate::io::state::State;
+use crate::io::owned::{written_by_segment, Previous};
+use crate::io::state::{State, STATE_FILE};
 use crate::pipeline::write_labels;
+use crate::usd;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -28,12 +30,36 @@ pub struct Args {
     /// No summary line.
     #[arg(long, short = 'q')]
     pub quiet: bool,
+    /// Also write the new labels as a USD layer (.usda, .usdc or .usd) over the stage the
+    /// segment run read; the stage and prim come from OUTDIR's report.json.
+    #[arg(long, value_name = "LAYER")]
+    pub usd_out: Option<PathBuf>,
+    /// With --usd-out: also a UsdGeom.Subset per segment (family "rigidSegment", a partition).
+    #[arg(long, requires = "usd_out")]
+    pub subsets: bool,
+    /// With --usd-out: the layer references the stage instead of sublayering it.
+    #[arg(long, requires = "usd_out")]
+    pub reference: bool,
+    /// Python with usd-core for the layer (default: $RIGIDSEG_PYTHON, else python3).
+    #[arg(long, value_name = "PY", requires = "usd_out")]
+    pub python: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<()> {
     let start = Instant::now();
-    let state = State::load_dir(&args.outdir)?;
+    let state = load_state(&args.outdir)?;
     let load_seconds = start.elapsed().as_secs_f64();
+    // Where the layer goes and over which stage, checked before any label is computed.
+    let layer_job = match &args.usd_out {
+        Some(layer) => {
+            let report: serde_json::Value = serde_json::from_str(&state.report).unwrap_or_default();
+            let python = usd::python(args.python.as_deref());
+            let job = usd::job_from_report(&report, &args.outdir, python)?;
+            usd::check_layer_path(layer, Some(&job.stage))?;
+            Some((job, layer))
+        }
+        None => None,
+    };
     let request = match args.segments {
         Some(d) => Request::Segments(d),
         None => Request::Thresholds {
@@ -45,11 +71,26 @@ pub fn run(args: Args) -> Result<()> {
     let newdir = args.output.clone().unwrap_or_else(|| args.outdir.clone());
     // A new directory gets the state too, so it can be relabelled in turn; the state itself
     // never changes (every relabel starts from the segment run).
-    let state_copy = if same_dir(&args.outdir, &newdir) {
-        None
-    } else {
-        Some(&state)
-    };
+    let in_place = same_dir(&args.outdir, &newdir);
+    let state_copy = if in_place { None } else { Some(&state) };
+    if let Some((job, layer)) = &layer_job {
+        // The layer first, from a staged copy: if it fails, OUTDIR keeps its labels.
+        let staging = usd::Staging::new()?;
+        write_labels(
+            staging.path(),
+            &out.report,
+            &out.face_labels,
+            &out.vertex_labels,
+            None,
+        )?;
+        let opts = usd::LayerOptions {
+            subsets: args.subsets,
+            reference: args.reference,
+            quiet: args.quiet || args.json,
+        };
+        usd::write_layer(job, staging.path(), &newdir, layer, &opts)?;
+    }
+    let previous = (!in_place).then(|| Previous::scan(&newdir));
     write_labels(
         &newdir,
         &out.report,
@@ -57,6 +98,9 @@ pub fn run(args: Args) -> Result<()> {
         &out.vertex_labels,
         state_copy,
     )?;
+    if let Some(previous) = previous {
+        previous.remove_stale(&newdir, &written_by_segment())?;
+    }
     if args.json {
         let text =
             serde_json::to_string_pretty(&out.report).map_err(|e| Error::msg(e.to_string()))?;
@@ -70,6 +114,30 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The state of OUTDIR; an `--all-meshes` folder is pointed at its per-mesh folders.
+fn load_state(outdir: &Path) -> Result<State> {
+    let index = outdir.join(usd::MESH_INDEX);
+    if !outdir.join(STATE_FILE).exists() && index.is_file() {
+        let text = std::fs::read(&index).map_err(|e| Error::io(&index, &e))?;
+        let value: serde_json::Value = serde_json::from_slice(&text).unwrap_or_default();
+        let dirs: Vec<String> = value["meshes"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|m| m["dir"].as_str())
+            .map(|d| outdir.join(d).display().to_string())
+            .collect();
+        return Err(Error::file(
+            outdir,
+            format!(
+                "holds one folder per mesh (meshes.json); relabel one of them: {}",
+                dirs.join(", ")
+            ),
+        ));
+    }
+    State::load_dir(outdir)
 }
 
 fn same_dir(a: &Path, b: &Path) -> bool {

@@ -66,15 +66,16 @@ impl Args {
 pub fn run(args: Args) -> Result<()> {
     let opts = args.options()?;
     if args.usd.applies(&args.inputs) {
-        let results = super::usd::run(
+        let usd_run = super::usd::run(
             &args.usd,
             &args.inputs,
             args.mesh.as_deref(),
             &args.output,
             &opts,
         )?;
+        let results = &usd_run.results;
         if args.json {
-            let reports: Vec<_> = results.iter().map(|r| r.run.report()).collect();
+            let reports: Vec<_> = results.iter().map(|r| r.report()).collect();
             let value = if reports.len() == 1 {
                 reports[0].clone()
             } else {
@@ -85,7 +86,7 @@ pub fn run(args: Args) -> Result<()> {
                 serde_json::to_string_pretty(&value).unwrap_or_default()
             );
         } else if !args.progress.quiet {
-            for r in &results {
+            for r in results {
                 summarise(&r.run, &args.output.join(&r.subdir));
             }
         }
@@ -99,7 +100,9 @@ pub fn run(args: Args) -> Result<()> {
     let mesh = crate::io::obj::read_mesh(&mesh_path)?;
     let source = source::open_inputs_with(&args.inputs, &input, mesh.vertex_count())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
+    let previous = crate::io::owned::Previous::scan(&args.output);
     run.write(&args.output, &mesh)?;
+    previous.remove_stale(&args.output, &crate::io::owned::written_by_segment())?;
     if args.json {
         println!(
             "{}",

@@ -52,20 +52,23 @@ impl UsdArgs {
     }
 }
 
-/// Runs `rigidseg segment` for a stage or a dump stream.
+/// Runs `rigidseg segment` for a stage or a dump stream. Everything that can be checked
+/// before the frames are read is (the layer's path, and through usd_dump.py the layer against
+/// the stage); the labels layer is written from a staged copy of the labels before OUTDIR, so
+/// a failure at any step leaves OUTDIR and the layer path as they were.
 pub fn run(
     usd_args: &UsdArgs,
     inputs: &[PathBuf],
     mesh: Option<&Path>,
     outdir: &Path,
     opts: &SegmentOptions,
-) -> Result<Vec<usd::MeshResult>> {
+) -> Result<usd::UsdRun> {
     if mesh.is_some() {
         return Err(Error::msg(
             "--mesh: USD input carries its own topology; drop --mesh",
         ));
     }
-    let results = if let Some(dump) = &usd_args.dump {
+    if let Some(dump) = &usd_args.dump {
         if !inputs.is_empty() {
             return Err(Error::msg(
                 "--dump reads the whole input; give no other input files",
@@ -82,24 +85,29 @@ pub fn run(
             ));
         }
         let stream = Arc::new(Mutex::new(usd::open_dump(dump)?));
-        let results = usd::segment_stream(stream, opts)?;
-        usd::write_results(outdir, &results)?;
-        results
-    } else {
-        let job = stage_job(usd_args, inputs)?;
-        let results = usd::segment_stage(&job, opts)?;
-        usd::write_results(outdir, &results)?;
-        if let Some(layer) = &usd_args.usd_out {
-            let layer_opts = LayerOptions {
-                subsets: usd_args.subsets,
-                reference: usd_args.reference,
-                quiet: opts.progress == crate::progress::ProgressMode::Quiet,
-            };
-            usd::write_layer(&job, outdir, layer, &layer_opts)?;
-        }
-        results
+        let run = usd::UsdRun {
+            results: usd::segment_stream(stream, opts, None)?,
+            skipped: Vec::new(),
+        };
+        usd::write_results(outdir, &run)?;
+        return Ok(run);
+    }
+    let job = stage_job(usd_args, inputs)?;
+    let layer_opts = LayerOptions {
+        subsets: usd_args.subsets,
+        reference: usd_args.reference,
+        quiet: opts.progress == crate::progress::ProgressMode::Quiet,
     };
-    Ok(results)
+    let layer = usd_args.usd_out.as_deref();
+    if let Some(layer) = layer {
+        usd::check_layer_path(layer, Some(&job.stage))?;
+    }
+    let run = usd::segment_stage(&job, opts, layer.map(|l| (l, &layer_opts)))?;
+    if let Some(layer) = layer {
+        usd::write_layer_staged(&job, &run, outdir, layer, &layer_opts)?;
+    }
+    usd::write_results(outdir, &run)?;
+    Ok(run)
 }
 
 fn stage_job(usd_args: &UsdArgs, inputs: &[PathBuf]) -> Result<StageJob> {

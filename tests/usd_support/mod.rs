@@ -86,17 +86,31 @@ pub fn mesh_stage(
     holes: &[i32],
     extra: &[&str],
 ) -> PathBuf {
+    let frames: Vec<Vec<f32>> = (0..FRAMES).map(|t| anim.frame(t)).collect();
+    mesh_stage_frames(dir, name, &frames, polys, holes, extra)
+}
+
+/// [`mesh_stage`] over given frames (FRAMES of them, xyz per vertex).
+pub fn mesh_stage_frames(
+    dir: &Path,
+    name: &str,
+    frames: &[Vec<f32>],
+    polys: &[Vec<u32>],
+    holes: &[i32],
+    extra: &[&str],
+) -> PathBuf {
     let (counts, indices) = topology(polys);
     let npy = |n: &str, v: &[i32]| {
         let p = dir.join(n);
         std::fs::write(&p, npy_i32(v.iter().copied())).unwrap();
         p
     };
-    let frames: Vec<f32> = (0..FRAMES).flat_map(|t| anim.frame(t)).collect();
+    let vertices = frames[0].len() / 3;
+    let frames: Vec<f32> = frames.concat();
     let frames_path = dir.join(format!("{name}-frames.npy"));
     write_npy_f32(
         &frames_path,
-        &[FRAMES, anim.mesh.vertex_count(), 3],
+        &[frames.len() / (3 * vertices), vertices, 3],
         &frames,
     );
     let stage = dir.join(name);
