@@ -160,9 +160,9 @@ def composed_topology(mesh):
 def check_topology(where, prim_path, labels, topology):
     recorded = labels.recorded_topology
     if recorded is not None and recorded != topology:
-        raise LabelError(f"{where}: {prim_path} has other connectivity than the mesh {labels.folder} was "
-                         f"segmented from (topology {topology[:19]}..., the labels' {str(recorded)[:19]}...: same "
-                         f"counts, other faces); the labels are for another export of this mesh")
+        raise LabelError(f"{where}: {prim_path}: the labels in {labels.folder} were computed for other "
+                         f"connectivity (same counts, other faces: topology {topology[:19]}... here, "
+                         f"{str(recorded)[:19]}... in report.json); they are for another export of this mesh")
 
 
 def check_lengths(where, prim_path, labels, face_count, point_count):

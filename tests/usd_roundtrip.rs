@@ -207,8 +207,9 @@ fn labels_for_another_connectivity_with_the_same_counts_are_refused() {
     let layer = d.join("labels.usda");
     let err = script_error(&write_labels_script(&out, &other_stage, BODY, &layer, &[]));
     assert!(
-        err.contains("b.usda: /World/Char/Body has other connectivity than the mesh")
-            && err.contains("the labels are for another export"),
+        err.contains("b.usda: /World/Char/Body: the labels in")
+            && err.contains("were computed for other connectivity")
+            && err.contains("they are for another export of this mesh"),
         "{err}"
     );
     assert!(!layer.exists());
