@@ -24,6 +24,7 @@ pub mod source;
 pub mod stream;
 pub mod synth;
 pub mod usd;
+pub mod view;
 
 pub use error::{Error, Result};
 pub use mesh::Mesh;

@@ -6,11 +6,13 @@ pub mod farm;
 pub mod inputs;
 pub mod levels;
 pub mod map;
+pub mod preview;
 pub mod reduce;
 pub mod relabel;
 pub mod segment;
 pub mod thresholds;
 pub mod usd;
+pub mod view;
 
 use clap::{Parser, Subcommand};
 
@@ -44,6 +46,10 @@ pub enum Command {
     Levels(levels::Args),
     /// Compare OUTDIR's segments with ground-truth labels (coverage, Rand index, Hamming, GCE/LCE).
     Eval(eval::Args),
+    /// A PNG of OUTDIR's segments: the rest mesh flat-shaded from a few views, with a caption.
+    Preview(preview::Args),
+    /// One self-contained HTML page: the mesh in WebGL with a part-count slider.
+    View(view::Args),
 }
 
 /// Runs the parsed command line.
@@ -57,6 +63,8 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::Relabel(a) => relabel::run(a),
         Command::Levels(a) => levels::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Preview(a) => preview::run(a),
+        Command::View(a) => view::run(a),
     }
 }
 

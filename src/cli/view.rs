@@ -1,0 +1,37 @@
+use crate::error::Result;
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A directory `rigidseg segment` wrote (state.rsg gives the mesh and the hierarchy).
+    pub outdir: PathBuf,
+    /// The HTML file to write (self-contained: open it from disk).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Where the slider starts (default: the automatic count, d2).
+    #[arg(long)]
+    pub segments: Option<usize>,
+    /// OBJ to show instead of the state's rest mesh (same faces in the same order).
+    #[arg(long)]
+    pub mesh: Option<PathBuf>,
+    /// No summary line.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    super::preview::check_output(&args.output)?;
+    let scene = crate::view::load_scene(&args.outdir, args.mesh.as_deref(), None)?;
+    let name = super::preview::display_name(&args.outdir);
+    let page = crate::view::html::page(&scene, &name, args.segments)?;
+    crate::io::output::write_atomic(&args.output, page.as_bytes())?;
+    if !args.quiet {
+        println!(
+            "rigidseg: viewer for {} faces ({:.1} MB); wrote {}",
+            scene.mesh.face_count(),
+            page.len() as f64 / 1e6,
+            args.output.display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,213 @@
+//! The viewer page: one HTML file holding the mesh, the hierarchy's joins down from d1 and the
+//! viewer's script (plain WebGL 2, no libraries, nothing fetched). Arrays are embedded as base64
+//! of little-endian binary; the page computes the labels of any count from 1 (or the component
+//! count) to d1 with a union-find over the t1 components, exactly as `relabel --segments` does.
+
+use super::{preview, Scene};
+use crate::error::{Error, Result};
+use serde_json::{json, Value};
+
+const TEMPLATE: &str = include_str!("viewer.html");
+const DATA_MARK: &str = "/*RIGIDSEG_DATA*/";
+
+/// What the slider moves over.
+struct Hierarchy {
+    /// Per face: its t1 component (the finest level the slider offers), numbered by lowest face.
+    components: Vec<u32>,
+    /// Component pairs joined in order: the first `max − D` give D segments.
+    joins: Vec<u32>,
+    min: usize,
+    max: usize,
+    automatic: usize,
+}
+
+fn hierarchy(scene: &Scene) -> Hierarchy {
+    match &scene.state {
+        Some(s) => {
+            let seg = &s.segmentation;
+            let order = seg.join_order();
+            let joins = order[seg.uncut..]
+                .iter()
+                .flat_map(|&j| {
+                    let a = seg.tree[j as usize];
+                    [
+                        s.t1_labels[a.faces[0] as usize],
+                        s.t1_labels[a.faces[1] as usize],
+                    ]
+                })
+                .collect();
+            Hierarchy {
+                components: s.t1_labels.clone(),
+                joins,
+                min: seg.min_segments(),
+                max: seg.d1,
+                automatic: seg.d2,
+            }
+        }
+        // Labels without a state: that one count only.
+        None => Hierarchy {
+            components: scene.face_labels.clone(),
+            joins: Vec::new(),
+            min: scene.segments,
+            max: scene.segments,
+            automatic: scene.segments,
+        },
+    }
+}
+
+/// Per-segment rigid residuals from report.json's "motion" section, when there is one:
+/// `motion.segments` as objects with a label (`label` or `segment`) and a residual
+/// (`rms_residual`, `residual`, `rms` or `max_residual`), or `motion.residuals` indexed by label.
+/// They describe face_labels.npy, so they are shown only at its count.
+fn residuals(report: Option<&Value>, segments: usize) -> Value {
+    let Some(motion) = report.and_then(|r| r.get("motion")) else {
+        return Value::Null;
+    };
+    let mut values = vec![Value::Null; segments];
+    if let Some(list) = motion.get("residuals").and_then(Value::as_array) {
+        for (v, r) in values.iter_mut().zip(list) {
+            *v = r.clone();
+        }
+    }
+    if let Some(list) = motion.get("segments").and_then(Value::as_array) {
+        for item in list {
+            let label = ["label", "segment"]
+                .iter()
+                .find_map(|k| item.get(*k)?.as_u64());
+            let residual = ["rms_residual", "residual", "rms", "max_residual"]
+                .iter()
+                .find_map(|k| item.get(*k).filter(|v| v.is_number()));
+            if let (Some(l), Some(r)) = (label, residual) {
+                if let Some(slot) = values.get_mut(l as usize) {
+                    *slot = r.clone();
+                }
+            }
+        }
+    }
+    let units = motion.get("units").cloned().unwrap_or(Value::Null);
+    json!({"values": values, "units": units})
+}
+
+fn le_u32(values: &[u32]) -> String {
+    base64(
+        &values
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect::<Vec<u8>>(),
+    )
+}
+
+fn le_f32(values: &[f32]) -> String {
+    base64(
+        &values
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect::<Vec<u8>>(),
+    )
+}
+
+/// Standard base64 with padding.
+pub fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
+        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
+        for i in 0..4 {
+            if i <= chunk.len() {
+                out.push(A[(n >> (18 - 6 * i)) as usize & 63] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
+/// The page for `scene`, the slider starting at `initial` (default: the automatic count).
+pub fn page(scene: &Scene, name: &str, initial: Option<usize>) -> Result<String> {
+    let h = hierarchy(scene);
+    let start = initial.unwrap_or(h.automatic);
+    if start < h.min || start > h.max {
+        return Err(Error::msg(format!(
+            "--segments {start}: the viewer's slider offers {} to {} segments (up to d1)",
+            h.min, h.max
+        )));
+    }
+    let mesh = &scene.mesh;
+    let mut indices = Vec::with_capacity(3 * mesh.face_count());
+    let mut tri_face = Vec::with_capacity(mesh.face_count());
+    for f in 0..mesh.face_count() {
+        let face = mesh.face(f);
+        for i in 1..face.len().saturating_sub(1) {
+            indices.extend_from_slice(&[face[0], face[i], face[i + 1]]);
+            tri_face.push(f as u32);
+        }
+    }
+    let all_triangles = tri_face.iter().enumerate().all(|(t, &f)| t == f as usize);
+    let dual = crate::method::topology::dual_graph(mesh);
+    let comp_pairs: Vec<u32> =
+        super::palette::adjacent_pairs(dual.arcs.iter().map(|a| a.faces), &h.components)
+            .into_iter()
+            .flatten()
+            .collect();
+    let (up, front) = preview::principal_axes(&mesh.positions);
+    // Residuals belong to face_labels.npy's labels: shown at that count when the hierarchy's
+    // labels there are the same.
+    let residual_count = match &scene.state {
+        Some(s)
+            if scene.segments >= h.min
+                && scene.segments <= h.max
+                && crate::hierarchy::labels_at(&s.segmentation, &s.t1_labels, scene.segments)
+                    .is_ok_and(|l| l == scene.face_labels) =>
+        {
+            Some(scene.segments)
+        }
+        None => Some(scene.segments),
+        _ => None,
+    };
+    let data = json!({
+        "name": name,
+        "faces": mesh.face_count(),
+        "vertices": mesh.vertex_count(),
+        "min": h.min,
+        "max": h.max,
+        "automatic": h.automatic,
+        "initial": start,
+        "hierarchy": scene.state.is_some(),
+        "up": up.to_array(),
+        "front": front.to_array(),
+        "palette": super::palette::PALETTE,
+        "positions": le_f32(&mesh.positions),
+        "indices": le_u32(&indices),
+        "triFace": if all_triangles { Value::Null } else { json!(le_u32(&tri_face)) },
+        "components": le_u32(&h.components),
+        "joins": le_u32(&h.joins),
+        "componentPairs": le_u32(&comp_pairs),
+        "residuals": residuals(scene.report.as_ref(), scene.segments),
+        "residualCount": residual_count,
+    });
+    // Inside <script>, "</" could end the element early.
+    let text = data.to_string().replace("</", "<\\/");
+    Ok(TEMPLATE.replacen(DATA_MARK, &text, 1))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn base64_matches_the_rfc_vectors() {
+        for (raw, enc) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foobar", "Zm9vYmFy"),
+        ] {
+            assert_eq!(super::base64(raw.as_bytes()), enc);
+        }
+    }
+}

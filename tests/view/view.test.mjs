@@ -1,0 +1,141 @@
+// Headless Chromium checks of `rigidseg view` pages (run by scripts/test.sh after `npm ci`).
+//
+//   RIGIDSEG=target/debug/rigidseg node tests/view/view.test.mjs
+//
+// Builds output folders with the rigidseg binary (the built-in demo creature, so no data files
+// are needed), writes view.html for them, opens each from file:// in Debian's chromium (WebGL 2
+// through SwiftShader, no GPU) and checks what the page draws and computes. Ends with one line
+// "view: N passed, N failed". VIEW_SCREENSHOT=path.png saves a screenshot of the demo page.
+import { chromium } from "playwright-core";
+import { execFileSync } from "node:child_process";
+import fs from "node:fs";
+import os from "node:os";
+import path from "node:path";
+import { pathToFileURL } from "node:url";
+
+const exe = path.resolve(process.env.RIGIDSEG || "target/debug/rigidseg");
+const tmp = fs.mkdtempSync(path.join(os.tmpdir(), "rigidseg-view-"));
+let passed = 0, failed = 0;
+
+function check(name, ok, detail = "") {
+  if (ok) { passed++; console.log(`ok   ${name}`); }
+  else { failed++; console.log(`FAIL ${name}${detail ? ": " + detail : ""}`); }
+}
+
+function rigidseg(...args) {
+  return execFileSync(exe, args, { encoding: "utf8", stdio: ["ignore", "pipe", "pipe"] });
+}
+
+// face_labels.npy: int32 little endian after the header.
+function readNpy(file) {
+  const b = fs.readFileSync(file);
+  const headerLen = b.readUInt16LE(8);
+  const start = 10 + headerLen;
+  const out = [];
+  for (let i = start; i < b.length; i += 4) out.push(b.readInt32LE(i));
+  return out;
+}
+
+function sameArray(a, b) {
+  return a.length === b.length && a.every((x, i) => x === b[i]);
+}
+
+async function openPage(browser, file, errors) {
+  const page = await browser.newPage();
+  page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
+  page.on("pageerror", (e) => errors.push(String(e)));
+  page.on("request", (r) => { if (!r.url().startsWith("file:") && !r.url().startsWith("data:")) errors.push("network: " + r.url()); });
+  await page.goto(pathToFileURL(file).href);
+  await page.waitForFunction(() => window.rigidseg && window.rigidseg.ready, null, { timeout: 30000 });
+  return page;
+}
+
+// A fresh profile, passed to chromium as --user-data-dir.
+const profile = fs.mkdtempSync(path.join(os.tmpdir(), "rigidseg-chromium-"));
+const browser = await chromium.launchPersistentContext(profile, {
+  executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
+  headless: true,
+  args: [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync",
+    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+  ],
+  viewport: { width: 900, height: 600 },
+});
+
+try {
+  const demo = path.join(tmp, "demo");
+  rigidseg("demo", "-o", demo, "-q");
+  const html = path.join(tmp, "demo.html");
+  rigidseg("view", demo, "-o", html, "-q");
+  const errors = [];
+  const page = await openPage(browser, html, errors);
+  const info = await page.evaluate(() => window.rigidseg.data);
+  const report = JSON.parse(fs.readFileSync(path.join(demo, "report.json"), "utf8"));
+  check("page loads from file:// and starts at the automatic count",
+    info.automatic === report.d2 && (await page.evaluate(() => window.rigidseg.count())) === report.d2,
+    JSON.stringify(info));
+  check("the automatic count is marked", (await page.textContent("#auto")).includes(`automatic: ${report.d2}`) &&
+    (await page.textContent("#count")).includes("automatic"));
+  const colours = await page.evaluate(() => window.rigidseg.canvasColours());
+  check("canvas is not blank (WebGL draws several colours)", colours >= 4, `${colours} colours`);
+
+  // The slider over counts: real input events, labels equal to relabel --segments.
+  const counts = [...new Set([info.min, 1 + info.min, Math.max(info.min, report.d2 - 3), report.d2, report.d2 + 1, report.d2 + 5,
+    Math.floor((report.d2 + info.max) / 2), info.max])].filter((n) => n >= info.min && n <= info.max);
+  for (const n of counts) {
+    await page.locator("#slider").fill(String(n));
+    const shown = await page.evaluate(() => window.rigidseg.count());
+    const text = await page.textContent("#count");
+    const labels = await page.evaluate(() => window.rigidseg.faceLabels());
+    const out = path.join(tmp, `relabel-${n}`);
+    rigidseg("relabel", demo, "--segments", String(n), "-o", out, "-q");
+    const expected = readNpy(path.join(out, "face_labels.npy"));
+    check(`slider to ${n}: page shows ${n} and its labels equal relabel --segments ${n}`,
+      shown === n && text.startsWith(String(n)) && sameArray(labels, expected),
+      `shown ${shown} "${text}", ${labels.length} labels vs ${expected.length}`);
+    if (n <= report.d2 + 5) {
+      const drawn = await page.evaluate(() => window.rigidseg.labelsDrawn());
+      check(`slider to ${n}: ${n} label colours drawn`, drawn.length === n, `${drawn.length} drawn`);
+    }
+  }
+
+  // Picking: a click on the mesh names a part and its face count.
+  await page.locator("#slider").fill(String(report.d2));
+  const at = await page.evaluate(() => window.rigidseg.meshPoint());
+  await page.mouse.click(at.x, at.y);
+  const picked = await page.textContent("#pick");
+  const m = /^Part (\d+): ([\d,]+) faces/.exec(picked);
+  const sizes = report.segment_sizes;
+  check("clicking the mesh shows the part's label and face count",
+    m && Number(m[2].replace(/,/g, "")) === sizes[Number(m[1])], picked);
+  if (process.env.VIEW_SCREENSHOT) await page.screenshot({ path: process.env.VIEW_SCREENSHOT });
+  check("no console errors or network requests", errors.length === 0, errors.join(" | "));
+  await page.close();
+
+  // Residuals from report.json's motion section, when present.
+  const withMotion = path.join(tmp, "motion");
+  fs.cpSync(demo, withMotion, { recursive: true });
+  const r2 = { ...report, motion: { units: "mesh units", segments: sizes.map((_, i) => ({ label: i, rms_residual: 0.001 * (i + 1) })) } };
+  fs.writeFileSync(path.join(withMotion, "report.json"), JSON.stringify(r2));
+  const html2 = path.join(tmp, "motion.html");
+  rigidseg("view", withMotion, "-o", html2, "-q");
+  const errors2 = [];
+  const page2 = await openPage(browser, html2, errors2);
+  const at2 = await page2.evaluate(() => window.rigidseg.meshPoint());
+  await page2.mouse.click(at2.x, at2.y);
+  const text2 = await page2.textContent("#pick");
+  const m2 = /^Part (\d+):.*rigid residual ([\d.e+-]+) mesh units/.exec(text2);
+  check("a motion section's residuals are shown for the picked part",
+    m2 && Math.abs(Number(m2[2]) - 0.001 * (Number(m2[1]) + 1)) < 1e-9, text2);
+  check("no console errors with residuals", errors2.length === 0, errors2.join(" | "));
+  await page2.close();
+} catch (e) {
+  check("view tests ran to the end", false, e.stack || String(e));
+} finally {
+  await browser.close();
+  fs.rmSync(tmp, { recursive: true, force: true });
+  fs.rmSync(profile, { recursive: true, force: true });
+}
+console.log(`view: ${passed} passed, ${failed} failed`);
+process.exit(failed ? 1 : 0);
