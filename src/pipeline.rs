@@ -223,6 +223,11 @@ impl SegmentRun {
 
     /// Writes report.json, face_labels.npy, vertex_labels.npy and the state file.
     pub fn write(&self, outdir: &Path, mesh: &Mesh) -> Result<()> {
+        self.write_with(outdir, mesh, &[])
+    }
+
+    /// [`SegmentRun::write`] plus `extra` files (name, bytes) in the same atomic output set.
+    pub fn write_with(&self, outdir: &Path, mesh: &Mesh, extra: &[(&str, &[u8])]) -> Result<()> {
         let report = self.report();
         let state = State {
             vertex_count: mesh.vertex_count(),
@@ -236,12 +241,13 @@ impl SegmentRun {
             t1_labels: crate::hierarchy::t1_labels(&self.segmentation),
             report: report.to_string(),
         };
-        write_labels(
+        write_labels_with(
             outdir,
             &report,
             &self.segmentation.face_labels,
             &self.vertex_labels,
             Some(&state),
+            extra,
         )
     }
 }
@@ -254,7 +260,22 @@ pub fn write_labels(
     vertex_labels: &[i32],
     state: Option<&State>,
 ) -> Result<()> {
+    write_labels_with(outdir, report, face_labels, vertex_labels, state, &[])
+}
+
+/// [`write_labels`] plus `extra` files (name, bytes), all renamed into place together.
+pub fn write_labels_with(
+    outdir: &Path,
+    report: &Value,
+    face_labels: &[u32],
+    vertex_labels: &[i32],
+    state: Option<&State>,
+    extra: &[(&str, &[u8])],
+) -> Result<()> {
     let mut files = AtomicFiles::new(outdir)?;
+    for (name, bytes) in extra {
+        files.add(name, bytes)?;
+    }
     files.add(
         "face_labels.npy",
         &npy_i32(face_labels.iter().map(|&l| l as i32)),

@@ -30,6 +30,9 @@ pub struct Args {
     /// Print report.json to stdout instead of a summary.
     #[arg(long)]
     pub json: bool,
+    /// Also write preview.png (3 views, 1600x600; see `rigidseg preview`) with the labels.
+    #[arg(long)]
+    pub preview: bool,
     #[command(flatten)]
     pub input: Box<super::inputs::InputArgs>,
     #[command(flatten)]
@@ -66,6 +69,11 @@ impl Args {
 pub fn run(args: Args) -> Result<()> {
     let opts = args.options()?;
     if args.usd.applies(&args.inputs) {
+        if args.preview {
+            return Err(Error::msg(
+                "--preview: not with USD stages; run `rigidseg preview OUTDIR/<prim path> -o preview.png` afterwards",
+            ));
+        }
         let results = super::usd::run(
             &args.usd,
             &args.inputs,
@@ -99,7 +107,12 @@ pub fn run(args: Args) -> Result<()> {
     let mesh = crate::io::obj::read_mesh(&mesh_path)?;
     let source = source::open_inputs_with(&args.inputs, &input, mesh.vertex_count())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
-    run.write(&args.output, &mesh)?;
+    if args.preview {
+        let png = crate::view::preview::segment_preview(&mesh, &run.segmentation);
+        run.write_with(&args.output, &mesh, &[("preview.png", &png)])?;
+    } else {
+        run.write(&args.output, &mesh)?;
+    }
     if args.json {
         println!(
             "{}",

@@ -124,11 +124,17 @@ impl Scene {
 
     /// A palette colour per segment, neighbours (faces sharing an edge) differing.
     pub fn colours(&self) -> Vec<[u8; 3]> {
-        let dual = crate::method::topology::dual_graph(&self.mesh);
-        let pairs = palette::adjacent_pairs(dual.arcs.iter().map(|a| a.faces), &self.face_labels);
-        palette::colour_segments(&self.sizes(), &pairs)
-            .into_iter()
-            .map(|c| palette::PALETTE[c as usize])
-            .collect()
+        segment_colours(&self.mesh, &self.face_labels, &self.sizes())
     }
+}
+
+/// A palette colour per segment (labels 0..sizes.len()), neighbours (faces sharing an edge)
+/// differing.
+pub fn segment_colours(mesh: &Mesh, face_labels: &[u32], sizes: &[u32]) -> Vec<[u8; 3]> {
+    let dual = crate::method::topology::dual_graph(mesh);
+    let pairs = palette::adjacent_pairs(dual.arcs.iter().map(|a| a.faces), face_labels);
+    palette::colour_segments(sizes, &pairs)
+        .into_iter()
+        .map(|c| palette::PALETTE[c as usize])
+        .collect()
 }

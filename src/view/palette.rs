@@ -106,7 +106,7 @@ mod tests {
         distinct.sort();
         distinct.dedup();
         assert_eq!(distinct.len(), 7);
-        for [a, b] in pairs {
+        for &[a, b] in &pairs {
             assert_ne!(c[a as usize], c[b as usize], "{a} {b}");
         }
         assert_eq!(c, colour_segments(&sizes, &pairs));

@@ -349,3 +349,48 @@ pub fn caption(name: &str, scene: &super::Scene, requested: Option<usize>) -> St
     }
     text
 }
+
+/// The preview `segment --preview` writes: the base segmentation, default layout.
+pub fn segment_preview(mesh: &Mesh, seg: &crate::method::segmentation::Segmentation) -> Vec<u8> {
+    let layout = Layout {
+        width: 1600,
+        height: 600,
+        views: 3,
+    };
+    let colours = super::segment_colours(mesh, &seg.face_labels, &seg.sizes);
+    let text = format!("{} segments, {} faces (automatic)", seg.d2, seg.face_count);
+    render(mesh, &seg.face_labels, &colours, &layout, &text).png()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobi_finds_eigenpairs() {
+        let a = [[4.0, 1.0, -2.0], [1.0, 2.0, 0.5], [-2.0, 0.5, 3.0]];
+        for (l, v) in symmetric_eigen(a) {
+            let av = DVec3::new(
+                a[0][0] * v.x + a[0][1] * v.y + a[0][2] * v.z,
+                a[1][0] * v.x + a[1][1] * v.y + a[1][2] * v.z,
+                a[2][0] * v.x + a[2][1] * v.y + a[2][2] * v.z,
+            );
+            assert!((av - v * l).length() < 1e-9 && (v.length() - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn axes_are_upright_and_front_is_the_thin_side() {
+        // A slab long in x, tall in y, thin in z: look along z first.
+        let mut p = Vec::new();
+        for (x, y, z) in [
+            (-4.0, -1.0, -0.2),
+            (4.0, 1.0, 0.2),
+            (-4.0, 1.0, 0.2),
+            (4.0, -1.0, -0.2),
+        ] {
+            p.extend([x, y, z]);
+        }
+        assert_eq!(principal_axes(&p), (DVec3::Y, DVec3::Z));
+    }
+}
