@@ -22,5 +22,20 @@ echo "rust: $passed passed, $failed failed"
 # Farm engines end to end: openjd run, a single-node Slurm (installed by apt-get when missing), OpenCue via pyoutline.
 bash scripts/farm/engines_test.sh
 
-# One closing line for the whole suite: the Rust tests plus the four farm engine runs.
-echo "summary: $((passed + 4)) passed, $failed failed"
+# The viewer in a real browser: Debian's chromium (WebGL through SwiftShader) driven by
+# playwright-core from npm (pinned in tests/view/package-lock.json).
+if [ ! -x /usr/bin/chromium ]; then
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+fi
+(cd tests/view && npm ci --no-audit --no-fund --silent)
+cargo build --quiet --bin rigidseg
+view_log=$(mktemp)
+trap 'rm -f "$log" "$view_log"' EXIT
+RIGIDSEG="$PWD/target/debug/rigidseg" node tests/view/view.test.mjs 2>&1 | grep -v 'dbus' | tee "$view_log" || true
+view_passed=$(grep -Eo '^view: [0-9]+ passed' "$view_log" | grep -Eo '[0-9]+' || echo 0)
+view_failed=$(grep -Eo '[0-9]+ failed$' "$view_log" | grep -Eo '[0-9]+' || echo 1)
+
+# One closing line for the whole suite: the Rust tests, the four farm engine runs and the browser checks.
+echo "summary: $((passed + 4 + view_passed)) passed, $((failed + view_failed)) failed"
+[ "$((failed + view_failed))" -eq 0 ]

@@ -6,6 +6,8 @@
 // are needed), writes view.html for them, opens each from file:// in Debian's chromium (WebGL 2
 // through SwiftShader, no GPU) and checks what the page draws and computes. Ends with one line
 // "view: N passed, N failed". VIEW_SCREENSHOT=path.png saves a screenshot of the demo page.
+// Counts are set through the page's number box (every count) and its slider (logarithmic over
+// long ranges, so exact for small counts).
 import { chromium } from "playwright-core";
 import { execFileSync } from "node:child_process";
 import fs from "node:fs";
@@ -84,24 +86,34 @@ try {
   const counts = [...new Set([info.min, 1 + info.min, Math.max(info.min, report.d2 - 3), report.d2, report.d2 + 1, report.d2 + 5,
     Math.floor((report.d2 + info.max) / 2), info.max])].filter((n) => n >= info.min && n <= info.max);
   for (const n of counts) {
-    await page.locator("#slider").fill(String(n));
+    await page.locator("#countbox").fill(String(n));
+    await page.locator("#countbox").press("Enter");
     const shown = await page.evaluate(() => window.rigidseg.count());
     const text = await page.textContent("#count");
     const labels = await page.evaluate(() => window.rigidseg.faceLabels());
     const out = path.join(tmp, `relabel-${n}`);
     rigidseg("relabel", demo, "--segments", String(n), "-o", out, "-q");
     const expected = readNpy(path.join(out, "face_labels.npy"));
-    check(`slider to ${n}: page shows ${n} and its labels equal relabel --segments ${n}`,
+    check(`count ${n} (number box): page shows ${n} and its labels equal relabel --segments ${n}`,
       shown === n && text.startsWith(String(n)) && sameArray(labels, expected),
       `shown ${shown} "${text}", ${labels.length} labels vs ${expected.length}`);
     if (n <= report.d2 + 5) {
       const drawn = await page.evaluate(() => window.rigidseg.labelsDrawn());
-      check(`slider to ${n}: ${n} label colours drawn`, drawn.length === n, `${drawn.length} drawn`);
+      check(`count ${n}: ${n} label colours drawn`, drawn.length === n, `${drawn.length} drawn`);
     }
   }
 
+  // The slider itself (logarithmic over a long range): its positions for small counts.
+  for (const n of [info.min, report.d2 - 1, report.d2 + 2].filter((n) => n >= info.min)) {
+    const pos = await page.evaluate((n) => window.rigidseg.sliderPosition(n), n);
+    await page.locator("#slider").fill(String(pos));
+    const shown = await page.evaluate(() => window.rigidseg.count());
+    const drawn = await page.evaluate(() => window.rigidseg.labelsDrawn());
+    check(`slider moved to ${n}: shows ${n}, ${n} label colours drawn`, shown === n && drawn.length === n, `${shown}, ${drawn.length} drawn`);
+  }
+
   // Picking: a click on the mesh names a part and its face count.
-  await page.locator("#slider").fill(String(report.d2));
+  await page.locator("#auto").click();
   const at = await page.evaluate(() => window.rigidseg.meshPoint());
   await page.mouse.click(at.x, at.y);
   const picked = await page.textContent("#pick");
