@@ -82,6 +82,8 @@ def main():
         x4, x16 = subdivided(cat, 1), subdivided(cat, 2)
         row("cat x4, 10 OBJ poses, 57,640 tris", [EXE, "segment", *x4, "-o", o("x4"), "-q"], o("x4"))
         row("cat x16, 10 OBJ poses, 230,560 tris", [EXE, "segment", *x16, "-o", o("x16"), "-q"], o("x16"))
+        row("preview, 3 views 1600x600 (cat x16)", [EXE, "preview", o("x16"), "-o", o("x16-preview.png"), "-q"])
+        row("view page (cat x16)", [EXE, "view", o("x16"), "-o", o("x16-view.html"), "-q"])
         for frames in (1000, 10000):
             pc2 = blended(cat, frames, "cat")
             row(f"cat, {frames:,} blended frames (PC2)", [EXE, "segment", pc2, "--mesh", cat[0], "-o", o(f"c{frames}"), "-q"], o(f"c{frames}"))
