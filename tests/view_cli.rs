@@ -91,6 +91,19 @@ fn preview_has_its_size_every_segment_colour_and_the_same_bytes_twice() {
         }
     }
     assert_eq!(seen.len(), 12, "every segment's colour appears");
+    // --mesh: the same faces from an OBJ (here the demo's own mesh) give the same picture.
+    ok(&[
+        "preview",
+        s(&out),
+        "-o",
+        s(&b),
+        "--size",
+        "900x320",
+        "-q",
+        "--mesh",
+        s(&out.join("demo_mesh.obj")),
+    ]);
+    assert_eq!(decode(&std::fs::read(&b).unwrap()).2, rgb);
     // --segments: another level of the hierarchy, its count in the caption's place.
     ok(&[
         "preview",

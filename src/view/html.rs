@@ -198,6 +198,27 @@ pub fn page(scene: &Scene, name: &str, initial: Option<usize>) -> Result<String>
 
 #[cfg(test)]
 mod tests {
+    use serde_json::json;
+
+    #[test]
+    fn residuals_come_from_either_motion_layout_and_are_null_without_one() {
+        assert_eq!(
+            super::residuals(Some(&json!({"segments": 2})), 2),
+            json!(null)
+        );
+        assert_eq!(super::residuals(None, 2), json!(null));
+        let listed = json!({"motion": {"segments": [{"label": 1, "rms_residual": 0.5}, {"segment": 0, "residual": 2}]}});
+        assert_eq!(
+            super::residuals(Some(&listed), 3)["values"],
+            json!([2, 0.5, null])
+        );
+        let indexed = json!({"motion": {"residuals": [0.1, 0.2], "units": "cm"}});
+        assert_eq!(
+            super::residuals(Some(&indexed), 2),
+            json!({"values": [0.1, 0.2], "units": "cm"})
+        );
+    }
+
     #[test]
     fn base64_matches_the_rfc_vectors() {
         for (raw, enc) in [
