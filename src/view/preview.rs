@@ -23,14 +23,14 @@ pub struct Layout {
 }
 
 impl Layout {
-    /// Checks the flags: 1–12 views, each panel at least 16 × 16 pixels, at most 8192 × 8192.
+    /// Checks the flags: 1–12 views, each panel at least 16 × 16 pixels, at most 4096 × 4096.
     pub fn new(width: usize, height: usize, views: usize) -> Result<Layout> {
         if !(1..=12).contains(&views) {
             return Err(Error::msg(format!("--views {views}: give 1 to 12 views")));
         }
-        if !(16..=8192).contains(&width) || !(16..=8192).contains(&height) {
+        if !(16..=4096).contains(&width) || !(16..=4096).contains(&height) {
             return Err(Error::msg(format!(
-                "--size {width}x{height}: width and height must be 16 to 8192 pixels"
+                "--size {width}x{height}: width and height must be 16 to 4096 pixels"
             )));
         }
         let layout = Layout {
