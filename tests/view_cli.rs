@@ -274,6 +274,9 @@ fn bad_requests_fail_cleanly_and_write_nothing() {
     let html = pics.join("v.html");
     let empty = dir.path().join("empty");
     std::fs::create_dir(&empty).unwrap();
+    let mesh_obj = out.join("demo_mesh.obj");
+    let tiny = dir.path().join("tiny.obj");
+    std::fs::write(&tiny, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
     let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
         (
             vec!["preview", "/nonexistent/run", "-o", s(&png)],
@@ -308,6 +311,23 @@ fn bad_requests_fail_cleanly_and_write_nothing() {
             vec!["--segments 100000"],
         ),
         (vec!["view", s(&empty), "-o", s(&html)], vec!["state.rsg"]),
+        (
+            vec![
+                "view",
+                s(&out),
+                "-o",
+                s(&html),
+                "--animation",
+                s(&mesh_obj),
+                "--play-frames",
+                "33",
+            ],
+            vec!["--play-frames 33"],
+        ),
+        (
+            vec!["view", s(&out), "-o", s(&html), "--animation", s(&tiny)],
+            vec!["tiny.obj"],
+        ),
     ];
     for (args, expect) in cases {
         assert_fails_cleanly(&args, &pics, &expect);

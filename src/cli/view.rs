@@ -14,6 +14,14 @@ pub struct Args {
     /// OBJ to show instead of the state's rest mesh (same faces in the same order).
     #[arg(long)]
     pub mesh: Option<PathBuf>,
+    /// Poses to play: pose OBJ files or one animation cache (PC2, MDD, EXR), same vertices.
+    #[arg(long, num_args = 1..)]
+    pub animation: Vec<PathBuf>,
+    /// How many frames of --animation to embed, evenly spaced (at most 32).
+    #[arg(long, default_value_t = 8)]
+    pub play_frames: usize,
+    #[command(flatten)]
+    pub input: Box<super::inputs::InputArgs>,
     /// No summary line.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -23,7 +31,15 @@ pub fn run(args: Args) -> Result<()> {
     super::preview::check_output(&args.output)?;
     let scene = crate::view::load_scene(&args.outdir, args.mesh.as_deref(), None)?;
     let name = super::preview::display_name(&args.outdir);
-    let page = crate::view::html::page(&scene, &name, args.segments)?;
+    let frames = if args.animation.is_empty() {
+        Vec::new()
+    } else {
+        let input = args.input.options()?;
+        let source =
+            crate::source::open_inputs_with(&args.animation, &input, scene.mesh.vertex_count())?;
+        crate::view::html::sample_frames(source, args.play_frames)?
+    };
+    let page = crate::view::html::page(&scene, &name, args.segments, &frames)?;
     crate::io::output::write_atomic(&args.output, page.as_bytes())?;
     if !args.quiet {
         println!(

@@ -9,6 +9,46 @@ use serde_json::{json, Value};
 
 const TEMPLATE: &str = include_str!("viewer.html");
 const DATA_MARK: &str = "/*RIGIDSEG_DATA*/";
+/// At most this many animation frames are embedded...
+pub const MAX_FRAMES: usize = 32;
+/// ...and at most this many bytes of them (before base64), so a page stays openable.
+pub const MAX_FRAME_BYTES: usize = 48 << 20;
+
+/// `count` frames of `source`, evenly spaced from the first to the last (all when it has fewer).
+pub fn sample_frames(
+    mut source: Box<dyn crate::source::FrameSource>,
+    count: usize,
+) -> Result<Vec<Vec<f32>>> {
+    if !(1..=MAX_FRAMES).contains(&count) {
+        return Err(Error::msg(format!(
+            "--play-frames {count}: give 1 to {MAX_FRAMES}"
+        )));
+    }
+    let total = source.frame_numbers().len();
+    let bytes = count.min(total) * 12 * source.vertex_count();
+    if bytes > MAX_FRAME_BYTES {
+        return Err(Error::msg(format!(
+            "--play-frames {count}: {} MB of positions, more than the page's {} MB cap; give fewer",
+            bytes >> 20,
+            MAX_FRAME_BYTES >> 20
+        )));
+    }
+    let mut picks: Vec<usize> = if total <= count {
+        (0..total).collect()
+    } else if count == 1 {
+        vec![0]
+    } else {
+        (0..count).map(|i| i * (total - 1) / (count - 1)).collect()
+    };
+    picks.dedup();
+    let mut buf = crate::source::FrameBuf::Owned(Vec::new());
+    let mut frames = Vec::with_capacity(picks.len());
+    for i in picks {
+        source.read_frame(i, &mut buf)?;
+        frames.push(buf.as_slice().to_vec());
+    }
+    Ok(frames)
+}
 
 /// What the slider moves over.
 struct Hierarchy {
@@ -128,8 +168,14 @@ pub fn base64(bytes: &[u8]) -> String {
     out
 }
 
-/// The page for `scene`, the slider starting at `initial` (default: the automatic count).
-pub fn page(scene: &Scene, name: &str, initial: Option<usize>) -> Result<String> {
+/// The page for `scene`, the slider starting at `initial` (default: the automatic count), with
+/// `frames` (positions, 3 × vertices each) to play.
+pub fn page(
+    scene: &Scene,
+    name: &str,
+    initial: Option<usize>,
+    frames: &[Vec<f32>],
+) -> Result<String> {
     let h = hierarchy(scene);
     let start = initial.unwrap_or(h.automatic);
     if start < h.min || start > h.max {
@@ -190,6 +236,8 @@ pub fn page(scene: &Scene, name: &str, initial: Option<usize>) -> Result<String>
         "componentPairs": le_u32(&comp_pairs),
         "residuals": residuals(scene.report.as_ref(), scene.segments),
         "residualCount": residual_count,
+        "frames": frames.len(),
+        "framePositions": le_f32(&frames.concat()),
     });
     // Inside <script>, "</" could end the element early.
     let text = data.to_string().replace("</", "<\\/");

@@ -125,6 +125,32 @@ try {
   check("no console errors or network requests", errors.length === 0, errors.join(" | "));
   await page.close();
 
+  // Animation: poses made from the demo mesh (shifted and squashed), embedded and played.
+  const obj = fs.readFileSync(path.join(demo, "demo_mesh.obj"), "utf8").split("\n");
+  const poses = [0, 1, 2].map((k) => {
+    const file = path.join(tmp, `pose-${k}.obj`);
+    fs.writeFileSync(file, obj.map((l) => {
+      if (!l.startsWith("v ")) return l;
+      const [x, y, z] = l.slice(2).trim().split(/\s+/).map(Number);
+      return `v ${x + 0.3 * k} ${y * (1 - 0.3 * k)} ${z}`;
+    }).join("\n"));
+    return file;
+  });
+  const html3 = path.join(tmp, "anim.html");
+  rigidseg("view", demo, "-o", html3, "-q", "--animation", ...poses);
+  const errors3 = [];
+  const page3 = await openPage(browser, html3, errors3);
+  const pixels = async () => page3.evaluate(() => { const c = document.getElementById("view"); return c.toDataURL(); });
+  const before = await pixels();
+  await page3.locator("#frame").fill("3");
+  const frame = await page3.evaluate(() => window.rigidseg.frame());
+  await page3.evaluate(() => window.rigidseg.canvasColours());
+  const after = await pixels();
+  check("an embedded frame plays: the mesh moves", frame === 2 && before !== after && (await page3.textContent("#frameno")) === "3 / 3",
+    `frame ${frame}`);
+  check("no console errors with animation", errors3.length === 0, errors3.join(" | "));
+  await page3.close();
+
   // Residuals from report.json's motion section, when present.
   const withMotion = path.join(tmp, "motion");
   fs.cpSync(demo, withMotion, { recursive: true });
