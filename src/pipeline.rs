@@ -223,12 +223,19 @@ impl SegmentRun {
 
     /// Writes report.json, face_labels.npy, vertex_labels.npy and the state file.
     pub fn write(&self, outdir: &Path, mesh: &Mesh) -> Result<()> {
-        self.write_with_report(outdir, mesh, &self.report())
+        self.write_with(outdir, mesh, &self.report(), &[])
     }
 
     /// [`SegmentRun::write`] with a report the caller extended (the USD route adds where the
-    /// labels belong); the state keeps that report for `relabel`.
-    pub fn write_with_report(&self, outdir: &Path, mesh: &Mesh, report: &Value) -> Result<()> {
+    /// labels belong; the state keeps it for `relabel`) and `extra` files (name, bytes) in the
+    /// same atomic output set.
+    pub fn write_with(
+        &self,
+        outdir: &Path,
+        mesh: &Mesh,
+        report: &Value,
+        extra: &[(&str, &[u8])],
+    ) -> Result<()> {
         let state = State {
             vertex_count: mesh.vertex_count(),
             face_starts: mesh.face_starts.clone(),
@@ -241,12 +248,13 @@ impl SegmentRun {
             t1_labels: crate::hierarchy::t1_labels(&self.segmentation),
             report: report.to_string(),
         };
-        write_labels(
+        write_labels_with(
             outdir,
             report,
             &self.segmentation.face_labels,
             &self.vertex_labels,
             Some(&state),
+            extra,
         )
     }
 }
@@ -259,7 +267,22 @@ pub fn write_labels(
     vertex_labels: &[i32],
     state: Option<&State>,
 ) -> Result<()> {
+    write_labels_with(outdir, report, face_labels, vertex_labels, state, &[])
+}
+
+/// [`write_labels`] plus `extra` files (name, bytes), all renamed into place together.
+pub fn write_labels_with(
+    outdir: &Path,
+    report: &Value,
+    face_labels: &[u32],
+    vertex_labels: &[i32],
+    state: Option<&State>,
+    extra: &[(&str, &[u8])],
+) -> Result<()> {
     let mut files = AtomicFiles::new(outdir)?;
+    for (name, bytes) in extra {
+        files.add(name, bytes)?;
+    }
     files.add(
         "face_labels.npy",
         &npy_i32(face_labels.iter().map(|&l| l as i32)),

@@ -293,7 +293,7 @@ fn write_files(outdir: &Path, run: &UsdRun, with_state: bool) -> Result<Vec<Path
         let dir = outdir.join(&r.subdir);
         let report = r.report();
         if with_state {
-            r.run.write_with_report(&dir, &r.mesh, &report)?;
+            r.run.write_with(&dir, &r.mesh, &report, &[])?;
         } else {
             pipeline::write_labels(
                 &dir,

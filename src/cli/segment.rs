@@ -30,6 +30,9 @@ pub struct Args {
     /// Print report.json to stdout instead of a summary.
     #[arg(long)]
     pub json: bool,
+    /// Also write preview.png (3 views, 1600x600; see `rigidseg preview`) with the labels.
+    #[arg(long)]
+    pub preview: bool,
     #[command(flatten)]
     pub input: Box<super::inputs::InputArgs>,
     #[command(flatten)]
@@ -66,6 +69,11 @@ impl Args {
 pub fn run(args: Args) -> Result<()> {
     let opts = args.options()?;
     if args.usd.applies(&args.inputs) {
+        if args.preview {
+            return Err(Error::msg(
+                "--preview: not with USD stages; run `rigidseg preview OUTDIR/<prim path> -o preview.png` afterwards",
+            ));
+        }
         let usd_run = super::usd::run(
             &args.usd,
             &args.inputs,
@@ -101,8 +109,17 @@ pub fn run(args: Args) -> Result<()> {
     let source = source::open_inputs_with(&args.inputs, &input, mesh.vertex_count())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
     let previous = crate::io::owned::Previous::scan(&args.output);
-    run.write(&args.output, &mesh)?;
-    previous.remove_stale(&args.output, &crate::io::owned::written_by_segment())?;
+    let png;
+    let extra: &[(&str, &[u8])] = if args.preview {
+        png = crate::view::preview::segment_preview(&mesh, &run.segmentation);
+        &[("preview.png", &png)]
+    } else {
+        &[]
+    };
+    run.write_with(&args.output, &mesh, &run.report(), extra)?;
+    let mut written = crate::io::owned::written_by_segment();
+    written.extend(extra.iter().map(|(name, _)| std::path::PathBuf::from(name)));
+    previous.remove_stale(&args.output, &written)?;
     if args.json {
         println!(
             "{}",

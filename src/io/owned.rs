@@ -9,13 +9,14 @@ use crate::error::{Error, Result};
 use std::path::{Component, Path, PathBuf};
 
 /// Every file name rigidseg writes into an output folder.
-pub const OUTPUT_NAMES: [&str; 6] = [
+pub const OUTPUT_NAMES: &[&str] = &[
     "face_labels.npy",
     "vertex_labels.npy",
     "report.json",
     crate::io::state::STATE_FILE,
     crate::usd::MESH_INDEX,
     "coverage.json",
+    "preview.png",
 ];
 
 /// The files `segment` writes into one mesh's folder (the state last).
