@@ -7,7 +7,7 @@ use crate::source::{Format, InputOptions};
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct InputArgs {
-    /// Input format: obj, pc2, mdd or exr (default: from the file's content).
+    /// Input format: obj, pc2, mdd, exr or abc (default: from the file's content).
     #[arg(long)]
     pub format: Option<String>,
     /// EXR: the layer holding positions as R, G, B (default: "P", else the first).
@@ -22,6 +22,10 @@ pub struct InputArgs {
     /// EXR: texture rows per frame (default: header attribute, else ceil(vertices / width)).
     #[arg(long)]
     pub vat_rows_per_frame: Option<usize>,
+    /// Alembic: the mesh object to read, e.g. /Tube/Tube (default: the only animated mesh).
+    /// `segment` also takes `--prim PATH`, as for a USD stage.
+    #[arg(long, value_name = "PATH")]
+    pub object: Option<String>,
 }
 
 impl InputArgs {
@@ -44,6 +48,7 @@ impl InputArgs {
                 frames: self.vat_frames,
                 rows_per_frame: self.vat_rows_per_frame,
             },
+            object: self.object.clone(),
         })
     }
 }

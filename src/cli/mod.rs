@@ -1,5 +1,6 @@
 //! The `rigidseg` command line: one module per subcommand, each an `Args` and a `run`.
 
+pub mod alembic;
 pub mod demo;
 pub mod eval;
 pub mod farm;

@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Pose OBJ files (same vertices in the same order), or one animation cache (PC2, MDD, EXR)
-    /// or USD stage.
+    /// Pose OBJ files (same vertices in the same order), or one animation cache (PC2, MDD, EXR,
+    /// Alembic) or USD stage.
     #[arg(required_unless_present = "dump")]
     pub inputs: Vec<PathBuf>,
     /// Output directory for report.json, face_labels.npy, vertex_labels.npy and state.
@@ -65,14 +65,28 @@ impl Args {
 
 pub fn run(args: Args) -> Result<()> {
     let opts = args.options()?;
-    if args.usd.applies(&args.inputs) {
-        let results = super::usd::run(
-            &args.usd,
-            &args.inputs,
-            args.mesh.as_deref(),
-            &args.output,
-            &opts,
-        )?;
+    let input = args.input.options()?;
+    let alembic = super::alembic::applies(&args.inputs, &input)?;
+    if alembic || args.usd.applies(&args.inputs) {
+        let results = if alembic {
+            let r = super::alembic::run(
+                &args.inputs[0],
+                &args.usd,
+                &input,
+                args.mesh.as_deref(),
+                &opts,
+            )?;
+            crate::usd::write_results(&args.output, &r)?;
+            r
+        } else {
+            super::usd::run(
+                &args.usd,
+                &args.inputs,
+                args.mesh.as_deref(),
+                &args.output,
+                &opts,
+            )?
+        };
         if args.json {
             let reports: Vec<_> = results.iter().map(|r| r.run.report()).collect();
             let value = if reports.len() == 1 {
@@ -91,13 +105,7 @@ pub fn run(args: Args) -> Result<()> {
         }
         return Ok(());
     }
-    let input = args.input.options()?;
-    let mesh_path = match &args.mesh {
-        Some(m) => m.clone(),
-        None => source::open::require_obj_for_mesh(&args.inputs, &input)?,
-    };
-    let mesh = crate::io::obj::read_mesh(&mesh_path)?;
-    let source = source::open_inputs_with(&args.inputs, &input, mesh.vertex_count())?;
+    let (mesh, source) = source::open::open_mesh_and_frames(&args.inputs, &input, args.mesh.as_deref())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
     run.write(&args.output, &mesh)?;
     if args.json {

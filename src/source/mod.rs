@@ -2,6 +2,7 @@
 //!
 //! Every format implements [`FrameSource`]; the reader thread in [`crate::stream`] drives it.
 
+pub mod alembic;
 pub mod dump;
 pub mod mdd;
 pub mod memory;

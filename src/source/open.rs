@@ -3,13 +3,16 @@
 //! To add a format: a [`Format`] variant, its name in [`Format::NAMES`], a line in [`detect`]
 //! and an arm in [`open_inputs_with`].
 
+use super::alembic::{ogawa, AlembicFile};
 use super::mdd::{self, Mdd};
 use super::pc2::{self, Pc2};
 use super::vat::{self, Vat, VatOptions};
 use super::{FrameSource, ObjSequence};
 use crate::error::{Error, Result};
 use std::io::Read;
+use crate::mesh::Mesh;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Format {
@@ -17,6 +20,7 @@ pub enum Format {
     Pc2,
     Mdd,
     Exr,
+    Abc,
 }
 
 impl Format {
@@ -25,6 +29,7 @@ impl Format {
         ("pc2", Format::Pc2),
         ("mdd", Format::Mdd),
         ("exr", Format::Exr),
+        ("abc", Format::Abc),
     ];
 
     /// The name `--format` takes and the report shows.
@@ -51,11 +56,13 @@ impl Format {
     }
 }
 
-/// How to open the inputs: the format (None: detect) and the EXR texture layout.
+/// How to open the inputs: the format (None: detect), the EXR texture layout and the Alembic
+/// mesh to read (None: the only animated one).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct InputOptions {
     pub format: Option<Format>,
     pub vat: VatOptions,
+    pub object: Option<String>,
 }
 
 /// Tells the format from the first bytes of a file and its size; None if nothing fits.
@@ -65,6 +72,9 @@ pub fn detect(head: &[u8], size: u64) -> Option<Format> {
     }
     if head.starts_with(&vat::MAGIC) {
         return Some(Format::Exr);
+    }
+    if head.starts_with(ogawa::MAGIC) {
+        return Some(Format::Abc);
     }
     // MDD has no magic: its header must predict the file size exactly.
     if let Some((_, _, plain, with_rest)) = mdd::header_sizes(head) {
@@ -95,7 +105,7 @@ fn looks_like_obj(head: &[u8]) -> bool {
     })
 }
 
-fn sniff(path: &Path) -> Result<Option<Format>> {
+pub fn sniff(path: &Path) -> Result<Option<Format>> {
     let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
     let size = file.metadata().map_err(|e| Error::io(path, &e))?.len();
     if size == 0 {
@@ -106,7 +116,101 @@ fn sniff(path: &Path) -> Result<Option<Format>> {
         .take(512)
         .read_to_end(&mut head)
         .map_err(|e| Error::io(path, &e))?;
-    Ok(detect(&head, size))
+    if head.starts_with(ogawa::HDF5_MAGIC) {
+        return Err(Error::file(path, ogawa::hdf5_problem()));
+    }
+    let found = detect(&head, size);
+    if found.is_none() && is_abc_name(path) {
+        return Err(Error::file(path, "not an Alembic archive (no Ogawa header)"));
+    }
+    Ok(found)
+}
+
+fn is_abc_name(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("abc"))
+}
+
+/// The format of one file: `opts.format`, else detected from its content.
+fn format_of(path: &Path, opts: &InputOptions) -> Result<Option<Format>> {
+    match opts.format {
+        Some(f) => Ok(Some(f)),
+        None if path.exists() => sniff(path),
+        None => Err(Error::file(path, "no such file")),
+    }
+}
+
+/// Reads a mesh file given with `--mesh`: OBJ, or the mesh of an Alembic archive
+/// (`opts.object`, else its only animated mesh).
+pub fn read_mesh_file(path: &Path, opts: &InputOptions) -> Result<Mesh> {
+    let format = match opts.format {
+        Some(Format::Abc) => Some(Format::Abc),
+        _ if path.exists() => sniff(path)?,
+        _ => return Err(Error::file(path, "no such file")),
+    };
+    if format == Some(Format::Abc) {
+        let file = AlembicFile::open(path)?;
+        let m = file.choose(opts.object.as_deref())?;
+        return file.mesh(m);
+    }
+    crate::io::obj::read_mesh(path)
+}
+
+/// The mesh and the frames of a command's inputs. The mesh is an Alembic archive's own (a
+/// `--mesh` given as well must agree with it), else `mesh` (OBJ or Alembic), else the first
+/// OBJ pose.
+pub fn open_mesh_and_frames(
+    inputs: &[PathBuf],
+    opts: &InputOptions,
+    mesh: Option<&Path>,
+) -> Result<(Mesh, Box<dyn FrameSource>)> {
+    if let [one] = inputs {
+        if format_of(one, opts)? == Some(Format::Abc) {
+            let file = Arc::new(AlembicFile::open(one)?);
+            let m = file.choose(opts.object.as_deref())?;
+            let (own, source) = file.open_mesh(m)?;
+            if let Some(other) = mesh {
+                let given = read_mesh_file(other, &InputOptions { format: None, ..opts.clone() })?;
+                same_mesh(&own, &given).map_err(|p| {
+                    Error::file(other, format!("--mesh disagrees with {} in {}: {p}", m.path, one.display()))
+                })?;
+            }
+            return Ok((own, Box::new(source)));
+        }
+    }
+    let mesh_path = match mesh {
+        Some(m) => m.to_path_buf(),
+        None => require_obj_for_mesh(inputs, opts)?,
+    };
+    let mesh = read_mesh_file(&mesh_path, &InputOptions { format: None, ..opts.clone() })?;
+    let source = open_inputs_with(inputs, opts, mesh.vertex_count())?;
+    Ok((mesh, source))
+}
+
+/// Whether two meshes have the same vertices and faces (each face the same cycle of vertices,
+/// either way round: Alembic winds faces the other way from most DCCs).
+pub fn same_mesh(a: &Mesh, b: &Mesh) -> std::result::Result<(), String> {
+    if a.vertex_count() != b.vertex_count() || a.face_count() != b.face_count() {
+        return Err(format!(
+            "{} vertices and {} faces against {} and {}",
+            a.vertex_count(),
+            a.face_count(),
+            b.vertex_count(),
+            b.face_count()
+        ));
+    }
+    for f in 0..a.face_count() {
+        let (x, y) = (a.face(f), b.face(f));
+        let n = x.len();
+        let same_cycle = n == y.len()
+            && (0..n).any(|k| {
+                (0..n).all(|i| x[i] == y[(i + k) % n]) || (0..n).all(|i| x[i] == y[(k + n - i) % n])
+            });
+        if !same_cycle {
+            return Err(format!("face {f} has other vertices"));
+        }
+    }
+    Ok(())
 }
 
 /// The first input as the mesh when no `--mesh` is given: only OBJ poses carry faces.
@@ -114,12 +218,7 @@ pub fn require_obj_for_mesh(inputs: &[PathBuf], opts: &InputOptions) -> Result<P
     let first = inputs
         .first()
         .ok_or_else(|| Error::msg("no input files given"))?;
-    let format = match opts.format {
-        Some(f) => Some(f),
-        None if first.exists() => sniff(first)?,
-        None => return Err(Error::file(first, "no such file")),
-    };
-    match format {
+    match format_of(first, opts)? {
         Some(Format::Obj) | None => Ok(first.clone()),
         Some(f) => Err(Error::file(
             first,
@@ -149,7 +248,7 @@ pub fn open_inputs_with(
         (None, [one]) => sniff(one)?.ok_or_else(|| {
             Error::file(
                 one,
-                "cannot tell the format (not PC2, MDD, OpenEXR or OBJ); give --format",
+                "cannot tell the format (not PC2, MDD, OpenEXR, Alembic or OBJ); give --format",
             )
         })?,
         (None, _) => Format::Obj,
@@ -166,6 +265,18 @@ pub fn open_inputs_with(
         Format::Pc2 => Box::new(Pc2::open(&inputs[0])?),
         Format::Mdd => Box::new(Mdd::open(&inputs[0])?),
         Format::Exr => Box::new(Vat::open(&inputs[0], &opts.vat, vertex_count)?),
+        Format::Abc => {
+            let file = Arc::new(AlembicFile::open(&inputs[0])?);
+            let m = file.choose(opts.object.as_deref())?;
+            let (mesh, source) = file.open_mesh(m)?;
+            if mesh.vertex_count() != vertex_count {
+                return Err(Error::file(
+                    &inputs[0],
+                    format!("{} has {} vertices but the mesh has {vertex_count}", m.path, mesh.vertex_count()),
+                ));
+            }
+            Box::new(source)
+        }
     })
 }
 

@@ -1,0 +1,79 @@
+//! `rigidseg segment anim.abc`: the USD flags `--prim` and `--all-meshes` choose Alembic meshes
+//! too; the mesh comes from the archive (a `--mesh` must agree with it).
+
+use crate::error::{Error, Result};
+use crate::pipeline::{self, SegmentOptions};
+use crate::source::alembic::AlembicFile;
+use crate::source::open::{self, Format};
+use crate::source::InputOptions;
+use crate::usd::{self, MeshResult};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Whether `inputs` is one Alembic archive (by `--format abc` or its content).
+pub fn applies(inputs: &[PathBuf], input: &InputOptions) -> Result<bool> {
+    match (inputs, input.format) {
+        ([_], Some(f)) => Ok(f == Format::Abc),
+        ([one], None) if one.exists() => Ok(open::sniff(one)? == Some(Format::Abc)),
+        _ => Ok(false),
+    }
+}
+
+/// Segments the chosen mesh (or every animated one) of the archive.
+pub fn run(
+    archive: &Path,
+    usd_args: &super::usd::UsdArgs,
+    input: &InputOptions,
+    mesh: Option<&Path>,
+    opts: &SegmentOptions,
+) -> Result<Vec<MeshResult>> {
+    if usd_args.dump.is_some() || usd_args.usd_out.is_some() {
+        return Err(Error::file(
+            archive,
+            "--dump and --usd-out are for USD stages; an Alembic archive is read directly",
+        ));
+    }
+    let mut input = input.clone();
+    match (&usd_args.prim, &input.object) {
+        (Some(p), Some(o)) if p != o => {
+            return Err(Error::msg(format!(
+                "--prim {p} and --object {o} name different meshes; give one"
+            )))
+        }
+        (Some(p), _) => input.object = Some(p.clone()),
+        _ => {}
+    }
+    if usd_args.all_meshes && input.object.is_some() {
+        return Err(Error::msg("--all-meshes reads every animated mesh; drop --prim/--object"));
+    }
+    if !usd_args.all_meshes {
+        let (own, source) = open::open_mesh_and_frames(&[archive.to_path_buf()], &input, mesh)?;
+        let run = pipeline::segment(&own, source, opts)?;
+        return Ok(vec![MeshResult {
+            prim: input.object.unwrap_or_default(),
+            mesh: own,
+            run,
+            subdir: PathBuf::new(),
+        }]);
+    }
+    if mesh.is_some() {
+        return Err(Error::msg("--mesh names one mesh; --all-meshes takes each mesh from the archive"));
+    }
+    let file = Arc::new(AlembicFile::open(archive)?);
+    let animated: Vec<_> = file.animated().into_iter().cloned().collect();
+    if animated.is_empty() {
+        file.choose(None)?; // the "no animated mesh" message
+    }
+    let mut results = Vec::new();
+    for m in &animated {
+        let (own, source) = file.open_mesh(m)?;
+        let run = pipeline::segment(&own, Box::new(source), opts)?;
+        results.push(MeshResult {
+            prim: m.path.clone(),
+            mesh: own,
+            run,
+            subdir: usd::prim_dir(&m.path),
+        });
+    }
+    Ok(results)
+}
