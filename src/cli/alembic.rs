@@ -44,7 +44,9 @@ pub fn run(
         _ => {}
     }
     if usd_args.all_meshes && input.object.is_some() {
-        return Err(Error::msg("--all-meshes reads every animated mesh; drop --prim/--object"));
+        return Err(Error::msg(
+            "--all-meshes reads every animated mesh; drop --prim/--object",
+        ));
     }
     if !usd_args.all_meshes {
         let (own, source) = open::open_mesh_and_frames(&[archive.to_path_buf()], &input, mesh)?;
@@ -57,7 +59,9 @@ pub fn run(
         }]);
     }
     if mesh.is_some() {
-        return Err(Error::msg("--mesh names one mesh; --all-meshes takes each mesh from the archive"));
+        return Err(Error::msg(
+            "--mesh names one mesh; --all-meshes takes each mesh from the archive",
+        ));
     }
     let file = Arc::new(AlembicFile::open(archive)?);
     let animated: Vec<_> = file.animated().into_iter().cloned().collect();

@@ -12,9 +12,10 @@ pub struct Args {
     /// The animation cache, or pose OBJ files (numbered as frames 1..k).
     #[arg(required = true, value_name = "CACHE")]
     pub inputs: Vec<PathBuf>,
-    /// Mesh giving the connectivity (the same for every chunk of the job).
+    /// Mesh giving the connectivity (the same for every chunk of the job; an Alembic archive
+    /// carries its own).
     #[arg(long)]
-    pub mesh: PathBuf,
+    pub mesh: Option<PathBuf>,
     /// Frames START-END of this chunk (inclusive, in the cache's numbering; default: all).
     #[arg(long, allow_hyphen_values = true)]
     pub frames: Option<String>,
@@ -27,6 +28,8 @@ pub struct Args {
     /// Accumulator threads (default: all cores). The partial does not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    pub input: Box<super::inputs::InputArgs>,
     #[command(flatten)]
     pub progress: super::ProgressArgs,
 }
@@ -45,7 +48,8 @@ pub fn run(args: Args) -> Result<()> {
         .as_deref()
         .map(FrameSelection::parse_range)
         .transpose()?;
-    let mesh = crate::io::obj::read_mesh(&args.mesh)?;
+    let input = args.input.options()?;
+    let mesh = crate::source::open::input_mesh(&args.inputs, &input, args.mesh.as_deref())?;
     let prepared = pipeline::prepare(&mesh);
     let threads = args.threads.unwrap_or_else(pipeline::default_threads);
     let progress = ProgressMode::detect(args.progress.quiet);
@@ -53,6 +57,7 @@ pub fn run(args: Args) -> Result<()> {
         &mesh,
         &prepared,
         &args.inputs,
+        &input,
         range,
         within,
         threads,

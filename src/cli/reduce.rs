@@ -11,9 +11,13 @@ pub struct Args {
     /// Partials from `rigidseg map`, or directories holding them (their *.rsp files).
     #[arg(required = true, value_name = "PART")]
     pub partials: Vec<PathBuf>,
-    /// Mesh giving the connectivity: the one every partial was mapped with.
+    /// Mesh giving the connectivity: the one every partial was mapped with (OBJ, or the
+    /// Alembic archive itself).
     #[arg(long)]
     pub mesh: PathBuf,
+    /// With an Alembic --mesh: the mesh object (default: the only animated mesh).
+    #[arg(long, value_name = "PATH")]
+    pub object: Option<String>,
     /// Output directory for report.json, face_labels.npy, vertex_labels.npy and state.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -42,7 +46,11 @@ pub fn run(args: Args) -> Result<()> {
             .transpose()?,
         allow_gaps: args.allow_gaps,
     };
-    let mesh = crate::io::obj::read_mesh(&args.mesh)?;
+    let input = crate::source::InputOptions {
+        object: args.object.clone(),
+        ..Default::default()
+    };
+    let mesh = crate::source::open::read_mesh_file(&args.mesh, &input)?;
     let prepared = pipeline::prepare(&mesh);
     let reduced = mapreduce::reduce(&mesh, &prepared, &args.partials, &opts)?;
     reduced.write(&args.output, &mesh)?;

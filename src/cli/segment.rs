@@ -105,7 +105,8 @@ pub fn run(args: Args) -> Result<()> {
         }
         return Ok(());
     }
-    let (mesh, source) = source::open::open_mesh_and_frames(&args.inputs, &input, args.mesh.as_deref())?;
+    let (mesh, source) =
+        source::open::open_mesh_and_frames(&args.inputs, &input, args.mesh.as_deref())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
     run.write(&args.output, &mesh)?;
     if args.json {

@@ -19,21 +19,27 @@ use std::time::Instant;
 pub const COVERAGE_FILE: &str = "coverage.json";
 
 /// Opens CACHE for `map`: an OBJ pose list (frames 1..k) or one cache file.
-pub fn open_cache(inputs: &[PathBuf], vertex_count: usize) -> Result<Box<dyn FrameSource>> {
-    source::open_inputs(inputs, vertex_count)
+pub fn open_cache(
+    inputs: &[PathBuf],
+    opts: &source::InputOptions,
+    vertex_count: usize,
+) -> Result<Box<dyn FrameSource>> {
+    source::open_inputs_with(inputs, opts, vertex_count)
 }
 
 /// Accumulates the cache frames in `range` (clipped to `within`, when given) into a partial.
+#[allow(clippy::too_many_arguments)] // one call site (cli/map.rs); a struct would only rename them
 pub fn map(
     mesh: &Mesh,
     prepared: &Prepared,
     inputs: &[PathBuf],
+    input: &source::InputOptions,
     range: Option<Span>,
     within: Option<Span>,
     threads: usize,
     progress: ProgressMode,
 ) -> Result<Partial> {
-    let source = open_cache(inputs, mesh.vertex_count())?;
+    let source = open_cache(inputs, input, mesh.vertex_count())?;
     let mut source_size = 0u64;
     for p in inputs {
         source_size += std::fs::metadata(p).map_err(|e| Error::io(p, &e))?.len();

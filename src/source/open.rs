@@ -9,8 +9,8 @@ use super::pc2::{self, Pc2};
 use super::vat::{self, Vat, VatOptions};
 use super::{FrameSource, ObjSequence};
 use crate::error::{Error, Result};
-use std::io::Read;
 use crate::mesh::Mesh;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -121,7 +121,10 @@ pub fn sniff(path: &Path) -> Result<Option<Format>> {
     }
     let found = detect(&head, size);
     if found.is_none() && is_abc_name(path) {
-        return Err(Error::file(path, "not an Alembic archive (no Ogawa header)"));
+        return Err(Error::file(
+            path,
+            "not an Alembic archive (no Ogawa header)",
+        ));
     }
     Ok(found)
 }
@@ -156,33 +159,44 @@ pub fn read_mesh_file(path: &Path, opts: &InputOptions) -> Result<Mesh> {
     crate::io::obj::read_mesh(path)
 }
 
-/// The mesh and the frames of a command's inputs. The mesh is an Alembic archive's own (a
-/// `--mesh` given as well must agree with it), else `mesh` (OBJ or Alembic), else the first
-/// OBJ pose.
-pub fn open_mesh_and_frames(
-    inputs: &[PathBuf],
-    opts: &InputOptions,
-    mesh: Option<&Path>,
-) -> Result<(Mesh, Box<dyn FrameSource>)> {
+/// The mesh of a command's inputs: an Alembic archive's own (a `--mesh` given as well must
+/// agree with it), else `mesh` (OBJ or Alembic), else the first OBJ pose.
+pub fn input_mesh(inputs: &[PathBuf], opts: &InputOptions, mesh: Option<&Path>) -> Result<Mesh> {
+    let plain = InputOptions {
+        format: None,
+        ..opts.clone()
+    };
     if let [one] = inputs {
         if format_of(one, opts)? == Some(Format::Abc) {
-            let file = Arc::new(AlembicFile::open(one)?);
+            let file = AlembicFile::open(one)?;
             let m = file.choose(opts.object.as_deref())?;
-            let (own, source) = file.open_mesh(m)?;
+            let own = file.mesh(m)?;
             if let Some(other) = mesh {
-                let given = read_mesh_file(other, &InputOptions { format: None, ..opts.clone() })?;
+                let given = read_mesh_file(other, &plain)?;
                 same_mesh(&own, &given).map_err(|p| {
-                    Error::file(other, format!("--mesh disagrees with {} in {}: {p}", m.path, one.display()))
+                    Error::file(
+                        other,
+                        format!("--mesh disagrees with {} in {}: {p}", m.path, one.display()),
+                    )
                 })?;
             }
-            return Ok((own, Box::new(source)));
+            return Ok(own);
         }
     }
     let mesh_path = match mesh {
         Some(m) => m.to_path_buf(),
         None => require_obj_for_mesh(inputs, opts)?,
     };
-    let mesh = read_mesh_file(&mesh_path, &InputOptions { format: None, ..opts.clone() })?;
+    read_mesh_file(&mesh_path, &plain)
+}
+
+/// The mesh ([`input_mesh`]) and the frames of a command's inputs.
+pub fn open_mesh_and_frames(
+    inputs: &[PathBuf],
+    opts: &InputOptions,
+    mesh: Option<&Path>,
+) -> Result<(Mesh, Box<dyn FrameSource>)> {
+    let mesh = input_mesh(inputs, opts, mesh)?;
     let source = open_inputs_with(inputs, opts, mesh.vertex_count())?;
     Ok((mesh, source))
 }
@@ -272,7 +286,11 @@ pub fn open_inputs_with(
             if mesh.vertex_count() != vertex_count {
                 return Err(Error::file(
                     &inputs[0],
-                    format!("{} has {} vertices but the mesh has {vertex_count}", m.path, mesh.vertex_count()),
+                    format!(
+                        "{} has {} vertices but the mesh has {vertex_count}",
+                        m.path,
+                        mesh.vertex_count()
+                    ),
                 ));
             }
             Box::new(source)

@@ -90,7 +90,9 @@ fn read_time_samplings(b: &[u8]) -> Result<Vec<TimeSampling>, Problem> {
         let cycle_ok = ts.is_acyclic()
             || (tpc > 0.0 && tpc.is_finite() && ts.times[n - 1] - ts.times[0] < tpc);
         if !ascending || !cycle_ok || ts.times.iter().any(|t| !t.is_finite()) {
-            return Err(corrupt("a time sampling's times are not finite and ascending"));
+            return Err(corrupt(
+                "a time sampling's times are not finite and ascending",
+            ));
         }
         out.push(ts);
     }
@@ -208,8 +210,8 @@ pub struct Archive {
 impl Archive {
     pub fn new(container: Container) -> Result<Archive, Problem> {
         let root = container.root()?;
-        let shape_ok = root.count > 5
-            && (0..6).all(|i| container.is_data(root, i).ok() == Some(i != 2));
+        let shape_ok =
+            root.count > 5 && (0..6).all(|i| container.is_data(root, i).ok() == Some(i != 2));
         if !shape_ok {
             return Err(corrupt("the root group is not laid out as Alembic's"));
         }
@@ -222,7 +224,7 @@ impl Archive {
             Some(v) => return Err(format!("Alembic archive version {v} is not supported")),
             None => return Err(corrupt("the archive version is missing")),
         }
-        if !int(1)?.is_some_and(|v| v >= 9999) {
+        if int(1)?.is_none_or(|v| v < 9999) {
             return Err(corrupt("the Alembic library version is missing or too old"));
         }
         let time_samplings = read_time_samplings(container.bytes(container.child_data(root, 4)?))?;
@@ -254,9 +256,17 @@ impl Archive {
         Ok(out)
     }
 
-    fn walk(&self, g: Group, parent: &str, depth: usize, out: &mut Vec<Object>) -> Result<(), Problem> {
+    fn walk(
+        &self,
+        g: Group,
+        parent: &str,
+        depth: usize,
+        out: &mut Vec<Object>,
+    ) -> Result<(), Problem> {
         if depth > MAX_DEPTH {
-            return Err(corrupt("its object tree is deeper than 256 levels (a loop?)"));
+            return Err(corrupt(
+                "its object tree is deeper than 256 levels (a loop?)",
+            ));
         }
         let c = &self.container;
         if g.count == 0 || !c.is_data(g, g.count - 1)? {
@@ -272,7 +282,10 @@ impl Archive {
             let bad = || corrupt("an object header is cut short");
             let n = u32_at(b, pos).ok_or_else(bad)? as usize;
             pos += 4;
-            let name = b.get(pos..pos.saturating_add(n)).filter(|_| n > 0).ok_or_else(bad)?;
+            let name = b
+                .get(pos..pos.saturating_add(n))
+                .filter(|_| n > 0)
+                .ok_or_else(bad)?;
             let name = String::from_utf8_lossy(name).into_owned();
             pos += n;
             let md_index = *b.get(pos).ok_or_else(bad)?;
@@ -344,7 +357,11 @@ impl Archive {
         let read = |pos: &mut usize| -> Result<u32, Problem> {
             let (v, n) = match hint {
                 0 => (b.get(*pos).map(|&x| x as u32), 1),
-                1 => (b.get(*pos..*pos + 2).map(|s| u16::from_le_bytes([s[0], s[1]]) as u32), 2),
+                1 => (
+                    b.get(*pos..*pos + 2)
+                        .map(|s| u16::from_le_bytes([s[0], s[1]]) as u32),
+                    2,
+                ),
                 2 => (u32_at(b, *pos), 4),
                 _ => (None, 0),
             };
@@ -365,7 +382,10 @@ impl Archive {
         if kind != PropertyKind::Compound {
             p.pod = ((info >> 4) & 0xf) as u8;
             if p.pod as usize >= POD_NAMES.len() {
-                return Err(corrupt(format!("a property has unknown data type {}", p.pod)));
+                return Err(corrupt(format!(
+                    "a property has unknown data type {}",
+                    p.pod
+                )));
             }
             p.extent = ((info >> 12) & 0xff) as u8;
             p.next_sample = read(&mut pos)?;
@@ -380,7 +400,9 @@ impl Archive {
                 p.time_sampling = read(&mut pos)?;
             }
             if p.time_sampling as usize >= self.time_samplings.len() {
-                return Err(corrupt("a property names a time sampling that is not there"));
+                return Err(corrupt(
+                    "a property names a time sampling that is not there",
+                ));
             }
             let consistent = p.next_sample <= 1
                 || p.first_changed == 0
@@ -390,7 +412,10 @@ impl Archive {
             }
         }
         let n = read(&mut pos)? as usize;
-        let name = b.get(pos..pos.saturating_add(n)).filter(|_| n > 0).ok_or_else(bad)?;
+        let name = b
+            .get(pos..pos.saturating_add(n))
+            .filter(|_| n > 0)
+            .ok_or_else(bad)?;
         p.name = String::from_utf8_lossy(name).into_owned();
         pos += n;
         if (info >> 20) & 0xff == 0xff {
@@ -410,7 +435,10 @@ impl Archive {
             return Ok(r);
         }
         if r.len() < 16 {
-            return Err(corrupt(format!("a sample of {} is shorter than its digest", p.name)));
+            return Err(corrupt(format!(
+                "a sample of {} is shorter than its digest",
+                p.name
+            )));
         }
         Ok(r.start + 16..r.end)
     }
@@ -451,7 +479,10 @@ mod tests {
         assert_eq!(constant.stored_samples(), 1);
         assert_eq!(constant.stored_index(9), 0);
         let every = prop(4, 1, 3);
-        assert_eq!((0..4).map(|i| every.stored_index(i)).collect::<Vec<_>>(), vec![0, 1, 2, 3]);
+        assert_eq!(
+            (0..4).map(|i| every.stored_index(i)).collect::<Vec<_>>(),
+            vec![0, 1, 2, 3]
+        );
     }
 
     #[test]
@@ -472,7 +503,10 @@ mod tests {
             times: vec![0.0, 0.5],
         };
         assert_eq!((acyclic.fps(), acyclic.time(2)), (None, None));
-        assert_eq!(metadata_value("a=1;schema=AbcGeom_SubD_v1", "schema"), Some("AbcGeom_SubD_v1"));
+        assert_eq!(
+            metadata_value("a=1;schema=AbcGeom_SubD_v1", "schema"),
+            Some("AbcGeom_SubD_v1")
+        );
         assert!(read_time_samplings(&[1, 2, 3]).is_err());
     }
 }

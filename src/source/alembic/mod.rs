@@ -37,6 +37,11 @@ pub struct MeshInfo {
 }
 
 impl MeshInfo {
+    /// Samples of the points actually stored (the others repeat a neighbour).
+    pub fn stored_samples(&self) -> usize {
+        self.p.stored_samples()
+    }
+
     pub fn is_animated(&self) -> bool {
         self.samples > 1 && !self.p.is_constant()
     }
@@ -44,8 +49,13 @@ impl MeshInfo {
     /// "/Tube/Tube (PolyMesh, 156 vertices, 146 faces, 12 samples)".
     pub fn describe(&self) -> String {
         format!(
-            "{} ({}, {} vertices, {} faces, {} samples)",
-            self.path, self.schema, self.vertices, self.faces, self.samples
+            "{} ({}, {} vertices, {} faces, {} sample{})",
+            self.path,
+            self.schema,
+            self.vertices,
+            self.faces,
+            self.samples,
+            if self.samples == 1 { "" } else { "s" }
         )
     }
 }
@@ -54,6 +64,9 @@ impl MeshInfo {
 pub struct AlembicFile {
     name: String,
     archive: Archive,
+    /// Pages of a file map can be dropped after use (they fault back in from the page cache);
+    /// those of an anonymous map cannot (they would read back as zeros).
+    file_backed: bool,
     pub meshes: Vec<MeshInfo>,
 }
 
@@ -63,16 +76,16 @@ impl AlembicFile {
         // SAFETY: the file is only read; a cache rewritten while we read it can yield wrong
         // numbers (every offset is still checked), as with any reader.
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, &e))?;
-        AlembicFile::from_map(&path.display().to_string(), map)
+        AlembicFile::from_map(&path.display().to_string(), map, true)
     }
 
     /// An archive held in memory (`bytes` is copied into an anonymous map).
     pub fn from_bytes(name: &str, bytes: &[u8]) -> Result<AlembicFile> {
         let map = ogawa::map_bytes(bytes).map_err(|e| Error::file(name, e))?;
-        AlembicFile::from_map(name, map)
+        AlembicFile::from_map(name, map, false)
     }
 
-    fn from_map(name: &str, map: memmap2::Mmap) -> Result<AlembicFile> {
+    fn from_map(name: &str, map: memmap2::Mmap, file_backed: bool) -> Result<AlembicFile> {
         let fail = |p: String| Error::file(name, p);
         let archive = Archive::new(Container::new(Arc::new(map)).map_err(fail)?).map_err(fail)?;
         let mut meshes = Vec::new();
@@ -84,6 +97,7 @@ impl AlembicFile {
         Ok(AlembicFile {
             name: name.to_string(),
             archive,
+            file_backed,
             meshes,
         })
     }
@@ -186,7 +200,10 @@ impl AlembicFile {
             )));
         }
         if let Some(v) = indices.iter().find(|&&v| v < 0 || v as usize >= m.vertices) {
-            return Err(fail(format!("a face uses vertex {v} but the mesh has {} vertices", m.vertices)));
+            return Err(fail(format!(
+                "a face uses vertex {v} but the mesh has {} vertices",
+                m.vertices
+            )));
         }
         let r = a.stored_values(&m.p, 0).map_err(fail)?;
         let positions = floats(a.container.bytes(r));
@@ -201,11 +218,20 @@ impl AlembicFile {
 
     /// Stored sample `s` of an int32 property.
     fn ints(&self, p: &Property, s: usize) -> std::result::Result<Vec<i32>, String> {
-        let b = self.archive.container.bytes(self.archive.stored_values(p, s)?);
-        if b.len() % 4 != 0 {
-            return Err(format!("{} holds {} bytes, not whole int32s", p.name, b.len()));
+        let b = self
+            .archive
+            .container
+            .bytes(self.archive.stored_values(p, s)?);
+        if !b.len().is_multiple_of(4) {
+            return Err(format!(
+                "{} holds {} bytes, not whole int32s",
+                p.name,
+                b.len()
+            ));
         }
-        Ok(b.chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+        Ok(b.chunks_exact(4)
+            .map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect())
     }
 
     /// A topology property must hold one value through the animation.
@@ -216,7 +242,9 @@ impl AlembicFile {
             if a.container.bytes(a.stored_values(p, s)?) != first {
                 let i = p.sample_of_stored(s);
                 let frames = frame_numbers(a, p).0;
-                let frame = frames.get(i).map_or(format!("sample {i}"), |f| format!("frame {} (sample {i})", fmt_frame(*f)));
+                let frame = frames.get(i).map_or(format!("sample {i}"), |f| {
+                    format!("frame {} (sample {i})", fmt_frame(*f))
+                });
                 return Err(format!(
                     "the topology changes over time: {} differs from frame {} at {frame}; rigidseg needs one mesh through the animation",
                     p.name,
@@ -278,7 +306,9 @@ fn frame_numbers(a: &Archive, p: &Property) -> (Vec<f64>, Vec<String>) {
 }
 
 fn floats(b: &[u8]) -> Vec<f32> {
-    b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+    b.chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
 }
 
 /// The mesh behind an object, if it is a PolyMesh or SubD with P, .faceIndices, .faceCounts.
@@ -294,14 +324,19 @@ fn mesh_info(a: &Archive, o: &Object) -> std::result::Result<Option<MeshInfo>, S
         .ok_or_else(|| format!("{}: the {schema} has no .geom properties", o.path))?;
     let geom = a.properties(geom.group)?;
     let get = |name: &str, pod: u8, extent: u8| -> std::result::Result<Property, String> {
-        let p = abc::find(&geom, name).ok_or_else(|| format!("{}: the {schema} has no {name}", o.path))?;
+        let p = abc::find(&geom, name)
+            .ok_or_else(|| format!("{}: the {schema} has no {name}", o.path))?;
         if p.kind != PropertyKind::Array || p.pod != pod || p.extent != extent {
             return Err(format!(
                 "{}: {name} is a {} {:?} property, not the {} array Alembic writes",
                 o.path,
                 p.type_name(),
                 p.kind,
-                if pod == POD_FLOAT32 { "float32×3" } else { "int32×1" }
+                if pod == POD_FLOAT32 {
+                    "float32×3"
+                } else {
+                    "int32×1"
+                }
             ));
         }
         if p.next_sample == 0 {
@@ -347,6 +382,9 @@ pub struct AlembicSource {
 
 impl AlembicSource {
     fn release(&self, r: Range<usize>) {
+        if !self.file.file_backed {
+            return;
+        }
         let map = self.file.archive.container.map();
         let page = 4096;
         let start = r.start.div_ceil(page) * page;
@@ -382,11 +420,19 @@ impl FrameSource for AlembicSource {
             .stored_values(&self.p, s)
             .map_err(|p| Error::file(&self.name, p))?;
         if r.len() != 12 * self.vertices {
-            return Err(Error::file(&self.name, format!("sample {index}: the points changed size while reading")));
+            return Err(Error::file(
+                &self.name,
+                format!("sample {index}: the points changed size while reading"),
+            ));
         }
         let out = buf.owned();
         out.clear();
-        out.extend(a.container.bytes(r.clone()).chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])));
+        out.extend(
+            a.container
+                .bytes(r.clone())
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+        );
         self.bytes_read += r.len() as u64;
         self.release(r);
         Ok(())

@@ -31,7 +31,7 @@ pub struct Group {
 }
 
 /// The container over one mapped file.
-#[derive(Clone)]
+#[derive(Clone, Debug)]
 pub struct Container {
     map: Arc<Mmap>,
     root: u64,
@@ -62,9 +62,7 @@ impl Container {
         }
         let version = u16::from_be_bytes([head[6], head[7]]);
         if version != 1 {
-            return Err(format!(
-                "Ogawa version {version}; only version 1 is known"
-            ));
+            return Err(format!("Ogawa version {version}; only version 1 is known"));
         }
         let root = u64::from_le_bytes(head[8..16].try_into().unwrap_or_default());
         Ok(Container { map, root })
@@ -106,7 +104,9 @@ impl Container {
             return Ok(Group { pos, count: 0 });
         }
         if pos < HEADER_BYTES as u64 {
-            return Err(corrupt(format!("a group offset ({pos}) points into the header")));
+            return Err(corrupt(format!(
+                "a group offset ({pos}) points into the header"
+            )));
         }
         let n = self.word(pos)?;
         let room = (self.map.len() as u64 - pos - 8) / 8;
@@ -241,7 +241,9 @@ mod tests {
 
     #[test]
     fn refuses_other_files() {
-        assert!(container(b"\x89HDF\r\n\x1a\n....").unwrap_err().contains("HDF5"));
+        assert!(container(b"\x89HDF\r\n\x1a\n....")
+            .unwrap_err()
+            .contains("HDF5"));
         assert!(container(b"hello").unwrap_err().contains("not an Alembic"));
         let mut f = header(16);
         f[5] = 0;

@@ -1,0 +1,468 @@
+//! Alembic (Ogawa) archives written by Blender 4.5 (tests/fixtures/alembic, made by
+//! make_fixtures.py there): meshes, frames, repeated samples, several meshes, and bad archives
+//! (truncated, flipped, HDF5, changing topology, unknown objects) failing with one line.
+
+mod common;
+
+use common::rigidseg;
+use rigidseg::source::alembic::AlembicFile;
+use rigidseg::source::{FrameBuf, FrameSource};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/alembic")
+        .join(name)
+}
+
+fn stderr(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// A failed run: non-zero exit, one line on stderr that names `name`, nothing in `outdir`.
+fn assert_clean_failure(out: &std::process::Output, name: &str, outdir: &Path, want: &str) {
+    let err = stderr(out);
+    assert!(!out.status.success(), "succeeded: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    assert!(err.contains(name) && err.contains(want), "{err}");
+    assert!(!outdir.exists(), "{} was written", outdir.display());
+}
+
+/// Reads every frame of the archive's only animated mesh, in process.
+fn read_all(name: &str, bytes: &[u8]) -> rigidseg::Result<usize> {
+    let file = Arc::new(AlembicFile::from_bytes(name, bytes)?);
+    let m = file.choose(None)?.clone();
+    let (_, mut source) = file.open_mesh(&m)?;
+    let mut buf = FrameBuf::default();
+    for i in 0..source.frame_numbers().len() {
+        source.read_frame(i, &mut buf)?;
+    }
+    Ok(source.frame_numbers().len())
+}
+
+#[test]
+fn tube_frames_are_blender_frames_and_segments_follow_the_bones() {
+    let file = Arc::new(AlembicFile::open(&fixture("tube.abc")).unwrap());
+    let m = file.choose(None).unwrap().clone();
+    assert_eq!(
+        (m.path.as_str(), m.schema, m.vertices, m.faces, m.samples),
+        ("/TubeRig/Tube/Tube", "PolyMesh", 156, 146, 12)
+    );
+    let (mesh, source) = file.open_mesh(&m).unwrap();
+    let expected: Vec<f64> = (1..=12).map(f64::from).collect();
+    assert_eq!(source.frame_numbers(), expected.as_slice());
+    // Quads and two 12-gon caps, in stored order.
+    let sizes: Vec<usize> = (0..mesh.face_count()).map(|f| mesh.face(f).len()).collect();
+    assert_eq!(sizes.iter().filter(|&&n| n == 12).count(), 2);
+    assert_eq!(sizes.iter().filter(|&&n| n == 4).count(), 144);
+
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = rigidseg(&[
+        "segment",
+        fixture("tube.abc").to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let eval = rigidseg(&[
+        "eval",
+        out.to_str().unwrap(),
+        "--truth",
+        fixture("tube-gt.txt").to_str().unwrap(),
+        "--on",
+        "vertex",
+        "--json",
+    ]);
+    let report: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+    assert_eq!(report["segments"]["predicted"], 2, "{report}");
+    assert!(report["rand_index"].as_f64().unwrap() > 0.85, "{report}");
+}
+
+#[test]
+fn repeated_samples_read_as_the_frames_they_repeat() {
+    // Frames 1-3 and 10-12 hold still: Blender stores them once.
+    let file = Arc::new(AlembicFile::open(&fixture("tube.abc")).unwrap());
+    let m = file.choose(None).unwrap().clone();
+    assert!(
+        m.stored_samples() < m.samples,
+        "{} stored",
+        m.stored_samples()
+    );
+    let (mesh, mut source) = file.open_mesh(&m).unwrap();
+    let mut frames = Vec::new();
+    for i in 0..12 {
+        let mut buf = FrameBuf::default();
+        source.read_frame(i, &mut buf).unwrap();
+        frames.push(buf.as_slice().to_vec());
+    }
+    assert_eq!(frames[0], mesh.positions);
+    assert_eq!(frames[0], frames[2]);
+    assert_ne!(frames[2], frames[3]);
+    assert_ne!(frames[8], frames[9]);
+    assert_eq!(frames[9], frames[11]);
+    // Skipping ahead (--step) reads the same values.
+    let (_, mut again) = file.open_mesh(&m).unwrap();
+    let mut buf = FrameBuf::default();
+    again.read_frame(11, &mut buf).unwrap();
+    assert_eq!(buf.as_slice(), frames[11].as_slice());
+}
+
+#[test]
+fn several_meshes_are_listed_chosen_or_all_segmented() {
+    let abc = fixture("several.abc");
+    let abc = abc.to_str().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let run = rigidseg(&["segment", abc, "-o", o]);
+    assert_clean_failure(&run, abc, &out, "2 animated meshes");
+    let err = stderr(&run);
+    assert!(
+        err.contains("/TubeRig/Tube/Tube (SubD, 56 vertices, 50 faces, 8 samples)"),
+        "{err}"
+    );
+    assert!(
+        err.contains("/BarRig/Bar/Bar (PolyMesh, 30 vertices, 26 faces, 8 samples)"),
+        "{err}"
+    );
+    assert!(
+        err.contains("--prim") && err.contains("--all-meshes"),
+        "{err}"
+    );
+
+    let run = rigidseg(&["segment", abc, "--prim", "/Nope", "-o", o]);
+    assert_clean_failure(
+        &run,
+        abc,
+        &out,
+        "no mesh /Nope in the archive; its meshes: /Box/Box",
+    );
+    let run = rigidseg(&["segment", abc, "--object", "/Box/Box", "-o", o]);
+    assert_clean_failure(&run, abc, &out, "not animated");
+
+    // One folder per animated mesh, as for USD, each the same as a single-mesh run.
+    let run = rigidseg(&["segment", abc, "--all-meshes", "-o", o, "-q"]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("meshes.json")).unwrap()).unwrap();
+    let prims: Vec<&str> = index["meshes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["prim"].as_str().unwrap())
+        .collect();
+    assert_eq!(prims, ["/BarRig/Bar/Bar", "/TubeRig/Tube/Tube"]);
+    for (prim, sub) in [
+        ("/TubeRig/Tube/Tube", "TubeRig/Tube/Tube"),
+        ("/BarRig/Bar/Bar", "BarRig/Bar/Bar"),
+    ] {
+        let one = dir.path().join(sub.replace('/', "_"));
+        let run = rigidseg(&[
+            "segment",
+            abc,
+            "--object",
+            prim,
+            "-o",
+            one.to_str().unwrap(),
+            "-q",
+        ]);
+        assert!(run.status.success(), "{}", stderr(&run));
+        let a = std::fs::read(one.join("face_labels.npy")).unwrap();
+        let b = std::fs::read(out.join(sub).join("face_labels.npy")).unwrap();
+        assert_eq!(a, b, "{prim}");
+    }
+}
+
+#[test]
+fn subd_is_read_as_its_control_cage() {
+    let file = AlembicFile::open(&fixture("several.abc")).unwrap();
+    let m = file.choose(Some("/TubeRig/Tube/Tube")).unwrap();
+    // The 8-sided tube with 5 cuts: 8 × 7 vertices, 8 × 6 quads + 2 caps (not subdivided).
+    assert_eq!((m.schema, m.vertices, m.faces), ("SubD", 56, 50));
+}
+
+#[test]
+fn changing_topology_names_the_first_sample_that_changes() {
+    let abc = fixture("growing.abc");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = rigidseg(&[
+        "segment",
+        abc.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&run, "growing.abc", &out, "the topology changes over time");
+    assert!(
+        stderr(&run).contains("frame 2 (sample 1)"),
+        "{}",
+        stderr(&run)
+    );
+}
+
+#[test]
+fn hdf5_and_foreign_files_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let hdf5 = dir.path().join("old.abc");
+    let mut bytes = b"\x89HDF\r\n\x1a\n".to_vec();
+    bytes.extend([0u8; 600]);
+    std::fs::write(&hdf5, &bytes).unwrap();
+    let run = rigidseg(&[
+        "segment",
+        hdf5.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&run, "old.abc", &out, "HDF5-based Alembic");
+    assert!(stderr(&run).contains("re-export it as Ogawa"));
+
+    let text = dir.path().join("notes.abc");
+    std::fs::write(&text, vec![7u8; 300]).unwrap();
+    let run = rigidseg(&[
+        "segment",
+        text.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&run, "notes.abc", &out, "not an Alembic archive");
+}
+
+#[test]
+fn a_mesh_flag_must_agree_with_the_archive() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let file = AlembicFile::open(&fixture("tube.abc")).unwrap();
+    let mesh = file.mesh(file.choose(None).unwrap()).unwrap();
+    // The same faces wound the other way (as Blender's OBJ has them) agree ...
+    let mut obj = String::new();
+    for v in mesh.positions.chunks(3) {
+        obj += &format!("v {} {} {}\n", v[0], v[1], v[2]);
+    }
+    let faces: Vec<String> = (0..mesh.face_count())
+        .map(|f| {
+            mesh.face(f)
+                .iter()
+                .rev()
+                .map(|v| (v + 1).to_string())
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect();
+    let same = dir.path().join("same.obj");
+    std::fs::write(&same, format!("{obj}f {}\n", faces.join("\nf "))).unwrap();
+    let abc = fixture("tube.abc");
+    let run = rigidseg(&[
+        "segment",
+        abc.to_str().unwrap(),
+        "--mesh",
+        same.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    // ... other faces do not.
+    let other = dir.path().join("other.obj");
+    std::fs::write(&other, format!("{obj}f {}\n", faces[1..].join("\nf "))).unwrap();
+    let out2 = dir.path().join("out2");
+    let run = rigidseg(&[
+        "segment",
+        abc.to_str().unwrap(),
+        "--mesh",
+        other.to_str().unwrap(),
+        "-o",
+        out2.to_str().unwrap(),
+    ]);
+    assert_clean_failure(
+        &run,
+        "other.obj",
+        &out2,
+        "--mesh disagrees with /TubeRig/Tube/Tube",
+    );
+}
+
+#[test]
+fn map_and_reduce_read_alembic_like_segment() {
+    let dir = tempfile::tempdir().unwrap();
+    let abc = fixture("tube.abc");
+    let abc = abc.to_str().unwrap();
+    let parts = dir.path().join("parts");
+    std::fs::create_dir(&parts).unwrap();
+    for (range, name) in [("1-6", "a.rsp"), ("5-12", "b.rsp")] {
+        let p = parts.join(name);
+        let run = rigidseg(&[
+            "map",
+            abc,
+            "--frames",
+            range,
+            "-o",
+            p.to_str().unwrap(),
+            "-q",
+        ]);
+        assert!(run.status.success(), "{}", stderr(&run));
+    }
+    let reduced = dir.path().join("reduced");
+    let run = rigidseg(&[
+        "reduce",
+        parts.to_str().unwrap(),
+        "--mesh",
+        abc,
+        "-o",
+        reduced.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let whole = dir.path().join("whole");
+    let run = rigidseg(&["segment", abc, "-o", whole.to_str().unwrap(), "-q"]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    assert_eq!(
+        std::fs::read(reduced.join("face_labels.npy")).unwrap(),
+        std::fs::read(whole.join("face_labels.npy")).unwrap()
+    );
+    // --frames and --step count in Blender's frame numbers.
+    let sel = dir.path().join("sel");
+    let run = rigidseg(&[
+        "segment",
+        abc,
+        "--frames",
+        "4-10",
+        "--step",
+        "3",
+        "-o",
+        sel.to_str().unwrap(),
+        "-q",
+        "--json",
+    ]);
+    let report: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(report["source"]["frames"][0]["first"], 4.0);
+    assert_eq!(report["source"]["frames"][0]["last"], 10.0);
+    assert_eq!(report["source"]["frames_read"], 3);
+}
+
+#[test]
+fn truncated_archives_fail_with_one_line_everywhere() {
+    for name in ["tube.abc", "several.abc"] {
+        let bytes = std::fs::read(fixture(name)).unwrap();
+        let n = bytes.len();
+        let mut cuts: Vec<usize> = (0..64)
+            .chain((64..n).step_by(61))
+            .chain(n - 64..n)
+            .collect();
+        cuts.dedup();
+        for cut in cuts {
+            let res = std::panic::catch_unwind(|| read_all(name, &bytes[..cut]));
+            let res = res.unwrap_or_else(|_| panic!("{name} cut at {cut}: panicked"));
+            // Ogawa writes the root group last: any cut loses it or what it points to.
+            let err = res.expect_err(&format!("{name} cut at {cut} was read"));
+            let msg = err.to_string();
+            assert!(
+                msg.starts_with(name) && !msg.contains('\n'),
+                "cut at {cut}: {msg}"
+            );
+        }
+    }
+    // Through the CLI: exit status, one line, nothing written.
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(fixture("tube.abc")).unwrap();
+    let cut = dir.path().join("cut.abc");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = dir.path().join("out");
+    let run = rigidseg(&[
+        "segment",
+        cut.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_clean_failure(
+        &run,
+        "cut.abc",
+        &out,
+        "truncated or corrupt Alembic archive",
+    );
+}
+
+/// xorshift64*: a fixed sequence of mutations.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+#[test]
+fn mutated_archives_never_panic_and_fail_with_one_line() {
+    let bytes = std::fs::read(fixture("several.abc")).unwrap();
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let (mut failed, mut read) = (0, 0);
+    for round in 0..400 {
+        let mut m = bytes.clone();
+        match round % 4 {
+            // A flipped bit anywhere.
+            0 => {
+                let i = rng.below(m.len());
+                m[i] ^= 1 << rng.below(8);
+            }
+            // A word at an 8-aligned place (offsets, counts, sizes) replaced.
+            1 => {
+                let i = rng.below(m.len() / 8) * 8;
+                let v = match rng.below(3) {
+                    0 => rng.next(),
+                    1 => rng.next() & 0xffff,
+                    _ => u64::MAX - rng.next() % 16,
+                };
+                let end = (i + 8).min(m.len());
+                m[i..end].copy_from_slice(&v.to_le_bytes()[..end - i]);
+            }
+            // A run of bytes zeroed or set.
+            2 => {
+                let i = rng.below(m.len());
+                let end = (i + 1 + rng.below(64)).min(m.len());
+                let v = if rng.below(2) == 0 { 0 } else { 0xff };
+                m[i..end].iter_mut().for_each(|b| *b = v);
+            }
+            // Truncated and mutated.
+            _ => {
+                let i = rng.below(m.len());
+                m[i] = m[i].wrapping_add(1 + rng.below(255) as u8);
+                m.truncate(rng.below(m.len()));
+            }
+        }
+        // Any of the meshes, by name, and the whole listing.
+        let res = std::panic::catch_unwind(|| -> rigidseg::Result<()> {
+            let file = Arc::new(AlembicFile::from_bytes("m.abc", &m)?);
+            for info in file.animated().into_iter().cloned().collect::<Vec<_>>() {
+                let (_, mut source) = file.open_mesh(&info)?;
+                let mut buf = FrameBuf::default();
+                for i in 0..source.frame_numbers().len() {
+                    source.read_frame(i, &mut buf)?;
+                }
+            }
+            Ok(())
+        });
+        match res {
+            Err(_) => panic!("mutation {round} panicked"),
+            Ok(Err(e)) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.starts_with("m.abc: ") && !msg.contains('\n'),
+                    "mutation {round}: {msg}"
+                );
+                failed += 1;
+            }
+            Ok(Ok(())) => read += 1,
+        }
+    }
+    eprintln!("{failed} mutations refused, {read} read");
+    // Most mutations are caught; flips inside float data are still valid archives.
+    assert!(failed > 100 && read > 10, "{failed} failed, {read} read");
+}
