@@ -4,6 +4,8 @@
 //!
 //!   bench_tools blend --frames N -o OUT.pc2 POSE.obj...   poses blended into an N-frame PC2
 //!   bench_tools read FILE                                 seconds to read FILE (page cache)
+//!   bench_tools frames CACHE [--mesh MESH]                seconds to read every frame of CACHE
+//!                                  through its FrameSource (an Alembic archive needs no mesh)
 //!   bench_tools kernel MESH.obj CACHE [--frames N] [--batch B] [--scalar | --avx2]
 //!                                  one thread folding N in-memory frames: arc updates per
 //!                                  second of wall time and of this thread's CPU time
@@ -20,6 +22,7 @@ fn main() {
         Some("blend") => blend(&args[1..]),
         Some("read") => read(&args[1..]),
         Some("kernel") => kernel(&args[1..]),
+        Some("frames") => frames(&args[1..]),
         _ => Err(
             "usage: bench_tools blend --frames N -o OUT.pc2 POSE.obj... | read FILE".to_string(),
         ),
@@ -126,6 +129,38 @@ fn read(args: &[String]) -> Result<(), String> {
     let map_secs = start.elapsed().as_secs_f64();
     println!(
         "bytes {total} read_seconds {read_secs:.4} mmap_sum_seconds {map_secs:.4} (sum {sum})"
+    );
+    Ok(())
+}
+
+/// Reads every frame of a cache through the reader `segment` uses (no accumulation) and prints
+/// the seconds it took and the bytes of positions it returned.
+fn frames(args: &[String]) -> Result<(), String> {
+    let (mut mesh, mut cache) = (None, None);
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--mesh" => mesh = it.next().map(PathBuf::from),
+            p => cache = Some(PathBuf::from(p)),
+        }
+    }
+    let cache = cache.ok_or("frames CACHE [--mesh MESH]")?;
+    let start = Instant::now();
+    let opts = rigidseg::source::InputOptions::default();
+    let (_, mut source) =
+        rigidseg::source::open::open_mesh_and_frames(&[cache], &opts, mesh.as_deref())
+            .map_err(|e| e.to_string())?;
+    let mut buf = rigidseg::source::FrameBuf::default();
+    let mut sum = 0f32;
+    let n = source.frame_numbers().len();
+    for i in 0..n {
+        source.read_frame(i, &mut buf).map_err(|e| e.to_string())?;
+        sum += buf.as_slice().first().copied().unwrap_or(0.0);
+    }
+    println!(
+        "frames {n} bytes {} frames_seconds {:.4} (sum {sum})",
+        source.bytes_read(),
+        start.elapsed().as_secs_f64()
     );
     Ok(())
 }

@@ -58,6 +58,26 @@ def blended(pose_files, frames, name):
     return path
 
 
+BPY = os.environ.get("RIGIDSEG_BPY", "/work/venvs/bpy/bin/python")
+
+
+def alembic(pose_files, frames):
+    """An N-frame Alembic of the blended poses, written by Blender (scripts/abc_blend.py)."""
+    path = os.path.join(OUT, f"cat-{frames}.abc")
+    if not os.path.exists(path):
+        sh([BPY, os.path.join(ROOT, "scripts", "abc_blend.py"), "--frames", str(frames), "-o", path] + pose_files)
+    return path
+
+
+def seconds(cmd, key, runs):
+    """Median of the `key SECONDS` figure a bench_tools command prints."""
+    vals = []
+    for _ in range(runs + 1):  # the first run warms the page cache
+        words = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.split()
+        vals.append(float(words[words.index(key) + 1]))
+    return statistics.median(vals[1:])
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", default=os.path.join(ROOT, "..", "shared", "data", "sumner"))
@@ -65,6 +85,7 @@ def main():
     a = ap.parse_args()
     os.makedirs(OUT, exist_ok=True)
     rows = []
+    abc_note = None
 
     def row(label, cmd, outdir=None):
         r = measure(cmd, a.runs, os.path.join(outdir, "report.json") if outdir else None)
@@ -99,6 +120,18 @@ def main():
             sh([EXE, "map", pc2, "--mesh", x16[0], "--frames", f"{first}-{first + 24}", "-o", os.path.join(parts, f"p{i:02}.rsp"), "-q"])
         row("map one 25-frame chunk (cat x16)", [EXE, "map", pc2, "--mesh", x16[0], "--frames", "1-25", "-o", o("one.rsp"), "-q"])
         row("reduce 40 partials (cat x16)", [EXE, "reduce", parts, "--mesh", x16[0], "-o", o("red"), "-q"], o("red"))
+        if os.path.exists(BPY):
+            for frames in (10, 10000):
+                abc = alembic(cat, frames)
+                row(f"cat, {frames:,} blended frames (Alembic)", [EXE, "segment", abc, "-o", o(f"a{frames}"), "-q"], o(f"a{frames}"))
+            abc = alembic(cat, 10000)
+            read_s = seconds([TOOLS, "read", abc], "read_seconds", a.runs)
+            frames_s = seconds([TOOLS, "frames", abc], "frames_seconds", a.runs)
+            abc_note = (f"Alembic reader alone over cat-10000.abc ({os.path.getsize(abc) / 1e6:,.0f} MB): "
+                        f"`bench_tools frames` {frames_s:.3f} s, `bench_tools read` (read() of the file) {read_s:.3f} s, "
+                        f"ratio {frames_s / read_s:.2f}")
+        else:
+            print(f"bench: no bpy at {BPY} (set RIGIDSEG_BPY): no Alembic rows", file=sys.stderr)
     else:
         print(f"bench: {a.data} not found: only the synthetic rows", file=sys.stderr)
 
@@ -113,6 +146,8 @@ def main():
         t = r["median_s"]
         ts = f"{t * 1e3:.1f} ms" if t < 10 else f"{t:.2f} s"
         print(f"| {r['label']} | {ts} | {r['rss_mb']:.1f} MB | {fps} | {aps} |")
+    if abc_note:
+        print(f"\n{abc_note}")
 
 
 if __name__ == "__main__":

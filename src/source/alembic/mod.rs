@@ -166,16 +166,11 @@ impl AlembicFile {
         let indices = self.ints(&m.indices, 0).map_err(fail)?;
         self.check_constant(m, &m.counts).map_err(fail)?;
         self.check_constant(m, &m.indices).map_err(fail)?;
-        let frames = frame_numbers(a, &m.p);
-        for s in 0..m.p.stored_samples() {
-            let r = a.stored_values(&m.p, s).map_err(fail)?;
-            if r.len() != 12 * m.vertices {
-                let i = m.p.sample_of_stored(s);
-                return Err(fail(format!(
-                    "the topology changes over time: frame {} (sample {i}) has {} bytes of points, not the {} of {} vertices at frame {}",
-                    fmt_frame(frames.0[i]), r.len(), 12 * m.vertices, m.vertices, fmt_frame(frames.0[0])
-                )));
-            }
+        // The other samples' sizes are checked as they are read: touching them all here would
+        // map most of a long cache at once (the kernel maps pages around every fault).
+        let r = a.stored_values(&m.p, 0).map_err(fail)?;
+        if r.len() != 12 * m.vertices {
+            return Err(fail(format!("P holds {} bytes, not xyz float32s", r.len())));
         }
         let mut starts = Vec::with_capacity(counts.len() + 1);
         starts.push(0u32);
@@ -369,6 +364,9 @@ fn mesh_info(a: &Archive, o: &Object) -> std::result::Result<Option<MeshInfo>, S
     }))
 }
 
+/// How far before a frame [`AlembicSource::release`] reaches (a PMD-sized folio).
+const RELEASE_BEHIND: usize = 2 << 20;
+
 /// Frames of one mesh of an open archive.
 pub struct AlembicSource {
     file: Arc<AlembicFile>,
@@ -381,13 +379,16 @@ pub struct AlembicSource {
 }
 
 impl AlembicSource {
+    /// Drops the pages of a frame just copied out, and those before it: the kernel maps the
+    /// pages around every fault (fault-around, large folios), so reading one frame also maps
+    /// the tail of the previous one again.
     fn release(&self, r: Range<usize>) {
         if !self.file.file_backed {
             return;
         }
         let map = self.file.archive.container.map();
         let page = 4096;
-        let start = r.start.div_ceil(page) * page;
+        let start = r.start.saturating_sub(RELEASE_BEHIND) / page * page;
         let end = r.end / page * page;
         if end > start {
             // SAFETY: the map is a private read-only file map; dropping its pages only makes
@@ -396,6 +397,7 @@ impl AlembicSource {
             let _ = unsafe {
                 map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, start, end - start)
             };
+
         }
     }
 }
