@@ -157,15 +157,15 @@ impl AlembicFile {
         }
     }
 
-    /// The mesh's faces and its first sample's points, after checking that the topology and the
-    /// vertex count stay the same through every sample.
+    /// The mesh's faces and its first sample's points, after checking that the faces stay the
+    /// same through every sample (the points' size is checked frame by frame as they stream).
     pub fn mesh(&self, m: &MeshInfo) -> Result<Mesh> {
         let fail = |p: String| Error::file(&self.name, format!("{}: {p}", m.path));
         let a = &self.archive;
         let counts = self.ints(&m.counts, 0).map_err(fail)?;
         let indices = self.ints(&m.indices, 0).map_err(fail)?;
-        self.check_constant(m, &m.counts).map_err(fail)?;
-        self.check_constant(m, &m.indices).map_err(fail)?;
+        self.check_constant(&m.counts).map_err(fail)?;
+        self.check_constant(&m.indices).map_err(fail)?;
         // The other samples' sizes are checked as they are read: touching them all here would
         // map most of a long cache at once (the kernel maps pages around every fault).
         let r = a.stored_values(&m.p, 0).map_err(fail)?;
@@ -230,7 +230,7 @@ impl AlembicFile {
     }
 
     /// A topology property must hold one value through the animation.
-    fn check_constant(&self, m: &MeshInfo, p: &Property) -> std::result::Result<(), String> {
+    fn check_constant(&self, p: &Property) -> std::result::Result<(), String> {
         let a = &self.archive;
         let first = a.container.bytes(a.stored_values(p, 0)?);
         for s in 1..p.stored_samples() {
@@ -247,7 +247,6 @@ impl AlembicFile {
                 ));
             }
         }
-        let _ = m;
         Ok(())
     }
 
@@ -260,6 +259,7 @@ impl AlembicFile {
             AlembicSource {
                 file: self.clone(),
                 name: format!("{} {}", self.name, m.path),
+                path: m.path.clone(),
                 p: m.p.clone(),
                 vertices: m.vertices,
                 frames,
@@ -371,6 +371,7 @@ const RELEASE_BEHIND: usize = 2 << 20;
 pub struct AlembicSource {
     file: Arc<AlembicFile>,
     name: String,
+    path: String,
     p: Property,
     vertices: usize,
     frames: Vec<f64>,
@@ -397,7 +398,6 @@ impl AlembicSource {
             let _ = unsafe {
                 map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, start, end - start)
             };
-
         }
     }
 }
@@ -418,14 +418,17 @@ impl FrameSource for AlembicSource {
     fn read_frame(&mut self, index: usize, buf: &mut FrameBuf) -> Result<()> {
         let a = &self.file.archive;
         let s = self.p.stored_index(index);
-        let r = a
-            .stored_values(&self.p, s)
-            .map_err(|p| Error::file(&self.name, p))?;
+        let fail = |p: String| Error::file(&self.file.name, format!("{}: {p}", self.path));
+        let r = a.stored_values(&self.p, s).map_err(fail)?;
         if r.len() != 12 * self.vertices {
-            return Err(Error::file(
-                &self.name,
-                format!("sample {index}: the points changed size while reading"),
-            ));
+            return Err(fail(format!(
+                "the topology changes over time: frame {} (sample {index}) has {} bytes of points, not the {} of the {} vertices at frame {}",
+                fmt_frame(self.frames[index]),
+                r.len(),
+                12 * self.vertices,
+                self.vertices,
+                fmt_frame(self.frames[0])
+            )));
         }
         let out = buf.owned();
         out.clear();
