@@ -12,10 +12,10 @@ pub struct UsdArgs {
     /// Read a dump stream written by scripts/usd_dump.py from FILE, or from stdin with "-".
     #[arg(long, value_name = "FILE|-")]
     pub dump: Option<PathBuf>,
-    /// USD stage input: the Mesh prim to segment (e.g. /World/Char/Body).
+    /// The mesh to segment: a USD stage's Mesh prim or an Alembic object (e.g. /World/Char/Body).
     #[arg(long, value_name = "PATH")]
     pub prim: Option<String>,
-    /// USD stage input: every Mesh with animated points, each into OUTDIR/<prim path>/.
+    /// USD stage or Alembic archive: every mesh with animated points, each into OUTDIR/<path>/.
     #[arg(long, conflicts_with = "prim")]
     pub all_meshes: bool,
     /// Write a layer over the stage holding the labels as primvars (.usda or .usdc).
