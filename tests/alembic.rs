@@ -466,3 +466,29 @@ fn mutated_archives_never_panic_and_fail_with_one_line() {
     // Most mutations are caught; flips inside float data are still valid archives.
     assert!(failed > 100 && read > 10, "{failed} failed, {read} read");
 }
+
+#[test]
+fn points_that_change_size_midway_are_named_by_frame() {
+    // Shrink the last stored P sample (16-byte digest + 156 xyz) by one point: the faces still
+    // agree, so the archive opens, and the stream stops at the first frame reading that sample.
+    let mut bytes = std::fs::read(fixture("tube.abc")).unwrap();
+    let size = (16u64 + 12 * 156).to_le_bytes();
+    let at = bytes.windows(8).rposition(|w| w == size).unwrap();
+    bytes[at..at + 8].copy_from_slice(&(16u64 + 12 * 155).to_le_bytes());
+    let dir = tempfile::tempdir().unwrap();
+    let abc = dir.path().join("shrunk.abc");
+    std::fs::write(&abc, &bytes).unwrap();
+    let out = dir.path().join("out");
+    let run = rigidseg(&[
+        "segment",
+        abc.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_clean_failure(
+        &run,
+        "shrunk.abc: /TubeRig/Tube/Tube",
+        &out,
+        "the topology changes over time: frame 10 (sample 9)",
+    );
+}
