@@ -283,6 +283,22 @@ fn a_mesh_flag_must_agree_with_the_archive() {
         &out2,
         "--mesh disagrees with /TubeRig/Tube/Tube",
     );
+    // --object without any Alembic file is a mistake, not ignored.
+    let o2 = out2.to_str().unwrap();
+    let run = rigidseg(&[
+        "segment",
+        same.to_str().unwrap(),
+        "--object",
+        "/Tube",
+        "-o",
+        o2,
+    ]);
+    assert_clean_failure(
+        &run,
+        "--object /Tube",
+        &out2,
+        "neither the input nor --mesh is one",
+    );
 }
 
 #[test]

@@ -187,6 +187,13 @@ pub fn input_mesh(inputs: &[PathBuf], opts: &InputOptions, mesh: Option<&Path>) 
         Some(m) => m.to_path_buf(),
         None => require_obj_for_mesh(inputs, opts)?,
     };
+    if let Some(object) = &opts.object {
+        if format_of(&mesh_path, &plain)? != Some(Format::Abc) {
+            return Err(Error::msg(format!(
+                "--object {object} names a mesh in an Alembic archive, but neither the input nor --mesh is one"
+            )));
+        }
+    }
     read_mesh_file(&mesh_path, &plain)
 }
 
