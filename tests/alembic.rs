@@ -508,3 +508,53 @@ fn points_that_change_size_midway_are_named_by_frame() {
         "the topology changes over time: frame 10 (sample 9)",
     );
 }
+
+#[test]
+fn farm_jobs_pass_the_object_to_every_task() {
+    let dir = tempfile::tempdir().unwrap();
+    let abc = fixture("several.abc");
+    let spec = rigidseg::farm::JobSpec {
+        name: "bar".into(),
+        rigidseg: env!("CARGO_BIN_EXE_rigidseg").into(),
+        cache: vec![abc.clone()],
+        mesh: abc.clone(),
+        object: Some("/BarRig/Bar/Bar".into()),
+        frames: (1, 8),
+        chunk: 3,
+        jobdir: dir.path().to_path_buf(),
+        threads: Some(1),
+        show: "testing".into(),
+        shot: "default".into(),
+        user: "render".into(),
+    };
+    std::fs::create_dir_all(spec.partials_dir()).unwrap();
+    for (a, b) in spec.chunks() {
+        let args = spec.map_args(&a.to_string(), &b.to_string(), true);
+        assert!(
+            args.contains(&"--object=/BarRig/Bar/Bar".to_string()),
+            "{args:?}"
+        );
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        let run = rigidseg(&refs);
+        assert!(run.status.success(), "{}", stderr(&run));
+    }
+    let args = spec.reduce_args();
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = rigidseg(&refs);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let whole = dir.path().join("whole");
+    let run = rigidseg(&[
+        "segment",
+        abc.to_str().unwrap(),
+        "--prim",
+        "/BarRig/Bar/Bar",
+        "-o",
+        whole.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    assert_eq!(
+        std::fs::read(spec.result_dir().join("face_labels.npy")).unwrap(),
+        std::fs::read(whole.join("face_labels.npy")).unwrap()
+    );
+}

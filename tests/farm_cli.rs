@@ -289,6 +289,7 @@ fn golden_spec() -> JobSpec {
         rigidseg: "/opt/rigidseg/bin/rigidseg".into(),
         cache: vec!["/shots/cat/cat walk.pc2".into()],
         mesh: "/shots/cat/cat-reference.obj".into(),
+        object: None,
         frames: (1, 100),
         chunk: 30,
         jobdir: "/farm/jobs/cat".into(),

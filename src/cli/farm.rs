@@ -13,9 +13,13 @@ pub struct Args {
     /// The animation cache (or pose OBJ files), as the farm nodes see it.
     #[arg(long, required = true, num_args = 1..)]
     pub cache: Vec<PathBuf>,
-    /// Mesh giving the connectivity, as the farm nodes see it.
+    /// Mesh giving the connectivity, as the farm nodes see it (for an Alembic cache: the
+    /// archive itself).
     #[arg(long)]
     pub mesh: PathBuf,
+    /// Alembic: the mesh object the tasks read (default: the archive's only animated mesh).
+    #[arg(long, value_name = "PATH")]
+    pub object: Option<String>,
     /// Whole frames START-END of the job.
     #[arg(long, allow_hyphen_values = true)]
     pub frames: String,
@@ -75,6 +79,7 @@ pub fn run(args: Args) -> Result<()> {
             .map(|p| absolute(p))
             .collect::<Result<_>>()?,
         mesh: absolute(&args.mesh)?,
+        object: args.object,
         frames: (a as i64, b as i64),
         chunk: args.chunk,
         jobdir: absolute(&args.out)?,

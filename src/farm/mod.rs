@@ -34,6 +34,8 @@ pub struct JobSpec {
     pub rigidseg: PathBuf,
     pub cache: Vec<PathBuf>,
     pub mesh: PathBuf,
+    /// The Alembic mesh object map and reduce read (None: the archive's only animated mesh).
+    pub object: Option<String>,
     pub frames: (i64, i64),
     pub chunk: u64,
     pub jobdir: PathBuf,
@@ -89,6 +91,9 @@ impl JobSpec {
         if within {
             args.push(format!("--within={}", self.frame_range()));
         }
+        if let Some(o) = &self.object {
+            args.push(format!("--object={o}"));
+        }
         if let Some(t) = self.threads {
             args.extend(["--threads".into(), t.to_string()]);
         }
@@ -98,15 +103,21 @@ impl JobSpec {
     }
 
     pub fn reduce_args(&self) -> Vec<String> {
-        vec![
+        let mut args = vec![
             "reduce".into(),
             self.partials_dir().display().to_string(),
             "--mesh".into(),
             self.mesh.display().to_string(),
+        ];
+        if let Some(o) = &self.object {
+            args.push(format!("--object={o}"));
+        }
+        args.extend([
             format!("--frames={}", self.frame_range()),
             "-o".into(),
             self.result_dir().display().to_string(),
-        ]
+        ]);
+        args
     }
 
     pub fn frame_range(&self) -> String {
@@ -206,6 +217,7 @@ mod tests {
             rigidseg: "/opt/rigidseg/bin/rigidseg".into(),
             cache: vec!["/shots/cat/cat walk.pc2".into()],
             mesh: "/shots/cat/cat-reference.obj".into(),
+            object: None,
             frames: (1, 100),
             chunk: 30,
             jobdir: "/farm/jobs/cat".into(),
