@@ -558,3 +558,36 @@ fn farm_jobs_pass_the_object_to_every_task() {
         std::fs::read(whole.join("face_labels.npy")).unwrap()
     );
 }
+
+#[test]
+fn subframe_samples_keep_the_scenes_frame_numbers() {
+    // Frames 101-104 at 30 fps, two geometry samples per frame.
+    let file = Arc::new(AlembicFile::open(&fixture("subframes.abc")).unwrap());
+    let m = file.choose(None).unwrap().clone();
+    let (_, source) = file.open_mesh(&m).unwrap();
+    let expected: Vec<f64> = (0..8).map(|i| 101.0 + 0.5 * i as f64).collect();
+    assert_eq!(source.frame_numbers(), expected.as_slice());
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let abc = fixture("subframes.abc");
+    let run = rigidseg(&[
+        "segment",
+        abc.to_str().unwrap(),
+        "--frames",
+        "102-103",
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+        "--json",
+    ]);
+    let report: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let frames = &report["source"]["frames"][0];
+    assert_eq!(
+        (
+            frames["first"].as_f64(),
+            frames["last"].as_f64(),
+            frames["step"].as_f64()
+        ),
+        (Some(102.0), Some(103.0), Some(0.5))
+    );
+}
