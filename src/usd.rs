@@ -197,10 +197,12 @@ pub struct MeshResult {
 }
 
 impl MeshResult {
-    /// The run's report with the `usd` block.
+    /// The run's report with the `usd` block (none for an Alembic mesh).
     pub fn report(&self) -> Value {
         let mut report = self.run.report();
-        report["usd"] = self.usd.clone();
+        if !self.usd.is_null() {
+            report["usd"] = self.usd.clone();
+        }
         report
     }
 }

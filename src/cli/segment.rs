@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Pose OBJ files (same vertices in the same order), or one animation cache (PC2, MDD, EXR)
-    /// or USD stage.
+    /// Pose OBJ files (same vertices in the same order), or one animation cache (PC2, MDD, EXR,
+    /// Alembic) or USD stage.
     #[arg(required_unless_present = "dump")]
     pub inputs: Vec<PathBuf>,
     /// Output directory for report.json, face_labels.npy, vertex_labels.npy and state.
@@ -68,19 +68,36 @@ impl Args {
 
 pub fn run(args: Args) -> Result<()> {
     let opts = args.options()?;
-    if args.usd.applies(&args.inputs) {
+    let input = args.input.options()?;
+    let alembic = super::alembic::applies(&args.inputs, &input)?;
+    if alembic || args.usd.applies(&args.inputs) {
         if args.preview {
             return Err(Error::msg(
-                "--preview: not with USD stages; run `rigidseg preview OUTDIR/<prim path> -o preview.png` afterwards",
+                "--preview: not with USD stages or Alembic archives; run `rigidseg preview OUTDIR/<mesh path> -o preview.png` afterwards",
             ));
         }
-        let usd_run = super::usd::run(
-            &args.usd,
-            &args.inputs,
-            args.mesh.as_deref(),
-            &args.output,
-            &opts,
-        )?;
+        let usd_run = if alembic {
+            let run = crate::usd::UsdRun {
+                results: super::alembic::run(
+                    &args.inputs[0],
+                    &args.usd,
+                    &input,
+                    args.mesh.as_deref(),
+                    &opts,
+                )?,
+                skipped: Vec::new(),
+            };
+            crate::usd::write_results(&args.output, &run)?;
+            run
+        } else {
+            super::usd::run(
+                &args.usd,
+                &args.inputs,
+                args.mesh.as_deref(),
+                &args.output,
+                &opts,
+            )?
+        };
         let results = &usd_run.results;
         if args.json {
             let reports: Vec<_> = results.iter().map(|r| r.report()).collect();
@@ -100,13 +117,8 @@ pub fn run(args: Args) -> Result<()> {
         }
         return Ok(());
     }
-    let input = args.input.options()?;
-    let mesh_path = match &args.mesh {
-        Some(m) => m.clone(),
-        None => source::open::require_obj_for_mesh(&args.inputs, &input)?,
-    };
-    let mesh = crate::io::obj::read_mesh(&mesh_path)?;
-    let source = source::open_inputs_with(&args.inputs, &input, mesh.vertex_count())?;
+    let (mesh, source) =
+        source::open::open_mesh_and_frames(&args.inputs, &input, args.mesh.as_deref())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
     let previous = crate::io::owned::Previous::scan(&args.output);
     let png;

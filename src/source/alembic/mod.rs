@@ -1,0 +1,230 @@
+//! Alembic (.abc, Ogawa) archives: the animated PolyMesh or SubD meshes they hold, as a mesh
+//! and a [`FrameSource`] streaming its `P` samples from a memory map.
+//!
+//! - Faces are `.faceCounts` / `.faceIndices` as stored (SubD: the control cage), polygons of any
+//!   size; labels follow that face order.
+//! - Positions are `P` in the mesh's own space: parent transforms are not applied (an animated
+//!   parent moves the whole mesh rigidly and changes no label).
+//! - Frames are the samples of `P`, numbered as a DCC shows them: time × frames per second of
+//!   their time sampling (1 / time per cycle: at 24 fps the sample at 1/24 s is frame 1). Acyclic sampling
+//!   has no rate: its samples are numbered 1, 2, … (`source.notes` says so).
+//! - Samples are copied out of the map one at a time and the pages they occupied are released
+//!   right after, so resident memory does not grow with the number of frames.
+
+pub mod abc;
+mod mesh;
+pub mod ogawa;
+
+use super::{FrameBuf, FrameSource};
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use abc::{Archive, Property};
+pub use mesh::MeshInfo;
+use mesh::{fmt_frame, frame_numbers, mesh_info};
+use ogawa::Container;
+use std::ops::Range;
+use std::path::Path;
+use std::sync::Arc;
+
+/// An open archive: the map and the meshes in it.
+pub struct AlembicFile {
+    name: String,
+    archive: Archive,
+    /// Pages of a file map can be dropped after use (they fault back in from the page cache);
+    /// those of an anonymous map cannot (they would read back as zeros).
+    file_backed: bool,
+    pub meshes: Vec<MeshInfo>,
+}
+
+impl AlembicFile {
+    pub fn open(path: &Path) -> Result<AlembicFile> {
+        let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
+        // SAFETY: the file is only read; a cache rewritten while we read it can yield wrong
+        // numbers (every offset is still checked), as with any reader.
+        let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, &e))?;
+        AlembicFile::from_map(&path.display().to_string(), map, true)
+    }
+
+    /// An archive held in memory (`bytes` is copied into an anonymous map).
+    pub fn from_bytes(name: &str, bytes: &[u8]) -> Result<AlembicFile> {
+        let map = ogawa::map_bytes(bytes).map_err(|e| Error::file(name, e))?;
+        AlembicFile::from_map(name, map, false)
+    }
+
+    fn from_map(name: &str, map: memmap2::Mmap, file_backed: bool) -> Result<AlembicFile> {
+        let fail = |p: String| Error::file(name, p);
+        let archive = Archive::new(Container::new(Arc::new(map)).map_err(fail)?).map_err(fail)?;
+        let mut meshes = Vec::new();
+        for o in archive.objects().map_err(fail)? {
+            if let Some(m) = mesh_info(&archive, &o).map_err(fail)? {
+                meshes.push(m);
+            }
+        }
+        Ok(AlembicFile {
+            name: name.to_string(),
+            archive,
+            file_backed,
+            meshes,
+        })
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The animated meshes, in stored order.
+    pub fn animated(&self) -> Vec<&MeshInfo> {
+        self.meshes.iter().filter(|m| m.is_animated()).collect()
+    }
+
+    fn listing(meshes: &[&MeshInfo]) -> String {
+        let all: Vec<String> = meshes.iter().map(|m| m.describe()).collect();
+        all.join(", ")
+    }
+
+    /// The mesh `object` names, or the only animated one.
+    pub fn choose(&self, object: Option<&str>) -> Result<&MeshInfo> {
+        let all: Vec<&MeshInfo> = self.meshes.iter().collect();
+        let animated = self.animated();
+        match object {
+            Some(path) => {
+                let m = self.meshes.iter().find(|m| m.path == path).ok_or_else(|| {
+                    let what = if all.is_empty() {
+                        "no PolyMesh or SubD at all".to_string()
+                    } else {
+                        format!("its meshes: {}", Self::listing(&all))
+                    };
+                    Error::file(&self.name, format!("no mesh {path} in the archive; {what}"))
+                })?;
+                if !m.is_animated() {
+                    return Err(Error::file(
+                        &self.name,
+                        format!("{}: the mesh is not animated (its points have one sample)", m.describe()),
+                    ));
+                }
+                Ok(m)
+            }
+            None => match animated.as_slice() {
+                [one] => Ok(one),
+                [] if all.is_empty() => Err(Error::file(&self.name, "no animated mesh: the archive holds no PolyMesh or SubD")),
+                [] => Err(Error::file(
+                    &self.name,
+                    format!("no animated mesh: the points of every mesh have one sample ({})", Self::listing(&all)),
+                )),
+                several => Err(Error::file(
+                    &self.name,
+                    format!(
+                        "{} animated meshes: {}; choose one with --prim PATH (or --object PATH), or --all-meshes",
+                        several.len(),
+                        Self::listing(several)
+                    ),
+                )),
+            },
+        }
+    }
+
+    /// The mesh and a frame source over its points.
+    pub fn open_mesh(self: &Arc<Self>, m: &MeshInfo) -> Result<(Mesh, AlembicSource)> {
+        let mesh = self.mesh(m)?;
+        let (frames, notes) = frame_numbers(&self.archive, &m.p);
+        Ok((
+            mesh,
+            AlembicSource {
+                file: self.clone(),
+                name: format!("{} {}", self.name, m.path),
+                path: m.path.clone(),
+                p: m.p.clone(),
+                vertices: m.vertices,
+                frames,
+                notes,
+                bytes_read: 0,
+            },
+        ))
+    }
+}
+
+/// How far before a frame [`AlembicSource::release`] reaches (a PMD-sized folio).
+const RELEASE_BEHIND: usize = 2 << 20;
+
+/// Frames of one mesh of an open archive.
+pub struct AlembicSource {
+    file: Arc<AlembicFile>,
+    name: String,
+    path: String,
+    p: Property,
+    vertices: usize,
+    frames: Vec<f64>,
+    notes: Vec<String>,
+    bytes_read: u64,
+}
+
+impl AlembicSource {
+    /// Drops the pages of a frame just copied out, and those before it: the kernel maps the
+    /// pages around every fault (fault-around, large folios), so reading one frame also maps
+    /// the tail of the previous one again.
+    fn release(&self, r: Range<usize>) {
+        if !self.file.file_backed {
+            return;
+        }
+        let map = self.file.archive.container.map();
+        let page = 4096;
+        let start = r.start.saturating_sub(RELEASE_BEHIND) / page * page;
+        let end = r.end / page * page;
+        if end > start {
+            // SAFETY: the map is a private read-only file map; dropping its pages only makes
+            // later reads fault them in again from the page cache. Nothing borrows them: the
+            // frame was copied out above.
+            let _ = unsafe {
+                map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, start, end - start)
+            };
+        }
+    }
+}
+
+impl FrameSource for AlembicSource {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn format(&self) -> &'static str {
+        "abc"
+    }
+    fn vertex_count(&self) -> usize {
+        self.vertices
+    }
+    fn frame_numbers(&self) -> &[f64] {
+        &self.frames
+    }
+    fn read_frame(&mut self, index: usize, buf: &mut FrameBuf) -> Result<()> {
+        let a = &self.file.archive;
+        let s = self.p.stored_index(index);
+        let fail = |p: String| Error::file(&self.file.name, format!("{}: {p}", self.path));
+        let r = a.stored_values(&self.p, s).map_err(fail)?;
+        if r.len() != 12 * self.vertices {
+            return Err(fail(format!(
+                "the topology changes over time: frame {} (sample {index}) has {} bytes of points, not the {} of the {} vertices at frame {}",
+                fmt_frame(self.frames[index]),
+                r.len(),
+                12 * self.vertices,
+                self.vertices,
+                fmt_frame(self.frames[0])
+            )));
+        }
+        let out = buf.owned();
+        out.clear();
+        out.extend(
+            a.container
+                .bytes(r.clone())
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+        );
+        self.bytes_read += r.len() as u64;
+        self.release(r);
+        Ok(())
+    }
+    fn bytes_read(&self) -> u64 {
+        self.bytes_read
+    }
+    fn notes(&self) -> Vec<String> {
+        self.notes.clone()
+    }
+}
