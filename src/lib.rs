@@ -18,6 +18,7 @@ pub mod hierarchy;
 pub mod io;
 pub mod mesh;
 pub mod method;
+pub mod motion;
 pub mod pipeline;
 pub mod progress;
 pub mod source;

@@ -146,3 +146,95 @@ pub fn check_finite(name: &str, frame: f64, points: &[f32]) -> Result<()> {
         ),
     ))
 }
+
+/// Reads the selected frames of `source` and maps each through `work` on `threads` workers:
+/// the results come back in frame order, so they do not depend on the thread count. Used by
+/// passes whose output per frame is small (e.g. one rigid fit per segment).
+pub fn map_frames<R: Send>(
+    mut source: Box<dyn FrameSource>,
+    vertex_count: usize,
+    selection: &FrameSelection,
+    threads: usize,
+    progress: ProgressMode,
+    work: impl Fn(&[f32]) -> R + Sync,
+) -> Result<(Vec<R>, StreamReport)> {
+    if source.vertex_count() != vertex_count {
+        return Err(Error::file(
+            source.name(),
+            format!(
+                "holds {} points per frame but the mesh has {vertex_count} vertices",
+                source.vertex_count()
+            ),
+        ));
+    }
+    let chosen = selection.select(source.name(), source.frame_numbers())?;
+    let frames: Vec<f64> = chosen.iter().map(|&i| source.frame_numbers()[i]).collect();
+    let threads = threads.max(1);
+    let start = Instant::now();
+
+    let (full_tx, full_rx) = bounded::<(usize, FrameBuf)>(CHANNEL_DEPTH);
+    let buffers = CHANNEL_DEPTH + threads;
+    let (free_tx, free_rx) = bounded::<FrameBuf>(buffers + 1);
+    for _ in 0..buffers {
+        let _ = free_tx.send(FrameBuf::default());
+    }
+    let work = &work;
+    let (read_result, outputs) = std::thread::scope(|scope| {
+        let (chosen, frames, reader_free_rx) = (&chosen, &frames, free_rx.clone());
+        let reader = scope.spawn(move || -> Result<Box<dyn FrameSource>> {
+            let free_rx = reader_free_rx;
+            let mut progress = Progress::new(progress, "reading frames", chosen.len());
+            for (done, &index) in chosen.iter().enumerate() {
+                let Ok(mut buf) = free_rx.recv() else { break };
+                source.read_frame(index, &mut buf)?;
+                check_finite(source.name(), frames[done], buf.as_slice())?;
+                if full_tx.send((done, buf)).is_err() {
+                    break;
+                }
+                progress.update(done + 1, source.bytes_read());
+            }
+            Ok(source)
+        });
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                let (full_rx, free_tx) = (full_rx.clone(), free_tx.clone());
+                scope.spawn(move || {
+                    let mut out = Vec::new();
+                    for (position, buf) in full_rx.iter() {
+                        out.push((position, work(buf.as_slice())));
+                        let _ = free_tx.send(buf);
+                    }
+                    out
+                })
+            })
+            .collect();
+        drop(full_rx);
+        let read_result = reader
+            .join()
+            .unwrap_or_else(|_| Err(Error::msg("the reader thread panicked")));
+        drop(free_rx);
+        let outputs: Vec<Vec<(usize, R)>> =
+            workers.into_iter().filter_map(|w| w.join().ok()).collect();
+        (read_result, outputs)
+    });
+    let source = read_result?;
+    if outputs.len() != threads {
+        return Err(Error::msg("a worker thread panicked"));
+    }
+    let mut results: Vec<(usize, R)> = outputs.into_iter().flatten().collect();
+    results.sort_by_key(|&(position, _)| position);
+    if results.len() != frames.len() {
+        return Err(Error::msg(
+            "internal: a frame went missing between the threads",
+        ));
+    }
+    let report = StreamReport {
+        format: source.format(),
+        source: source.name().to_string(),
+        frames,
+        bytes_read: source.bytes_read(),
+        seconds: start.elapsed().as_secs_f64(),
+        notes: source.notes(),
+    };
+    Ok((results.into_iter().map(|(_, r)| r).collect(), report))
+}

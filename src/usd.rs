@@ -259,7 +259,7 @@ pub struct StageJob {
 }
 
 impl StageJob {
-    fn dump_args(&self, opts: &SegmentOptions) -> Vec<std::ffi::OsString> {
+    pub fn dump_args(&self, opts: &SegmentOptions) -> Vec<std::ffi::OsString> {
         let mut args: Vec<std::ffi::OsString> = vec![self.stage.clone().into()];
         match &self.prim {
             Some(p) => args.extend(["--prim".into(), p.into()]),

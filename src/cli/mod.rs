@@ -6,6 +6,7 @@ pub mod farm;
 pub mod inputs;
 pub mod levels;
 pub mod map;
+pub mod motion;
 pub mod reduce;
 pub mod relabel;
 pub mod segment;
@@ -44,6 +45,8 @@ pub enum Command {
     Levels(levels::Args),
     /// Compare OUTDIR's segments with ground-truth labels (coverage, Rand index, Hamming, GCE/LCE).
     Eval(eval::Args),
+    /// The rigid motion of OUTDIR's segments over the frames: transforms, residuals, a UsdSkel layer.
+    Motion(motion::Args),
 }
 
 /// Runs the parsed command line.
@@ -57,6 +60,7 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::Relabel(a) => relabel::run(a),
         Command::Levels(a) => levels::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Motion(a) => motion::run(a),
     }
 }
 

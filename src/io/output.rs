@@ -25,6 +25,43 @@ pub fn npy_i32(values: impl ExactSizeIterator<Item = i32>) -> Vec<u8> {
     out
 }
 
+/// An NPY (format 1.0) file of little-endian float32 values in C order with the given shape.
+pub fn npy_f32(shape: &[usize], values: &[f32]) -> Vec<u8> {
+    let mut out = npy_header("<f4", shape, 4 * values.len());
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out
+}
+
+/// An NPY (format 1.0) file of little-endian float64 values in C order with the given shape.
+pub fn npy_f64(shape: &[usize], values: &[f64]) -> Vec<u8> {
+    let mut out = npy_header("<f8", shape, 8 * values.len());
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out
+}
+
+/// Magic, version, header dict padded so the data starts at a multiple of 64.
+fn npy_header(descr: &str, shape: &[usize], data_len: usize) -> Vec<u8> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape = match dims.len() {
+        1 => format!("({},)", dims[0]),
+        _ => format!("({})", dims.join(", ")),
+    };
+    let header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
+    let unpadded = 10 + header.len() + 1;
+    let padding = (64 - unpadded % 64) % 64;
+    let mut out = Vec::with_capacity(unpadded + padding + data_len);
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    out.extend_from_slice(&((header.len() + padding + 1) as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend(std::iter::repeat_n(b' ', padding));
+    out.push(b'\n');
+    out
+}
+
 /// Reads a 1-D integer NPY array (int32 or int64, either byte order) as i64.
 pub fn read_npy_ints(path: &Path) -> Result<Vec<i64>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
