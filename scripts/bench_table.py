@@ -25,12 +25,13 @@ OUT = os.path.join(ROOT, "bench-out")
 PY = sys.executable
 
 
-def measure(cmd, runs, report=None):
+def measure(cmd, runs, report=None, section=None):
     run_once(cmd)  # warm the page cache
     results = [run_once(cmd) for _ in range(runs)]
     row = {"median_s": statistics.median(w for w, _ in results), "rss_mb": max(r for _, r in results)}
     if report and os.path.exists(report):
-        src = json.load(open(report)).get("source", {})
+        src = json.load(open(report))
+        src = (src.get(section, {}) if section else src).get("source", {})
         row["fps"] = src.get("frames_per_second")
         row["aps"] = src.get("arc_updates_per_second")
     return row
@@ -66,8 +67,8 @@ def main():
     os.makedirs(OUT, exist_ok=True)
     rows = []
 
-    def row(label, cmd, outdir=None):
-        r = measure(cmd, a.runs, os.path.join(outdir, "report.json") if outdir else None)
+    def row(label, cmd, outdir=None, section=None):
+        r = measure(cmd, a.runs, os.path.join(outdir, "report.json") if outdir else None, section)
         r["label"] = label
         rows.append(r)
         print(f"  {label}: {r['median_s'] * 1e3:.1f} ms", file=sys.stderr)
@@ -88,6 +89,8 @@ def main():
         pc2 = blended(x16, 1000, "cat-x16")
         row("cat x16, 1,000 frames (PC2, 1.4 GB)", [EXE, "segment", pc2, "--mesh", x16[0], "-o", o("x16pc2"), "-q"], o("x16pc2"))
         state = o("x16pc2")
+        # The extra pass of `motion` over the same frames (rigid fit of every segment per frame).
+        row("motion, cat x16, 1,000 frames (PC2)", [EXE, "motion", state, pc2, "-q"], state, "motion")
         row("relabel --segments 30 (cat x16)", [EXE, "relabel", state, "--segments", "30", "-o", o("rl"), "-q"])
         t2 = json.load(open(os.path.join(state, "report.json")))["t2"]
         row("relabel --t2 auto/2 (cat x16)", [EXE, "relabel", state, "--t2", f"{t2 / 2:.3f}", "-o", o("rl2"), "-q"])
