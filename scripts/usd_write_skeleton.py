@@ -297,15 +297,18 @@ def write(args):
     # A vertex on no face (label -1) follows the root joint.
     joint_of_vertex = np.where(labels >= 0, position[np.clip(labels, 0, segments - 1)], 0)
     local_t, local_q = local_transforms(data["motion"], parents, order)
-    layer = Sdf.Layer.CreateAnonymous("rigidseg" + ext)
-    if args.source:
-        mesh_path = over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q)
-    else:
-        mesh_path = standalone(layer, data, joints, joint_of_vertex, local_t, local_q)
     folder = os.path.dirname(os.path.abspath(args.output))
     temp = os.path.join(folder, f".{os.path.basename(args.output)}.tmp-{os.getpid()}{ext}")
     try:
-        if not layer.Export(temp):
+        # Authored in place beside the output, so the source's relative path resolves.
+        layer = Sdf.Layer.CreateNew(temp)
+        if not layer:
+            raise SkelError(f"{args.output}: could not create the layer")
+        if args.source:
+            mesh_path = over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q)
+        else:
+            mesh_path = standalone(layer, data, joints, joint_of_vertex, local_t, local_q)
+        if not layer.Save():
             raise SkelError(f"{args.output}: could not write the layer")
         verify(temp, mesh_path, joints, len(data["rest"]))
         os.replace(temp, args.output)

@@ -5,7 +5,7 @@
 //! pose; frames stream through [`crate::stream::map_frames`] as for `segment`.
 
 use crate::error::{Error, Result};
-use crate::io::output::{npy_f32, npy_f64, read_npy_ints, AtomicFiles};
+use crate::io::output::{npy_f32, npy_f64, npy_i32, read_npy_ints, AtomicFiles};
 use crate::io::state::State;
 use crate::mesh::Mesh;
 use crate::method::motion::Parts;
@@ -20,6 +20,8 @@ use std::time::Instant;
 
 pub const MOTION_FILE: &str = "motion.npy";
 pub const FRAMES_FILE: &str = "frames.npy";
+/// int32 per vertex: the segment (joint) whose motion the vertex follows.
+pub const BINDING_FILE: &str = "motion_labels.npy";
 
 /// A part whose largest residual is below this share of its size moves rigidly (f32 rounding).
 pub const RIGID_FRACTION: f64 = 1e-4;
@@ -184,6 +186,13 @@ pub struct MotionRun {
     pub segments: Vec<SegmentMotion>,
     /// Joint order: every segment once, parents first.
     pub order: Vec<u32>,
+    /// The segment whose motion each vertex follows: its vertex label, except at borders (see
+    /// [`fit`]); −1 for a vertex on no face.
+    pub binding: Vec<i32>,
+    /// Vertices whose faces lie in more than one segment, and how many of them follow another
+    /// segment than their vertex label.
+    pub border_vertices: usize,
+    pub rebound: usize,
     pub vertex_count: usize,
     /// Whole mesh: RMS and max over all labelled vertices and frames, the rest bounding-box
     /// diagonal, and where the max is.
@@ -204,8 +213,15 @@ pub fn fit(
 ) -> Result<MotionRun> {
     let start = Instant::now();
     let n = lab.segments;
-    let parts = Parts::new(&lab.mesh.positions, &lab.vertex_labels, n);
-    let (per_frame, stream) = stream::map_frames(
+    let parts = Parts::new(&lab.mesh, &lab.face_labels, &lab.vertex_labels, n);
+    let candidates = parts.candidate_count();
+    let numbers = selected_numbers(&*source, &opts.selection);
+    let mut transforms = Vec::new();
+    let (mut sum_sq, mut max) = (vec![0.0f64; n], vec![0.0f64; n]);
+    let mut worst = vec![numbers.first().copied().unwrap_or(0.0); n];
+    let (mut border_sum, mut border_max) = (vec![0.0f64; candidates], vec![0.0f64; candidates]);
+    let mut border_worst = vec![0.0f64; candidates];
+    let stream = stream::fold_frames(
         source,
         lab.mesh.vertex_count(),
         &opts.selection,
@@ -218,9 +234,52 @@ pub fn fit(
                 // glam is column-major; numpy readers want rows.
                 matrices.extend(f.matrix().transpose().to_cols_array().map(|x| x as f32));
             }
-            (matrices, m.sum_sq, m.max)
+            (matrices, m)
+        },
+        |position, (matrices, m)| {
+            let frame = numbers.get(position).copied().unwrap_or(position as f64);
+            transforms.extend(matrices);
+            for s in 0..n {
+                sum_sq[s] += m.sum_sq[s];
+                if m.max[s] > max[s] {
+                    max[s] = m.max[s];
+                    worst[s] = frame;
+                }
+            }
+            for (c, &d) in m.border_sq.iter().enumerate() {
+                border_sum[c] += d;
+                let d = d.sqrt();
+                if d > border_max[c] || position == 0 {
+                    border_max[c] = d;
+                    border_worst[c] = frame;
+                }
+            }
         },
     )?;
+    // Each border vertex follows the segment whose motion fits it best over all frames (ties to
+    // the lower label); its residual counts towards that segment.
+    let mut binding = lab.vertex_labels.clone();
+    let mut counts: Vec<usize> = (0..n).map(|s| parts.core_vertices(s)).collect();
+    let mut rebound = 0;
+    for (b, &v) in parts.border().iter().enumerate() {
+        let (range, labels) = parts.candidates(b);
+        let best = range.clone().fold(range.start, |best, c| {
+            if border_sum[c] < border_sum[best] {
+                c
+            } else {
+                best
+            }
+        });
+        let s = labels[best - range.start] as usize;
+        rebound += usize::from(binding[v as usize] != s as i32);
+        binding[v as usize] = s as i32;
+        counts[s] += 1;
+        sum_sq[s] += border_sum[best];
+        if border_max[best] > max[s] {
+            max[s] = border_max[best];
+            worst[s] = border_worst[best];
+        }
+    }
     let mut face_counts = vec![0usize; n];
     for &l in &lab.face_labels {
         face_counts[l as usize] += 1;
@@ -228,43 +287,26 @@ pub fn fit(
     let borders = border_lengths(&lab.mesh, &lab.face_labels);
     let (parents, order) = joint_tree(&face_counts, &borders);
     let frames = stream.frames.clone();
-    let mut transforms = Vec::with_capacity(16 * n * frames.len());
-    let mut sum_sq = vec![0.0f64; n];
-    let mut max = vec![0.0f64; n];
-    let mut worst = vec![frames.first().copied().unwrap_or(0.0); n];
-    for (f, (matrices, sq, mx)) in per_frame.into_iter().enumerate() {
-        transforms.extend(matrices);
-        for s in 0..n {
-            sum_sq[s] += sq[s];
-            if mx[s] > max[s] {
-                max[s] = mx[s];
-                worst[s] = frames[f];
-            }
-        }
-    }
     let count = frames.len() as f64;
     let segments: Vec<SegmentMotion> = (0..n)
-        .map(|s| {
-            let v = parts.vertices(s);
-            SegmentMotion {
-                faces: face_counts[s],
-                vertices: v,
-                size: parts.size(s),
-                rms: if v > 0 {
-                    (sum_sq[s] / (v as f64 * count)).sqrt()
-                } else {
-                    0.0
-                },
-                max: max[s],
-                worst_frame: worst[s],
-                parent: parents[s],
-            }
+        .map(|s| SegmentMotion {
+            faces: face_counts[s],
+            vertices: counts[s],
+            size: parts.size(s),
+            rms: if counts[s] > 0 {
+                (sum_sq[s] / (counts[s] as f64 * count)).sqrt()
+            } else {
+                0.0
+            },
+            max: max[s],
+            worst_frame: worst[s],
+            parent: parents[s],
         })
         .collect();
-    let labelled: usize = (0..n).map(|s| parts.vertices(s)).sum();
+    let bound: usize = counts.iter().sum();
     let worst_segment = (0..n).fold(0, |b, s| if max[s] > max[b] { s } else { b });
     Ok(MotionRun {
-        rms: (sum_sq.iter().sum::<f64>() / (labelled.max(1) as f64 * count)).sqrt(),
+        rms: (sum_sq.iter().sum::<f64>() / (bound.max(1) as f64 * count)).sqrt(),
         max: max.get(worst_segment).copied().unwrap_or(0.0),
         worst_frame: worst.get(worst_segment).copied().unwrap_or(0.0),
         worst_segment,
@@ -273,10 +315,21 @@ pub fn fit(
         transforms,
         segments,
         order,
+        binding,
+        border_vertices: parts.border().len(),
+        rebound,
         vertex_count: lab.mesh.vertex_count(),
         stream,
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// The frame numbers a selection picks (empty when it picks none: the stream reports that).
+fn selected_numbers(source: &dyn FrameSource, selection: &FrameSelection) -> Vec<f64> {
+    selection
+        .select(source.name(), source.frame_numbers())
+        .map(|c| c.iter().map(|&i| source.frame_numbers()[i]).collect())
+        .unwrap_or_default()
 }
 
 fn bbox_diagonal(positions: &[f32]) -> f64 {
@@ -349,6 +402,12 @@ impl MotionRun {
                 "worst_frame": self.worst_frame,
                 "worst_segment": self.worst_segment,
             },
+            "binding": {
+                "file": BINDING_FILE,
+                "rule": "a vertex follows its vertex label; a border vertex (faces in several segments) follows whichever of those segments' motion fits it best over all frames (least squares)",
+                "border_vertices": self.border_vertices,
+                "rebound": self.rebound,
+            },
             "skeleton": {
                 "root": self.order.first(),
                 "order": self.order,
@@ -402,6 +461,7 @@ impl MotionRun {
         let mut files = AtomicFiles::new(outdir)?;
         files.add(MOTION_FILE, &self.motion_npy())?;
         files.add(FRAMES_FILE, &self.frames_npy())?;
+        files.add(BINDING_FILE, &npy_i32(self.binding.iter().copied()))?;
         let mut text =
             serde_json::to_string_pretty(&report).map_err(|e| Error::msg(e.to_string()))?;
         text.push('\n');

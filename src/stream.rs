@@ -147,17 +147,19 @@ pub fn check_finite(name: &str, frame: f64, points: &[f32]) -> Result<()> {
     ))
 }
 
-/// Reads the selected frames of `source` and maps each through `work` on `threads` workers:
-/// the results come back in frame order, so they do not depend on the thread count. Used by
-/// passes whose output per frame is small (e.g. one rigid fit per segment).
-pub fn map_frames<R: Send>(
+/// Reads the selected frames of `source`, maps each through `work` on `threads` workers and
+/// hands the results to `fold` on the calling thread in frame order (whatever order the workers
+/// finish in), so the outcome does not depend on the thread count. Results that arrive early
+/// wait in a small queue: the reader is never more than a few buffers ahead.
+pub fn fold_frames<R: Send>(
     mut source: Box<dyn FrameSource>,
     vertex_count: usize,
     selection: &FrameSelection,
     threads: usize,
     progress: ProgressMode,
     work: impl Fn(&[f32]) -> R + Sync,
-) -> Result<(Vec<R>, StreamReport)> {
+    mut fold: impl FnMut(usize, R),
+) -> Result<StreamReport> {
     if source.vertex_count() != vertex_count {
         return Err(Error::file(
             source.name(),
@@ -178,8 +180,9 @@ pub fn map_frames<R: Send>(
     for _ in 0..buffers {
         let _ = free_tx.send(FrameBuf::default());
     }
+    let (done_tx, done_rx) = bounded::<(usize, R)>(buffers);
     let work = &work;
-    let (read_result, outputs) = std::thread::scope(|scope| {
+    let (read_result, folded, workers_ok) = std::thread::scope(|scope| {
         let (chosen, frames, reader_free_rx) = (&chosen, &frames, free_rx.clone());
         let reader = scope.spawn(move || -> Result<Box<dyn FrameSource>> {
             let free_rx = reader_free_rx;
@@ -197,44 +200,50 @@ pub fn map_frames<R: Send>(
         });
         let workers: Vec<_> = (0..threads)
             .map(|_| {
-                let (full_rx, free_tx) = (full_rx.clone(), free_tx.clone());
+                let (full_rx, free_tx, done_tx) =
+                    (full_rx.clone(), free_tx.clone(), done_tx.clone());
                 scope.spawn(move || {
-                    let mut out = Vec::new();
                     for (position, buf) in full_rx.iter() {
-                        out.push((position, work(buf.as_slice())));
+                        let r = work(buf.as_slice());
                         let _ = free_tx.send(buf);
+                        if done_tx.send((position, r)).is_err() {
+                            break;
+                        }
                     }
-                    out
                 })
             })
             .collect();
-        drop(full_rx);
+        drop((full_rx, done_tx, free_rx));
+        let mut pending = std::collections::BTreeMap::new();
+        let mut next = 0;
+        for (position, r) in done_rx.iter() {
+            pending.insert(position, r);
+            while let Some(r) = pending.remove(&next) {
+                fold(next, r);
+                next += 1;
+            }
+        }
         let read_result = reader
             .join()
             .unwrap_or_else(|_| Err(Error::msg("the reader thread panicked")));
-        drop(free_rx);
-        let outputs: Vec<Vec<(usize, R)>> =
-            workers.into_iter().filter_map(|w| w.join().ok()).collect();
-        (read_result, outputs)
+        let workers_ok = workers.into_iter().all(|w| w.join().is_ok());
+        (read_result, next, workers_ok)
     });
     let source = read_result?;
-    if outputs.len() != threads {
+    if !workers_ok {
         return Err(Error::msg("a worker thread panicked"));
     }
-    let mut results: Vec<(usize, R)> = outputs.into_iter().flatten().collect();
-    results.sort_by_key(|&(position, _)| position);
-    if results.len() != frames.len() {
+    if folded != frames.len() {
         return Err(Error::msg(
             "internal: a frame went missing between the threads",
         ));
     }
-    let report = StreamReport {
+    Ok(StreamReport {
         format: source.format(),
         source: source.name().to_string(),
         frames,
         bytes_read: source.bytes_read(),
         seconds: start.elapsed().as_secs_f64(),
         notes: source.notes(),
-    };
-    Ok((results.into_iter().map(|(_, r)| r).collect(), report))
+    })
 }

@@ -310,10 +310,7 @@ fn write_layer(
     let mut files = AtomicFiles::new(&dir)?;
     files.add(motion::MOTION_FILE, &run.motion_npy())?;
     files.add(motion::FRAMES_FILE, &run.frames_npy())?;
-    files.add(
-        "vertex_labels.npy",
-        &npy_i32(lab.vertex_labels.iter().copied()),
-    )?;
+    files.add("vertex_labels.npy", &npy_i32(run.binding.iter().copied()))?;
     files.add(
         "rest.npy",
         &npy_f32(&[lab.mesh.vertex_count(), 3], &lab.mesh.positions),

@@ -1,95 +1,166 @@
 //! The rigid motion of every segment in one frame: the least-squares rotation and translation
 //! from the rest pose ([`super::rigid`]) over the segment's vertices, then each vertex's
 //! distance from where that motion puts it. O(vertices) per frame, nothing kept per vertex.
+//!
+//! A vertex whose faces all carry its segment's label is a core vertex: segments are fitted to
+//! their core vertices (or to all their vertices when fewer than 3 are core). A border vertex
+//! (faces of several segments) is measured against the motion of each of those segments, so the
+//! caller can bind it to whichever explains it best over the whole animation.
 
 use super::rigid::{RigidFit, RigidSums};
+use crate::mesh::Mesh;
 use glam::{DMat3, DVec3};
 
-/// The vertices of each segment (by vertex label), grouped, with rest positions centred on
-/// their segment's rest centroid so the sums stay well conditioned far from the origin.
+/// Vertex sets of a segment: indices and rest positions centred on the segment's centroid.
+#[derive(Debug, Clone, Default)]
+struct Group {
+    order: Vec<u32>,
+    starts: Vec<usize>,
+    centred: Vec<DVec3>,
+}
+
+impl Group {
+    fn range(&self, s: usize) -> std::ops::Range<usize> {
+        self.starts[s]..self.starts[s + 1]
+    }
+}
+
+/// The vertices of every segment, grouped for fitting and measuring.
 #[derive(Debug, Clone)]
 pub struct Parts {
-    /// Vertex indices, segment after segment.
-    order: Vec<u32>,
-    /// `order[starts[s]..starts[s + 1]]` are segment s's vertices.
-    starts: Vec<usize>,
-    /// Rest position − segment centroid, in `order`.
-    centred: Vec<DVec3>,
+    /// Per segment, the vertices its motion is fitted to.
+    fit: Group,
+    /// Per segment, its core vertices (the residual set).
+    core: Group,
     centroid: Vec<DVec3>,
-    /// Σ p and Σ |p|² of the centred rest positions, per segment (the same every frame).
+    /// Σ p and Σ |p|² of the centred rest positions of the fit set (the same every frame).
     sum_p: Vec<DVec3>,
     sum_pp: Vec<f64>,
-    /// Rest bounding-box diagonal per segment.
+    /// Rest bounding-box diagonal of the vertices labelled with each segment.
     size: Vec<f64>,
+    /// Border vertices, their rest positions, and the segments of their faces
+    /// (`candidates[candidate_starts[b]..candidate_starts[b + 1]]`, ascending).
+    border: Vec<u32>,
+    border_rest: Vec<DVec3>,
+    candidate_starts: Vec<usize>,
+    candidates: Vec<u32>,
 }
 
 /// One frame's motion: per segment, the fit (rest → frame, absolute coordinates), Σ |R p + t − q|²
-/// and max |R p + t − q| over its vertices.
+/// and max |R p + t − q| over its core vertices; per border candidate, |R p + t − q|².
 #[derive(Debug, Clone)]
 pub struct FrameMotion {
     pub fits: Vec<RigidFit>,
     pub sum_sq: Vec<f64>,
     pub max: Vec<f64>,
+    pub border_sq: Vec<f64>,
+}
+
+fn point(xyz: &[f32], v: u32) -> DVec3 {
+    let i = 3 * v as usize;
+    DVec3::new(xyz[i] as f64, xyz[i + 1] as f64, xyz[i + 2] as f64)
+}
+
+/// Groups `members(s)` per segment, centred on `centroid[s]`.
+fn group(rest: &[f32], lists: &[Vec<u32>], centroid: &[DVec3]) -> Group {
+    let mut g = Group {
+        starts: vec![0],
+        ..Group::default()
+    };
+    for (s, list) in lists.iter().enumerate() {
+        for &v in list {
+            g.order.push(v);
+            g.centred.push(point(rest, v) - centroid[s]);
+        }
+        g.starts.push(g.order.len());
+    }
+    g
 }
 
 impl Parts {
-    /// Groups the vertices by label; a label outside 0..segments (−1: on no face) is left out.
-    pub fn new(rest: &[f32], vertex_labels: &[i32], segments: usize) -> Parts {
-        let mut counts = vec![0usize; segments + 1];
-        for &l in vertex_labels {
-            if l >= 0 && (l as usize) < segments {
-                counts[l as usize + 1] += 1;
-            }
+    /// Groups the vertices of `mesh` (rest positions) by `vertex_labels`; a label outside
+    /// 0..segments (−1: on no face) is left out. `face_labels` tell core from border vertices.
+    pub fn new(mesh: &Mesh, face_labels: &[u32], vertex_labels: &[i32], segments: usize) -> Parts {
+        let rest = &mesh.positions;
+        let n = vertex_labels.len();
+        // The distinct segments of each vertex's faces, as (vertex, label) pairs sorted.
+        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(mesh.face_vertices.len());
+        for (f, &l) in face_labels.iter().enumerate().take(mesh.face_count()) {
+            pairs.extend(mesh.face(f).iter().map(|&v| (v, l)));
         }
-        for s in 0..segments {
-            counts[s + 1] += counts[s];
-        }
-        let starts = counts.clone();
-        let mut fill = counts;
-        let mut order = vec![0u32; starts[segments]];
-        for (v, &l) in vertex_labels.iter().enumerate() {
-            if l >= 0 && (l as usize) < segments {
-                order[fill[l as usize]] = v as u32;
-                fill[l as usize] += 1;
+        pairs.sort_unstable();
+        pairs.dedup();
+        let mut labelled: Vec<Vec<u32>> = vec![Vec::new(); segments];
+        let mut core: Vec<Vec<u32>> = vec![Vec::new(); segments];
+        let (mut border, mut candidate_starts, mut candidates) = (vec![], vec![0], vec![]);
+        let mut i = 0;
+        for v in 0..n as u32 {
+            let start = i;
+            while i < pairs.len() && pairs[i].0 == v {
+                i += 1;
             }
-        }
-        let at = |v: u32| {
-            let i = 3 * v as usize;
-            DVec3::new(rest[i] as f64, rest[i + 1] as f64, rest[i + 2] as f64)
-        };
-        let mut centred = Vec::with_capacity(order.len());
-        let (mut centroid, mut sum_p, mut sum_pp, mut size) = (vec![], vec![], vec![], vec![]);
-        for s in 0..segments {
-            let vs = &order[starts[s]..starts[s + 1]];
-            let c = vs.iter().map(|&v| at(v)).sum::<DVec3>() / vs.len().max(1) as f64;
-            let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-            let (mut sp, mut spp) = (DVec3::ZERO, 0.0);
-            for &v in vs {
-                let p = at(v);
-                lo = lo.min(p);
-                hi = hi.max(p);
-                let d = p - c;
-                sp += d;
-                spp += d.length_squared();
-                centred.push(d);
+            let l = vertex_labels[v as usize];
+            if l < 0 || l as usize >= segments {
+                continue;
             }
-            centroid.push(c);
-            sum_p.push(sp);
-            sum_pp.push(spp);
-            size.push(if vs.is_empty() {
-                0.0
+            labelled[l as usize].push(v);
+            if i - start <= 1 {
+                core[l as usize].push(v);
             } else {
-                (hi - lo).length()
-            });
+                border.push(v);
+                candidates.extend(pairs[start..i].iter().map(|p| p.1));
+                candidate_starts.push(candidates.len());
+            }
         }
+        let centroid: Vec<DVec3> = labelled
+            .iter()
+            .map(|vs| vs.iter().map(|&v| point(rest, v)).sum::<DVec3>() / vs.len().max(1) as f64)
+            .collect();
+        let size = labelled
+            .iter()
+            .map(|vs| {
+                let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+                for &v in vs {
+                    lo = lo.min(point(rest, v));
+                    hi = hi.max(point(rest, v));
+                }
+                if vs.is_empty() {
+                    0.0
+                } else {
+                    (hi - lo).length()
+                }
+            })
+            .collect();
+        let fit_lists: Vec<Vec<u32>> = (0..segments)
+            .map(|s| {
+                if core[s].len() >= 3 {
+                    core[s].clone()
+                } else {
+                    labelled[s].clone()
+                }
+            })
+            .collect();
+        let fit = group(rest, &fit_lists, &centroid);
+        let mut sum_p = Vec::with_capacity(segments);
+        let mut sum_pp = Vec::with_capacity(segments);
+        for s in 0..segments {
+            let ps = &fit.centred[fit.range(s)];
+            sum_p.push(ps.iter().sum::<DVec3>());
+            sum_pp.push(ps.iter().map(|p| p.length_squared()).sum::<f64>());
+        }
+        let core = group(rest, &core, &centroid);
+        let border_rest = border.iter().map(|&v| point(rest, v)).collect();
         Parts {
-            order,
-            starts,
-            centred,
+            fit,
+            core,
             centroid,
             sum_p,
             sum_pp,
             size,
+            border,
+            border_rest,
+            candidate_starts,
+            candidates,
         }
     }
 
@@ -97,14 +168,30 @@ impl Parts {
         self.centroid.len()
     }
 
-    /// Vertices labelled with segment `s`.
-    pub fn vertices(&self, s: usize) -> usize {
-        self.starts[s + 1] - self.starts[s]
+    /// Core vertices of segment `s`.
+    pub fn core_vertices(&self, s: usize) -> usize {
+        self.core.range(s).len()
     }
 
     /// The diagonal of segment `s`'s rest bounding box (0 for a segment without vertices).
     pub fn size(&self, s: usize) -> f64 {
         self.size[s]
+    }
+
+    /// Border vertices and, for border vertex b, its candidate segments (ascending) as a range
+    /// into [`FrameMotion::border_sq`].
+    pub fn border(&self) -> &[u32] {
+        &self.border
+    }
+
+    /// All candidates of all border vertices (the length of [`FrameMotion::border_sq`]).
+    pub fn candidate_count(&self) -> usize {
+        self.candidates.len()
+    }
+
+    pub fn candidates(&self, b: usize) -> (std::ops::Range<usize>, &[u32]) {
+        let r = self.candidate_starts[b]..self.candidate_starts[b + 1];
+        (r.clone(), &self.candidates[r])
     }
 
     /// Fits every segment to `frame` (xyz interleaved, all vertices) and measures the residuals.
@@ -114,14 +201,11 @@ impl Parts {
             fits: Vec::with_capacity(n),
             sum_sq: Vec::with_capacity(n),
             max: Vec::with_capacity(n),
-        };
-        let at = |v: u32| {
-            let i = 3 * v as usize;
-            DVec3::new(frame[i] as f64, frame[i + 1] as f64, frame[i + 2] as f64)
+            border_sq: Vec::with_capacity(self.candidates.len()),
         };
         for s in 0..n {
-            let range = self.starts[s]..self.starts[s + 1];
-            let (vs, ps) = (&self.order[range.clone()], &self.centred[range]);
+            let range = self.fit.range(s);
+            let (vs, ps) = (&self.fit.order[range.clone()], &self.fit.centred[range]);
             let Some(&first) = vs.first() else {
                 out.fits.push(RigidSums::default().fit());
                 out.sum_sq.push(0.0);
@@ -129,7 +213,7 @@ impl Parts {
                 continue;
             };
             // The frame side is centred on the segment's first vertex in this frame.
-            let origin = at(first);
+            let origin = point(frame, first);
             let mut sums = RigidSums {
                 weight: vs.len() as f64,
                 sum_p: self.sum_p[s],
@@ -139,7 +223,7 @@ impl Parts {
             let (mut sq, mut sqq) = (DVec3::ZERO, 0.0);
             let (mut cx, mut cy, mut cz) = (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
             for (&v, &p) in vs.iter().zip(ps) {
-                let q = at(v) - origin;
+                let q = point(frame, v) - origin;
                 sq += q;
                 sqq += q.length_squared();
                 cx += p * q.x;
@@ -151,9 +235,11 @@ impl Parts {
             sums.sum_pq = DMat3::from_cols(cx, cy, cz);
             let local = sums.fit();
             let r = DMat3::from_quat(local.rotation);
+            let range = self.core.range(s);
+            let (vs, ps) = (&self.core.order[range.clone()], &self.core.centred[range]);
             let (mut total, mut worst) = (0.0f64, 0.0f64);
             for (&v, &p) in vs.iter().zip(ps) {
-                let d = (r * p + local.translation - (at(v) - origin)).length_squared();
+                let d = (r * p + local.translation - (point(frame, v) - origin)).length_squared();
                 total += d;
                 worst = worst.max(d);
             }
@@ -165,6 +251,14 @@ impl Parts {
             });
             out.sum_sq.push(total);
             out.max.push(worst.sqrt());
+        }
+        for (b, &v) in self.border.iter().enumerate() {
+            let q = point(frame, v);
+            let p = self.border_rest[b];
+            for &c in &self.candidates[self.candidate_starts[b]..self.candidate_starts[b + 1]] {
+                out.border_sq
+                    .push((out.fits[c as usize].apply(p) - q).length_squared());
+            }
         }
         out
     }
@@ -204,8 +298,14 @@ mod tests {
                 [q.x as f32, q.y as f32, q.z as f32]
             })
             .collect();
-        let parts = Parts::new(&rest, &labels, 2);
-        assert_eq!(parts.vertices(0) + parts.vertices(1), 199);
+        // No faces: every labelled vertex is a core vertex.
+        let mesh = Mesh {
+            positions: rest.clone(),
+            face_starts: vec![0],
+            face_vertices: vec![],
+        };
+        let parts = Parts::new(&mesh, &[], &labels, 2);
+        assert_eq!(parts.core_vertices(0) + parts.core_vertices(1), 199);
         let m = parts.fit_frame(&frame);
         for (s, (r, t)) in moves.iter().enumerate() {
             // Only the f32 rounding of the frame (≈ 1e-4 at 1000 units) is left.

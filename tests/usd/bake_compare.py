@@ -4,7 +4,7 @@
 
 Opens LAYER, runs UsdSkel.BakeSkinning into the session layer, then at every time code of the
 skeleton's animation reads the mesh's points and compares them with the source stage's points at
-the same time code (--source: the same prim in STAGE), or with frame i of P.npy (frames x
+the same time code (--source: the same prim in STAGE, itself baked first when it is skinned), or with frame i of P.npy (frames x
 vertices x 3, in time code order). Prints JSON: {"times": [...], "max_error": [...]} (per time
 code, the largest distance between a baked and a reference point).
 """
@@ -33,7 +33,14 @@ def main():
         raise SystemExit("BakeSkinning failed")
     points = UsdGeom.Mesh(mesh).GetPointsAttr()
     if args.source:
-        source = UsdGeom.Mesh(Usd.Stage.Open(args.source).GetPrimAtPath(args.prim)).GetPointsAttr()
+        src = Usd.Stage.Open(args.source)
+        src_prim = src.GetPrimAtPath(args.prim)
+        if src_prim.HasAPI(UsdSkel.BindingAPI):
+            # A skinned source: its animated points are what BakeSkinning makes of it.
+            src.SetEditTarget(src.GetSessionLayer())
+            if not UsdSkel.BakeSkinning(src.Traverse()):
+                raise SystemExit("BakeSkinning of the source failed")
+        source = UsdGeom.Mesh(src_prim).GetPointsAttr()
         reference = [np.asarray(source.Get(Usd.TimeCode(t))) for t in times]
     else:
         reference = list(np.load(args.frames))

@@ -1,0 +1,177 @@
+//! `rigidseg motion --usd-out` with real usd-core: the UsdSkel layer composed over the source
+//! and baked by UsdSkel.BakeSkinning gives back the source's points within the reported error.
+
+mod usd_support;
+
+use serde_json::Value;
+use std::ffi::OsStr;
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use usd_support::*;
+
+fn run(args: &[&OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+        .args(args)
+        .env("RIGIDSEG_PYTHON", python())
+        .stdin(Stdio::null())
+        .output()
+        .unwrap()
+}
+
+/// Per time code, the largest distance between baked and source points.
+fn bake(layer: &Path, prim: &str, source: &Path) -> (Vec<f64>, Vec<f64>) {
+    let out = Command::new(python())
+        .arg(crate_dir().join("tests/usd/bake_compare.py"))
+        .arg(layer)
+        .args(["--prim", prim, "--source"])
+        .arg(source)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "bake_compare.py: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let nums = |k: &str| -> Vec<f64> {
+        v[k].as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    (nums("times"), nums("max_error"))
+}
+
+fn motion_report(dir: &Path) -> Value {
+    report(dir)["motion"].clone()
+}
+
+#[test]
+fn the_skeleton_layer_bakes_back_to_the_animated_points() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    let stage = mesh_stage(dir.path(), "anim.usdc", &anim, &polygons(&anim), &[], &[]);
+    let out = dir.path().join("out");
+    ok(&run(args![
+        "segment", &stage, "--prim", BODY, "-o", &out, "-q"
+    ]));
+    let layer = dir.path().join("skel.usda");
+    ok(&run(args![
+        "motion",
+        &out,
+        &stage,
+        "--prim",
+        BODY,
+        "--usd-out",
+        &layer,
+        "-q"
+    ]));
+    let m = motion_report(&out);
+    let reported = m["overall"]["max"].as_f64().unwrap();
+    let size = m["overall"]["size"].as_f64().unwrap();
+    let (times, errors) = bake(&layer, BODY, &stage);
+    let want: Vec<f64> = (0..FRAMES).map(|i| FIRST_TIME + i as f64).collect();
+    assert_eq!(times, want);
+    // The skinned chain is not rigid at its joints: the proxy has a real error, and the baked
+    // points stay within it (plus the float32 rounding of the layer's transforms).
+    assert!(reported > 1e-3, "{reported}");
+    let worst = errors.iter().cloned().fold(0.0, f64::max);
+    assert!(worst <= reported + 1e-5 * size, "{worst} > {reported}");
+    assert!(
+        worst >= 0.99 * reported,
+        "the bake should reach the reported max: {worst} vs {reported}"
+    );
+    let c = &m["compression"];
+    assert_eq!(
+        c["layer_bytes"].as_u64().unwrap(),
+        std::fs::metadata(&layer).unwrap().len()
+    );
+    assert!(c["ratio"].as_f64().unwrap() > 1.0);
+    // The source stage is untouched and the OUTDIR has the motion.
+    assert!(out.join("motion.npy").is_file() && !out.join(".motion-usd-tmp").exists());
+}
+
+#[test]
+fn a_skinned_source_is_rebound_to_the_rigid_skeleton() {
+    let dir = tempfile::tempdir().unwrap();
+    let (stage, _) = skel_stage(dir.path());
+    let prim = "/World/Rig/Body";
+    let out = dir.path().join("out");
+    ok(&run(args![
+        "segment", &stage, "--prim", prim, "-o", &out, "-q"
+    ]));
+    let layer = dir.path().join("rigid.usdc");
+    ok(&run(args![
+        "motion",
+        &out,
+        &stage,
+        "--prim",
+        prim,
+        "--usd-out",
+        &layer,
+        "-q"
+    ]));
+    let m = motion_report(&out);
+    // Bound ring by ring to one joint each: every part is rigid.
+    for seg in m["segments"].as_array().unwrap() {
+        assert_eq!(seg["kind"], "rigid", "{seg}");
+    }
+    // The rings where two joints meet: their vertices' faces lie in both segments and the
+    // majority label (ties to the lower) names the wrong one; they follow the one that fits.
+    assert!(m["binding"]["rebound"].as_u64().unwrap() > 0, "{}", m["binding"]);
+    let (times, errors) = bake(&layer, prim, &stage);
+    assert_eq!(times.len(), 12);
+    for e in errors {
+        assert!(e < 1e-5, "{e}");
+    }
+}
+
+#[test]
+fn usd_mistakes_fail_with_one_line_and_no_layer() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    let stage = mesh_stage(
+        dir.path(),
+        "two.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--second"],
+    );
+    let out = dir.path().join("out");
+    ok(&run(args![
+        "segment", &stage, "--prim", BODY, "-o", &out, "-q"
+    ]));
+    let before = std::fs::read(out.join("report.json")).unwrap();
+    let layer = dir.path().join("skel.usda");
+    // Another prim than the one segmented.
+    let e = error_line(&run(args![
+        "motion",
+        &out,
+        &stage,
+        "--prim",
+        TWIN,
+        "--usd-out",
+        &layer,
+        "-q"
+    ]));
+    assert!(e.contains(TWIN) && e.contains(BODY), "{e}");
+    // No prim at all.
+    let e = error_line(&run(args!["motion", &out, &stage, "-q"]));
+    assert!(e.contains("--prim"), "{e}");
+    // A dump cannot be composed over.
+    let e = error_line(&run(args![
+        "motion",
+        &out,
+        "--dump",
+        &stage,
+        "--usd-out",
+        &layer,
+        "-q"
+    ]));
+    assert!(e.contains("--usd-out"), "{e}");
+    assert!(!layer.exists());
+    assert_eq!(std::fs::read(out.join("report.json")).unwrap(), before);
+    assert!(!out.join("motion.npy").exists());
+}
