@@ -119,7 +119,11 @@ fn a_skinned_source_is_rebound_to_the_rigid_skeleton() {
     }
     // The rings where two joints meet: their vertices' faces lie in both segments and the
     // majority label (ties to the lower) names the wrong one; they follow the one that fits.
-    assert!(m["binding"]["rebound"].as_u64().unwrap() > 0, "{}", m["binding"]);
+    assert!(
+        m["binding"]["rebound"].as_u64().unwrap() > 0,
+        "{}",
+        m["binding"]
+    );
     let (times, errors) = bake(&layer, prim, &stage);
     assert_eq!(times.len(), 12);
     for e in errors {

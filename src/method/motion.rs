@@ -11,18 +11,120 @@ use super::rigid::{RigidFit, RigidSums};
 use crate::mesh::Mesh;
 use glam::{DMat3, DVec3};
 
-/// Vertex sets of a segment: indices and rest positions centred on the segment's centroid.
+/// Vertex sets of a segment: indices and rest positions centred on the segment's centroid,
+/// as f32 columns so the per-frame loops run in SIMD lanes.
 #[derive(Debug, Clone, Default)]
 struct Group {
     order: Vec<u32>,
     starts: Vec<usize>,
-    centred: Vec<DVec3>,
+    centred: [Vec<f32>; 3],
 }
 
 impl Group {
     fn range(&self, s: usize) -> std::ops::Range<usize> {
         self.starts[s]..self.starts[s + 1]
     }
+
+    fn rest(&self, s: usize) -> [&[f32]; 3] {
+        let r = self.range(s);
+        [
+            &self.centred[0][r.clone()],
+            &self.centred[1][r.clone()],
+            &self.centred[2][r],
+        ]
+    }
+}
+
+/// Lanes of the per-vertex loops, and vertices per lane summed in f32 before adding to f64
+/// (centred coordinates: 32 terms keep f32's relative error near 2e-6 at worst). Four lanes of
+/// 13 sums fit the 16 SSE registers of any x86-64.
+const LANES: usize = 4;
+const BLOCK: usize = LANES * 32;
+
+/// Σ q, Σ |q|² and Σ p qᵀ (as 9 entries p_i q_j, row i) over columns of p and q.
+fn moments(p: [&[f32]; 3], q: [&[f32]; 3]) -> [f64; 13] {
+    let mut total = [0f64; 13];
+    let n = q[0].len();
+    let mut start = 0;
+    while start < n {
+        let end = (start + BLOCK).min(n);
+        let mut acc = [[0f32; LANES]; 13];
+        let mut i = start;
+        #[inline(always)]
+        fn add(acc: &mut [[f32; LANES]; 13], p: [&[f32]; 3], q: [&[f32]; 3], k: usize, j: usize) {
+            let (a, b, c) = (p[0][j], p[1][j], p[2][j]);
+            let (x, y, z) = (q[0][j], q[1][j], q[2][j]);
+            let terms = [
+                x,
+                y,
+                z,
+                x * x + y * y + z * z,
+                a * x,
+                a * y,
+                a * z,
+                b * x,
+                b * y,
+                b * z,
+                c * x,
+                c * y,
+                c * z,
+            ];
+            for (m, t) in terms.into_iter().enumerate() {
+                acc[m][k] += t;
+            }
+        }
+        while i + LANES <= end {
+            for k in 0..LANES {
+                add(&mut acc, p, q, k, i + k);
+            }
+            i += LANES;
+        }
+        for j in i..end {
+            add(&mut acc, p, q, 0, j);
+        }
+        for (t, lanes) in total.iter_mut().zip(&acc) {
+            *t += lanes.iter().map(|&v| v as f64).sum::<f64>();
+        }
+        start = end;
+    }
+    total
+}
+
+/// Σ and max of |R p + t − q|² over columns of p and q (f32: the residual of a fit, not the fit).
+fn residuals(r: &[[f32; 3]; 3], t: [f32; 3], p: [&[f32]; 3], q: [&[f32]; 3]) -> (f64, f32) {
+    let n = q[0].len();
+    let (mut total, mut worst) = (0f64, 0f32);
+    #[inline(always)]
+    fn d2(r: &[[f32; 3]; 3], t: [f32; 3], p: [&[f32]; 3], q: [&[f32]; 3], j: usize) -> f32 {
+        let (a, b, c) = (p[0][j], p[1][j], p[2][j]);
+        let dx = r[0][0] * a + r[0][1] * b + r[0][2] * c + t[0] - q[0][j];
+        let dy = r[1][0] * a + r[1][1] * b + r[1][2] * c + t[1] - q[1][j];
+        let dz = r[2][0] * a + r[2][1] * b + r[2][2] * c + t[2] - q[2][j];
+        dx * dx + dy * dy + dz * dz
+    }
+    let mut start = 0;
+    while start < n {
+        let end = (start + BLOCK).min(n);
+        let (mut sum, mut max) = ([0f32; LANES], [0f32; LANES]);
+        let mut i = start;
+        while i + LANES <= end {
+            for k in 0..LANES {
+                let d = d2(r, t, p, q, i + k);
+                sum[k] += d;
+                max[k] = max[k].max(d);
+            }
+            i += LANES;
+        }
+        for j in i..end {
+            let d = d2(r, t, p, q, j);
+            sum[0] += d;
+            max[0] = max[0].max(d);
+        }
+        total += sum.iter().map(|&v| v as f64).sum::<f64>();
+        worst = max.iter().fold(worst, |m, &v| m.max(v));
+        start = end;
+    }
+    (total, worst)
 }
 
 /// The vertices of every segment, grouped for fitting and measuring.
@@ -32,6 +134,8 @@ pub struct Parts {
     fit: Group,
     /// Per segment, its core vertices (the residual set).
     core: Group,
+    /// Whether segment s is fitted to its core vertices (3 or more), so one gather serves both.
+    fit_is_core: Vec<bool>,
     centroid: Vec<DVec3>,
     /// Σ p and Σ |p|² of the centred rest positions of the fit set (the same every frame).
     sum_p: Vec<DVec3>,
@@ -56,6 +160,10 @@ pub struct FrameMotion {
     pub border_sq: Vec<f64>,
 }
 
+fn cols(q: &[Vec<f32>; 3]) -> [&[f32]; 3] {
+    [&q[0][..], &q[1][..], &q[2][..]]
+}
+
 fn point(xyz: &[f32], v: u32) -> DVec3 {
     let i = 3 * v as usize;
     DVec3::new(xyz[i] as f64, xyz[i + 1] as f64, xyz[i + 2] as f64)
@@ -70,7 +178,10 @@ fn group(rest: &[f32], lists: &[Vec<u32>], centroid: &[DVec3]) -> Group {
     for (s, list) in lists.iter().enumerate() {
         for &v in list {
             g.order.push(v);
-            g.centred.push(point(rest, v) - centroid[s]);
+            let d = point(rest, v) - centroid[s];
+            for (col, x) in g.centred.iter_mut().zip([d.x, d.y, d.z]) {
+                col.push(x as f32);
+            }
         }
         g.starts.push(g.order.len());
     }
@@ -83,11 +194,28 @@ impl Parts {
     pub fn new(mesh: &Mesh, face_labels: &[u32], vertex_labels: &[i32], segments: usize) -> Parts {
         let rest = &mesh.positions;
         let n = vertex_labels.len();
-        // The distinct segments of each vertex's faces, as (vertex, label) pairs sorted.
-        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(mesh.face_vertices.len());
-        for (f, &l) in face_labels.iter().enumerate().take(mesh.face_count()) {
-            pairs.extend(mesh.face(f).iter().map(|&v| (v, l)));
+        // A vertex is on a border when its faces carry more than one label.
+        let mut first = vec![u32::MAX; n];
+        let mut on_border = vec![false; n];
+        let corners = || {
+            face_labels
+                .iter()
+                .enumerate()
+                .take(mesh.face_count())
+                .flat_map(|(f, &l)| mesh.face(f).iter().map(move |&v| (v as usize, l)))
+        };
+        for (v, l) in corners() {
+            if first[v] == u32::MAX {
+                first[v] = l;
+            } else if first[v] != l {
+                on_border[v] = true;
+            }
         }
+        // The distinct segments of each border vertex's faces, as (vertex, label) pairs sorted.
+        let mut pairs: Vec<(u32, u32)> = corners()
+            .filter(|&(v, _)| on_border[v])
+            .map(|(v, l)| (v as u32, l))
+            .collect();
         pairs.sort_unstable();
         pairs.dedup();
         let mut labelled: Vec<Vec<u32>> = vec![Vec::new(); segments];
@@ -131,6 +259,7 @@ impl Parts {
                 }
             })
             .collect();
+        let fit_is_core: Vec<bool> = (0..segments).map(|s| core[s].len() >= 3).collect();
         let fit_lists: Vec<Vec<u32>> = (0..segments)
             .map(|s| {
                 if core[s].len() >= 3 {
@@ -144,15 +273,17 @@ impl Parts {
         let mut sum_p = Vec::with_capacity(segments);
         let mut sum_pp = Vec::with_capacity(segments);
         for s in 0..segments {
-            let ps = &fit.centred[fit.range(s)];
-            sum_p.push(ps.iter().sum::<DVec3>());
-            sum_pp.push(ps.iter().map(|p| p.length_squared()).sum::<f64>());
+            let [x, y, z] = fit.rest(s);
+            let ps = || (0..x.len()).map(|j| DVec3::new(x[j] as f64, y[j] as f64, z[j] as f64));
+            sum_p.push(ps().sum::<DVec3>());
+            sum_pp.push(ps().map(|p| p.length_squared()).sum::<f64>());
         }
         let core = group(rest, &core, &centroid);
         let border_rest = border.iter().map(|&v| point(rest, v)).collect();
         Parts {
             fit,
             core,
+            fit_is_core,
             centroid,
             sum_p,
             sum_pp,
@@ -203,54 +334,69 @@ impl Parts {
             max: Vec::with_capacity(n),
             border_sq: Vec::with_capacity(self.candidates.len()),
         };
+        let mut q: [Vec<f32>; 3] = Default::default();
+        // The frame side of segment s's `group` as columns relative to `origin`.
+        let gather = |q: &mut [Vec<f32>; 3], group: &Group, s: usize, origin: [f32; 3]| {
+            let order = &group.order[group.range(s)];
+            for col in q.iter_mut() {
+                col.resize(order.len(), 0.0);
+            }
+            let [x, y, z] = q;
+            for (j, &v) in order.iter().enumerate() {
+                let i = 3 * v as usize;
+                let p = &frame[i..i + 3];
+                x[j] = p[0] - origin[0];
+                y[j] = p[1] - origin[1];
+                z[j] = p[2] - origin[2];
+            }
+        };
         for s in 0..n {
-            let range = self.fit.range(s);
-            let (vs, ps) = (&self.fit.order[range.clone()], &self.fit.centred[range]);
-            let Some(&first) = vs.first() else {
+            let Some(&first) = self.fit.order[self.fit.range(s)].first() else {
                 out.fits.push(RigidSums::default().fit());
                 out.sum_sq.push(0.0);
                 out.max.push(0.0);
                 continue;
             };
             // The frame side is centred on the segment's first vertex in this frame.
-            let origin = point(frame, first);
-            let mut sums = RigidSums {
-                weight: vs.len() as f64,
+            let i = 3 * first as usize;
+            let origin = [frame[i], frame[i + 1], frame[i + 2]];
+            gather(&mut q, &self.fit, s, origin);
+            let m = moments(self.fit.rest(s), cols(&q));
+            let sums = RigidSums {
+                weight: q[0].len() as f64,
                 sum_p: self.sum_p[s],
                 sum_pp: self.sum_pp[s],
-                ..RigidSums::default()
+                sum_q: DVec3::new(m[0], m[1], m[2]),
+                sum_qq: m[3],
+                // Column j is Σ p q_j.
+                sum_pq: DMat3::from_cols(
+                    DVec3::new(m[4], m[7], m[10]),
+                    DVec3::new(m[5], m[8], m[11]),
+                    DVec3::new(m[6], m[9], m[12]),
+                ),
             };
-            let (mut sq, mut sqq) = (DVec3::ZERO, 0.0);
-            let (mut cx, mut cy, mut cz) = (DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
-            for (&v, &p) in vs.iter().zip(ps) {
-                let q = point(frame, v) - origin;
-                sq += q;
-                sqq += q.length_squared();
-                cx += p * q.x;
-                cy += p * q.y;
-                cz += p * q.z;
-            }
-            sums.sum_q = sq;
-            sums.sum_qq = sqq;
-            sums.sum_pq = DMat3::from_cols(cx, cy, cz);
             let local = sums.fit();
             let r = DMat3::from_quat(local.rotation);
-            let range = self.core.range(s);
-            let (vs, ps) = (&self.core.order[range.clone()], &self.core.centred[range]);
-            let (mut total, mut worst) = (0.0f64, 0.0f64);
-            for (&v, &p) in vs.iter().zip(ps) {
-                let d = (r * p + local.translation - (point(frame, v) - origin)).length_squared();
-                total += d;
-                worst = worst.max(d);
+            let r32 = [0, 1, 2].map(|row| [0, 1, 2].map(|col| r.col(col)[row] as f32));
+            let t = local.translation;
+            if !self.fit_is_core[s] {
+                gather(&mut q, &self.core, s, origin);
             }
+            let (total, worst) = residuals(
+                &r32,
+                [t.x as f32, t.y as f32, t.z as f32],
+                self.core.rest(s),
+                cols(&q),
+            );
+            let origin = DVec3::new(origin[0] as f64, origin[1] as f64, origin[2] as f64);
             // Back to absolute coordinates: q = R (p − c) + t' + o.
             out.fits.push(RigidFit {
                 rotation: local.rotation,
-                translation: local.translation + origin - r * self.centroid[s],
+                translation: t + origin - r * self.centroid[s],
                 residual: total,
             });
             out.sum_sq.push(total);
-            out.max.push(worst.sqrt());
+            out.max.push((worst as f64).sqrt());
         }
         for (b, &v) in self.border.iter().enumerate() {
             let q = point(frame, v);
