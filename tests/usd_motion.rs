@@ -88,8 +88,29 @@ fn the_skeleton_layer_bakes_back_to_the_animated_points() {
         std::fs::metadata(&layer).unwrap().len()
     );
     assert!(c["ratio"].as_f64().unwrap() > 1.0);
-    // The source stage is untouched and the OUTDIR has the motion.
-    assert!(out.join("motion.npy").is_file() && !out.join(".motion-usd-tmp").exists());
+    // The frame selection reaches usd_dump.py: only those time codes are fitted.
+    ok(&run(args![
+        "motion", &out, &stage, "--prim", BODY, "--frames", "103-108", "--step", "2", "-q"
+    ]));
+    let frames = std::fs::read(out.join("frames.npy")).unwrap();
+    let times: Vec<f64> = frames[frames.len() - 24..]
+        .chunks(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    assert_eq!(times, vec![103.0, 105.0, 107.0]);
+    assert_eq!(motion_report(&out)["frames_read"], 3);
+    // Nothing of the layer's hand-over folder is left in OUTDIR.
+    let hidden = std::fs::read_dir(&out)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with('.')
+        })
+        .count();
+    assert_eq!(hidden, 0);
 }
 
 #[test]
@@ -175,7 +196,26 @@ fn usd_mistakes_fail_with_one_line_and_no_layer() {
         "-q"
     ]));
     assert!(e.contains("--usd-out"), "{e}");
+    // The layer helper refuses to overwrite the source itself: still nothing written.
+    let source_bytes = std::fs::read(&stage).unwrap();
+    let e = error_line(&run(args![
+        "motion",
+        &out,
+        &stage,
+        "--prim",
+        BODY,
+        "--usd-out",
+        &stage,
+        "-q"
+    ]));
+    assert!(e.contains("refusing to overwrite"), "{e}");
+    assert_eq!(std::fs::read(&stage).unwrap(), source_bytes);
     assert!(!layer.exists());
     assert_eq!(std::fs::read(out.join("report.json")).unwrap(), before);
+    assert_eq!(
+        std::fs::read_dir(&out).unwrap().count(),
+        4,
+        "only segment's files"
+    );
     assert!(!out.join("motion.npy").exists());
 }
