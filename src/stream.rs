@@ -146,3 +146,104 @@ pub fn check_finite(name: &str, frame: f64, points: &[f32]) -> Result<()> {
         ),
     ))
 }
+
+/// Reads the selected frames of `source`, maps each through `work` on `threads` workers and
+/// hands the results to `fold` on the calling thread in frame order (whatever order the workers
+/// finish in), so the outcome does not depend on the thread count. Results that arrive early
+/// wait in a small queue: the reader is never more than a few buffers ahead.
+pub fn fold_frames<R: Send>(
+    mut source: Box<dyn FrameSource>,
+    vertex_count: usize,
+    selection: &FrameSelection,
+    threads: usize,
+    progress: ProgressMode,
+    work: impl Fn(&[f32]) -> R + Sync,
+    mut fold: impl FnMut(usize, R),
+) -> Result<StreamReport> {
+    if source.vertex_count() != vertex_count {
+        return Err(Error::file(
+            source.name(),
+            format!(
+                "holds {} points per frame but the mesh has {vertex_count} vertices",
+                source.vertex_count()
+            ),
+        ));
+    }
+    let chosen = selection.select(source.name(), source.frame_numbers())?;
+    let frames: Vec<f64> = chosen.iter().map(|&i| source.frame_numbers()[i]).collect();
+    let threads = threads.max(1);
+    let start = Instant::now();
+
+    let (full_tx, full_rx) = bounded::<(usize, FrameBuf)>(CHANNEL_DEPTH);
+    let buffers = CHANNEL_DEPTH + threads;
+    let (free_tx, free_rx) = bounded::<FrameBuf>(buffers + 1);
+    for _ in 0..buffers {
+        let _ = free_tx.send(FrameBuf::default());
+    }
+    let (done_tx, done_rx) = bounded::<(usize, R)>(buffers);
+    let work = &work;
+    let (read_result, folded, workers_ok) = std::thread::scope(|scope| {
+        let (chosen, frames, reader_free_rx) = (&chosen, &frames, free_rx.clone());
+        let reader = scope.spawn(move || -> Result<Box<dyn FrameSource>> {
+            let free_rx = reader_free_rx;
+            let mut progress = Progress::new(progress, "reading frames", chosen.len());
+            for (done, &index) in chosen.iter().enumerate() {
+                let Ok(mut buf) = free_rx.recv() else { break };
+                source.read_frame(index, &mut buf)?;
+                check_finite(source.name(), frames[done], buf.as_slice())?;
+                if full_tx.send((done, buf)).is_err() {
+                    break;
+                }
+                progress.update(done + 1, source.bytes_read());
+            }
+            Ok(source)
+        });
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                let (full_rx, free_tx, done_tx) =
+                    (full_rx.clone(), free_tx.clone(), done_tx.clone());
+                scope.spawn(move || {
+                    for (position, buf) in full_rx.iter() {
+                        let r = work(buf.as_slice());
+                        let _ = free_tx.send(buf);
+                        if done_tx.send((position, r)).is_err() {
+                            break;
+                        }
+                    }
+                })
+            })
+            .collect();
+        drop((full_rx, done_tx, free_rx));
+        let mut pending = std::collections::BTreeMap::new();
+        let mut next = 0;
+        for (position, r) in done_rx.iter() {
+            pending.insert(position, r);
+            while let Some(r) = pending.remove(&next) {
+                fold(next, r);
+                next += 1;
+            }
+        }
+        let read_result = reader
+            .join()
+            .unwrap_or_else(|_| Err(Error::msg("the reader thread panicked")));
+        let workers_ok = workers.into_iter().all(|w| w.join().is_ok());
+        (read_result, next, workers_ok)
+    });
+    let source = read_result?;
+    if !workers_ok {
+        return Err(Error::msg("a worker thread panicked"));
+    }
+    if folded != frames.len() {
+        return Err(Error::msg(
+            "internal: a frame went missing between the threads",
+        ));
+    }
+    Ok(StreamReport {
+        format: source.format(),
+        source: source.name().to_string(),
+        frames,
+        bytes_read: source.bytes_read(),
+        seconds: start.elapsed().as_secs_f64(),
+        notes: source.notes(),
+    })
+}

@@ -351,7 +351,7 @@ pub struct StageJob {
 }
 
 impl StageJob {
-    fn dump_args(
+    pub fn dump_args(
         &self,
         opts: &SegmentOptions,
         layer: Option<(&Path, &LayerOptions)>,

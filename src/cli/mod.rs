@@ -7,6 +7,7 @@ pub mod farm;
 pub mod inputs;
 pub mod levels;
 pub mod map;
+pub mod motion;
 pub mod preview;
 pub mod reduce;
 pub mod relabel;
@@ -51,6 +52,8 @@ pub enum Command {
     Preview(preview::Args),
     /// One self-contained HTML page: the mesh in WebGL with a part-count slider.
     View(view::Args),
+    /// The rigid motion of OUTDIR's segments over the frames: transforms, residuals, a UsdSkel layer.
+    Motion(motion::Args),
 }
 
 /// Runs the parsed command line.
@@ -66,6 +69,7 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::Eval(a) => eval::run(a),
         Command::Preview(a) => preview::run(a),
         Command::View(a) => view::run(a),
+        Command::Motion(a) => motion::run(a),
     }
 }
 
