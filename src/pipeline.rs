@@ -5,10 +5,10 @@ use crate::io::output::{npy_i32, AtomicFiles};
 use crate::io::state::{State, STATE_FILE};
 use crate::mesh::Mesh;
 use crate::method::accumulate::{Accumulator, ArcTable};
-use crate::method::labels::vertex_labels;
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
-use crate::method::topology::{dual_graph, DualGraph};
-use crate::method::tree::minimum_spanning_forest;
+use crate::method::topology::{dual_graph_welded, DualGraph};
+use crate::method::tree::{minimum_spanning_forest, TreeArc};
+use crate::method::weld::{self, Weld};
 use crate::progress::ProgressMode;
 use crate::source::{FrameSelection, FrameSource};
 use crate::stream::{self, StreamReport};
@@ -28,6 +28,10 @@ pub struct SegmentOptions {
     pub threads: usize,
     pub selection: FrameSelection,
     pub progress: ProgressMode,
+    /// Weld coincident vertices for topology (default; `--no-weld` turns it off).
+    pub weld: bool,
+    /// Segment a single pose instead of refusing it (`--allow-one-pose`).
+    pub allow_one_pose: bool,
 }
 
 impl Default for SegmentOptions {
@@ -40,6 +44,8 @@ impl Default for SegmentOptions {
             threads: default_threads(),
             selection: FrameSelection::default(),
             progress: ProgressMode::Quiet,
+            weld: true,
+            allow_one_pose: false,
         }
     }
 }
@@ -59,30 +65,72 @@ pub struct SegmentRun {
     pub nonmanifold_edges: usize,
     pub degenerate_faces: usize,
     pub stream: StreamReport,
+    /// Per arc of the dual graph.
     pub weights: Vec<f32>,
+    /// Per arc: dropped because welded copies it relies on moved apart.
+    pub cut_arcs: Vec<bool>,
     pub segmentation: Segmentation,
     pub vertex_labels: Vec<i32>,
     /// (stage, seconds), in order.
     pub seconds: Vec<(&'static str, f64)>,
     pub t1_source: &'static str,
     pub t2_source: &'static str,
+    /// Welding: whether it ran, vertices welded, pairs checked and seen apart, arcs cut.
+    pub weld: WeldReport,
+    /// Degenerate results and other things the user should know (also on stderr).
+    pub warnings: Vec<String>,
 }
 
-/// The prepared mesh: dual graph and the packed arc table the accumulator reads.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct WeldReport {
+    pub enabled: bool,
+    pub tolerance: f32,
+    pub welded_vertices: usize,
+    pub seam_arcs: usize,
+    pub pairs: usize,
+    /// The pairs seen apart (ascending): needed to give copies labels again in `relabel`.
+    pub apart_pairs: Vec<[u32; 2]>,
+    pub arcs_cut: usize,
+}
+
+/// The prepared mesh: the (welded) dual graph every method gets, and the packed arc table the
+/// accumulator reads.
 pub struct Prepared {
     pub graph: DualGraph,
     pub table: ArcTable,
+    pub welded: bool,
     pub seconds: f64,
 }
 
+/// [`prepare_with`] welding (the default).
 pub fn prepare(mesh: &Mesh) -> Prepared {
+    prepare_with(mesh, true)
+}
+
+/// Welds coincident rest-pose vertices (unless `weld` is false), then builds the dual graph on
+/// the welded vertices and the arc table on the original ones.
+pub fn prepare_with(mesh: &Mesh, weld: bool) -> Prepared {
     let start = Instant::now();
-    let graph = dual_graph(mesh);
+    let w = if weld {
+        weld::find_coincident(&mesh.positions, &mesh.face_starts, &mesh.face_vertices)
+    } else {
+        Weld::identity(mesh.vertex_count())
+    };
+    let graph = dual_graph_welded(mesh, &w);
     let table = ArcTable::new(mesh, &graph);
     Prepared {
         graph,
         table,
+        welded: weld,
         seconds: start.elapsed().as_secs_f64(),
+    }
+}
+
+impl Prepared {
+    /// Per arc: dropped because its shared edge relies on welded copies that moved apart in
+    /// some frame (a real cut). Every method must skip these arcs.
+    pub fn cut_arcs(&self, acc: &Accumulator) -> Vec<bool> {
+        weld::cut_arcs(self.graph.arcs.len(), &self.graph.seams.arcs, &acc.apart)
     }
 }
 
@@ -93,7 +141,8 @@ pub fn segment(
     opts: &SegmentOptions,
 ) -> Result<SegmentRun> {
     let total = Instant::now();
-    let prepared = prepare(mesh);
+    check_pose_count(source.as_ref(), opts)?;
+    let prepared = prepare_with(mesh, opts.weld);
     let (acc, report) = stream::accumulate(
         &prepared.table,
         source,
@@ -126,29 +175,49 @@ pub fn segment_accumulated(
     }
     let start = Instant::now();
     let weights = acc.weights(opts.noise_floor);
-    let arc_faces: Vec<[u32; 2]> = prepared.graph.arcs.iter().map(|a| a.faces).collect();
-    let tree = minimum_spanning_forest(mesh.face_count(), &arc_faces, &weights);
+    let cut = prepared.cut_arcs(acc);
+    let (tree, live_weights) = spanning_forest_without(mesh.face_count(), prepared, &weights, &cut);
     let tree_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
     let t1 = opts
         .t1
-        .unwrap_or_else(|| auto_t1(opts.t1_fit, &tree, &weights));
-    let segmentation = Segmentation::from_tree(
-        mesh.face_count(),
-        prepared.graph.components,
-        tree,
-        t1,
-        opts.t2,
-    );
+        .unwrap_or_else(|| auto_t1(opts.t1_fit, &tree, &live_weights));
+    // A spanning forest has one arc fewer than faces per component.
+    let components = mesh.face_count() - tree.len();
+    let segmentation = Segmentation::from_tree(mesh.face_count(), components, tree, t1, opts.t2);
     let merge_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let vertex_labels = vertex_labels(
+    let seams = &prepared.graph.seams;
+    let groups = weld::label_groups(mesh.vertex_count(), &seams.pairs, &acc.apart);
+    let vertex_labels = weld::vertex_labels_welded(
         &mesh.face_starts,
         &mesh.face_vertices,
-        mesh.vertex_count(),
+        &groups,
         &segmentation.face_labels,
     );
     let label_seconds = start.elapsed().as_secs_f64();
+    let weld = WeldReport {
+        enabled: prepared.welded,
+        tolerance: seams.tolerance,
+        welded_vertices: seams.welded_vertices,
+        seam_arcs: seams.arcs.len(),
+        pairs: seams.pairs.len(),
+        apart_pairs: seams
+            .pairs
+            .iter()
+            .zip(&acc.apart)
+            .filter(|(_, &a)| a)
+            .map(|(&p, _)| p)
+            .collect(),
+        arcs_cut: cut.iter().filter(|c| **c).count(),
+    };
+    let warnings = degenerate_warnings(
+        &segmentation,
+        prepared.graph.arcs.len() - weld.arcs_cut,
+        &live_weights,
+        stream.frames.len(),
+        &weld,
+    );
     Ok(SegmentRun {
         vertex_count: mesh.vertex_count(),
         arc_count: prepared.graph.arcs.len(),
@@ -163,6 +232,7 @@ pub fn segment_accumulated(
         ],
         stream,
         weights,
+        cut_arcs: cut,
         segmentation,
         vertex_labels,
         t1_source: match (opts.t1, opts.t1_fit) {
@@ -175,10 +245,110 @@ pub fn segment_accumulated(
         } else {
             "gaussian fit to t1 segment sizes"
         },
+        weld,
+        warnings,
     })
 }
 
+/// The minimum spanning forest over the arcs not `cut`, with tree arcs numbered as in the full
+/// graph (ties still break by that number), and the weights of those arcs.
+fn spanning_forest_without(
+    face_count: usize,
+    prepared: &Prepared,
+    weights: &[f32],
+    cut: &[bool],
+) -> (Vec<TreeArc>, Vec<f32>) {
+    let arcs = &prepared.graph.arcs;
+    if !cut.contains(&true) {
+        let arc_faces: Vec<[u32; 2]> = arcs.iter().map(|a| a.faces).collect();
+        return (
+            minimum_spanning_forest(face_count, &arc_faces, weights),
+            weights.to_vec(),
+        );
+    }
+    let live: Vec<u32> = (0..arcs.len() as u32)
+        .filter(|&i| !cut[i as usize])
+        .collect();
+    let arc_faces: Vec<[u32; 2]> = live.iter().map(|&i| arcs[i as usize].faces).collect();
+    let live_weights: Vec<f32> = live.iter().map(|&i| weights[i as usize]).collect();
+    let mut tree = minimum_spanning_forest(face_count, &arc_faces, &live_weights);
+    for a in &mut tree {
+        a.arc = live[a.arc as usize];
+    }
+    (tree, live_weights)
+}
+
+/// Weights above this (radians, about 11°) on some arc: the mesh clearly bends somewhere.
+const CLEARLY_BENDS: f32 = 0.2;
+
+/// Warnings for results that are almost certainly not what the user wanted.
+fn degenerate_warnings(
+    s: &Segmentation,
+    live_arcs: usize,
+    weights: &[f32],
+    frames: usize,
+    weld: &WeldReport,
+) -> Vec<String> {
+    let mut out = Vec::new();
+    let hint = if weld.enabled {
+        "the mesh may be split into pieces that share no edges even after welding (check `boundary_edges`)"
+    } else {
+        "the mesh may be split along seams (welding is off: drop --no-weld)"
+    };
+    if s.face_count > 1 && live_arcs == 0 {
+        out.push(format!(
+            "the dual graph has no arcs: no two faces share an edge, so every face is its own segment; {hint}"
+        ));
+    } else if s.face_count >= 4 && 2 * s.components > s.face_count {
+        out.push(format!(
+            "{} connected components for {} faces: most faces share no edge with another; {hint}",
+            s.components, s.face_count
+        ));
+    }
+    let bends = weights.iter().fold(0.0f32, |m, &w| m.max(w));
+    if s.d2 == 1 && s.face_count > 1 && frames > 1 && bends > CLEARLY_BENDS {
+        out.push(format!(
+            "one segment, although some arc bends by {:.1}° over the frames: the thresholds found no rigid parts (try a lower --t1 or `rigidseg levels`)",
+            bends.to_degrees()
+        ));
+    }
+    out
+}
+
+/// One pose cannot show motion: refused unless `--allow-one-pose` (before any frame is read).
+pub fn check_pose_count(source: &dyn FrameSource, opts: &SegmentOptions) -> Result<()> {
+    if opts.allow_one_pose {
+        return Ok(());
+    }
+    let chosen = opts
+        .selection
+        .select(source.name(), source.frame_numbers())?;
+    if chosen.len() == 1 {
+        return Err(Error::file(
+            source.name(),
+            "only one pose: a single pose cannot show which parts move rigidly, so every arc would weigh 0 (give two or more poses or frames, or pass --allow-one-pose)",
+        ));
+    }
+    Ok(())
+}
+
 impl SegmentRun {
+    /// The warnings on stderr, one line each (also in report.json's "warnings").
+    pub fn print_warnings(&self) {
+        for w in &self.warnings {
+            eprintln!("rigidseg: warning: {w}");
+        }
+    }
+
+    /// Weights of the arcs not cut at a seam.
+    pub fn live_weights(&self) -> impl Iterator<Item = f32> + '_ {
+        self.weights
+            .iter()
+            .zip(&self.cut_arcs)
+            .filter(|(_, &c)| !c)
+            .map(|(&w, _)| w)
+    }
+
     pub fn report(&self) -> Value {
         let s = &self.segmentation;
         let frames = self.stream.frames.len();
@@ -207,6 +377,18 @@ impl SegmentRun {
             "segment_sizes": s.sizes,
             "merges": s.merges.len(),
             "labels_from": "segment",
+            "weld": {
+                "enabled": self.weld.enabled,
+                "tolerance": self.weld.tolerance,
+                "relative_tolerance": weld::WELD_TOLERANCE,
+                "welded_vertices": self.weld.welded_vertices,
+                "seam_arcs": self.weld.seam_arcs,
+                "pairs_checked": self.weld.pairs,
+                "pairs_apart": self.weld.apart_pairs.len(),
+                "apart_pairs": self.weld.apart_pairs,
+                "arcs_cut": self.weld.arcs_cut,
+            },
+            "warnings": self.warnings,
             "source": {
                 "format": self.stream.format,
                 "name": self.stream.source,
@@ -230,8 +412,8 @@ impl SegmentRun {
             face_vertices: mesh.face_vertices.clone(),
             positions: mesh.positions.clone(),
             arc_count: self.arc_count,
-            dual_mean: self.weights.iter().map(|&w| w as f64).sum::<f64>()
-                / self.weights.len().max(1) as f64,
+            dual_mean: self.live_weights().map(|w| w as f64).sum::<f64>()
+                / self.live_weights().count().max(1) as f64,
             segmentation: self.segmentation.clone(),
             t1_labels: crate::hierarchy::t1_labels(&self.segmentation),
             report: report.to_string(),

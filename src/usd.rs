@@ -8,6 +8,7 @@ use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use crate::pipeline::{self, SegmentOptions, SegmentRun};
 use crate::source::dump::{self, DumpSource, DumpStream, FLAG_ALL_MESHES};
+use crate::source::Peeked;
 use serde_json::json;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -194,11 +195,12 @@ pub fn segment_stream(
             .mesh()
             .map_err(|e| Error::file(&name, format!("{}: {e}", header.prim)))?;
         let source = Box::new(DumpSource::new(stream.clone(), &header));
-        let first_frame = source.first_frame();
-        let run = pipeline::segment(&mesh, source, opts)?;
-        // The first frame read is the rest pose the state keeps (face areas for `eval`).
-        mesh.positions =
-            std::mem::take(&mut *first_frame.lock().unwrap_or_else(|e| e.into_inner()));
+        // The first frame read is the rest pose: for welding, and the one the state keeps
+        // (face areas for `eval`). A single pose is refused before it is read.
+        pipeline::check_pose_count(source.as_ref(), opts)?;
+        let (source, first) = Peeked::new(source, &opts.selection)?;
+        mesh.positions = first;
+        let run = pipeline::segment(&mesh, Box::new(source), opts)?;
         dump::lock(&stream).finish_mesh()?;
         let subdir = if header.flags & FLAG_ALL_MESHES != 0 {
             prim_dir(&header.prim)

@@ -24,6 +24,9 @@ pub struct Args {
     /// The partial to write (written to a temporary name, then renamed).
     #[arg(short, long, value_name = "PART")]
     pub output: PathBuf,
+    /// Do not weld coincident vertices (must match `reduce`).
+    #[arg(long)]
+    pub no_weld: bool,
     /// Accumulator threads (default: all cores). The partial does not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -46,7 +49,7 @@ pub fn run(args: Args) -> Result<()> {
         .map(FrameSelection::parse_range)
         .transpose()?;
     let mesh = crate::io::obj::read_mesh(&args.mesh)?;
-    let prepared = pipeline::prepare(&mesh);
+    let prepared = pipeline::prepare_with(&mesh, !args.no_weld);
     let threads = args.threads.unwrap_or_else(pipeline::default_threads);
     let progress = ProgressMode::detect(args.progress.quiet);
     let partial = mapreduce::map(

@@ -43,9 +43,10 @@ pub fn run(args: Args) -> Result<()> {
         allow_gaps: args.allow_gaps,
     };
     let mesh = crate::io::obj::read_mesh(&args.mesh)?;
-    let prepared = pipeline::prepare(&mesh);
+    let prepared = pipeline::prepare_with(&mesh, opts.segment.weld);
     let reduced = mapreduce::reduce(&mesh, &prepared, &args.partials, &opts)?;
     reduced.write(&args.output, &mesh)?;
+    reduced.run.print_warnings();
     if args.json {
         let mut report = reduced.run.report();
         report["coverage"] = reduced.coverage_json();

@@ -30,6 +30,9 @@ pub struct Args {
     /// Print report.json to stdout instead of a summary.
     #[arg(long)]
     pub json: bool,
+    /// Segment a single pose (refused by default: one pose cannot show motion).
+    #[arg(long)]
+    pub allow_one_pose: bool,
     #[command(flatten)]
     pub input: Box<super::inputs::InputArgs>,
     #[command(flatten)]
@@ -58,6 +61,7 @@ impl Args {
                 step: self.step,
             },
             progress: ProgressMode::detect(self.progress.quiet),
+            allow_one_pose: self.allow_one_pose,
             ..self.thresholds.options()?
         })
     }
@@ -73,6 +77,9 @@ pub fn run(args: Args) -> Result<()> {
             &args.output,
             &opts,
         )?;
+        for r in &results {
+            r.run.print_warnings();
+        }
         if args.json {
             let reports: Vec<_> = results.iter().map(|r| r.run.report()).collect();
             let value = if reports.len() == 1 {
@@ -96,10 +103,12 @@ pub fn run(args: Args) -> Result<()> {
         Some(m) => m.clone(),
         None => source::open::require_obj_for_mesh(&args.inputs, &input)?,
     };
+    source::open::refuse_foreign(&mesh_path)?;
     let mesh = crate::io::obj::read_mesh(&mesh_path)?;
     let source = source::open_inputs_with(&args.inputs, &input, mesh.vertex_count())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
     run.write(&args.output, &mesh)?;
+    run.print_warnings();
     if args.json {
         println!(
             "{}",

@@ -18,6 +18,10 @@ pub struct ThresholdArgs {
     /// Weights below this (radians) count as zero: float noise on rigid parts.
     #[arg(long, default_value_t = pipeline::DEFAULT_NOISE_FLOOR)]
     pub noise_floor: f32,
+    /// Do not weld coincident vertices for topology (by default copies split along seams, within
+    /// 1e-6 × the bounding-box diagonal in the rest pose and every frame, count as one).
+    #[arg(long)]
+    pub no_weld: bool,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -47,6 +51,7 @@ impl ThresholdArgs {
                 T1FitArg::Dual => T1Fit::Dual,
             },
             noise_floor: self.noise_floor,
+            weld: !self.no_weld,
             ..Default::default()
         })
     }

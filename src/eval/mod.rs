@@ -9,8 +9,7 @@ use crate::hierarchy;
 use crate::io::output::{parse_npy_ints, read_npy_ints};
 use crate::io::state::State;
 use crate::method::accumulate::newell_normal;
-use crate::method::labels::vertex_labels;
-use crate::method::topology::dual_graph;
+use crate::method::topology::dual_graph_welded;
 use crate::method::unionfind::UnionFind;
 use glam::Vec3;
 use serde_json::{json, Value};
@@ -95,12 +94,29 @@ pub fn disconnected_segments(state: &State, domain: Domain, labels: &[i64]) -> u
             uf.union(a, b);
         }
     };
+    // Copies welded for topology are one vertex here too.
+    let groups = crate::method::weld::groups_from_stored(
+        &state.positions,
+        &state.face_starts,
+        &state.face_vertices,
+        &state.report,
+    );
     match domain {
-        Domain::Face => dual_graph(&state.mesh())
-            .arcs
-            .iter()
-            .for_each(|a| join(a.faces[0], a.faces[1])),
+        Domain::Face => {
+            let weld = crate::method::weld::Weld {
+                rep: groups,
+                tolerance: 0.0,
+                welded: 0,
+            };
+            dual_graph_welded(&state.mesh(), &weld)
+                .arcs
+                .iter()
+                .for_each(|a| join(a.faces[0], a.faces[1]))
+        }
         Domain::Vertex => {
+            for (v, &g) in groups.iter().enumerate() {
+                join(v as u32, g);
+            }
             for w in state.face_starts.windows(2) {
                 let face = &state.face_vertices[w[0] as usize..w[1] as usize];
                 for i in 0..face.len() {
@@ -143,6 +159,9 @@ pub struct EvalRequest<'a> {
 pub struct Evaluation {
     pub domain: Domain,
     pub predicted_from: String,
+    /// With --segments-from-truth: the level's segment count and how many of them no vertex
+    /// label shows (vertex truth only).
+    pub level: Option<(usize, usize)>,
     pub comparison: Comparison,
     pub predicted_not_connected: usize,
     pub truth_not_connected: usize,
@@ -189,7 +208,7 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
             ),
         ));
     }
-    let (predicted, predicted_from) = if req.segments_from_truth {
+    let (predicted, predicted_from, level) = if req.segments_from_truth {
         let mut distinct: Vec<i64> = truth.iter().copied().filter(|&l| l >= 0).collect();
         distinct.sort_unstable();
         distinct.dedup();
@@ -204,20 +223,35 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
         let face_labels = hierarchy::labels_at(&state.segmentation, &state.t1_labels, d)?;
         let labels: Vec<i64> = match domain {
             Domain::Face => face_labels.iter().map(|&l| l as i64).collect(),
-            Domain::Vertex => vertex_labels(
+            Domain::Vertex => crate::method::weld::vertex_labels_welded(
                 &state.face_starts,
                 &state.face_vertices,
-                vertices,
+                &crate::method::weld::groups_from_stored(
+                    &state.positions,
+                    &state.face_starts,
+                    &state.face_vertices,
+                    &state.report,
+                ),
                 &face_labels,
             )
             .into_iter()
             .map(i64::from)
             .collect(),
         };
-        (
-            labels,
-            format!("hierarchy level with {d} segments (the truth's count)"),
-        )
+        let mut seen: Vec<i64> = labels.iter().copied().filter(|&l| l >= 0).collect();
+        seen.sort_unstable();
+        seen.dedup();
+        let lost = d - seen.len().min(d);
+        let mut from = format!("hierarchy level with {d} segments (the truth's count)");
+        if lost > 0 {
+            // A vertex takes the label most of its faces have: a segment too small to hold a
+            // majority around any vertex never shows in vertex labels.
+            from.push_str(&format!(
+                "; {lost} of them win no vertex (each is too small to hold most of any vertex's faces), so only {} appear in the vertex labels; score face truth with --on face to see them all",
+                seen.len()
+            ));
+        }
+        (labels, from, Some((d, lost)))
     } else {
         let name = if domain == Domain::Face {
             "face_labels.npy"
@@ -235,7 +269,7 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
                 ),
             ));
         }
-        (labels, name.to_string())
+        (labels, name.to_string(), None)
     };
     let weight = match domain {
         Domain::Face => face_areas(&state),
@@ -244,6 +278,7 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
     Ok(Evaluation {
         domain,
         predicted_from,
+        level,
         comparison: compare(&truth, &predicted, &weight),
         predicted_not_connected: disconnected_segments(&state, domain, &predicted),
         truth_not_connected: disconnected_segments(&state, domain, &truth),
@@ -268,6 +303,8 @@ impl Evaluation {
                 "predicted": c.predicted_segments,
                 "predicted_not_connected": self.predicted_not_connected,
                 "truth_not_connected": self.truth_not_connected,
+                "level": self.level.map(|l| l.0),
+                "level_segments_without_vertices": self.level.map(|l| l.1),
             },
             "coverage": spread(c.coverage),
             "purity": spread(c.purity),

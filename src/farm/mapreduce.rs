@@ -111,6 +111,7 @@ pub fn map_source(
         min: Vec::new(),
         max: Vec::new(),
         degenerate: Vec::new(),
+        apart: Vec::new(),
     };
     Ok(Partial::from_accumulator(&acc, header))
 }
@@ -232,6 +233,9 @@ pub fn reduce(
         for (a, &b) in acc.degenerate.iter_mut().zip(&p.degenerate) {
             *a |= b;
         }
+        for (a, &b) in acc.apart.iter_mut().zip(&p.apart) {
+            *a |= b;
+        }
     }
     acc.frames = cov.frames.len() as u64;
     let names: Vec<&str> = dedup(partials.iter().map(|(_, p)| p.source_name.as_str()));
@@ -277,6 +281,16 @@ fn check_matches(
                 hash,
                 mesh.vertex_count(),
                 mesh.face_count()
+            ),
+        ));
+    }
+    if p.apart.len() != prepared.table.pair_count() {
+        return Err(Error::file(
+            path,
+            format!(
+                "partial checked {} welded vertex pairs, but this mesh has {} (map and reduce must agree on --no-weld)",
+                p.apart.len(),
+                prepared.table.pair_count()
             ),
         ));
     }

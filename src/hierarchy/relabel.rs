@@ -4,7 +4,6 @@
 use crate::error::{Error, Result};
 use crate::hierarchy;
 use crate::io::state::State;
-use crate::method::labels::vertex_labels;
 use serde_json::{json, Map, Value};
 use std::path::Path;
 use std::time::Instant;
@@ -102,10 +101,16 @@ pub fn relabel(
     };
     let label_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let vertex_labels = vertex_labels(
+    let groups = crate::method::weld::groups_from_stored(
+        &state.positions,
         &state.face_starts,
         &state.face_vertices,
-        state.vertex_count,
+        &state.report,
+    );
+    let vertex_labels = crate::method::weld::vertex_labels_welded(
+        &state.face_starts,
+        &state.face_vertices,
+        &groups,
         &face_labels,
     );
     let vertex_seconds = start.elapsed().as_secs_f64();

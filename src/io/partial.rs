@@ -3,7 +3,9 @@
 //! Per-arc min/max is a commutative, idempotent fold, so chunks accumulated on different nodes
 //! merge exactly. A partial holds everything `reduce` needs to check and merge it: the mesh it
 //! belongs to (topology hash and counts), the frames it read and the cache frames on either side
-//! (to find gaps), the source, the diamond-angle extremes and the measured/degenerate flags.
+//! (to find gaps), the source, the diamond-angle extremes, the measured/degenerate flags and,
+//! per welded vertex pair, whether its copies moved apart (OR-merged: exact with welding).
+//! Version 2 added the pair count (header, after the frame count) and the apart bits (last).
 //!
 //! Layout, little endian: magic, format version, then the header fields in the order of
 //! [`Partial`], the arrays, and an FNV-1a checksum of everything before it. Nothing depends on
@@ -16,7 +18,7 @@ use crate::method::accumulate::Accumulator;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"RSGPART\0";
-pub const PARTIAL_VERSION: u32 = 1;
+pub const PARTIAL_VERSION: u32 = 2;
 /// The extension `reduce` looks for when given a directory.
 pub const PARTIAL_EXTENSION: &str = "rsp";
 
@@ -43,6 +45,8 @@ pub struct Partial {
     pub max: Vec<f32>,
     /// Faces that had zero area in at least one frame read.
     pub degenerate: Vec<bool>,
+    /// Per welded vertex pair: its copies were farther apart than the weld tolerance.
+    pub apart: Vec<bool>,
 }
 
 impl Partial {
@@ -53,6 +57,7 @@ impl Partial {
             min: acc.min.iter().map(|&x| x + 0.0).collect(),
             max: acc.max.iter().map(|&x| x + 0.0).collect(),
             degenerate: acc.degenerate.clone(),
+            apart: acc.apart.clone(),
             ..header
         }
     }
@@ -68,7 +73,11 @@ impl Partial {
     pub fn to_bytes(&self) -> Vec<u8> {
         let arcs = self.min.len();
         let mut b = Vec::with_capacity(
-            128 + 8 * self.frames.len() + 8 * arcs + arcs / 8 + self.degenerate.len() / 8,
+            136 + 8 * self.frames.len()
+                + 8 * arcs
+                + arcs / 8
+                + self.degenerate.len() / 8
+                + self.apart.len() / 8,
         );
         b.extend_from_slice(MAGIC);
         b.extend_from_slice(&PARTIAL_VERSION.to_le_bytes());
@@ -78,6 +87,7 @@ impl Partial {
             self.face_count,
             self.arc_count,
             self.frames.len() as u64,
+            self.apart.len() as u64,
         ] {
             b.extend_from_slice(&n.to_le_bytes());
         }
@@ -104,6 +114,7 @@ impl Partial {
             .collect();
         put_bits(&mut b, &measured);
         put_bits(&mut b, &self.degenerate);
+        put_bits(&mut b, &self.apart);
         let sum = fnv64(&b);
         b.extend_from_slice(&sum.to_le_bytes());
         b
@@ -167,6 +178,7 @@ impl Partial {
         let face_count = r.u64().ok_or_else(damaged)?;
         let arc_count = r.u64().ok_or_else(damaged)?;
         let frame_count = r.u64().ok_or_else(damaged)? as usize;
+        let pair_count = r.u64().ok_or_else(damaged)? as usize;
         let range = (r.f64().ok_or_else(damaged)?, r.f64().ok_or_else(damaged)?);
         let frames: Vec<f64> = (0..frame_count)
             .map(|_| r.f64().unwrap_or(f64::NAN))
@@ -181,6 +193,7 @@ impl Partial {
         let max: Vec<f32> = (0..arcs).map(|_| r.f32().unwrap_or(f32::NAN)).collect();
         let measured = r.bits(arcs).ok_or_else(damaged)?;
         let degenerate = r.bits(face_count as usize).ok_or_else(damaged)?;
+        let apart = r.bits(pair_count).ok_or_else(damaged)?;
         let ascending = frames.windows(2).all(|w| w[0] < w[1]);
         let framed = frames.first().is_some_and(|&f| before < f && range.0 <= f)
             && frames.last().is_some_and(|&l| l < after && l <= range.1);
@@ -212,6 +225,7 @@ impl Partial {
             min,
             max,
             degenerate,
+            apart,
         })
     }
 }
@@ -224,6 +238,7 @@ fn expected_len(bytes: &[u8]) -> Option<usize> {
     let faces = r.u64()? as usize;
     let arcs = r.u64()? as usize;
     let frames = r.u64()? as usize;
+    let pairs = r.u64()? as usize;
     r.at = r.at.checked_add(frames.checked_mul(8)?.checked_add(40)?)?;
     let format_len = r.u32()? as usize;
     r.at = r.at.checked_add(format_len)?;
@@ -232,6 +247,7 @@ fn expected_len(bytes: &[u8]) -> Option<usize> {
         .checked_mul(8)?
         .checked_add(arcs.div_ceil(8))?
         .checked_add(faces.div_ceil(8))?
+        .checked_add(pairs.div_ceil(8))?
         .checked_add(8)?;
     r.at.checked_add(name_len)?.checked_add(tail)
 }
@@ -324,6 +340,7 @@ mod tests {
             min: vec![-0.5, f32::INFINITY, 0.25],
             max: vec![0.5, f32::NEG_INFINITY, 0.25],
             degenerate: vec![false, true, false],
+            apart: vec![true, false, false, true, false, false, false, false, true],
         }
     }
 

@@ -23,6 +23,10 @@ pub struct ArcTable {
     arc_count: usize,
     /// The faster path for all-triangle meshes (then `records` stays empty).
     tri: Option<TriArcs>,
+    /// Welded vertex pairs (indices × 3) that must stay within `tolerance2` (squared) in every
+    /// frame; see [`crate::method::weld`].
+    pairs: Vec<[u32; 2]>,
+    tolerance2: f32,
 }
 
 impl ArcTable {
@@ -47,7 +51,19 @@ impl ArcTable {
             vertex_count: mesh.vertex_count(),
             arc_count: graph.arcs.len(),
             tri,
+            pairs: graph
+                .seams
+                .pairs
+                .iter()
+                .map(|&[a, b]| [3 * a, 3 * b])
+                .collect(),
+            tolerance2: graph.seams.tolerance * graph.seams.tolerance,
         }
+    }
+
+    /// Welded pairs checked every frame.
+    pub fn pair_count(&self) -> usize {
+        self.pairs.len()
     }
 
     /// The same table without the triangle fast path: the general per-face path (for tests).
@@ -97,6 +113,9 @@ pub struct Accumulator {
     /// Faces that had zero area in at least one frame.
     pub degenerate: Vec<bool>,
     pub frames: u64,
+    /// Per welded pair of the table: the copies were farther apart than the tolerance in some
+    /// frame (a real cut: arcs relying on them are dropped).
+    pub apart: Vec<bool>,
     normals: Vec<Vec3>,
 }
 
@@ -107,6 +126,7 @@ impl Accumulator {
             max: vec![f32::NEG_INFINITY; table.arc_count()],
             degenerate: vec![false; table.face_count()],
             frames: 0,
+            apart: vec![false; table.pair_count()],
             // Scratch for the per-face path only.
             normals: match table.tri {
                 Some(_) => Vec::new(),
@@ -129,7 +149,23 @@ impl Accumulator {
             );
         }
         tri.update(frames, &mut self.min, &mut self.max, &mut self.degenerate);
+        for f in frames {
+            self.check_pairs(table, f);
+        }
         self.frames += frames.len() as u64;
+    }
+
+    /// Marks the welded pairs farther apart than the tolerance in this frame.
+    fn check_pairs(&mut self, table: &ArcTable, points: &[f32]) {
+        for (apart, &[a, b]) in self.apart.iter_mut().zip(&table.pairs) {
+            let (a, b) = (a as usize, b as usize);
+            let d = [
+                points[a] - points[b],
+                points[a + 1] - points[b + 1],
+                points[a + 2] - points[b + 2],
+            ];
+            *apart |= d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > table.tolerance2;
+        }
     }
 
     /// Folds one frame (xyz interleaved, one triple per vertex) into the extremes.
@@ -164,6 +200,7 @@ impl Accumulator {
             *lo = lo.min(q);
             *hi = hi.max(q);
         }
+        self.check_pairs(table, points);
         self.frames += 1;
     }
 
@@ -176,6 +213,9 @@ impl Accumulator {
             *a = a.max(*b);
         }
         for (a, b) in self.degenerate.iter_mut().zip(&other.degenerate) {
+            *a |= *b;
+        }
+        for (a, b) in self.apart.iter_mut().zip(&other.apart) {
             *a |= *b;
         }
         self.frames += other.frames;

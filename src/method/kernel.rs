@@ -19,6 +19,10 @@ pub struct TriArcs {
     tail: Vec<[u32; 4]>,
     /// Faces of every arc (cold: only read when a frame holds a zero-area face).
     faces: Vec<[u32; 2]>,
+    /// Arcs across a welded seam: (arc, [a, b, c, a', b', d]), where a', b' are the second
+    /// face's own copies of the edge. The groups compute them with a, b for both faces; their
+    /// extremes are restored and refolded from each face's own corners after every batch.
+    seam: Vec<(u32, [u32; 6])>,
     /// Triangles in no arc, checked for zero area separately; and every face's corners.
     uncovered: Vec<u32>,
     triangles: Vec<u32>,
@@ -54,17 +58,22 @@ impl TriArcs {
                 .map(|i| t[(i + 2) % 3])
         };
         let mut corners = Vec::with_capacity(graph.arcs.len());
+        let mut seam = Vec::new();
         let mut covered = vec![false; face_starts.len() - 1];
-        for arc in &graph.arcs {
+        for (i, arc) in graph.arcs.iter().enumerate() {
             let [a, b] = arc.edge;
+            let [a1, b1] = arc.edge1;
             let [f0, f1] = arc.faces;
             let c = opposite(f0, a, b)?;
             let d = if arc.flip {
-                opposite(f1, a, b)?
+                opposite(f1, a1, b1)?
             } else {
-                opposite(f1, b, a)?
+                opposite(f1, b1, a1)?
             };
             corners.push([3 * a, 3 * b, 3 * c, 3 * d]);
+            if arc.edge1 != arc.edge {
+                seam.push((i as u32, [3 * a, 3 * b, 3 * c, 3 * a1, 3 * b1, 3 * d]));
+            }
             covered[f0 as usize] = true;
             covered[f1 as usize] = true;
         }
@@ -85,6 +94,7 @@ impl TriArcs {
             groups,
             tail: corners[full..].to_vec(),
             faces: graph.arcs.iter().map(|a| a.faces).collect(),
+            seam,
             uncovered: (0..covered.len() as u32)
                 .filter(|&f| !covered[f as usize])
                 .collect(),
@@ -116,6 +126,11 @@ impl TriArcs {
         degenerate: &mut [bool],
     ) {
         let full = GROUP * self.groups.len();
+        let saved: Vec<(f32, f32)> = self
+            .seam
+            .iter()
+            .map(|&(arc, _)| (lo[arc as usize], hi[arc as usize]))
+            .collect();
         let mut nan_groups = Vec::new();
         let (glo, ghi) = (&mut lo[..full], &mut hi[..full]);
         match self.simd {
@@ -153,6 +168,36 @@ impl TriArcs {
                 }
             }
         }
+        self.refold_seams(frames, &saved, lo, hi, degenerate);
+    }
+
+    /// Seam arcs from each face's own corners: the extremes before this batch, refolded.
+    fn refold_seams(
+        &self,
+        frames: &[&[f32]],
+        saved: &[(f32, f32)],
+        lo: &mut [f32],
+        hi: &mut [f32],
+        degenerate: &mut [bool],
+    ) {
+        for (&(arc, corners), &(l, h)) in self.seam.iter().zip(saved) {
+            let (mut l, mut h) = (l, h);
+            for p in frames {
+                let q = seam_arc_q(p, corners);
+                if q.is_nan() {
+                    self.mark_degenerate(p, arc as usize, degenerate);
+                }
+                l = l.min(q);
+                h = h.max(q);
+            }
+            lo[arc as usize] = l;
+            hi[arc as usize] = h;
+        }
+    }
+
+    /// Arcs across a welded seam.
+    pub fn seam_arc_count(&self) -> usize {
+        self.seam.len()
     }
 
     fn mark_degenerate(&self, p: &[f32], arc: usize, degenerate: &mut [bool]) {
@@ -262,6 +307,40 @@ pub fn arc_q(p: &[f32], [a, b, c, d]: [u32; 4]) -> f32 {
     let r = y / (x.abs() + y.abs());
     let back = 2.0f32.copysign(y) - r;
     // + 0.0 turns −0 into +0, so min/max never face a tie between zeros of either sign.
+    (if x < 0.0 { back } else { r }) + 0.0
+}
+
+/// [`arc_q`] across a seam: the first face (a, b, c), the second (b', a', d) with its own copies
+/// a', b' of the edge. With a' = a and b' = b it performs exactly the operations of `arc_q`.
+#[inline(always)]
+pub fn seam_arc_q(p: &[f32], [a, b, c, a1, b1, d]: [u32; 6]) -> f32 {
+    let v = |i: u32| [p[i as usize], p[i as usize + 1], p[i as usize + 2]];
+    let (a, b, c, a1, b1, d) = (v(a), v(b), v(c), v(a1), v(b1), v(d));
+    let e = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let e1 = [b1[0] - a1[0], b1[1] - a1[1], b1[2] - a1[2]];
+    let u = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+    let w = [d[0] - b1[0], d[1] - b1[1], d[2] - b1[2]];
+    let n0 = [
+        e[1] * u[2] - e[2] * u[1],
+        e[2] * u[0] - e[0] * u[2],
+        e[0] * u[1] - e[1] * u[0],
+    ];
+    let n1 = [
+        w[1] * e1[2] - w[2] * e1[1],
+        w[2] * e1[0] - w[0] * e1[2],
+        w[0] * e1[1] - w[1] * e1[0],
+    ];
+    let dot = n0[0] * n1[0] + n0[1] * n1[1] + n0[2] * n1[2];
+    let k = [
+        n0[1] * n1[2] - n0[2] * n1[1],
+        n0[2] * n1[0] - n0[0] * n1[2],
+        n0[0] * n1[1] - n0[1] * n1[0],
+    ];
+    let y = k[0] * e[0] + k[1] * e[1] + k[2] * e[2];
+    let len = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+    let x = dot * len;
+    let r = y / (x.abs() + y.abs());
+    let back = 2.0f32.copysign(y) - r;
     (if x < 0.0 { back } else { r }) + 0.0
 }
 

@@ -1,14 +1,19 @@
-//! The dual graph: a node per face, an arc per pair of faces sharing an edge.
+//! The dual graph: a node per face, an arc per pair of faces sharing an edge. Edges are shared
+//! by welded vertex ([`crate::method::weld`]): copies of a vertex split along a seam count as one.
 
 use crate::mesh::Mesh;
 use crate::method::unionfind::UnionFind;
+use crate::method::weld::Weld;
 
 /// One arc of the dual graph: two faces and the edge they share.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct DualArc {
     pub faces: [u32; 2],
-    /// The shared edge, directed as it runs in `faces[0]`; the dihedral angle is signed about it.
+    /// The shared edge, directed as it runs in `faces[0]`, as `faces[0]`'s own (original)
+    /// vertices; the dihedral angle is signed about it.
     pub edge: [u32; 2],
+    /// The same two corners as `faces[1]`'s own vertices: equal to `edge` except across a seam.
+    pub edge1: [u32; 2],
     /// The faces wind the edge the same way (inconsistent orientation): the second normal is
     /// negated so the angle stays near zero on flat regions instead of wrapping at ±π.
     pub flip: bool,
@@ -22,28 +27,52 @@ pub struct DualGraph {
     pub nonmanifold_edges: usize,
     /// Connected components of the dual graph (an isolated face is one).
     pub components: usize,
+    /// What welding joined: the coincident pairs arcs rely on (checked every frame).
+    pub seams: Seams,
+}
+
+/// The vertex copies that seam arcs rely on.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Seams {
+    /// Distinct (lower, higher) original vertex pairs that must stay together.
+    pub pairs: Vec<[u32; 2]>,
+    /// (arc, indices into `pairs` of its two edge corners; u32::MAX where both faces share it).
+    pub arcs: Vec<(u32, [u32; 2])>,
+    /// Vertices welded onto another one, and the absolute tolerance used.
+    pub welded_vertices: usize,
+    pub tolerance: f32,
 }
 
 /// Builds the dual graph. An edge shared by two faces gives one arc; a non-manifold edge (three
 /// or more faces) joins every pair of its faces; a boundary edge joins nothing. Arcs come in a
-/// deterministic order: by edge (lower vertex, higher vertex), then by face.
+/// deterministic order: by edge (lower vertex, higher vertex), then by face. No welding.
 pub fn dual_graph(mesh: &Mesh) -> DualGraph {
-    // (edge key, face, forward) for every polygon side; forward = runs from lower to higher vertex.
-    let mut sides: Vec<(u64, u32, bool)> = Vec::with_capacity(mesh.face_vertices.len());
+    dual_graph_welded(mesh, &Weld::identity(mesh.vertex_count()))
+}
+
+/// The dual graph with edges keyed by welded vertex (`weld.rep`); on a mesh without coincident
+/// vertices it is exactly [`dual_graph`].
+pub fn dual_graph_welded(mesh: &Mesh, weld: &Weld) -> DualGraph {
+    let rep = |v: u32| weld.rep.get(v as usize).copied().unwrap_or(v);
+    // (edge key, face, forward, from, to) for every polygon side, keyed by welded vertex;
+    // forward = runs from lower to higher; from, to = the face's own vertices.
+    let mut sides: Vec<(u64, u32, bool, u32, u32)> = Vec::with_capacity(mesh.face_vertices.len());
     for f in 0..mesh.face_count() {
         let face = mesh.face(f);
         for i in 0..face.len() {
-            let (a, b) = (face[i], face[(i + 1) % face.len()]);
+            let (va, vb) = (face[i], face[(i + 1) % face.len()]);
+            let (a, b) = (rep(va), rep(vb));
             if a == b {
                 continue;
             }
             let key = ((a.min(b) as u64) << 32) | a.max(b) as u64;
-            sides.push((key, f as u32, a < b));
+            sides.push((key, f as u32, a < b, va, vb));
         }
     }
     sides.sort_unstable();
 
     let mut arcs = Vec::with_capacity(sides.len() / 2 + 1);
+    let mut seam_corners: Vec<(u32, [Option<[u32; 2]>; 2])> = Vec::new();
     let (mut boundary_edges, mut nonmanifold_edges) = (0, 0);
     let mut start = 0;
     while start < sides.len() {
@@ -58,17 +87,30 @@ pub fn dual_graph(mesh: &Mesh) -> DualGraph {
             2 => {}
             _ => nonmanifold_edges += 1,
         }
-        let (lo, hi) = ((key >> 32) as u32, key as u32);
         for i in 0..group.len() {
             for j in i + 1..group.len() {
                 let (s0, s1) = (group[i], group[j]);
                 if s0.1 == s1.1 {
                     continue; // a face that runs over the same edge twice
                 }
-                let edge = if s0.2 { [lo, hi] } else { [hi, lo] };
+                let edge = [s0.3, s0.4];
+                // s1 runs the same welded edge one way or the other.
+                let edge1 = if rep(s1.3) == rep(s0.3) {
+                    [s1.3, s1.4]
+                } else {
+                    [s1.4, s1.3]
+                };
+                if edge1 != edge {
+                    let pair = |k: usize| {
+                        (edge[k] != edge1[k])
+                            .then(|| [edge[k].min(edge1[k]), edge[k].max(edge1[k])])
+                    };
+                    seam_corners.push((arcs.len() as u32, [pair(0), pair(1)]));
+                }
                 arcs.push(DualArc {
                     faces: [s0.1, s1.1],
                     edge,
+                    edge1,
                     flip: s0.2 == s1.2,
                 });
             }
@@ -80,11 +122,31 @@ pub fn dual_graph(mesh: &Mesh) -> DualGraph {
     for arc in &arcs {
         uf.union(arc.faces[0], arc.faces[1]);
     }
+    let mut pairs: Vec<[u32; 2]> = seam_corners
+        .iter()
+        .flat_map(|(_, p)| p.iter().flatten().copied())
+        .collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    let index = |p: Option<[u32; 2]>| {
+        p.and_then(|p| pairs.binary_search(&p).ok())
+            .map_or(u32::MAX, |i| i as u32)
+    };
+    let seam_arcs = seam_corners
+        .iter()
+        .map(|&(arc, [p0, p1])| (arc, [index(p0), index(p1)]))
+        .collect();
     DualGraph {
         arcs,
         boundary_edges,
         nonmanifold_edges,
         components: uf.set_count(),
+        seams: Seams {
+            pairs,
+            arcs: seam_arcs,
+            welded_vertices: weld.welded,
+            tolerance: weld.tolerance,
+        },
     }
 }
 

@@ -3,6 +3,10 @@
 //! Layout, big-endian: i32 frames, i32 points, f32 time per frame, then f32 xyz per point per
 //! frame. Older Blender exporters wrote one extra, uncounted rest frame before the first counted
 //! one; such files are recognised by their size, and the rest frame is skipped.
+//!
+//! Frame numbers come from the stored times when they are uniformly spaced: frame = time × the
+//! rate they imply (1 / spacing), as the DCC showed them (Blender writes frame / fps, so its
+//! export of frames 0–28 numbers 0–28). Otherwise (one frame, equal or uneven times) 1..N.
 
 use super::{FrameBuf, FrameSource};
 use crate::error::{Error, Result};
@@ -18,6 +22,7 @@ pub struct Mdd {
     /// Byte offset of the first counted frame.
     data_start: u64,
     rest_frame: bool,
+    numbering: String,
     bytes: Vec<u8>,
     bytes_read: u64,
 }
@@ -78,14 +83,23 @@ impl Mdd {
         let times_start = 8u64;
         let first = times_start + 4 * frames as u64;
         let data_start = first + if rest_frame { 12 * points as u64 } else { 0 };
+        // The size check above bounds the time table by the file's length.
+        let mut raw = vec![0u8; 4 * frames];
+        read_at(&file, &mut raw, times_start).map_err(|e| Error::io(path, &e))?;
+        let times: Vec<f32> = raw
+            .chunks_exact(4)
+            .map(|b| f32::from_be_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        let (numbers, numbering) = frame_numbers(&times);
         Ok(Mdd {
             path: path.to_path_buf(),
             name,
             file,
             points,
-            numbers: (1..=frames).map(|i| i as f64).collect(),
+            numbers,
             data_start,
             rest_frame,
+            numbering,
             bytes: Vec::new(),
             bytes_read: first,
         })
@@ -130,15 +144,59 @@ impl FrameSource for Mdd {
     }
 
     fn notes(&self) -> Vec<String> {
+        let mut notes = vec![self.numbering.clone()];
         if self.rest_frame {
-            vec![
+            notes.push(
                 "skipped an uncounted leading rest frame (written by older Blender exporters)"
                     .to_string(),
-            ]
-        } else {
-            Vec::new()
+            );
         }
+        notes
     }
+}
+
+/// Frame numbers from the stored times, and a note saying how they were chosen: uniformly
+/// spaced increasing times give time × rate (rate = 1 / spacing, numbers rounded to 1e-3 of
+/// a frame, the f32 times' precision), anything else 1..N.
+pub fn frame_numbers(times: &[f32]) -> (Vec<f64>, String) {
+    let n = times.len();
+    let counted = || (1..=n).map(|i| i as f64).collect();
+    if n < 2 {
+        return (counted(), "one frame: numbered 1".to_string());
+    }
+    let (t0, tn) = (times[0] as f64, times[n - 1] as f64);
+    let dt = (tn - t0) / (n - 1) as f64;
+    let uniform = dt > 0.0
+        && times.iter().all(|t| t.is_finite())
+        && times
+            .iter()
+            .enumerate()
+            .all(|(i, &t)| ((t as f64 - t0) / dt - i as f64).abs() < 1e-3);
+    if !uniform {
+        return (
+            counted(),
+            "stored times are not uniformly spaced: frames numbered 1..N".to_string(),
+        );
+    }
+    let rate = 1.0 / dt;
+    let snap = |x: f64| {
+        let r = x.round();
+        if (x - r).abs() < 1e-3 {
+            r
+        } else {
+            (x * 1e3).round() / 1e3
+        }
+    };
+    let start = snap(t0 * rate);
+    let numbers: Vec<f64> = (0..n).map(|i| start + i as f64).collect();
+    let note = format!(
+        "frames numbered from the stored times: {:.4} s apart ({:.3} frames/s), so {}-{}",
+        dt,
+        rate,
+        numbers[0],
+        numbers[n - 1]
+    );
+    (numbers, note)
 }
 
 /// Positioned read (no shared cursor, no page-cache pages counted against this process).
@@ -153,5 +211,24 @@ fn read_at(file: &File, buf: &mut [u8], offset: u64) -> std::io::Result<()> {
         let mut f = file;
         f.seek(SeekFrom::Start(offset))?;
         f.read_exact(buf)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::frame_numbers;
+
+    #[test]
+    fn blender_times_number_from_zero_and_uneven_ones_count() {
+        let blender: Vec<f32> = (0..29).map(|f| f as f32 / 24.0).collect();
+        let (numbers, note) = frame_numbers(&blender);
+        assert_eq!(numbers, (0..29).map(|f| f as f64).collect::<Vec<_>>());
+        assert!(note.contains("0-28"), "{note}");
+        let offset: Vec<f32> = (10..14).map(|f| f as f32 / 30.0).collect();
+        assert_eq!(frame_numbers(&offset).0, vec![10.0, 11.0, 12.0, 13.0]);
+        let uneven = [0.0, 0.1, 0.5, 0.6];
+        assert_eq!(frame_numbers(&uneven).0, vec![1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(frame_numbers(&[0.0; 5]).0, vec![1.0, 2.0, 3.0, 4.0, 5.0]);
+        assert_eq!(frame_numbers(&[3.0]).0, vec![1.0]);
     }
 }

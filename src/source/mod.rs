@@ -88,6 +88,66 @@ pub trait FrameSource: Send {
     }
 }
 
+/// A source whose first selected frame was read ahead (for a stream with no rest pose, whose
+/// first frame stands in for it, e.g. for welding); later reads go to the inner source.
+pub struct Peeked {
+    inner: Box<dyn FrameSource>,
+    index: usize,
+    first: Option<Vec<f32>>,
+}
+
+impl Peeked {
+    /// Reads the first frame `selection` chooses; returns the source and that frame.
+    pub fn new(
+        mut inner: Box<dyn FrameSource>,
+        selection: &FrameSelection,
+    ) -> Result<(Peeked, Vec<f32>)> {
+        let index = selection.select(inner.name(), inner.frame_numbers())?[0];
+        let mut buf = FrameBuf::default();
+        inner.read_frame(index, &mut buf)?;
+        let frame = buf.as_slice().to_vec();
+        crate::stream::check_finite(inner.name(), inner.frame_numbers()[index], &frame)?;
+        Ok((
+            Peeked {
+                inner,
+                index,
+                first: Some(frame.clone()),
+            },
+            frame,
+        ))
+    }
+}
+
+impl FrameSource for Peeked {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn format(&self) -> &'static str {
+        self.inner.format()
+    }
+    fn vertex_count(&self) -> usize {
+        self.inner.vertex_count()
+    }
+    fn frame_numbers(&self) -> &[f64] {
+        self.inner.frame_numbers()
+    }
+    fn read_frame(&mut self, index: usize, buf: &mut FrameBuf) -> Result<()> {
+        if index == self.index {
+            if let Some(frame) = self.first.take() {
+                *buf = FrameBuf::Owned(frame);
+                return Ok(());
+            }
+        }
+        self.inner.read_frame(index, buf)
+    }
+    fn bytes_read(&self) -> u64 {
+        self.inner.bytes_read()
+    }
+    fn notes(&self) -> Vec<String> {
+        self.inner.notes()
+    }
+}
+
 /// Which frames to read: an inclusive range of frame numbers and a step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FrameSelection {

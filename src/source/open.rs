@@ -95,6 +95,49 @@ fn looks_like_obj(head: &[u8]) -> bool {
     })
 }
 
+/// Formats rigidseg does not read but recognises by magic, with what to do instead: the file
+/// would otherwise be parsed as OBJ and fail deep inside. (Alembic: the integrator routes it to
+/// the native reader when that lands.)
+pub fn foreign_format(head: &[u8]) -> Option<String> {
+    let via_usd = |import: &str, ext: &str| {
+        format!(
+            "re-export it as USD and segment that: blender -b --python-expr \"import bpy; bpy.ops.wm.read_factory_settings(use_empty=True); bpy.ops.{import}(filepath='IN.{ext}'); bpy.ops.wm.usd_export(filepath='OUT.usdc', export_animation=True)\" && rigidseg segment OUT.usdc --prim /PATH/TO/MESH -o OUT (or export a PC2/MDD cache with the rest mesh as OBJ)"
+        )
+    };
+    let text_start = |prefix: &[u8]| {
+        let t = head.strip_prefix(b"\xef\xbb\xbf").unwrap_or(head);
+        let t = &t[t.iter().position(|b| !b.is_ascii_whitespace()).unwrap_or(t.len())..];
+        t.starts_with(prefix)
+    };
+    let what = if head.starts_with(b"Ogawa") || head.starts_with(b"\x89HDF\r\n\x1a\n") {
+        format!(
+            "an Alembic archive, recognised but not read by this build; {}",
+            via_usd("wm.alembic_import", "abc")
+        )
+    } else if head.starts_with(b"glTF") {
+        format!("a binary glTF (.glb) file, not an animation cache; {}", via_usd("import_scene.gltf", "glb"))
+    } else if text_start(b"{") && head.windows(7).any(|w| w == b"\"asset\"") {
+        format!("a glTF (.gltf) file, not an animation cache; {}", via_usd("import_scene.gltf", "gltf"))
+    } else if head.starts_with(b"Kaydara FBX Binary") || text_start(b"; FBX") {
+        format!("an FBX file, not an animation cache; {}", via_usd("import_scene.fbx", "fbx"))
+    } else {
+        return None;
+    };
+    Some(what)
+}
+
+/// An error naming the file if it is a format rigidseg recognises but does not read.
+pub fn refuse_foreign(path: &Path) -> Result<()> {
+    let mut head = Vec::with_capacity(512);
+    if let Ok(file) = std::fs::File::open(path) {
+        let _ = file.take(512).read_to_end(&mut head);
+    }
+    match foreign_format(&head) {
+        Some(what) => Err(Error::file(path, what)),
+        None => Ok(()),
+    }
+}
+
 fn sniff(path: &Path) -> Result<Option<Format>> {
     let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
     let size = file.metadata().map_err(|e| Error::io(path, &e))?.len();
@@ -106,6 +149,9 @@ fn sniff(path: &Path) -> Result<Option<Format>> {
         .take(512)
         .read_to_end(&mut head)
         .map_err(|e| Error::io(path, &e))?;
+    if let Some(what) = foreign_format(&head) {
+        return Err(Error::file(path, what));
+    }
     Ok(detect(&head, size))
 }
 
@@ -142,6 +188,7 @@ pub fn open_inputs_with(
         if !p.exists() {
             return Err(Error::file(p, "no such file"));
         }
+        refuse_foreign(p)?;
     }
     let format = match (opts.format, inputs) {
         (Some(f), _) => f,

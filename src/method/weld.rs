@@ -1,0 +1,284 @@
+//! Welding for topology: vertices split along seams (UV seams, hard edges, every glTF imported
+//! with default options) share no edges, so the dual graph has no arcs across the seam. Vertices
+//! that coincide in the rest pose are one vertex for the dual graph; each frame then checks that
+//! the copies an arc relies on still coincide, and an arc whose copies moved apart is cut.
+//!
+//! Tolerance: [`WELD_TOLERANCE`] × the rest pose's bounding-box diagonal. Caches store f32, whose
+//! spacing at the bounding box's scale is 2⁻²³ ≈ 1.2e-7 of it; split copies of one vertex that
+//! were skinned or baked separately differ by a few ulps, so 1e-6 (about 8 ulps at the
+//! diagonal) joins them, while true features of a mesh are orders of magnitude larger.
+
+use crate::method::unionfind::UnionFind;
+
+/// Coincidence tolerance relative to the rest pose's bounding-box diagonal.
+pub const WELD_TOLERANCE: f64 = 1e-6;
+
+/// Coincident groups of the rest pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Weld {
+    /// Per original vertex: the lowest original index of its coincident group.
+    pub rep: Vec<u32>,
+    /// Absolute tolerance (in the mesh's units).
+    pub tolerance: f32,
+    /// Vertices mapped onto another one.
+    pub welded: usize,
+}
+
+impl Weld {
+    /// No welding: every vertex is its own group.
+    pub fn identity(vertex_count: usize) -> Weld {
+        Weld {
+            rep: (0..vertex_count as u32).collect(),
+            tolerance: 0.0,
+            welded: 0,
+        }
+    }
+}
+
+/// Rest-pose diagonal of the bounding box (0 for no vertices).
+pub fn bbox_diagonal(positions: &[f32]) -> f64 {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in positions.chunks_exact(3) {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k] as f64);
+            hi[k] = hi[k].max(p[k] as f64);
+        }
+    }
+    if lo[0] > hi[0] {
+        return 0.0;
+    }
+    (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
+}
+
+/// Groups vertices within `WELD_TOLERANCE` × diagonal of each other (transitively), never two
+/// corners of one face. Deterministic: a grid of tolerance-sized cells, sorted.
+pub fn find_coincident(positions: &[f32], face_starts: &[u32], face_vertices: &[u32]) -> Weld {
+    let n = positions.len() / 3;
+    let tol = (WELD_TOLERANCE * bbox_diagonal(positions)) as f32;
+    let cell = if tol > 0.0 { tol as f64 } else { 1.0 };
+    let mut lo = [f64::INFINITY; 3];
+    for p in positions.chunks_exact(3) {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k] as f64);
+        }
+    }
+    // Cell coordinates are at most 1e6 per axis (the diagonal over the tolerance).
+    let cell_of = |v: usize| -> [i64; 3] {
+        std::array::from_fn(|k| ((positions[3 * v + k] as f64 - lo[k]) / cell).floor() as i64)
+    };
+    let mut order: Vec<([i64; 3], u32)> = (0..n).map(|v| (cell_of(v), v as u32)).collect();
+    order.sort_unstable();
+    let same_face = same_face_pairs(face_starts, face_vertices);
+    let tol2 = tol * tol;
+    let mut uf = UnionFind::new(n);
+    for &(c, v) in &order {
+        // Neighbour cells at or after this one in sort order: each pair is seen once.
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let key = [c[0] + dx, c[1] + dy, c[2] + dz];
+                    if key < c {
+                        continue;
+                    }
+                    let start = order.partition_point(|e| e.0 < key);
+                    for &(k, w) in order[start..].iter().take_while(|e| e.0 == key) {
+                        if k == c && w <= v {
+                            continue;
+                        }
+                        if distance2(positions, v, w) <= tol2 && !same_face(v, w) {
+                            uf.union(v, w);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let mut rep = vec![u32::MAX; n];
+    let mut root_rep = vec![u32::MAX; n];
+    for v in 0..n as u32 {
+        let r = uf.find(v) as usize;
+        if root_rep[r] == u32::MAX {
+            root_rep[r] = v; // the lowest index, as v ascends
+        }
+        rep[v as usize] = root_rep[r];
+    }
+    let welded = rep
+        .iter()
+        .enumerate()
+        .filter(|&(v, &r)| r != v as u32)
+        .count();
+    Weld {
+        rep,
+        tolerance: tol,
+        welded,
+    }
+}
+
+fn distance2(p: &[f32], a: u32, b: u32) -> f32 {
+    let (a, b) = (3 * a as usize, 3 * b as usize);
+    let d = [p[a] - p[b], p[a + 1] - p[b + 1], p[a + 2] - p[b + 2]];
+    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+}
+
+/// Whether two vertices are corners of one face: welding them would collapse it.
+fn same_face_pairs<'a>(
+    face_starts: &'a [u32],
+    face_vertices: &'a [u32],
+) -> impl Fn(u32, u32) -> bool + 'a {
+    // Vertex → faces, as compressed rows (built once; only consulted for coincident pairs).
+    let n = face_vertices.iter().map(|&v| v as usize + 1).max().unwrap_or(0);
+    let mut starts = vec![0u32; n + 1];
+    for &v in face_vertices {
+        starts[v as usize + 1] += 1;
+    }
+    for i in 0..n {
+        starts[i + 1] += starts[i];
+    }
+    let mut fill = starts.clone();
+    let mut faces = vec![0u32; face_vertices.len()];
+    for f in 0..face_starts.len().saturating_sub(1) {
+        for &v in &face_vertices[face_starts[f] as usize..face_starts[f + 1] as usize] {
+            faces[fill[v as usize] as usize] = f as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    move |a: u32, b: u32| {
+        let row = |v: u32| -> &[u32] {
+            let v = v as usize;
+            if v >= n {
+                return &[];
+            }
+            &faces[starts[v] as usize..starts[v + 1] as usize]
+        };
+        let rb = row(b);
+        row(a).iter().any(|f| rb.contains(f))
+    }
+}
+
+/// Which arcs are cut because their shared edge relies on copies that moved apart: `seam_arcs`
+/// gives each seam arc's pair indices (u32::MAX: none), `apart` the pairs seen apart in some
+/// frame.
+pub fn cut_arcs(arc_count: usize, seam_arcs: &[(u32, [u32; 2])], apart: &[bool]) -> Vec<bool> {
+    let mut cut = vec![false; arc_count];
+    for &(arc, pairs) in seam_arcs {
+        if pairs
+            .iter()
+            .any(|&p| p != u32::MAX && apart.get(p as usize).copied().unwrap_or(false))
+        {
+            cut[arc as usize] = true;
+        }
+    }
+    cut
+}
+
+/// Vertex groups for labels: copies joined by the seam pairs that stayed together (lowest
+/// index of each group, per vertex).
+pub fn label_groups(vertex_count: usize, pairs: &[[u32; 2]], apart: &[bool]) -> Vec<u32> {
+    let mut uf = UnionFind::new(vertex_count);
+    for (i, &[a, b]) in pairs.iter().enumerate() {
+        if !apart.get(i).copied().unwrap_or(false) {
+            uf.union(a, b);
+        }
+    }
+    let mut root_rep = vec![u32::MAX; vertex_count];
+    (0..vertex_count as u32)
+        .map(|v| {
+            let r = uf.find(v) as usize;
+            if root_rep[r] == u32::MAX {
+                root_rep[r] = v;
+            }
+            root_rep[r]
+        })
+        .collect()
+}
+
+/// [`crate::method::labels::vertex_labels`] over welded groups: every copy takes the label
+/// its group's faces give, so welded copies share a label.
+pub fn vertex_labels_welded(
+    face_starts: &[u32],
+    face_vertices: &[u32],
+    groups: &[u32],
+    face_labels: &[u32],
+) -> Vec<i32> {
+    let welded: Vec<u32> = face_vertices
+        .iter()
+        .map(|&v| groups.get(v as usize).copied().unwrap_or(v))
+        .collect();
+    let by_group =
+        crate::method::labels::vertex_labels(face_starts, &welded, groups.len(), face_labels);
+    groups.iter().map(|&g| by_group[g as usize]).collect()
+}
+
+/// The label groups a stored run used: the rest-pose welding recomputed (deterministic from
+/// the stored rest positions and faces) minus the pairs its report lists as apart; none when
+/// the run did not weld.
+pub fn groups_from_stored(
+    positions: &[f32],
+    face_starts: &[u32],
+    face_vertices: &[u32],
+    report: &str,
+) -> Vec<u32> {
+    let n = positions.len() / 3;
+    let report: serde_json::Value = serde_json::from_str(report).unwrap_or_default();
+    if report["weld"]["enabled"] != serde_json::Value::Bool(true) {
+        return (0..n as u32).collect();
+    }
+    let weld = find_coincident(positions, face_starts, face_vertices);
+    let mesh = crate::mesh::Mesh {
+        positions: positions.to_vec(),
+        face_starts: face_starts.to_vec(),
+        face_vertices: face_vertices.to_vec(),
+    };
+    let seams = crate::method::topology::dual_graph_welded(&mesh, &weld).seams;
+    let stored: Vec<[u32; 2]> = report["weld"]["apart_pairs"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|p| Some([p[0].as_u64()? as u32, p[1].as_u64()? as u32]))
+                .collect()
+        })
+        .unwrap_or_default();
+    let apart: Vec<bool> = seams
+        .pairs
+        .iter()
+        .map(|p| stored.binary_search(p).is_ok())
+        .collect();
+    label_groups(n, &seams.pairs, &apart)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coincident_copies_join_and_face_corners_never_do() {
+        // Two triangles side by side whose shared edge is split (vertices 1=3, 2=4), and a
+        // sliver triangle 5-6-7 whose corners 5 and 6 coincide: they stay apart.
+        let p = [
+            0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, // 0 1 2
+            1.0, 0.0, 0.0, 0.0, 1.0, 0.0, // 3 4
+            5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 6.0, 5.0, 5.0, // 5 6 7
+            1.0, 1.0, 0.0, // 8
+        ];
+        let starts = [0, 3, 6, 9];
+        let fv = [0, 1, 2, 4, 3, 8, 5, 6, 7];
+        let w = find_coincident(&p, &starts, &fv);
+        assert_eq!(w.rep[3], 1);
+        assert_eq!(w.rep[4], 2);
+        assert_eq!(w.rep[5], 5);
+        assert_eq!(w.rep[6], 6);
+        assert_eq!(w.welded, 2);
+        assert!(w.tolerance > 0.0 && w.tolerance < 1e-4);
+    }
+
+    #[test]
+    fn points_just_beyond_the_tolerance_stay_apart() {
+        let d = bbox_diagonal(&[0.0, 0.0, 0.0, 10.0, 0.0, 0.0]);
+        assert_eq!(d, 10.0);
+        let near = 10.0 * WELD_TOLERANCE as f32 * 0.5;
+        let far = 10.0 * WELD_TOLERANCE as f32 * 3.0;
+        let p = [0.0, 0.0, 0.0, 10.0, 0.0, 0.0, near, 0.0, 0.0, 0.0, far, 0.0];
+        let w = find_coincident(&p, &[0, 3], &[0, 1, 3]);
+        assert_eq!(w.rep, vec![0, 1, 0, 3]);
+    }
+}
