@@ -110,7 +110,8 @@ fn pc2_and_mdd_give_the_same_labels_as_obj() {
     let (labels, report) = fx.cache_labels(&mdd, &[]);
     assert_eq!(labels, truth);
     assert_read(&report, "mdd", 12);
-    assert_eq!(report["source"]["notes"], serde_json::json!([]));
+    let notes = report["source"]["notes"].to_string();
+    assert!(notes.contains("from the stored times") && notes.contains("0-11"), "{notes}");
 
     // Older Blender: one uncounted rest frame first. A far-off rest pose would wreck the
     // labels if it were read as a frame.
@@ -336,10 +337,11 @@ fn frames_are_numbered_as_the_cache_numbers_them() {
 
     let mdd = fx.path("anim.mdd");
     w::mdd(&mdd, &frames, None);
-    let (_, report) = fx.cache_labels(&mdd, &["--frames", "3-12", "--step", "3"]);
+    // Times i / 24 s, as Blender writes them: frames 0..11, as the DCC numbered them.
+    let (_, report) = fx.cache_labels(&mdd, &["--frames", "2-11", "--step", "3"]);
     assert_eq!(
         report["source"]["frames"],
-        serde_json::json!([{"first": 3.0, "last": 12.0, "step": 3.0, "count": 4}])
+        serde_json::json!([{"first": 2.0, "last": 11.0, "step": 3.0, "count": 4}])
     );
 }
 
@@ -412,7 +414,8 @@ fn bad_caches_fail_with_one_line_naming_file_and_problem() {
     let inf = fx.path("inf.mdd");
     bad[2][3 * 17 + 1] = f32::INFINITY;
     w::mdd(&inf, &bad, None);
-    fails(&fx, &inf, &[], &["inf.mdd", "frame 3", "vertex 17", "inf"]);
+    // MDD frames are numbered from their stored times (i / 24 s: frames 0, 1, ...).
+    fails(&fx, &inf, &[], &["inf.mdd", "frame 2", "vertex 17", "inf"]);
 
     let range = fx.path("range.pc2");
     w::pc2(&range, &frames, 1.0, 1.0);
