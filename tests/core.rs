@@ -4,7 +4,7 @@ mod common;
 
 use common::*;
 use rigidseg::method::segmentation::T1Fit;
-use rigidseg::pipeline::SegmentOptions;
+use rigidseg::pipeline::{self, SegmentOptions};
 use rigidseg::synth::{part_agreement, Articulated, TubeChain};
 use rigidseg::Mesh;
 
@@ -70,7 +70,16 @@ fn quads_give_the_same_parts() {
 #[test]
 fn one_pose_or_a_rigid_motion_gives_one_segment_per_component() {
     let anim = Articulated::creature();
-    let one = segment_frames(&anim.mesh, frames(&anim, 1), &SegmentOptions::default());
+    // One pose is refused by default (it cannot show motion); allowed, every arc weighs 0.
+    let source = rigidseg::source::MemoryFrames::new(frames(&anim, 1), anim.mesh.vertex_count())
+        .expect("frames fit");
+    let refused = pipeline::segment(&anim.mesh, Box::new(source), &SegmentOptions::default());
+    assert!(refused.err().expect("refused").to_string().contains("one pose"));
+    let allow = SegmentOptions {
+        allow_one_pose: true,
+        ..Default::default()
+    };
+    let one = segment_frames(&anim.mesh, frames(&anim, 1), &allow);
     assert_eq!(one.segmentation.d2, 5);
     assert_eq!(one.segmentation.components, 5);
     let mut rigid = Articulated::creature();
