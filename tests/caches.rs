@@ -111,7 +111,10 @@ fn pc2_and_mdd_give_the_same_labels_as_obj() {
     assert_eq!(labels, truth);
     assert_read(&report, "mdd", 12);
     let notes = report["source"]["notes"].to_string();
-    assert!(notes.contains("from the stored times") && notes.contains("0-11"), "{notes}");
+    assert!(
+        notes.contains("from the stored times") && notes.contains("0-11"),
+        "{notes}"
+    );
 
     // Older Blender: one uncounted rest frame first. A far-off rest pose would wreck the
     // labels if it were read as a frame.

@@ -74,7 +74,10 @@ fn one_pose_or_a_rigid_motion_gives_one_segment_per_component() {
     let source = rigidseg::source::MemoryFrames::new(frames(&anim, 1), anim.mesh.vertex_count())
         .expect("frames fit");
     let refused = pipeline::segment(&anim.mesh, Box::new(source), &SegmentOptions::default());
-    assert!(refused.err().expect("refused").to_string().contains("one pose"));
+    assert!(refused
+        .expect_err("refused")
+        .to_string()
+        .contains("one pose"));
     let allow = SegmentOptions {
         allow_one_pose: true,
         ..Default::default()

@@ -40,9 +40,27 @@ fn alembic_gltf_and_fbx_are_named_with_what_to_do() {
         for args in [
             vec!["segment", s(&path), "-o", s(&out)],
             vec!["segment", s(&path), "--mesh", s(&rest), "-o", s(&out)],
-            vec!["segment", s(&rest), s(&rest), "--mesh", s(&path), "-o", s(&out)],
+            vec![
+                "segment",
+                s(&rest),
+                s(&rest),
+                "--mesh",
+                s(&path),
+                "-o",
+                s(&out),
+            ],
         ] {
-            assert_fails_cleanly(&args, &out, &[file, what, import, "usd_export", "rigidseg segment OUT.usdc"]);
+            assert_fails_cleanly(
+                &args,
+                &out,
+                &[
+                    file,
+                    what,
+                    import,
+                    "usd_export",
+                    "rigidseg segment OUT.usdc",
+                ],
+            );
         }
     }
 }
@@ -102,7 +120,9 @@ fn mdd_frames_are_numbered_from_their_stored_times() {
     mdd_with_times(&mdd, &fr, &uneven);
     let (r, _) = run(&mdd, &[], "uneven");
     assert_eq!(r["source"]["frames"][0]["first"], 1.0);
-    assert!(r["source"]["notes"].to_string().contains("not uniformly spaced"));
+    assert!(r["source"]["notes"]
+        .to_string()
+        .contains("not uniformly spaced"));
 }
 
 #[test]
@@ -121,7 +141,16 @@ fn one_pose_is_refused_unless_allowed() {
     let pc2 = dir.path().join("anim.pc2");
     w::pc2(&pc2, &frames(&anim, 6), 1.0, 1.0);
     assert_fails_cleanly(
-        &["segment", s(&pc2), "--mesh", s(&pose), "--frames", "3-3", "-o", s(&out)],
+        &[
+            "segment",
+            s(&pc2),
+            "--mesh",
+            s(&pose),
+            "--frames",
+            "3-3",
+            "-o",
+            s(&out),
+        ],
         &out,
         &["anim.pc2", "one pose"],
     );
@@ -177,5 +206,8 @@ fn segments_from_truth_says_when_small_segments_win_no_vertex() {
         "--segments-from-truth",
     ]);
     let text = String::from_utf8_lossy(&text.stdout);
-    assert!(text.contains(&format!("{lost} of them win no vertex")), "{text}");
+    assert!(
+        text.contains(&format!("{lost} of them win no vertex")),
+        "{text}"
+    );
 }

@@ -31,9 +31,13 @@ fn unweld_some(mesh: &Mesh, split: impl Fn(usize) -> bool) -> (Mesh, Vec<u32>) {
     let mut face_vertices = mesh.face_vertices.clone();
     for f in 0..mesh.face_count() {
         if split(f) {
-            for i in mesh.face_starts[f] as usize..mesh.face_starts[f + 1] as usize {
-                origin.push(mesh.face_vertices[i]);
-                face_vertices[i] = origin.len() as u32 - 1;
+            let corners = mesh.face_starts[f] as usize..mesh.face_starts[f + 1] as usize;
+            for (slot, &v) in face_vertices[corners.clone()]
+                .iter_mut()
+                .zip(&mesh.face_vertices[corners])
+            {
+                origin.push(v);
+                *slot = origin.len() as u32 - 1;
             }
         }
     }
@@ -65,7 +69,10 @@ fn a_fully_unwelded_chain_gives_the_welded_labels() {
     let split: Vec<Vec<f32>> = fr.iter().map(|f| copy_frame(f, &origin)).collect();
     let run = segment_frames(&mesh, split.clone(), &SegmentOptions::default());
     assert_eq!(run.arc_count, welded.arc_count, "every arc across a seam");
-    assert_eq!(run.weld.welded_vertices, mesh.vertex_count() - anim.mesh.vertex_count());
+    assert_eq!(
+        run.weld.welded_vertices,
+        mesh.vertex_count() - anim.mesh.vertex_count()
+    );
     assert_eq!(run.weld.apart_pairs.len(), 0);
     assert!(
         same_partition(&face_labels_of(&run), &face_labels_of(&welded)),
@@ -73,7 +80,10 @@ fn a_fully_unwelded_chain_gives_the_welded_labels() {
         run.segmentation.d2,
         welded.segmentation.d2
     );
-    assert_eq!(run.segmentation.t1.to_bits(), welded.segmentation.t1.to_bits());
+    assert_eq!(
+        run.segmentation.t1.to_bits(),
+        welded.segmentation.t1.to_bits()
+    );
     // Every copy carries its welded vertex's label (under the bijection of face labels).
     let mut to_run = vec![u32::MAX; welded.segmentation.d2];
     for (f, &l) in welded.segmentation.face_labels.iter().enumerate() {
@@ -81,7 +91,10 @@ fn a_fully_unwelded_chain_gives_the_welded_labels() {
     }
     for (v, &o) in origin.iter().enumerate() {
         let w = welded.vertex_labels[o as usize];
-        assert_eq!(run.vertex_labels[v], to_run[w as usize] as i32, "vertex {v}");
+        assert_eq!(
+            run.vertex_labels[v], to_run[w as usize] as i32,
+            "vertex {v}"
+        );
     }
     assert!(run.warnings.is_empty(), "{:?}", run.warnings);
 
@@ -108,11 +121,17 @@ fn a_seam_split_chain_gives_the_same_labels_bit_for_bit() {
     let split: Vec<Vec<f32>> = fr.iter().map(|f| copy_frame(f, &origin)).collect();
     let run = segment_frames(&mesh, split, &SegmentOptions::default());
     assert!(run.weld.seam_arcs > 0);
-    assert_eq!(run.segmentation.face_labels, welded.segmentation.face_labels);
+    assert_eq!(
+        run.segmentation.face_labels,
+        welded.segmentation.face_labels
+    );
     let bits = |w: &[f32]| w.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&run.weights), bits(&welded.weights));
     for (v, &o) in origin.iter().enumerate() {
-        assert_eq!(run.vertex_labels[v], welded.vertex_labels[o as usize], "vertex {v}");
+        assert_eq!(
+            run.vertex_labels[v], welded.vertex_labels[o as usize],
+            "vertex {v}"
+        );
     }
     // On the welded mesh itself welding finds nothing.
     assert_eq!(welded.weld.welded_vertices, 0);
@@ -151,14 +170,20 @@ fn opening_seam(open_at: usize, gap: f32) -> (Mesh, Vec<Vec<f32>>, Vec<bool>) {
 fn a_seam_that_opens_over_time_stays_cut() {
     let (mesh, fr, last_link) = opening_seam(6, 0.05);
     let run = segment_frames(&mesh, fr.clone(), &SegmentOptions::default());
-    assert!(run.weld.apart_pairs.len() > 0);
+    assert!(!run.weld.apart_pairs.is_empty());
     assert!(run.weld.arcs_cut > 0);
-    assert_eq!(run.segmentation.components, 2, "the opened seam splits the mesh");
+    assert_eq!(
+        run.segmentation.components, 2,
+        "the opened seam splits the mesh"
+    );
     let labels = &run.segmentation.face_labels;
     for (f, &l) in labels.iter().enumerate() {
         for (g, &m) in labels.iter().enumerate() {
             if l == m {
-                assert_eq!(last_link[f], last_link[g], "faces {f} and {g} share a segment across the opened seam");
+                assert_eq!(
+                    last_link[f], last_link[g],
+                    "faces {f} and {g} share a segment across the opened seam"
+                );
             }
         }
     }
@@ -172,7 +197,11 @@ fn a_seam_that_opens_over_time_stays_cut() {
         .collect();
     for v in 0..mesh.vertex_count() {
         let on_last = last_link[v / 3]; // three copies per face, face by face
-        assert_eq!(last_labels.contains(&run.vertex_labels[v]), on_last, "vertex {v}");
+        assert_eq!(
+            last_labels.contains(&run.vertex_labels[v]),
+            on_last,
+            "vertex {v}"
+        );
     }
     // A gap below the tolerance is float noise: still welded.
     let (_, fr, _) = opening_seam(6, 1e-9);
@@ -202,7 +231,10 @@ fn farm_partials_carry_the_opened_pairs_exactly() {
         .unwrap();
         assert_eq!(p.apart.iter().any(|&x| x), i == 2, "chunk {a}-{b}");
         let bytes = p.to_bytes();
-        assert_eq!(rigidseg::io::partial::Partial::from_bytes(&bytes).unwrap(), p);
+        assert_eq!(
+            rigidseg::io::partial::Partial::from_bytes(&bytes).unwrap(),
+            p
+        );
         p.write(&dir.path().join(format!("c{i}.rsp"))).unwrap();
     }
     let opts = ReduceOptions {
@@ -213,14 +245,25 @@ fn farm_partials_carry_the_opened_pairs_exactly() {
     let reduced = mapreduce::reduce(&mesh, &prepared, &[dir.path().to_path_buf()], &opts)
         .unwrap()
         .run;
-    assert_eq!(reduced.segmentation.face_labels, whole.segmentation.face_labels);
+    assert_eq!(
+        reduced.segmentation.face_labels,
+        whole.segmentation.face_labels
+    );
     assert_eq!(reduced.vertex_labels, whole.vertex_labels);
     assert_eq!(reduced.weld, whole.weld);
     // A partial mapped without welding does not fit a welding reduce.
     let unwelded = pipeline::prepare_with(&mesh, false);
     let source = MemoryFrames::new(fr, mesh.vertex_count()).unwrap();
-    let p = mapreduce::map_source(&mesh, &unwelded, Box::new(source), 0, None, 1, ProgressMode::Quiet)
-        .unwrap();
+    let p = mapreduce::map_source(
+        &mesh,
+        &unwelded,
+        Box::new(source),
+        0,
+        None,
+        1,
+        ProgressMode::Quiet,
+    )
+    .unwrap();
     let other = tempfile::tempdir().unwrap();
     p.write(&other.path().join("all.rsp")).unwrap();
     let err = mapreduce::reduce(&mesh, &prepared, &[other.path().to_path_buf()], &opts)
@@ -378,8 +421,14 @@ fn a_degenerate_result_warns_on_stderr_and_in_the_report() {
     let r = rigidseg(&args);
     assert!(r.status.success());
     let err = String::from_utf8_lossy(&r.stderr);
-    assert!(err.contains("rigidseg: warning:") && err.contains("no arcs"), "{err}");
+    assert!(
+        err.contains("rigidseg: warning:") && err.contains("no arcs"),
+        "{err}"
+    );
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
-    assert!(report["warnings"][0].as_str().unwrap().contains("--no-weld"));
+    assert!(report["warnings"][0]
+        .as_str()
+        .unwrap()
+        .contains("--no-weld"));
 }

@@ -126,7 +126,11 @@ fn same_face_pairs<'a>(
     face_vertices: &'a [u32],
 ) -> impl Fn(u32, u32) -> bool + 'a {
     // Vertex → faces, as compressed rows (built once; only consulted for coincident pairs).
-    let n = face_vertices.iter().map(|&v| v as usize + 1).max().unwrap_or(0);
+    let n = face_vertices
+        .iter()
+        .map(|&v| v as usize + 1)
+        .max()
+        .unwrap_or(0);
     let mut starts = vec![0u32; n + 1];
     for &v in face_vertices {
         starts[v as usize + 1] += 1;

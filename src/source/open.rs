@@ -106,7 +106,10 @@ pub fn foreign_format(head: &[u8]) -> Option<String> {
     };
     let text_start = |prefix: &[u8]| {
         let t = head.strip_prefix(b"\xef\xbb\xbf").unwrap_or(head);
-        let t = &t[t.iter().position(|b| !b.is_ascii_whitespace()).unwrap_or(t.len())..];
+        let t = &t[t
+            .iter()
+            .position(|b| !b.is_ascii_whitespace())
+            .unwrap_or(t.len())..];
         t.starts_with(prefix)
     };
     let what = if head.starts_with(b"Ogawa") || head.starts_with(b"\x89HDF\r\n\x1a\n") {
@@ -115,11 +118,20 @@ pub fn foreign_format(head: &[u8]) -> Option<String> {
             via_usd("wm.alembic_import", "abc")
         )
     } else if head.starts_with(b"glTF") {
-        format!("a binary glTF (.glb) file, not an animation cache; {}", via_usd("import_scene.gltf", "glb"))
+        format!(
+            "a binary glTF (.glb) file, not an animation cache; {}",
+            via_usd("import_scene.gltf", "glb")
+        )
     } else if text_start(b"{") && head.windows(7).any(|w| w == b"\"asset\"") {
-        format!("a glTF (.gltf) file, not an animation cache; {}", via_usd("import_scene.gltf", "gltf"))
+        format!(
+            "a glTF (.gltf) file, not an animation cache; {}",
+            via_usd("import_scene.gltf", "gltf")
+        )
     } else if head.starts_with(b"Kaydara FBX Binary") || text_start(b"; FBX") {
-        format!("an FBX file, not an animation cache; {}", via_usd("import_scene.fbx", "fbx"))
+        format!(
+            "an FBX file, not an animation cache; {}",
+            via_usd("import_scene.fbx", "fbx")
+        )
     } else {
         return None;
     };
