@@ -51,40 +51,70 @@ pub fn bbox_diagonal(positions: &[f32]) -> f64 {
 }
 
 /// Groups vertices within `WELD_TOLERANCE` × diagonal of each other (transitively), never two
-/// corners of one face. Deterministic: a grid of tolerance-sized cells, sorted.
+/// corners of one face. Deterministic: a sorted grid of cells; exact copies join in linear time.
 pub fn find_coincident(positions: &[f32], face_starts: &[u32], face_vertices: &[u32]) -> Weld {
     let n = positions.len() / 3;
     let tol = (WELD_TOLERANCE * bbox_diagonal(positions)) as f32;
-    let cell = if tol > 0.0 { tol as f64 } else { 1.0 };
+    // Cells of 16 tolerances: most vertices lie farther than a tolerance from every side of
+    // their cell and need no neighbour cell.
+    let cell = if tol > 0.0 { 16.0 * tol as f64 } else { 1.0 };
     let mut lo = [f64::INFINITY; 3];
     for p in positions.chunks_exact(3) {
         for k in 0..3 {
             lo[k] = lo[k].min(p[k] as f64);
         }
     }
-    // Cell coordinates are at most 1e6 per axis (the diagonal over the tolerance).
-    let cell_of = |v: usize| -> [i64; 3] {
-        std::array::from_fn(|k| ((positions[3 * v + k] as f64 - lo[k]) / cell).floor() as i64)
-    };
-    let mut order: Vec<([i64; 3], u32)> = (0..n).map(|v| (cell_of(v), v as u32)).collect();
+    // Cell coordinates are below 1e5 per axis (the diagonal over 16 tolerances).
+    let scaled = |v: usize, k: usize| (positions[3 * v + k] as f64 - lo[k]) / cell;
+    let bits = |v: usize| std::array::from_fn::<u32, 3, _>(|k| positions[3 * v + k].to_bits());
+    // By cell, then by exact position: identical copies are consecutive.
+    let mut order: Vec<([i64; 3], [u32; 3], u32)> = (0..n)
+        .map(|v| {
+            let c = std::array::from_fn(|k| scaled(v, k).floor() as i64);
+            (c, bits(v), v as u32)
+        })
+        .collect();
     order.sort_unstable();
     let same_face = same_face_pairs(face_starts, face_vertices);
     let tol2 = tol * tol;
     let mut uf = UnionFind::new(n);
-    for &(c, v) in &order {
-        // Neighbour cells at or after this one in sort order: each pair is seen once.
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
+    // Exact copies join the first of their run (linear, however many there are); the runs'
+    // first vertices are the distinct points compared by distance.
+    let mut distinct: Vec<([i64; 3], u32)> = Vec::new();
+    let mut i = 0;
+    while i < order.len() {
+        let (c, b, first) = order[i];
+        let mut j = i + 1;
+        while j < order.len() && order[j].0 == c && order[j].1 == b {
+            if !same_face(first, order[j].2) {
+                uf.union(first, order[j].2);
+            }
+            j += 1;
+        }
+        distinct.push((c, first));
+        i = j;
+    }
+    let rel_tol = tol as f64 / cell;
+    for (at, &(c, v)) in distinct.iter().enumerate() {
+        // Neighbour cells only on the sides this point is within a tolerance of, and only
+        // those after its own cell in sort order, so each pair is seen once.
+        let near = |k: usize| {
+            let f = scaled(v as usize, k) - c[k] as f64;
+            (if f < rel_tol { -1 } else { 0 }, if 1.0 - f < rel_tol { 1 } else { 0 })
+        };
+        let (nx, ny, nz) = (near(0), near(1), near(2));
+        for dx in nx.0..=nx.1 {
+            for dy in ny.0..=ny.1 {
+                for dz in nz.0..=nz.1 {
                     let key = [c[0] + dx, c[1] + dy, c[2] + dz];
-                    if key < c {
+                    let start = if key == c {
+                        at + 1
+                    } else if key < c {
                         continue;
-                    }
-                    let start = order.partition_point(|e| e.0 < key);
-                    for &(k, w) in order[start..].iter().take_while(|e| e.0 == key) {
-                        if k == c && w <= v {
-                            continue;
-                        }
+                    } else {
+                        distinct.partition_point(|e| e.0 < key)
+                    };
+                    for &(_, w) in distinct[start..].iter().take_while(|e| e.0 == key) {
                         if distance2(positions, v, w) <= tol2 && !same_face(v, w) {
                             uf.union(v, w);
                         }
@@ -284,5 +314,32 @@ mod tests {
         let p = [0.0, 0.0, 0.0, 10.0, 0.0, 0.0, near, 0.0, 0.0, 0.0, far, 0.0];
         let w = find_coincident(&p, &[0, 3], &[0, 1, 3]);
         assert_eq!(w.rep, vec![0, 1, 0, 3]);
+    }
+
+    #[test]
+    fn copies_join_across_cell_sides_and_many_exact_copies_are_linear() {
+        // 2,000 scattered points, each with a copy half a tolerance away in a pseudo-random
+        // direction (many straddle a cell side), and 100,000 unused points at one spot.
+        let mut rng = crate::synth::Lcg(7);
+        let mut p = vec![0.0f32, 0.0, 0.0, 1.0, 1.0, 1.0];
+        let tol = (WELD_TOLERANCE * 3f64.sqrt()) as f32;
+        let mut pairs = Vec::new();
+        for _ in 0..2000 {
+            let a: [f32; 3] = std::array::from_fn(|_| rng.next() as f32);
+            let d: [f32; 3] = std::array::from_fn(|_| (rng.next() as f32 - 0.5) * 0.5 * tol);
+            let v = p.len() as u32 / 3;
+            p.extend(a);
+            p.extend([a[0] + d[0], a[1] + d[1], a[2] + d[2]]);
+            pairs.push((v, v + 1));
+        }
+        let spot = p.len() as u32 / 3;
+        for _ in 0..100_000 {
+            p.extend([0.5, 0.5, 0.5]);
+        }
+        let w = find_coincident(&p, &[0, 3], &[0, 1, 2]);
+        for (a, b) in pairs {
+            assert_eq!(w.rep[b as usize], w.rep[a as usize], "pair {a} {b}");
+        }
+        assert!(w.rep[spot as usize..].iter().all(|&r| r == spot));
     }
 }
