@@ -100,7 +100,10 @@ pub fn find_coincident(positions: &[f32], face_starts: &[u32], face_vertices: &[
         // those after its own cell in sort order, so each pair is seen once.
         let near = |k: usize| {
             let f = scaled(v as usize, k) - c[k] as f64;
-            (if f < rel_tol { -1 } else { 0 }, if 1.0 - f < rel_tol { 1 } else { 0 })
+            (
+                if f < rel_tol { -1 } else { 0 },
+                if 1.0 - f < rel_tol { 1 } else { 0 },
+            )
         };
         let (nx, ny, nz) = (near(0), near(1), near(2));
         for dx in nx.0..=nx.1 {
