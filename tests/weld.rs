@@ -389,6 +389,32 @@ fn blender_tube_split_along_its_uv_seams_segments_as_the_welded_tube() {
         assert_eq!(split_vertices[v], welded_vertices[w], "vertex {v}");
     }
 
+    // Another level from the state: the copies still share labels, as the welded tube's do.
+    let level = |out: &str, src: &str| {
+        let o = dir.path().join(out);
+        let src = dir.path().join(src);
+        let r = rigidseg(&[
+            "relabel",
+            src.to_str().unwrap(),
+            "--segments",
+            "3",
+            "-o",
+            o.to_str().unwrap(),
+            "-q",
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        (
+            common::read_labels(&o.join("face_labels.npy")),
+            common::read_labels(&o.join("vertex_labels.npy")),
+        )
+    };
+    let (sf, sv) = level("split3", "split");
+    let (wf, wv) = level("welded3", "welded");
+    assert_eq!(sf, wf);
+    for (v, &w) in map.iter().enumerate() {
+        assert_eq!(sv[v], wv[w], "vertex {v} at 3 segments");
+    }
+
     // Unwelded, the seams cut the tube into its three UV islands.
     let (raw, _, _) = run("raw", &poses, &["--no-weld"]);
     assert_eq!(raw["components"], 3);

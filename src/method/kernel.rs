@@ -580,3 +580,23 @@ mod avx512 {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seam_arcs_use_the_second_face_copies() {
+        // a b c d, then copies a' b' of the edge (the same points, then b' moved).
+        let mut p = vec![
+            0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.5, 1.0, 0.0, 0.5, -1.0, 0.3, 0.0, 0.0, 0.0, 1.0, 0.0,
+            0.0,
+        ];
+        let (a, b, c, d, a1, b1) = (0, 3, 6, 9, 12, 15);
+        let q = arc_q(&p, [a, b, c, d]);
+        assert_eq!(seam_arc_q(&p, [a, b, c, a1, b1, d]).to_bits(), q.to_bits());
+        p[16] = 0.2; // b' lifted: the second face tilts, the first does not
+        assert_ne!(seam_arc_q(&p, [a, b, c, a1, b1, d]), q);
+        assert_eq!(arc_q(&p, [a, b, c, d]).to_bits(), q.to_bits());
+    }
+}
