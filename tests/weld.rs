@@ -203,11 +203,33 @@ fn a_seam_that_opens_over_time_stays_cut() {
             "vertex {v}"
         );
     }
-    // A gap below the tolerance is float noise: still welded.
-    let (_, fr, _) = opening_seam(6, 1e-9);
+    // Copies apart by less than the tolerance (1e-6 × the diagonal, about 3e-6 here) are float
+    // noise: still welded, and the seam arcs, now from each face's own copies, barely change.
+    let (_, closed, _) = opening_seam(0, 0.0);
+    let exact = segment_frames(&mesh, closed, &SegmentOptions::default());
+    // Each copy nudged its own way (a rigid shift would not change any dihedral angle).
+    let (_, mut fr, _) = opening_seam(0, 0.0);
+    for f in &mut fr {
+        for (i, x) in f.iter_mut().enumerate() {
+            *x += 1e-6 * ((i * 7 % 5) as f32 - 2.0) / 2.0;
+        }
+    }
     let run = segment_frames(&mesh, fr, &SegmentOptions::default());
     assert_eq!(run.weld.apart_pairs.len(), 0);
     assert_eq!(run.segmentation.components, 1);
+    let moved = run
+        .weights
+        .iter()
+        .zip(&exact.weights)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(moved > 0, "the copies' own corners are used");
+    let worst = run
+        .weights
+        .iter()
+        .zip(&exact.weights)
+        .fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+    assert!(worst < 1e-3, "{worst}");
 }
 
 #[test]

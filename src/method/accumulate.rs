@@ -148,24 +148,34 @@ impl Accumulator {
                 "frame size must match the mesh"
             );
         }
-        tri.update(frames, &mut self.min, &mut self.max, &mut self.degenerate);
+        // Copies identical to the bit in every frame of the batch give seam arcs exactly what
+        // the kernel computed from the first face's copies: nothing to redo (the usual case).
+        let mut exact = true;
         for f in frames {
-            self.check_pairs(table, f);
+            exact &= self.check_pairs(table, f);
         }
+        tri.update(
+            frames,
+            &mut self.min,
+            &mut self.max,
+            &mut self.degenerate,
+            !exact,
+        );
         self.frames += frames.len() as u64;
     }
 
-    /// Marks the welded pairs farther apart than the tolerance in this frame.
-    fn check_pairs(&mut self, table: &ArcTable, points: &[f32]) {
+    /// Marks the welded pairs farther apart than the tolerance in this frame; true when every
+    /// pair's copies are bitwise identical.
+    fn check_pairs(&mut self, table: &ArcTable, points: &[f32]) -> bool {
+        let mut exact = true;
         for (apart, &[a, b]) in self.apart.iter_mut().zip(&table.pairs) {
             let (a, b) = (a as usize, b as usize);
-            let d = [
-                points[a] - points[b],
-                points[a + 1] - points[b + 1],
-                points[a + 2] - points[b + 2],
-            ];
+            let (p, q) = (&points[a..a + 3], &points[b..b + 3]);
+            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
             *apart |= d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > table.tolerance2;
+            exact &= p.iter().zip(q).all(|(x, y)| x.to_bits() == y.to_bits());
         }
+        exact
     }
 
     /// Folds one frame (xyz interleaved, one triple per vertex) into the extremes.
@@ -200,7 +210,7 @@ impl Accumulator {
             *lo = lo.min(q);
             *hi = hi.max(q);
         }
-        self.check_pairs(table, points);
+        let _ = self.check_pairs(table, points);
         self.frames += 1;
     }
 

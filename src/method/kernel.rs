@@ -118,19 +118,25 @@ impl TriArcs {
     }
 
     /// Folds `frames` (each xyz interleaved over every vertex) into the running extremes.
+    /// `refold_seams`: some welded copies differ in these frames, so seam arcs are redone from
+    /// each face's own corners (when copies are bitwise identical the kernel's value is exact).
     pub fn update(
         &self,
         frames: &[&[f32]],
         lo: &mut [f32],
         hi: &mut [f32],
         degenerate: &mut [bool],
+        refold_seams: bool,
     ) {
         let full = GROUP * self.groups.len();
-        let saved: Vec<(f32, f32)> = self
-            .seam
-            .iter()
-            .map(|&(arc, _)| (lo[arc as usize], hi[arc as usize]))
-            .collect();
+        let saved: Vec<(f32, f32)> = if refold_seams {
+            self.seam
+                .iter()
+                .map(|&(arc, _)| (lo[arc as usize], hi[arc as usize]))
+                .collect()
+        } else {
+            Vec::new()
+        };
         let mut nan_groups = Vec::new();
         let (glo, ghi) = (&mut lo[..full], &mut hi[..full]);
         match self.simd {
@@ -168,7 +174,9 @@ impl TriArcs {
                 }
             }
         }
-        self.refold_seams(frames, &saved, lo, hi, degenerate);
+        if refold_seams {
+            self.refold_seams(frames, &saved, lo, hi, degenerate);
+        }
     }
 
     /// Seam arcs from each face's own corners: the extremes before this batch, refolded.
