@@ -167,15 +167,18 @@ impl Accumulator {
     /// Marks the welded pairs farther apart than the tolerance in this frame; true when every
     /// pair's copies are bitwise identical.
     fn check_pairs(&mut self, table: &ArcTable, points: &[f32]) -> bool {
-        let mut exact = true;
+        // Branch-free: the bit differences of all pairs OR-ed together.
+        let mut differ = 0u32;
         for (apart, &[a, b]) in self.apart.iter_mut().zip(&table.pairs) {
             let (a, b) = (a as usize, b as usize);
             let (p, q) = (&points[a..a + 3], &points[b..b + 3]);
             let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
             *apart |= d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > table.tolerance2;
-            exact &= p.iter().zip(q).all(|(x, y)| x.to_bits() == y.to_bits());
+            differ |= (p[0].to_bits() ^ q[0].to_bits())
+                | (p[1].to_bits() ^ q[1].to_bits())
+                | (p[2].to_bits() ^ q[2].to_bits());
         }
-        exact
+        differ == 0
     }
 
     /// Folds one frame (xyz interleaved, one triple per vertex) into the extremes.
