@@ -48,6 +48,7 @@ pub fn run(args: Args) -> Result<()> {
         .as_deref()
         .map(FrameSelection::parse_range)
         .transpose()?;
+    crate::source::open::refuse_foreign(&args.mesh)?;
     let mesh = crate::io::obj::read_mesh(&args.mesh)?;
     let prepared = pipeline::prepare_with(&mesh, !args.no_weld);
     let threads = args.threads.unwrap_or_else(pipeline::default_threads);

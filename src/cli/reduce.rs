@@ -42,6 +42,7 @@ pub fn run(args: Args) -> Result<()> {
             .transpose()?,
         allow_gaps: args.allow_gaps,
     };
+    crate::source::open::refuse_foreign(&args.mesh)?;
     let mesh = crate::io::obj::read_mesh(&args.mesh)?;
     let prepared = pipeline::prepare_with(&mesh, opts.segment.weld);
     let reduced = mapreduce::reduce(&mesh, &prepared, &args.partials, &opts)?;
