@@ -51,9 +51,10 @@ pub fn run(args: Args) -> Result<()> {
         ..Default::default()
     };
     let mesh = crate::source::open::read_mesh_file(&args.mesh, &input)?;
-    let prepared = pipeline::prepare(&mesh);
+    let prepared = pipeline::prepare_with(&mesh, opts.segment.weld);
     let reduced = mapreduce::reduce(&mesh, &prepared, &args.partials, &opts)?;
     reduced.write(&args.output, &mesh)?;
+    reduced.run.print_warnings();
     if args.json {
         let mut report = reduced.run.report();
         report["coverage"] = reduced.coverage_json();

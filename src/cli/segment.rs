@@ -33,6 +33,9 @@ pub struct Args {
     /// Also write preview.png (3 views, 1600x600; see `rigidseg preview`) with the labels.
     #[arg(long)]
     pub preview: bool,
+    /// Segment a single pose (refused by default: one pose cannot show motion).
+    #[arg(long)]
+    pub allow_one_pose: bool,
     #[command(flatten)]
     pub input: Box<super::inputs::InputArgs>,
     #[command(flatten)]
@@ -61,6 +64,7 @@ impl Args {
                 step: self.step,
             },
             progress: ProgressMode::detect(self.progress.quiet),
+            allow_one_pose: self.allow_one_pose,
             ..self.thresholds.options()?
         })
     }
@@ -99,6 +103,9 @@ pub fn run(args: Args) -> Result<()> {
             )?
         };
         let results = &usd_run.results;
+        for r in results {
+            r.run.print_warnings();
+        }
         if args.json {
             let reports: Vec<_> = results.iter().map(|r| r.report()).collect();
             let value = if reports.len() == 1 {
@@ -132,6 +139,7 @@ pub fn run(args: Args) -> Result<()> {
     let mut written = crate::io::owned::written_by_segment();
     written.extend(extra.iter().map(|(name, _)| std::path::PathBuf::from(name)));
     previous.remove_stale(&args.output, &written)?;
+    run.print_warnings();
     if args.json {
         println!(
             "{}",

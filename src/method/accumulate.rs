@@ -23,6 +23,10 @@ pub struct ArcTable {
     arc_count: usize,
     /// The faster path for all-triangle meshes (then `records` stays empty).
     tri: Option<TriArcs>,
+    /// Welded vertex pairs (indices × 3) that must stay within `tolerance2` (squared) in every
+    /// frame; see [`crate::method::weld`].
+    pairs: Vec<[u32; 2]>,
+    tolerance2: f32,
 }
 
 impl ArcTable {
@@ -47,7 +51,19 @@ impl ArcTable {
             vertex_count: mesh.vertex_count(),
             arc_count: graph.arcs.len(),
             tri,
+            pairs: graph
+                .seams
+                .pairs
+                .iter()
+                .map(|&[a, b]| [3 * a, 3 * b])
+                .collect(),
+            tolerance2: graph.seams.tolerance * graph.seams.tolerance,
         }
+    }
+
+    /// Welded pairs checked every frame.
+    pub fn pair_count(&self) -> usize {
+        self.pairs.len()
     }
 
     /// The same table without the triangle fast path: the general per-face path (for tests).
@@ -97,6 +113,9 @@ pub struct Accumulator {
     /// Faces that had zero area in at least one frame.
     pub degenerate: Vec<bool>,
     pub frames: u64,
+    /// Per welded pair of the table: the copies were farther apart than the tolerance in some
+    /// frame (a real cut: arcs relying on them are dropped).
+    pub apart: Vec<bool>,
     normals: Vec<Vec3>,
 }
 
@@ -107,6 +126,7 @@ impl Accumulator {
             max: vec![f32::NEG_INFINITY; table.arc_count()],
             degenerate: vec![false; table.face_count()],
             frames: 0,
+            apart: vec![false; table.pair_count()],
             // Scratch for the per-face path only.
             normals: match table.tri {
                 Some(_) => Vec::new(),
@@ -128,8 +148,37 @@ impl Accumulator {
                 "frame size must match the mesh"
             );
         }
-        tri.update(frames, &mut self.min, &mut self.max, &mut self.degenerate);
+        // Copies identical to the bit in every frame of the batch give seam arcs exactly what
+        // the kernel computed from the first face's copies: nothing to redo (the usual case).
+        let mut exact = true;
+        for f in frames {
+            exact &= self.check_pairs(table, f);
+        }
+        tri.update(
+            frames,
+            &mut self.min,
+            &mut self.max,
+            &mut self.degenerate,
+            !exact,
+        );
         self.frames += frames.len() as u64;
+    }
+
+    /// Marks the welded pairs farther apart than the tolerance in this frame; true when every
+    /// pair's copies are bitwise identical.
+    fn check_pairs(&mut self, table: &ArcTable, points: &[f32]) -> bool {
+        // Branch-free: the bit differences of all pairs OR-ed together.
+        let mut differ = 0u32;
+        for (apart, &[a, b]) in self.apart.iter_mut().zip(&table.pairs) {
+            let (a, b) = (a as usize, b as usize);
+            let (p, q) = (&points[a..a + 3], &points[b..b + 3]);
+            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+            *apart |= d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > table.tolerance2;
+            differ |= (p[0].to_bits() ^ q[0].to_bits())
+                | (p[1].to_bits() ^ q[1].to_bits())
+                | (p[2].to_bits() ^ q[2].to_bits());
+        }
+        differ == 0
     }
 
     /// Folds one frame (xyz interleaved, one triple per vertex) into the extremes.
@@ -164,6 +213,7 @@ impl Accumulator {
             *lo = lo.min(q);
             *hi = hi.max(q);
         }
+        let _ = self.check_pairs(table, points);
         self.frames += 1;
     }
 
@@ -176,6 +226,9 @@ impl Accumulator {
             *a = a.max(*b);
         }
         for (a, b) in self.degenerate.iter_mut().zip(&other.degenerate) {
+            *a |= *b;
+        }
+        for (a, b) in self.apart.iter_mut().zip(&other.apart) {
             *a |= *b;
         }
         self.frames += other.frames;
