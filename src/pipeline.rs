@@ -5,7 +5,10 @@ use crate::io::output::{npy_i32, AtomicFiles};
 use crate::io::state::{State, STATE_FILE};
 use crate::mesh::Mesh;
 use crate::method::accumulate::{Accumulator, ArcTable};
+use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
 use crate::method::labels::vertex_labels;
+use crate::method::rigid_segment::rigid_segmentation;
+use crate::method::Method;
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
 use crate::method::topology::{dual_graph, DualGraph};
 use crate::method::tree::minimum_spanning_forest;
@@ -21,6 +24,7 @@ pub const DEFAULT_NOISE_FLOOR: f32 = 1e-4;
 
 #[derive(Debug, Clone)]
 pub struct SegmentOptions {
+    pub method: Method,
     pub t1: Option<f64>,
     pub t2: Option<f64>,
     pub t1_fit: T1Fit,
@@ -33,6 +37,7 @@ pub struct SegmentOptions {
 impl Default for SegmentOptions {
     fn default() -> Self {
         SegmentOptions {
+            method: Method::default(),
             t1: None,
             t2: None,
             t1_fit: T1Fit::Tree,
@@ -66,6 +71,18 @@ pub struct SegmentRun {
     pub seconds: Vec<(&'static str, f64)>,
     pub t1_source: &'static str,
     pub t2_source: &'static str,
+    pub method: Method,
+    /// The rigidity method's own facts (None for the paper's method).
+    pub rigid: Option<RigidFacts>,
+}
+
+/// What report.json says about a rigidity run.
+#[derive(Debug, Clone)]
+pub struct RigidFacts {
+    pub pieces: usize,
+    pub threshold: f64,
+    pub rule: &'static str,
+    pub frames_sampled: Vec<f64>,
 }
 
 /// The prepared mesh: dual graph and the packed arc table the accumulator reads.
@@ -94,27 +111,37 @@ pub fn segment(
 ) -> Result<SegmentRun> {
     let total = Instant::now();
     let prepared = prepare(mesh);
-    let (acc, report) = stream::accumulate(
+    let budget = match opts.method {
+        Method::Paper => 0,
+        Method::Rigid => FRAME_BUDGET,
+    };
+    let (acc, report, sample) = stream::accumulate_sampled(
         &prepared.table,
         source,
         &opts.selection,
         opts.threads,
         opts.progress,
+        budget,
     )?;
-    let mut run = segment_accumulated(mesh, &prepared, &acc, report, opts)?;
+    let mut run = segment_accumulated(mesh, &prepared, &acc, &sample, report, opts)?;
     run.seconds.insert(0, ("topology", prepared.seconds));
     run.seconds.push(("total", total.elapsed().as_secs_f64()));
     Ok(run)
 }
 
-/// Tree, thresholds, merge and labels from accumulated extremes.
+/// Tree, thresholds, merge and labels from accumulated extremes (and, for the rigidity method,
+/// the sampled frames).
 pub fn segment_accumulated(
     mesh: &Mesh,
     prepared: &Prepared,
     acc: &Accumulator,
+    sample: &FrameSample,
     stream: StreamReport,
     opts: &SegmentOptions,
 ) -> Result<SegmentRun> {
+    if opts.method == Method::Rigid {
+        return segment_rigid(mesh, prepared, acc, sample, stream, opts);
+    }
     for (flag, v) in [("--t1", opts.t1), ("--t2", opts.t2)] {
         if let Some(v) = v {
             if !v.is_finite() || v < 0.0 {
@@ -175,6 +202,61 @@ pub fn segment_accumulated(
         } else {
             "gaussian fit to t1 segment sizes"
         },
+        method: Method::Paper,
+        rigid: None,
+    })
+}
+
+/// The rigidity method: Ward merge on rigid-fit residual, its count fitted to the merge costs.
+fn segment_rigid(
+    mesh: &Mesh,
+    prepared: &Prepared,
+    acc: &Accumulator,
+    sample: &FrameSample,
+    stream: StreamReport,
+    opts: &SegmentOptions,
+) -> Result<SegmentRun> {
+    if opts.t1.is_some() || opts.t2.is_some() {
+        return Err(Error::msg(
+            "--t1 and --t2 are thresholds of --method paper; the rigid method fits its own (relabel --segments N or --t1 on its run picks another count)",
+        ));
+    }
+    let start = Instant::now();
+    let weights = acc.weights(opts.noise_floor);
+    let rigid = rigid_segmentation(mesh, &prepared.graph, &weights, sample, opts.threads);
+    let merge_seconds = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    let vertex_labels = vertex_labels(
+        &mesh.face_starts,
+        &mesh.face_vertices,
+        mesh.vertex_count(),
+        &rigid.segmentation.face_labels,
+    );
+    let label_seconds = start.elapsed().as_secs_f64();
+    Ok(SegmentRun {
+        vertex_count: mesh.vertex_count(),
+        arc_count: prepared.graph.arcs.len(),
+        boundary_edges: prepared.graph.boundary_edges,
+        nonmanifold_edges: prepared.graph.nonmanifold_edges,
+        degenerate_faces: acc.degenerate_faces(),
+        seconds: vec![
+            ("frames", stream.seconds),
+            ("merge", merge_seconds),
+            ("labels", label_seconds),
+        ],
+        stream,
+        weights,
+        segmentation: rigid.segmentation,
+        vertex_labels,
+        t1_source: "merge cost (ΔE) threshold of the automatic count",
+        t2_source: "none (the rigid method merges no small segments)",
+        method: Method::Rigid,
+        rigid: Some(RigidFacts {
+            pieces: rigid.pieces,
+            threshold: rigid.threshold,
+            rule: rigid.rule,
+            frames_sampled: rigid.frames_sampled,
+        }),
     })
 }
 
@@ -187,7 +269,7 @@ impl SegmentRun {
         for (k, v) in &self.seconds {
             seconds.insert(k.to_string(), json!(v));
         }
-        json!({
+        let mut report = json!({
             "rigidseg_version": env!("CARGO_PKG_VERSION"),
             "faces": s.face_count,
             "vertices": self.vertex_count,
@@ -207,6 +289,7 @@ impl SegmentRun {
             "segment_sizes": s.sizes,
             "merges": s.merges.len(),
             "labels_from": "segment",
+            "method": self.method.name(),
             "source": {
                 "format": self.stream.format,
                 "name": self.stream.source,
@@ -218,7 +301,18 @@ impl SegmentRun {
                 "notes": self.stream.notes,
             },
             "seconds": seconds,
-        })
+        });
+        if let Some(r) = &self.rigid {
+            report["rigid"] = json!({
+                "threshold": r.threshold,
+                "rule": r.rule,
+                "pieces": r.pieces,
+                "frame_budget": FRAME_BUDGET,
+                "frames_sampled": r.frames_sampled.len(),
+                "sampled_frames": frame_list(&r.frames_sampled),
+            });
+        }
+        report
     }
 
     /// Writes report.json, face_labels.npy, vertex_labels.npy and the state file.

@@ -6,6 +6,7 @@
 
 use crate::error::{Error, Result};
 use crate::method::accumulate::{Accumulator, ArcTable};
+use crate::method::frame_sample::{self, FrameSample};
 use crate::progress::{Progress, ProgressMode};
 use crate::source::{FrameBuf, FrameSelection, FrameSource};
 use crossbeam_channel::bounded;
@@ -31,11 +32,26 @@ pub struct StreamReport {
 /// Reads the selected frames of `source` and folds them into one accumulator.
 pub fn accumulate(
     table: &ArcTable,
-    mut source: Box<dyn FrameSource>,
+    source: Box<dyn FrameSource>,
     selection: &FrameSelection,
     threads: usize,
     progress: ProgressMode,
 ) -> Result<(Accumulator, StreamReport)> {
+    let (acc, report, _) = accumulate_sampled(table, source, selection, threads, progress, 0)?;
+    Ok((acc, report))
+}
+
+/// [`accumulate`], also keeping a copy of the frames in the sample of `budget`
+/// ([`frame_sample::chosen`]: decided from the frame numbers before reading, so a pipe needs no
+/// spooling and memory stays at `budget` frames).
+pub fn accumulate_sampled(
+    table: &ArcTable,
+    mut source: Box<dyn FrameSource>,
+    selection: &FrameSelection,
+    threads: usize,
+    progress: ProgressMode,
+    budget: usize,
+) -> Result<(Accumulator, StreamReport, FrameSample)> {
     if source.vertex_count() != table.vertex_count() {
         return Err(Error::file(
             source.name(),
@@ -49,6 +65,8 @@ pub fn accumulate(
     let chosen = selection.select(source.name(), source.frame_numbers())?;
     // Only the chosen frames' numbers are kept (for messages and the report).
     let frames: Vec<f64> = chosen.iter().map(|&i| source.frame_numbers()[i]).collect();
+    let keep = frame_sample::chosen(&frames, budget);
+    let mut sample = FrameSample::default();
     let threads = threads.max(1);
     let start = Instant::now();
 
@@ -61,6 +79,7 @@ pub fn accumulate(
 
     let (read_result, accumulators) = std::thread::scope(|scope| {
         let (chosen, frames, reader_free_rx) = (&chosen, &frames, free_rx.clone());
+        let (keep, sample) = (&keep, &mut sample);
         let reader = scope.spawn(move || -> Result<Box<dyn FrameSource>> {
             let free_rx = reader_free_rx;
             let mut progress = Progress::new(progress, "reading frames", chosen.len());
@@ -68,6 +87,10 @@ pub fn accumulate(
                 let Ok(mut buf) = free_rx.recv() else { break };
                 source.read_frame(index, &mut buf)?;
                 check_finite(source.name(), frames[done], buf.as_slice())?;
+                if keep[done] {
+                    sample.numbers.push(frames[done]);
+                    sample.positions.push(buf.as_slice().to_vec());
+                }
                 if full_tx.send(buf).is_err() {
                     break;
                 }
@@ -123,7 +146,7 @@ pub fn accumulate(
         seconds: start.elapsed().as_secs_f64(),
         notes: source.notes(),
     };
-    Ok((acc, report))
+    Ok((acc, report, FrameSample::merge(vec![sample], budget)))
 }
 
 /// A NaN or infinite position is an error naming the frame and the vertex.

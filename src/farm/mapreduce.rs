@@ -247,7 +247,9 @@ pub fn reduce(
         seconds: start.elapsed().as_secs_f64(),
         notes: notes.clone(),
     };
-    let mut run = pipeline::segment_accumulated(mesh, prepared, &acc, report, &opts.segment)?;
+    let sample = crate::method::frame_sample::FrameSample::default();
+    let mut run =
+        pipeline::segment_accumulated(mesh, prepared, &acc, &sample, report, &opts.segment)?;
     run.seconds.insert(0, ("topology", prepared.seconds));
     run.seconds
         .push(("total", start.elapsed().as_secs_f64() + prepared.seconds));

@@ -4,10 +4,35 @@
 //! fits a rigid motion to any set of faces or points from sums that add.
 
 pub mod accumulate;
+pub mod frame_sample;
 pub mod kernel;
 pub mod labels;
+pub mod piece_sums;
+pub mod pieces;
+pub mod rigid_merge;
+pub mod rigid_segment;
 pub mod rigid;
 pub mod segmentation;
+pub mod stopping;
 pub mod topology;
 pub mod tree;
 pub mod unionfind;
+
+/// Which method segments the mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// Ward agglomeration on rigid-fit residual over a sample of frames ([`rigid_segment`]).
+    #[default]
+    Rigid,
+    /// The paper's dual-graph method: dihedral ranges, t1 cut, t2 merge (bit-for-bit).
+    Paper,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Rigid => "rigid",
+            Method::Paper => "paper",
+        }
+    }
+}

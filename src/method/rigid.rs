@@ -115,6 +115,56 @@ impl RigidSums {
     }
 }
 
+impl RigidSums {
+    /// The residual alone (what [`fit`](Self::fit) reports), by Theobald's quaternion
+    /// characteristic polynomial (QCP, 2005): Newton on det(N − λI) from the upper bound
+    /// (spread_p + spread_q) / 2 instead of a Jacobi eigensolve, several times faster. The
+    /// agglomeration evaluates it for every candidate merge and frame.
+    pub fn residual(&self) -> f64 {
+        if self.weight <= 0.0 {
+            return 0.0;
+        }
+        let mean_q = self.sum_q / self.weight;
+        let spread_p = self.sum_pp - self.sum_p.dot(self.sum_p) / self.weight;
+        let spread_q = self.sum_qq - self.sum_q.dot(mean_q);
+        let cov = self.sum_pq - outer(self.sum_p, mean_q);
+        residual_from_moments(spread_p.max(0.0), spread_q.max(0.0), &cov)
+    }
+}
+
+/// Least-squares residual spread_p + spread_q − 2 λmax(N(cov)), λmax by Newton on the quartic.
+pub fn residual_from_moments(spread_p: f64, spread_q: f64, cov: &DMat3) -> f64 {
+    let n = horn_matrix(cov);
+    let c2 = -2.0 * cov.to_cols_array().iter().map(|x| x * x).sum::<f64>();
+    let c1 = -8.0 * cov.determinant();
+    let c0 = det4(&n);
+    let g = 0.5 * (spread_p + spread_q);
+    let mut lambda = g;
+    for _ in 0..60 {
+        let l2 = lambda * lambda;
+        let p = (l2 + c2) * l2 + c1 * lambda + c0;
+        let dp = 4.0 * l2 * lambda + 2.0 * c2 * lambda + c1;
+        if dp == 0.0 {
+            break;
+        }
+        let step = p / dp;
+        lambda -= step;
+        if step.abs() <= 1e-15 * lambda.abs() {
+            break;
+        }
+    }
+    (2.0 * (g - lambda)).max(0.0)
+}
+
+/// Determinant of a 4×4 matrix by complementary 2×2 minors.
+fn det4(m: &[[f64; 4]; 4]) -> f64 {
+    let s = |i: usize, j: usize| m[0][i] * m[1][j] - m[0][j] * m[1][i];
+    let c = |i: usize, j: usize| m[2][i] * m[3][j] - m[2][j] * m[3][i];
+    s(0, 1) * c(2, 3) - s(0, 2) * c(1, 3) + s(0, 3) * c(1, 2) + s(1, 2) * c(0, 3)
+        - s(1, 3) * c(0, 2)
+        + s(2, 3) * c(0, 1)
+}
+
 impl Add for RigidSums {
     type Output = RigidSums;
     fn add(mut self, o: RigidSums) -> RigidSums {
@@ -313,5 +363,26 @@ mod tests {
         assert!((tri.sum_pq - split.sum_pq).abs_diff_eq(DMat3::ZERO, 1e-12));
         assert!((tri.fit().residual - split.fit().residual).abs() < 1e-12);
         assert_eq!(RigidSums::default().fit().residual, 0.0);
+    }
+
+    #[test]
+    fn qcp_residual_matches_the_eigensolve() {
+        for seed in 0..20u64 {
+            let p = cloud(30, 100 + seed);
+            let noise = cloud(30, 200 + seed);
+            let r = DQuat::from_axis_angle(DVec3::new(1.0, -0.5, 0.3).normalize(), seed as f64);
+            let amount = [0.0, 1e-4, 0.05, 2.0][seed as usize % 4];
+            let q: Vec<DVec3> = p
+                .iter()
+                .zip(&noise)
+                .map(|(&v, &n)| r * v + amount * n)
+                .collect();
+            let mut sums = RigidSums::default();
+            for (&a, &b) in p.iter().zip(&q) {
+                sums.add_point(1.0, a, b);
+            }
+            let (fast, slow) = (sums.residual(), sums.fit().residual);
+            assert!((fast - slow).abs() <= 1e-9 * (1.0 + slow), "{fast} vs {slow}");
+        }
     }
 }

@@ -1,0 +1,111 @@
+//! The fixed budget of frames the rigidity measure sees, chosen so that the choice does not
+//! depend on how the frames arrive: in one run, in farm chunks, through a pipe.
+//!
+//! Every frame gets a key from its frame number alone: the bit-reversed integer frame number
+//! (sub-frame time codes at 1/1024 of a frame). The sample is the [`FRAME_BUDGET`] frames with
+//! the smallest keys. For integer frames 0..N that is every 2^k-th frame (the largest k that
+//! leaves at least the budget), topped up with the odd multiples of 2^(k−1) in van der Corput
+//! order: spread evenly over the animation. The smallest-B-keys set of a union is the
+//! smallest-B-keys set of the parts' samples, so chunks' samples merge exactly, and memory is B
+//! frames whatever the frame count.
+
+/// Frames the rigidity measure keeps: B × vertices × 12 bytes of memory (30 MB for 80,000
+/// vertices), and the merge's cost is linear in it.
+pub const FRAME_BUDGET: usize = 32;
+
+/// The sampling key of a frame number; ties (frames closer than 1/1024) fall back to the number.
+pub fn sample_key(frame: f64) -> (u64, u64) {
+    let ticks = (frame * 1024.0).round() as i64;
+    ((ticks as u64).reverse_bits(), frame.to_bits())
+}
+
+/// Which of `frames` (frame numbers, any order) are in the sample of at most `budget`.
+pub fn chosen(frames: &[f64], budget: usize) -> Vec<bool> {
+    let mut order: Vec<usize> = (0..frames.len()).collect();
+    order.sort_by_key(|&i| sample_key(frames[i]));
+    let mut keep = vec![false; frames.len()];
+    for &i in order.iter().take(budget) {
+        keep[i] = true;
+    }
+    keep
+}
+
+/// Sampled frames: numbers ascending, positions (xyz f32 per vertex) alongside.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FrameSample {
+    pub numbers: Vec<f64>,
+    pub positions: Vec<Vec<f32>>,
+}
+
+impl FrameSample {
+    /// The union of samples cut back to `budget` frames by key; a frame number that appears in
+    /// several (overlapping chunks) is kept once. Ascending by frame number.
+    pub fn merge(parts: Vec<FrameSample>, budget: usize) -> FrameSample {
+        let mut all: Vec<(f64, Vec<f32>)> = parts
+            .into_iter()
+            .flat_map(|s| s.numbers.into_iter().zip(s.positions))
+            .collect();
+        all.sort_by(|a, b| a.0.total_cmp(&b.0));
+        all.dedup_by(|a, b| a.0.to_bits() == b.0.to_bits());
+        let numbers: Vec<f64> = all.iter().map(|f| f.0).collect();
+        let keep = chosen(&numbers, budget);
+        let mut out = FrameSample::default();
+        for ((n, p), k) in all.into_iter().zip(keep) {
+            if k {
+                out.numbers.push(n);
+                out.positions.push(p);
+            }
+        }
+        out
+    }
+
+    pub fn len(&self) -> usize {
+        self.numbers.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.numbers.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn integer_frames_are_sampled_at_a_power_of_two_stride() {
+        let frames: Vec<f64> = (0..1000).map(|i| i as f64).collect();
+        let keep = chosen(&frames, 32);
+        let picked: Vec<usize> = (0..1000).filter(|&i| keep[i]).collect();
+        assert_eq!(picked.len(), 32);
+        // 1000 frames hold 16 multiples of 64; the other 16 are odd multiples of 32.
+        assert!(picked.iter().all(|i| i % 32 == 0));
+        assert_eq!(picked.iter().filter(|&&i| i % 64 == 0).count(), 16);
+        assert_eq!(chosen(&frames[..10], 32), vec![true; 10]);
+    }
+
+    #[test]
+    fn chunks_merge_to_the_whole_sample() {
+        let frames: Vec<f64> = (1..=777).map(|i| i as f64).collect();
+        let sample_of = |fs: &[f64]| {
+            let keep = chosen(fs, 32);
+            let mut s = FrameSample::default();
+            for (&f, k) in fs.iter().zip(keep) {
+                if k {
+                    s.numbers.push(f);
+                    s.positions.push(vec![f as f32]);
+                }
+            }
+            s
+        };
+        let whole = sample_of(&frames);
+        // Uneven, overlapping chunks, in shuffled order.
+        let parts = vec![
+            sample_of(&frames[300..777]),
+            sample_of(&frames[0..120]),
+            sample_of(&frames[100..310]),
+        ];
+        assert_eq!(FrameSample::merge(parts, 32), whole);
+        assert_eq!(whole.len(), 32);
+    }
+}
