@@ -8,10 +8,10 @@ use crate::method::accumulate::{Accumulator, ArcTable};
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
 use crate::method::labels::vertex_labels;
 use crate::method::rigid_segment::rigid_segmentation;
-use crate::method::Method;
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
 use crate::method::topology::{dual_graph, DualGraph};
 use crate::method::tree::minimum_spanning_forest;
+use crate::method::Method;
 use crate::progress::ProgressMode;
 use crate::source::{FrameSelection, FrameSource};
 use crate::stream::{self, StreamReport};
@@ -45,6 +45,16 @@ impl Default for SegmentOptions {
             threads: default_threads(),
             selection: FrameSelection::default(),
             progress: ProgressMode::Quiet,
+        }
+    }
+}
+
+impl SegmentOptions {
+    /// The defaults with the paper's method.
+    pub fn paper() -> SegmentOptions {
+        SegmentOptions {
+            method: Method::Paper,
+            ..Default::default()
         }
     }
 }
@@ -319,6 +329,7 @@ impl SegmentRun {
     pub fn write(&self, outdir: &Path, mesh: &Mesh) -> Result<()> {
         let report = self.report();
         let state = State {
+            method: self.method,
             vertex_count: mesh.vertex_count(),
             face_starts: mesh.face_starts.clone(),
             face_vertices: mesh.face_vertices.clone(),

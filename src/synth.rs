@@ -166,6 +166,41 @@ impl Articulated {
         Articulated::new(chains, 24)
     }
 
+    /// A character of limbs of very different sizes, each a smoothly skinned chain: a thick
+    /// three-link body, a thin four-link tail and a two-link finger one tenth of the body's
+    /// length; `detail` rings per link of the body (the others in proportion), so the same shape
+    /// comes at any resolution (detail 4: 360 faces; 24: about 4,000; 200: about 300,000).
+    pub fn limbs(detail: usize) -> Articulated {
+        let detail = detail.max(2);
+        let sides = (detail * 3 / 4).max(6);
+        let body = TubeChain {
+            links: 3,
+            radius: 0.3,
+            rings_per_link: detail,
+            sides,
+            ..Default::default()
+        };
+        let tail = TubeChain {
+            links: 4,
+            link_length: 0.6,
+            radius: 0.08,
+            rings_per_link: (detail * 6 / 10).max(3),
+            sides: (sides / 2).max(6),
+            placement: DAffine3::from_translation(DVec3::new(0.0, 1.5, 0.0)),
+            ..Default::default()
+        };
+        let finger = TubeChain {
+            links: 2,
+            link_length: 0.25,
+            radius: 0.04,
+            rings_per_link: (detail / 4).max(3),
+            sides: (sides / 2).max(6),
+            placement: DAffine3::from_translation(DVec3::new(0.0, -1.5, 0.0)),
+            ..Default::default()
+        };
+        Articulated::new(vec![body, tail, finger], 16)
+    }
+
     pub fn part_count(&self) -> usize {
         self.chains.iter().map(|c| c.links).sum()
     }

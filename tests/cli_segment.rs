@@ -214,3 +214,69 @@ fn frames_and_step_select_poses() {
     assert_eq!(report["source"]["frames"][0]["first"], 2.0);
     assert_eq!(report["source"]["frames"][0]["step"], 3.0);
 }
+
+#[test]
+fn method_paper_is_the_paper_method_and_rigid_records_its_fit() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = chain(3);
+    let fr = frames(&anim, 12);
+    let poses = write_poses(dir.path(), &anim, &fr);
+    let run = |method: &str, out: &Path| {
+        let mut args = vec!["segment", "-o", s(out), "--quiet", "--method", method];
+        args.extend(poses.iter().map(|p| s(p)));
+        let r = rigidseg(&args);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        (report, read_labels(&out.join("face_labels.npy")))
+    };
+    let (paper, labels) = run("paper", &dir.path().join("paper"));
+    let lib = segment_frames(
+        &anim.mesh,
+        fr.clone(),
+        &rigidseg::pipeline::SegmentOptions::paper(),
+    );
+    assert_eq!(paper["method"], "paper");
+    assert!(paper.get("rigid").is_none());
+    assert_eq!(paper["t1"].as_f64().unwrap(), lib.segmentation.t1);
+    let lib_labels: Vec<i64> = lib
+        .segmentation
+        .face_labels
+        .iter()
+        .map(|&l| l as i64)
+        .collect();
+    assert_eq!(labels, lib_labels);
+
+    let rigid_dir = dir.path().join("rigid");
+    let (rigid, labels) = run("rigid", &rigid_dir);
+    assert_eq!(rigid["method"], "rigid");
+    assert_eq!(rigid["segments"], 3, "three links");
+    assert!(rigid["rigid"]["threshold"].as_f64().unwrap() > 0.0);
+    assert_eq!(rigid["rigid"]["frames_sampled"], 12);
+    assert_eq!(*labels.iter().max().unwrap(), 2);
+    // relabel and levels work on a rigid state; the paper's --t2 does not apply to it.
+    let again = dir.path().join("again");
+    let r = rigidseg(&[
+        "relabel",
+        s(&rigid_dir),
+        "--segments",
+        "5",
+        "-o",
+        s(&again),
+        "-q",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let five = read_labels(&again.join("face_labels.npy"));
+    assert_eq!(*five.iter().max().unwrap(), 4);
+    let r = rigidseg(&["relabel", s(&rigid_dir), "--t2", "3", "-o", s(&again)]);
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("--t2"));
+    let r = rigidseg(&["levels", s(&rigid_dir)]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    // The paper's thresholds are refused without --method paper.
+    let mut args = vec!["segment", "-o", s(&again), "--t1", "0.1"];
+    args.extend(poses.iter().map(|p| s(p)));
+    let r = rigidseg(&args);
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("--method paper"));
+}

@@ -12,7 +12,7 @@ use rigidseg::Mesh;
 fn every_link_of_a_tube_chain_is_one_segment() {
     for links in 2..=6 {
         let anim = chain(links);
-        let run = segment_frames(&anim.mesh, frames(&anim, 20), &SegmentOptions::default());
+        let run = segment_frames(&anim.mesh, frames(&anim, 20), &SegmentOptions::paper());
         let seg = &run.segmentation;
         assert_eq!(seg.d2, links, "{links} links: sizes {:?}", seg.sizes);
         let (worst, one_to_one) = part_agreement(&anim, &seg.face_labels);
@@ -59,7 +59,7 @@ fn quads_give_the_same_parts() {
         }],
         20,
     );
-    let run = segment_frames(&anim.mesh, frames(&anim, 20), &SegmentOptions::default());
+    let run = segment_frames(&anim.mesh, frames(&anim, 20), &SegmentOptions::paper());
     assert_eq!(run.segmentation.d2, 4);
     assert_eq!(
         part_agreement(&anim, &run.segmentation.face_labels),
@@ -70,7 +70,7 @@ fn quads_give_the_same_parts() {
 #[test]
 fn one_pose_or_a_rigid_motion_gives_one_segment_per_component() {
     let anim = Articulated::creature();
-    let one = segment_frames(&anim.mesh, frames(&anim, 1), &SegmentOptions::default());
+    let one = segment_frames(&anim.mesh, frames(&anim, 1), &SegmentOptions::paper());
     assert_eq!(one.segmentation.d2, 5);
     assert_eq!(one.segmentation.components, 5);
     let mut rigid = Articulated::creature();
@@ -78,7 +78,7 @@ fn one_pose_or_a_rigid_motion_gives_one_segment_per_component() {
         c.amplitude = 0.0;
     }
     let rigid = Articulated::new(rigid.chains, 24);
-    let run = segment_frames(&rigid.mesh, frames(&rigid, 24), &SegmentOptions::default());
+    let run = segment_frames(&rigid.mesh, frames(&rigid, 24), &SegmentOptions::paper());
     assert_eq!(
         run.segmentation.d1, 5,
         "float noise must not split a rigidly moving mesh"
@@ -91,7 +91,7 @@ fn one_pose_or_a_rigid_motion_gives_one_segment_per_component() {
         frames(&rigid, 24),
         &SegmentOptions {
             noise_floor: 0.0,
-            ..Default::default()
+            ..SegmentOptions::paper()
         },
     );
     assert!(noisy.weights.iter().any(|&w| w > 0.0));
@@ -106,7 +106,7 @@ fn labels_do_not_depend_on_thread_count() {
         fr.clone(),
         &SegmentOptions {
             threads: 1,
-            ..Default::default()
+            ..SegmentOptions::paper()
         },
     );
     for threads in [2, 3, 8] {
@@ -115,7 +115,7 @@ fn labels_do_not_depend_on_thread_count() {
             fr.clone(),
             &SegmentOptions {
                 threads,
-                ..Default::default()
+                ..SegmentOptions::paper()
             },
         );
         assert_eq!(run.weights, base.weights, "{threads} threads");
@@ -128,7 +128,7 @@ fn labels_do_not_depend_on_thread_count() {
 fn relabelling_faces_and_vertices_gives_the_same_partition() {
     let anim = chain(4);
     let fr = frames(&anim, 20);
-    let base = segment_frames(&anim.mesh, fr.clone(), &SegmentOptions::default());
+    let base = segment_frames(&anim.mesh, fr.clone(), &SegmentOptions::paper());
     let (nv, nf) = (anim.mesh.vertex_count(), anim.mesh.face_count());
     let mut rng = rigidseg::synth::Lcg(7);
     let mut vperm: Vec<usize> = (0..nv).collect(); // new index -> old index
@@ -165,7 +165,7 @@ fn relabelling_faces_and_vertices_gives_the_same_partition() {
     let run = segment_frames(
         &mesh,
         fr.iter().map(|f| permute(f)).collect(),
-        &SegmentOptions::default(),
+        &SegmentOptions::paper(),
     );
     let back: Vec<u32> = {
         let mut b = vec![0; nf];
@@ -208,7 +208,7 @@ fn relabelling_faces_and_vertices_gives_the_same_partition() {
 fn thresholds_can_be_overridden_or_refitted() {
     let anim = chain(3);
     let fr = frames(&anim, 20);
-    let auto = segment_frames(&anim.mesh, fr.clone(), &SegmentOptions::default());
+    let auto = segment_frames(&anim.mesh, fr.clone(), &SegmentOptions::paper());
     let tree_mean = auto
         .segmentation
         .tree
@@ -222,7 +222,7 @@ fn thresholds_can_be_overridden_or_refitted() {
         fr.clone(),
         &SegmentOptions {
             t1_fit: T1Fit::Dual,
-            ..Default::default()
+            ..SegmentOptions::paper()
         },
     );
     let dual_mean = dual.weights.iter().map(|&w| w as f64).sum::<f64>() / dual.weights.len() as f64;
@@ -233,7 +233,7 @@ fn thresholds_can_be_overridden_or_refitted() {
         fr.clone(),
         &SegmentOptions {
             t1: Some(10.0),
-            ..Default::default()
+            ..SegmentOptions::paper()
         },
     );
     assert_eq!((none.segmentation.d1, none.segmentation.d2), (1, 1));
@@ -242,7 +242,7 @@ fn thresholds_can_be_overridden_or_refitted() {
         fr,
         &SegmentOptions {
             t2: Some(1.0),
-            ..Default::default()
+            ..SegmentOptions::paper()
         },
     );
     assert_eq!(no_merge.segmentation.d2, no_merge.segmentation.d1);
@@ -271,7 +271,7 @@ fn nonmanifold_fins_and_degenerate_faces_are_counted_and_harmless() {
     };
     let fr: Vec<Vec<f32>> = frames(&anim, 20).iter().map(|f| with_mid(f)).collect();
     let mesh = Mesh::from_polygons(with_mid(&anim.mesh.positions), &polys).unwrap();
-    let run = segment_frames(&mesh, fr, &SegmentOptions::default());
+    let run = segment_frames(&mesh, fr, &SegmentOptions::paper());
     assert_eq!(
         run.nonmanifold_edges, 2,
         "the fin's edge and the sliver's edge"
@@ -297,7 +297,7 @@ fn a_face_with_zero_area_is_counted_as_degenerate() {
     let run = segment_frames(
         &mesh,
         vec![pos(0.0), pos(0.5), pos(1.0)],
-        &SegmentOptions::default(),
+        &SegmentOptions::paper(),
     );
     assert_eq!(run.degenerate_faces, 1);
     assert_eq!(run.arc_count, 3);

@@ -48,7 +48,7 @@ fn creature(dir: &Path) -> Arc<Articulated> {
     let run = segment(
         &anim.mesh,
         Box::new(SynthSource::new(anim.clone(), 24)),
-        &SegmentOptions::default(),
+        &SegmentOptions::paper(),
     )
     .unwrap();
     run.write(dir, &anim.mesh).unwrap();
@@ -210,6 +210,7 @@ fn tiny(dir: &Path, predicted: &[u32]) {
     let tree = minimum_spanning_forest(4, &arcs, &[0.1, 0.5, 0.2]);
     let seg = Segmentation::from_tree(4, 1, tree, 0.3, Some(0.0));
     let state = State {
+        method: rigidseg::method::Method::Paper,
         vertex_count: 7,
         face_starts: mesh.face_starts.clone(),
         face_vertices: mesh.face_vertices.clone(),

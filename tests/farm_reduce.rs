@@ -33,8 +33,18 @@ fn map_chunk(
 }
 
 fn reduce_dir(anim: &Articulated, prepared: &Prepared, dir: &Path, frames: usize) -> SegmentRun {
+    reduce_dir_with(anim, prepared, dir, frames, SegmentOptions::default())
+}
+
+fn reduce_dir_with(
+    anim: &Articulated,
+    prepared: &Prepared,
+    dir: &Path,
+    frames: usize,
+    segment: SegmentOptions,
+) -> SegmentRun {
     let opts = ReduceOptions {
-        segment: SegmentOptions::default(),
+        segment,
         expected: Some((1.0, frames as f64)),
         allow_gaps: false,
     };
@@ -101,9 +111,12 @@ fn reduce_equals_segment_for_random_chunkings() {
     let anim = Articulated::new(chains, 17);
     let n = 40;
     let frames = common::frames(&anim, n);
+    // The rigid method (the default; 40 frames > the 32-frame sample, so the partials' samples
+    // must merge exactly) and the paper's, from the same partials.
     let whole = common::segment_frames(&anim.mesh, frames.clone(), &SegmentOptions::default());
+    let whole_paper = common::segment_frames(&anim.mesh, frames.clone(), &SegmentOptions::paper());
     assert!(
-        whole.segmentation.d2 >= 3,
+        whole.segmentation.d2 >= 3 && whole_paper.segmentation.d2 >= 3,
         "the animation has parts to find"
     );
     let prepared = pipeline::prepare(&anim.mesh);
@@ -133,6 +146,12 @@ fn reduce_equals_segment_for_random_chunkings() {
             &whole,
             &reduced,
             &format!("trial {trial}, chunks {chunks:?}"),
+        );
+        let reduced = reduce_dir_with(&anim, &prepared, dir.path(), n, SegmentOptions::paper());
+        assert_same(
+            &whole_paper,
+            &reduced,
+            &format!("paper, trial {trial}, chunks {chunks:?}"),
         );
     }
 }

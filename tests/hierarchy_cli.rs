@@ -32,7 +32,7 @@ fn segmented(dir: &Path) -> Segmentation {
     let run = segment(
         &anim.mesh,
         Box::new(SynthSource::new(anim.clone(), 12)),
-        &SegmentOptions::default(),
+        &SegmentOptions::paper(),
     )
     .unwrap();
     run.write(dir, &anim.mesh).unwrap();

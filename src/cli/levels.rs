@@ -59,17 +59,36 @@ pub fn run(args: Args) -> Result<()> {
         );
         return Ok(());
     }
-    println!(
-        "{} faces: the hierarchy offers {lo} to {hi} segments; t1 = {:.4} rad cuts to d1 = {}, t2 = {:.1} faces merges to d2 = {}",
-        seg.face_count, seg.t1, seg.d1, seg.t2, seg.d2
-    );
+    let rigid = state.method == crate::method::Method::Rigid;
+    if rigid {
+        println!(
+            "{} faces (rigid method): the hierarchy offers {lo} to {hi} segments; merges up to ΔE = {:.3e} give the automatic {} segments",
+            seg.face_count, seg.t1, seg.d2
+        );
+    } else {
+        println!(
+            "{} faces: the hierarchy offers {lo} to {hi} segments; t1 = {:.4} rad cuts to d1 = {}, t2 = {:.1} faces merges to d2 = {}",
+            seg.face_count, seg.t1, seg.d1, seg.t2, seg.d2
+        );
+    }
     println!(
         "{:>9}  {:>12}  {:>6}  {:>9}  {:>9}  mark",
-        "segments", "join (rad)", "phase", "smallest", "largest"
+        "segments",
+        if rigid { "join (ΔE)" } else { "join (rad)" },
+        "phase",
+        "smallest",
+        "largest"
     );
     for l in shown {
         let (w, phase) = l.join.map_or(("-".to_string(), "-"), |(w, p)| {
-            (format!("{w:.5}"), p.name())
+            (
+                if rigid {
+                    format!("{w:.3e}")
+                } else {
+                    format!("{w:.5}")
+                },
+                p.name(),
+            )
         });
         println!(
             "{:>9}  {w:>12}  {phase:>6}  {:>9}  {:>9}  {}",

@@ -2,10 +2,15 @@
 
 use crate::error::{Error, Result};
 use crate::method::segmentation::T1Fit;
+use crate::method::Method;
 use crate::pipeline::{self, SegmentOptions};
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct ThresholdArgs {
+    /// `rigid` (default): parts that move rigidly, no parameters; `paper`: the paper's
+    /// dihedral-range method (t1, t2), bit-for-bit as before.
+    #[arg(long, value_enum, default_value = "rigid")]
+    pub method: MethodArg,
     /// Override t1 (radians): tree arcs heavier than this are cut.
     #[arg(long, allow_negative_numbers = true)]
     pub t1: Option<f64>,
@@ -18,6 +23,12 @@ pub struct ThresholdArgs {
     /// Weights below this (radians) count as zero: float noise on rigid parts.
     #[arg(long, default_value_t = pipeline::DEFAULT_NOISE_FLOOR)]
     pub noise_floor: f32,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum MethodArg {
+    Rigid,
+    Paper,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -39,7 +50,17 @@ impl ThresholdArgs {
         if !(self.noise_floor.is_finite() && self.noise_floor >= 0.0) {
             return Err(Error::msg("--noise-floor must be a finite number ≥ 0"));
         }
+        let method = match self.method {
+            MethodArg::Rigid => Method::Rigid,
+            MethodArg::Paper => Method::Paper,
+        };
+        if method == Method::Rigid && (self.t1.is_some() || self.t2.is_some()) {
+            return Err(Error::msg(
+                "--t1 and --t2 set the thresholds of --method paper; the rigid method fits its own (add --method paper)",
+            ));
+        }
         Ok(SegmentOptions {
+            method,
             t1: self.t1,
             t2: self.t2,
             t1_fit: match self.t1_fit {

@@ -131,6 +131,7 @@ mod tests {
             min: vec![],
             max: vec![],
             degenerate: vec![],
+            sample: Default::default(),
         }
     }
 

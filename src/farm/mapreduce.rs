@@ -7,6 +7,7 @@ use crate::io::output::AtomicFiles;
 use crate::io::partial::{Partial, PARTIAL_EXTENSION};
 use crate::mesh::Mesh;
 use crate::method::accumulate::Accumulator;
+use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
 use crate::pipeline::{self, Prepared, SegmentOptions, SegmentRun};
 use crate::progress::ProgressMode;
 use crate::source::{self, FrameSelection, FrameSource};
@@ -95,7 +96,16 @@ pub fn map_source(
         f64::NEG_INFINITY
     };
     let after = numbers.get(last + 1).copied().unwrap_or(f64::INFINITY);
-    let (acc, report) = stream::accumulate(&prepared.table, source, &selection, threads, progress)?;
+    // Every partial carries the chunk's share of the rigidity sample, so one set of partials
+    // serves both methods.
+    let (acc, report, sample) = stream::accumulate_sampled(
+        &prepared.table,
+        source,
+        &selection,
+        threads,
+        progress,
+        FRAME_BUDGET,
+    )?;
     let header = Partial {
         topology_hash: mesh.topology_hash(),
         vertex_count: mesh.vertex_count() as u64,
@@ -111,6 +121,7 @@ pub fn map_source(
         min: Vec::new(),
         max: Vec::new(),
         degenerate: Vec::new(),
+        sample,
     };
     Ok(Partial::from_accumulator(&acc, header))
 }
@@ -177,8 +188,10 @@ pub fn reduce(
     let hash = mesh.topology_hash();
     let mut partials = Vec::with_capacity(paths.len());
     let mut bytes_read = 0u64;
+    // Samples are folded in as partials load, so memory holds at most two budgets of frames.
+    let mut sample = FrameSample::default();
     for path in paths {
-        let p = Partial::load(&path)?;
+        let mut p = Partial::load(&path)?;
         bytes_read += std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         check_matches(&path, &p, mesh, prepared, hash)?;
         if let Some((a, b)) = opts.expected {
@@ -193,6 +206,8 @@ pub fn reduce(
                 ));
             }
         }
+        let part = std::mem::take(&mut p.sample);
+        sample = FrameSample::merge(vec![sample, part], FRAME_BUDGET);
         partials.push((path, p));
     }
     let refs: Vec<&Partial> = partials.iter().map(|(_, p)| p).collect();
@@ -247,7 +262,6 @@ pub fn reduce(
         seconds: start.elapsed().as_secs_f64(),
         notes: notes.clone(),
     };
-    let sample = crate::method::frame_sample::FrameSample::default();
     let mut run =
         pipeline::segment_accumulated(mesh, prepared, &acc, &sample, report, &opts.segment)?;
     run.seconds.insert(0, ("topology", prepared.seconds));

@@ -190,7 +190,7 @@ mod tests {
         let run = segment(
             &anim.mesh,
             Box::new(SynthSource::new(anim.clone(), 12)),
-            &SegmentOptions::default(),
+            &SegmentOptions::paper(),
         )
         .unwrap();
         run.segmentation

@@ -5,6 +5,7 @@ use crate::error::{Error, Result};
 use crate::hierarchy;
 use crate::io::state::State;
 use crate::method::labels::vertex_labels;
+use crate::method::Method;
 use serde_json::{json, Map, Value};
 use std::path::Path;
 use std::time::Instant;
@@ -61,6 +62,17 @@ pub fn relabel(
             labels
         }
         Request::Thresholds { t1, t2 } => {
+            // The rigid method's t1 is its merge-cost threshold; it merges no small segments.
+            let t2 = if state.method == Method::Rigid {
+                if t2.is_some() {
+                    return Err(Error::msg(
+                        "--t2: a rigid-method run merges no small segments; use --segments N or --t1 (a merge-cost threshold, see `rigidseg levels`)",
+                    ));
+                }
+                Some(0.0)
+            } else {
+                t2
+            };
             let seg = hierarchy::rethreshold(base, &state.t1_labels, t1, t2)?;
             if t1.is_some() {
                 report.insert("t1_source".into(), json!("user (relabel)"));

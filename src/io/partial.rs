@@ -13,10 +13,12 @@ use crate::error::{Error, Result};
 use crate::io::checksum::fnv64;
 use crate::io::output::AtomicFiles;
 use crate::method::accumulate::Accumulator;
+use crate::method::frame_sample::FrameSample;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"RSGPART\0";
-pub const PARTIAL_VERSION: u32 = 1;
+/// Version 2 added the sampled frames (the rigid method's input).
+pub const PARTIAL_VERSION: u32 = 2;
 /// The extension `reduce` looks for when given a directory.
 pub const PARTIAL_EXTENSION: &str = "rsp";
 
@@ -43,6 +45,9 @@ pub struct Partial {
     pub max: Vec<f32>,
     /// Faces that had zero area in at least one frame read.
     pub degenerate: Vec<bool>,
+    /// The chunk's frames in the rigidity sample (at most the frame budget): reduce keeps
+    /// the budget's worth with the smallest keys over all partials, as `segment` would.
+    pub sample: FrameSample,
 }
 
 impl Partial {
@@ -78,6 +83,7 @@ impl Partial {
             self.face_count,
             self.arc_count,
             self.frames.len() as u64,
+            self.sample.len() as u64,
         ] {
             b.extend_from_slice(&n.to_le_bytes());
         }
@@ -104,6 +110,12 @@ impl Partial {
             .collect();
         put_bits(&mut b, &measured);
         put_bits(&mut b, &self.degenerate);
+        for (n, frame) in self.sample.numbers.iter().zip(&self.sample.positions) {
+            b.extend_from_slice(&n.to_le_bytes());
+            for x in frame {
+                b.extend_from_slice(&x.to_le_bytes());
+            }
+        }
         let sum = fnv64(&b);
         b.extend_from_slice(&sum.to_le_bytes());
         b
@@ -167,6 +179,7 @@ impl Partial {
         let face_count = r.u64().ok_or_else(damaged)?;
         let arc_count = r.u64().ok_or_else(damaged)?;
         let frame_count = r.u64().ok_or_else(damaged)? as usize;
+        let sampled = r.u64().ok_or_else(damaged)? as usize;
         let range = (r.f64().ok_or_else(damaged)?, r.f64().ok_or_else(damaged)?);
         let frames: Vec<f64> = (0..frame_count)
             .map(|_| r.f64().unwrap_or(f64::NAN))
@@ -181,6 +194,16 @@ impl Partial {
         let max: Vec<f32> = (0..arcs).map(|_| r.f32().unwrap_or(f32::NAN)).collect();
         let measured = r.bits(arcs).ok_or_else(damaged)?;
         let degenerate = r.bits(face_count as usize).ok_or_else(damaged)?;
+        let mut sample = FrameSample::default();
+        for _ in 0..sampled {
+            sample.numbers.push(r.f64().ok_or_else(damaged)?);
+            let frame: Option<Vec<f32>> = (0..3 * vertex_count as usize).map(|_| r.f32()).collect();
+            sample.positions.push(frame.ok_or_else(damaged)?);
+        }
+        let sample_ok = sampled <= frame_count
+            && sample.numbers.windows(2).all(|w| w[0] < w[1])
+            && sample.numbers.iter().all(|n| frames.contains(n))
+            && sample.positions.iter().flatten().all(|x| x.is_finite());
         let ascending = frames.windows(2).all(|w| w[0] < w[1]);
         let framed = frames.first().is_some_and(|&f| before < f && range.0 <= f)
             && frames.last().is_some_and(|&l| l < after && l <= range.1);
@@ -194,6 +217,7 @@ impl Partial {
             || !framed
             || frames.iter().any(|f| !f.is_finite())
             || !consistent
+            || !sample_ok
         {
             return Err(damaged());
         }
@@ -212,6 +236,7 @@ impl Partial {
             min,
             max,
             degenerate,
+            sample,
         })
     }
 }
@@ -220,10 +245,11 @@ impl Partial {
 fn expected_len(bytes: &[u8]) -> Option<usize> {
     let mut r = Reader { bytes, at: 12 };
     let _hash = r.u64()?;
-    let _vertices = r.u64()?;
+    let vertices = r.u64()? as usize;
     let faces = r.u64()? as usize;
     let arcs = r.u64()? as usize;
     let frames = r.u64()? as usize;
+    let sampled = r.u64()? as usize;
     r.at = r.at.checked_add(frames.checked_mul(8)?.checked_add(40)?)?;
     let format_len = r.u32()? as usize;
     r.at = r.at.checked_add(format_len)?;
@@ -232,6 +258,7 @@ fn expected_len(bytes: &[u8]) -> Option<usize> {
         .checked_mul(8)?
         .checked_add(arcs.div_ceil(8))?
         .checked_add(faces.div_ceil(8))?
+        .checked_add(sampled.checked_mul(vertices.checked_mul(12)?.checked_add(8)?)?)?
         .checked_add(8)?;
     r.at.checked_add(name_len)?.checked_add(tail)
 }
@@ -324,6 +351,10 @@ mod tests {
             min: vec![-0.5, f32::INFINITY, 0.25],
             max: vec![0.5, f32::NEG_INFINITY, 0.25],
             degenerate: vec![false, true, false],
+            sample: FrameSample {
+                numbers: vec![6.0],
+                positions: vec![(0..12).map(|i| i as f32).collect()],
+            },
         }
     }
 

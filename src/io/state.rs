@@ -7,19 +7,23 @@ use crate::io::checksum::{words64, Words64};
 use crate::mesh::Mesh;
 use crate::method::segmentation::Segmentation;
 use crate::method::tree::{self, TreeArc};
+use crate::method::Method;
 use std::path::Path;
 
 pub const STATE_FILE: &str = "state.rsg";
 const MAGIC: &[u8; 8] = b"RGSTATE\0";
 /// Version 2 added rest positions (face areas for `eval`), the base and t1 labels (so loading
 /// and relabelling need no union-find pass over faces), the segment report (for `relabel`) and a faster checksum.
-pub const STATE_VERSION: u32 = 2;
-/// Magic, version, eight counts, three f64s.
-const HEADER_LEN: usize = 8 + 4 + 4 * 8 + 8 * 3;
+/// Version 3 added the method (rigid: the join tree is the rigidity merge order, t1 its
+/// merge-cost threshold).
+pub const STATE_VERSION: u32 = 3;
+/// Magic, version, method, eight counts, three f64s.
+const HEADER_LEN: usize = 8 + 4 + 4 + 4 * 8 + 8 * 3;
 
 /// Everything in the state file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct State {
+    pub method: Method,
     pub vertex_count: usize,
     pub face_starts: Vec<u32>,
     pub face_vertices: Vec<u32>,
@@ -47,6 +51,7 @@ impl State {
         let mut b = Vec::with_capacity(HEADER_LEN + 4 * words + self.report.len() + 8);
         b.extend_from_slice(MAGIC);
         put_u32(&mut b, STATE_VERSION);
+        put_u32(&mut b, self.method as u32);
         let counts = [
             self.vertex_count,
             s.face_count,
@@ -179,6 +184,11 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
     if len < HEADER_LEN + 8 {
         return Err(damaged());
     }
+    let method = match r.u32s(1).ok_or_else(damaged)?[0] {
+        0 => Method::Rigid,
+        1 => Method::Paper,
+        _ => return Err(damaged()),
+    };
     let counts = r.u32s(8).ok_or_else(damaged)?;
     let [vertex_count, face_count, arc_count, components, tree_len, merges_len, fv_len, report_len] =
         std::array::from_fn(|i| counts[i] as usize);
@@ -264,6 +274,7 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
         sizes,
     };
     Ok(State {
+        method,
         vertex_count,
         face_starts,
         face_vertices,
@@ -403,6 +414,7 @@ mod tests {
         let tree = minimum_spanning_forest(6, &arcs, &[0.1, 3.0, 0.2, 2.0, 0.1]);
         let seg = Segmentation::from_tree(6, 1, tree, 1.0, None);
         State {
+            method: Method::Paper,
             vertex_count: mesh.vertex_count(),
             face_starts: mesh.face_starts.clone(),
             face_vertices: mesh.face_vertices.clone(),
@@ -445,6 +457,7 @@ mod tests {
             None,
         );
         let state = State {
+            method: Method::Rigid,
             vertex_count: mesh.vertex_count(),
             face_starts: mesh.face_starts.clone(),
             face_vertices: mesh.face_vertices.clone(),
@@ -492,7 +505,7 @@ mod tests {
         old[8..12].copy_from_slice(&1u32.to_le_bytes());
         let e = State::from_bytes(&old).unwrap_err();
         assert!(
-            e.contains("version 1") && e.contains("reads version 2"),
+            e.contains("version 1") && e.contains("reads version 3"),
             "{e}"
         );
         for at in [20, HEADER_LEN + 5, bytes.len() - 20] {

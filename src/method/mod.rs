@@ -9,9 +9,10 @@ pub mod kernel;
 pub mod labels;
 pub mod piece_sums;
 pub mod pieces;
+pub mod refine;
+pub mod rigid;
 pub mod rigid_merge;
 pub mod rigid_segment;
-pub mod rigid;
 pub mod segmentation;
 pub mod stopping;
 pub mod topology;
@@ -20,12 +21,13 @@ pub mod unionfind;
 
 /// Which method segments the mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u32)]
 pub enum Method {
     /// Ward agglomeration on rigid-fit residual over a sample of frames ([`rigid_segment`]).
     #[default]
-    Rigid,
+    Rigid = 0,
     /// The paper's dual-graph method: dihedral ranges, t1 cut, t2 merge (bit-for-bit).
-    Paper,
+    Paper = 1,
 }
 
 impl Method {

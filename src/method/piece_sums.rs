@@ -85,12 +85,7 @@ fn frame_box(points: &[f32]) -> (DVec3, f64) {
 
 fn point(points: &[f32], v: u32, centre: DVec3, scale: f64) -> DVec3 {
     let i = 3 * v as usize;
-    (DVec3::new(
-        points[i] as f64,
-        points[i + 1] as f64,
-        points[i + 2] as f64,
-    ) - centre)
-        * scale
+    (DVec3::new(points[i] as f64, points[i + 1] as f64, points[i + 2] as f64) - centre) * scale
 }
 
 /// The triangles of every face (a fan from its first corner), as corner vertex triples.

@@ -5,7 +5,7 @@
 //! resolution, the merge's cost stays bounded, and boundaries fall on arcs that bend (joints).
 
 /// Pieces stay below 1 / PIECE_SHARE of the rest area: at most a few times this many pieces.
-pub const PIECE_SHARE: f64 = 8192.0;
+pub const PIECE_SHARE: f64 = 1024.0;
 
 /// Pieces of the mesh: the piece of every face (0..count, numbered by lowest face), the count,
 /// and the dual arcs (indices) joined inside pieces, in join order.

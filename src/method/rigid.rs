@@ -149,7 +149,7 @@ pub fn residual_from_moments(spread_p: f64, spread_q: f64, cov: &DMat3) -> f64 {
         }
         let step = p / dp;
         lambda -= step;
-        if step.abs() <= 1e-15 * lambda.abs() {
+        if step.abs() <= 1e-13 * lambda.abs() {
             break;
         }
     }
@@ -382,7 +382,10 @@ mod tests {
                 sums.add_point(1.0, a, b);
             }
             let (fast, slow) = (sums.residual(), sums.fit().residual);
-            assert!((fast - slow).abs() <= 1e-9 * (1.0 + slow), "{fast} vs {slow}");
+            assert!(
+                (fast - slow).abs() <= 1e-9 * (1.0 + slow),
+                "{fast} vs {slow}"
+            );
         }
     }
 }

@@ -23,8 +23,14 @@ pub struct Join {
     pub residual: f64,
 }
 
-/// Adjacent pieces: (piece, piece, arc) for every dual arc between different pieces.
-pub fn agglomerate(sums: &mut PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
+/// Adjacent pieces: (piece, piece, arc) for every dual arc between different pieces. With
+/// `groups` (a group per piece), merges inside groups come first, cheapest first, and merges
+/// across groups only once none is left; returns the joins and how many stayed inside groups.
+pub fn agglomerate(
+    sums: &mut PieceSums,
+    links: &[(u32, u32, u32)],
+    groups: Option<&[u32]>,
+) -> (Vec<Join>, usize) {
     let n = sums.count;
     let frames = sums.frames;
     let mut adj: Vec<Vec<(u32, u32)>> = vec![Vec::new(); n];
@@ -38,7 +44,14 @@ pub fn agglomerate(sums: &mut PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join>
         list.sort_unstable();
         list.dedup_by_key(|e| e.0);
     }
-    let mut energy: Vec<f64> = (0..n).map(|i| residual(sums.row(i), None, frames)).collect();
+    let mut group: Vec<u32> = match groups {
+        Some(g) => g.to_vec(),
+        None => vec![0; n],
+    };
+    let mut inside = 0;
+    let mut energy: Vec<f64> = (0..n)
+        .map(|i| residual(sums.row(i), None, frames))
+        .collect();
     let mut version = vec![0u32; n];
     let mut alive = vec![true; n];
     let mut heap = BinaryHeap::new();
@@ -51,12 +64,20 @@ pub fn agglomerate(sums: &mut PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join>
             let b = b as usize;
             if a < b {
                 let c = cost(sums, &energy, a, b);
-                heap.push(Reverse((c.to_bits(), a as u32, b as u32, 0u32, 0u32)));
+                let across = group[a] != group[b];
+                heap.push(Reverse((
+                    across,
+                    c.to_bits(),
+                    a as u32,
+                    b as u32,
+                    0u32,
+                    0u32,
+                )));
             }
         }
     }
     let mut joins = Vec::with_capacity(n);
-    while let Some(Reverse((bits, a, b, va, vb))) = heap.pop() {
+    while let Some(Reverse((across, bits, a, b, va, vb))) = heap.pop() {
         let (a, b) = (a as usize, b as usize);
         if !alive[a] || !alive[b] || version[a] != va || version[b] != vb {
             continue;
@@ -67,6 +88,12 @@ pub fn agglomerate(sums: &mut PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join>
         energy[a] = residual(sums.row(a), None, frames);
         alive[b] = false;
         version[a] += 1;
+        if across {
+            // Groups are done: from here on every pair is "across".
+            group[a] = u32::MAX;
+        } else {
+            inside += 1;
+        }
         joins.push(Join {
             arc,
             cost: f64::from_bits(bits),
@@ -93,6 +120,7 @@ pub fn agglomerate(sums: &mut PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join>
             let c = cost(sums, &energy, a, m);
             let (lo, hi) = (a.min(m), a.max(m));
             heap.push(Reverse((
+                group[a] != group[m] || group[a] == u32::MAX,
                 c.to_bits(),
                 lo as u32,
                 hi as u32,
@@ -102,7 +130,7 @@ pub fn agglomerate(sums: &mut PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join>
         }
         adj[a] = merged;
     }
-    joins
+    (joins, inside)
 }
 
 /// Strictly increasing f32 heights for the joins (the running maximum of the costs, nudged up

@@ -6,6 +6,7 @@ use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
 use crate::method::piece_sums::{face_shares, piece_sums};
 use crate::method::pieces::capped_pieces;
+use crate::method::refine::dissolve_blends;
 use crate::method::rigid_merge::{agglomerate, heights, Join};
 use crate::method::segmentation::Segmentation;
 use crate::method::stopping::automatic_count;
@@ -50,8 +51,21 @@ pub fn rigid_segmentation(
             )
         })
         .collect();
-    let joins = agglomerate(&mut sums, &links);
-    let (ward_applied, threshold, rule) = automatic_count(&joins);
+    let pristine = sums.clone();
+    let (first, _) = agglomerate(&mut sums, &links, None);
+    let (stop, _, _) = automatic_count(&first, sample.len());
+    // The parts at the automatic count, blend zones split among their neighbours; then the
+    // merge again, inside those parts first, so that they are a level of the hierarchy.
+    let mut group = piece_groups(pieces.count, &first[..stop], &arc_faces, &pieces.of_face);
+    let adjacency = piece_adjacency(pieces.count, &links);
+    dissolve_blends(&pristine, &adjacency, &mut group);
+    let mut sums = pristine;
+    let (joins, ward_applied) = agglomerate(&mut sums, &links, Some(&group));
+    let threshold = joins[..ward_applied]
+        .iter()
+        .map(|j| j.cost)
+        .fold(0.0, f64::max);
+    let rule = "last doubling of merge costs; blend zones split";
     let costs = pieces
         .joins
         .iter()
@@ -84,4 +98,29 @@ pub fn rigid_segmentation(
         rule,
         frames_sampled: sample.numbers.clone(),
     }
+}
+
+/// The group of every piece after `joins`, numbered 0.. by lowest piece.
+fn piece_groups(count: usize, joins: &[Join], arc_faces: &[[u32; 2]], of_face: &[u32]) -> Vec<u32> {
+    let mut uf = crate::method::unionfind::UnionFind::new(count);
+    for j in joins {
+        let [a, b] = arc_faces[j.arc as usize];
+        uf.union(of_face[a as usize], of_face[b as usize]);
+    }
+    uf.labels()
+}
+
+fn piece_adjacency(count: usize, links: &[(u32, u32, u32)]) -> Vec<Vec<u32>> {
+    let mut adj = vec![Vec::new(); count];
+    for &(a, b, _) in links {
+        if a != b {
+            adj[a as usize].push(b);
+            adj[b as usize].push(a);
+        }
+    }
+    for l in &mut adj {
+        l.sort_unstable();
+        l.dedup();
+    }
+    adj
 }
