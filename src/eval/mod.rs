@@ -137,6 +137,8 @@ pub struct EvalRequest<'a> {
     pub on: Option<Domain>,
     /// Evaluate the hierarchy level with as many segments as the truth has.
     pub segments_from_truth: bool,
+    /// Labels to score instead of OUTDIR's own (e.g. a peer's), same domain as the truth.
+    pub predicted: Option<&'a Path>,
 }
 
 #[derive(Debug, Clone)]
@@ -224,8 +226,14 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
         } else {
             "vertex_labels.npy"
         };
-        let path = req.outdir.join(name);
-        let labels = read_npy_ints(&path)?;
+        let path = req
+            .predicted
+            .map_or(req.outdir.join(name), Path::to_path_buf);
+        let labels = if req.predicted.is_some() {
+            read_truth(&path)?
+        } else {
+            read_npy_ints(&path)?
+        };
         if labels.len() != expected {
             return Err(Error::file(
                 &path,
@@ -235,7 +243,11 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
                 ),
             ));
         }
-        (labels, name.to_string())
+        (
+            labels,
+            req.predicted
+                .map_or(name.to_string(), |p| p.display().to_string()),
+        )
     };
     let weight = match domain {
         Domain::Face => face_areas(&state),
@@ -271,6 +283,7 @@ impl Evaluation {
             },
             "coverage": spread(c.coverage),
             "purity": spread(c.purity),
+            "ari": c.adjusted_rand_index,
             "rand_index": c.rand_index,
             "rand_index_error": 1.0 - c.rand_index,
             "hamming": {"distance": c.hamming_distance, "missing_rate": c.missing_rate, "false_alarm_rate": c.false_alarm_rate},
@@ -300,8 +313,8 @@ impl Evaluation {
             format!("  coverage (truth segment in its best predicted one): mean {} min {} max {}", pct(c.coverage.mean), pct(c.coverage.min), pct(c.coverage.max)),
             format!("  purity (predicted segment in its best truth one):   mean {} min {} max {}", pct(c.purity.mean), pct(c.purity.min), pct(c.purity.max)),
             format!(
-                "  Rand index {:.4}; Hamming {:.4} (missing {:.4}, false alarm {:.4}); GCE {:.4}; LCE {:.4}",
-                c.rand_index, c.hamming_distance, c.missing_rate, c.false_alarm_rate, c.gce, c.lce
+                "  adjusted Rand index {:.4}; Rand index {:.4}; Hamming {:.4} (missing {:.4}, false alarm {:.4}); GCE {:.4}; LCE {:.4}",
+                c.adjusted_rand_index, c.rand_index, c.hamming_distance, c.missing_rate, c.false_alarm_rate, c.gce, c.lce
             ),
         ]
         .join("\n")
