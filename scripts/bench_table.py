@@ -77,16 +77,16 @@ def main():
     have_data = os.path.isdir(os.path.join(a.data, "cat-poses"))
     if have_data:
         cat, lion = poses(os.path.join(a.data, "cat-poses"), "cat"), poses(os.path.join(a.data, "lion-poses"), "lion")
-        row("cat, 10 OBJ poses, 14,410 tris", [EXE, "segment", *cat, "-o", o("cat"), "-q"], o("cat"))
-        row("lion, 10 OBJ poses, 9,996 tris", [EXE, "segment", *lion, "-o", o("lion"), "-q"], o("lion"))
+        row("cat, 10 OBJ poses, 14,410 tris", [EXE, "segment", *cat, "-o", o("cat"), "-q", "--method", "paper"], o("cat"))
+        row("lion, 10 OBJ poses, 9,996 tris", [EXE, "segment", *lion, "-o", o("lion"), "-q", "--method", "paper"], o("lion"))
         x4, x16 = subdivided(cat, 1), subdivided(cat, 2)
-        row("cat x4, 10 OBJ poses, 57,640 tris", [EXE, "segment", *x4, "-o", o("x4"), "-q"], o("x4"))
-        row("cat x16, 10 OBJ poses, 230,560 tris", [EXE, "segment", *x16, "-o", o("x16"), "-q"], o("x16"))
+        row("cat x4, 10 OBJ poses, 57,640 tris", [EXE, "segment", *x4, "-o", o("x4"), "-q", "--method", "paper"], o("x4"))
+        row("cat x16, 10 OBJ poses, 230,560 tris", [EXE, "segment", *x16, "-o", o("x16"), "-q", "--method", "paper"], o("x16"))
         for frames in (1000, 10000):
             pc2 = blended(cat, frames, "cat")
-            row(f"cat, {frames:,} blended frames (PC2)", [EXE, "segment", pc2, "--mesh", cat[0], "-o", o(f"c{frames}"), "-q"], o(f"c{frames}"))
+            row(f"cat, {frames:,} blended frames (PC2)", [EXE, "segment", pc2, "--mesh", cat[0], "-o", o(f"c{frames}"), "-q", "--method", "paper"], o(f"c{frames}"))
         pc2 = blended(x16, 1000, "cat-x16")
-        row("cat x16, 1,000 frames (PC2, 1.4 GB)", [EXE, "segment", pc2, "--mesh", x16[0], "-o", o("x16pc2"), "-q"], o("x16pc2"))
+        row("cat x16, 1,000 frames (PC2, 1.4 GB)", [EXE, "segment", pc2, "--mesh", x16[0], "-o", o("x16pc2"), "-q", "--method", "paper"], o("x16pc2"))
         state = o("x16pc2")
         row("relabel --segments 30 (cat x16)", [EXE, "relabel", state, "--segments", "30", "-o", o("rl"), "-q"])
         t2 = json.load(open(os.path.join(state, "report.json")))["t2"]
@@ -98,7 +98,15 @@ def main():
             first = 1 + 25 * i
             sh([EXE, "map", pc2, "--mesh", x16[0], "--frames", f"{first}-{first + 24}", "-o", os.path.join(parts, f"p{i:02}.rsp"), "-q"])
         row("map one 25-frame chunk (cat x16)", [EXE, "map", pc2, "--mesh", x16[0], "--frames", "1-25", "-o", o("one.rsp"), "-q"])
-        row("reduce 40 partials (cat x16)", [EXE, "reduce", parts, "--mesh", x16[0], "-o", o("red"), "-q"], o("red"))
+        row("reduce 40 partials (cat x16)", [EXE, "reduce", parts, "--mesh", x16[0], "-o", o("red"), "-q", "--method", "paper"], o("red"))
+        # The rigid method (the default) on the same inputs (issue 10's speed targets: cat ≤ 2×
+        # the paper, cat x16 with 10 poses < 1 s, cat x16 1,000 frames ≤ 1.5× the paper).
+        row("rigid: cat, 10 OBJ poses", [EXE, "segment", *cat, "-o", o("rcat"), "-q"], o("rcat"))
+        row("rigid: cat x4, 10 OBJ poses", [EXE, "segment", *x4, "-o", o("rx4"), "-q"], o("rx4"))
+        row("rigid: cat x16, 10 OBJ poses", [EXE, "segment", *x16, "-o", o("rx16"), "-q"], o("rx16"))
+        row("rigid: cat x16, 1,000 frames (PC2)", [EXE, "segment", pc2, "--mesh", x16[0], "-o", o("rx16pc2"), "-q"], o("rx16pc2"))
+        row("rigid: relabel --segments 30 (cat x16)", [EXE, "relabel", o("rx16pc2"), "--segments", "30", "-o", o("rrl"), "-q"])
+        row("rigid: reduce 40 partials (cat x16)", [EXE, "reduce", parts, "--mesh", x16[0], "-o", o("rred"), "-q"], o("rred"))
     else:
         print(f"bench: {a.data} not found: only the synthetic rows", file=sys.stderr)
 
