@@ -37,7 +37,21 @@ pub fn rigid_segmentation(
 ) -> RigidRun {
     let faces = mesh.face_count();
     let arc_faces: Vec<[u32; 2]> = graph.arcs.iter().map(|a| a.faces).collect();
-    let shares = face_shares(mesh);
+    let mut shares = face_shares(mesh);
+    // A source without rest positions (a USD dump: zeros) is fitted against its first sampled
+    // frame, as the state later keeps its first frame as the rest pose.
+    let from_frame;
+    let mesh = match sample.positions.first() {
+        Some(first) if shares.iter().all(|&w| w == 0.0) => {
+            from_frame = Mesh {
+                positions: first.clone(),
+                ..mesh.clone()
+            };
+            shares = face_shares(&from_frame);
+            &from_frame
+        }
+        _ => mesh,
+    };
     let pieces = capped_pieces(&shares, &arc_faces, dihedral);
     let mut sums = piece_sums(mesh, &pieces.of_face, pieces.count, sample, threads);
     let links: Vec<(u32, u32, u32)> = arc_faces
