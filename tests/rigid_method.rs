@@ -60,10 +60,32 @@ fn finds_the_parts_of_skinned_characters_low_and_high_poly() {
     }
 }
 
+/// The vertex of `fine` (detail 2D) at the place of each vertex of `coarse` (detail D): ring 2r,
+/// side 2s of the same chain (every chain doubles its rings and sides with the detail).
+fn coarse_in_fine(coarse: &Articulated, fine: &Articulated) -> Vec<usize> {
+    let (mut out, mut base_c, mut base_f) = (Vec::new(), 0, 0);
+    for (c, f) in coarse.chains.iter().zip(&fine.chains) {
+        assert_eq!(
+            (2 * c.sides, 2 * c.rings_per_link),
+            (f.sides, f.rings_per_link)
+        );
+        let rings = c.links * c.rings_per_link + 1;
+        for r in 0..rings {
+            for s in 0..c.sides {
+                out.push(base_f + 2 * r * f.sides + 2 * s);
+            }
+        }
+        base_c += rings * c.sides;
+        base_f += (f.links * f.rings_per_link + 1) * f.sides;
+    }
+    assert_eq!(out.len(), base_c);
+    out
+}
+
 #[test]
 fn the_count_and_the_parts_do_not_depend_on_resolution() {
-    // 1,056 and 15,264 faces of the same shape.
-    let (coarse, fine) = (character(12), character(48));
+    // 3,816 and 15,264 faces of the same shape (rings and sides doubled).
+    let (coarse, fine) = (character(24), character(48));
     let (a, na) = vertex_labels(&coarse, 16);
     let (b, nb) = vertex_labels(&fine, 16);
     assert_eq!(
@@ -73,8 +95,12 @@ fn the_count_and_the_parts_do_not_depend_on_resolution() {
         coarse.mesh.face_count(),
         fine.mesh.face_count()
     );
-    let (sa, sb) = (ari(&a, &coarse.vertex_part), ari(&b, &fine.vertex_part));
-    assert!((sa - sb).abs() < 0.06 && sa > 0.9, "ARI {sa:.3} vs {sb:.3}");
+    let at: Vec<u32> = coarse_in_fine(&coarse, &fine)
+        .iter()
+        .map(|&v| b[v])
+        .collect();
+    let agree = ari(&a, &at);
+    assert!(agree >= 0.95, "ARI between the resolutions {agree:.3}");
 }
 
 #[test]

@@ -140,3 +140,48 @@ fn dissolve_round(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32]) -> usiz
     }
     next as usize
 }
+
+/// Boundary pieces move to the adjacent segment whose motion fits them best (`rounds` Lloyd
+/// steps restricted to neighbours, so segments stay where they were).
+pub fn settle_boundaries(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32], rounds: usize) {
+    let frames = sums.frames;
+    let n = sums.row_len();
+    for _ in 0..rounds {
+        let count = label.iter().max().map_or(0, |&m| m as usize + 1);
+        let mut rows = vec![0.0; count * n];
+        for (p, &l) in label.iter().enumerate() {
+            for (d, s) in rows[l as usize * n..][..n].iter_mut().zip(sums.row(p)) {
+                *d += s;
+            }
+        }
+        let fits: Vec<Vec<RigidFit>> = (0..count)
+            .map(|s| {
+                (0..frames)
+                    .map(|f| frame_sums(&rows[s * n..(s + 1) * n], f).fit())
+                    .collect()
+            })
+            .collect();
+        let old = label.to_vec();
+        let mut moved = false;
+        for (p, l) in label.iter_mut().enumerate() {
+            let own = old[p];
+            let mut best = (total_misfit(sums.row(p), frames, &fits[own as usize]), own);
+            for &q in &adj[p] {
+                let x = old[q as usize];
+                if x != best.1 && x != own {
+                    let c = total_misfit(sums.row(p), frames, &fits[x as usize]);
+                    if c < best.0 || (c == best.0 && x < best.1) {
+                        best = (c, x);
+                    }
+                }
+            }
+            if best.1 != own {
+                *l = best.1;
+                moved = true;
+            }
+        }
+        if !moved {
+            break;
+        }
+    }
+}

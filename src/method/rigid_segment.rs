@@ -6,7 +6,10 @@ use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
 use crate::method::piece_sums::{face_shares, piece_sums};
 use crate::method::pieces::capped_pieces;
-use crate::method::refine::dissolve_blends;
+use crate::method::refine::{dissolve_blends, settle_boundaries};
+
+/// Rounds of boundary settling after the blend zones are split (it converges in 2–3).
+const SETTLE_ROUNDS: usize = 3;
 use crate::method::rigid_merge::{agglomerate, heights, Join};
 use crate::method::segmentation::Segmentation;
 use crate::method::stopping::automatic_count;
@@ -73,6 +76,7 @@ pub fn rigid_segmentation(
     let mut group = piece_groups(pieces.count, &first[..stop], &arc_faces, &pieces.of_face);
     let adjacency = piece_adjacency(pieces.count, &links);
     dissolve_blends(&pristine, &adjacency, &mut group);
+    settle_boundaries(&pristine, &adjacency, &mut group, SETTLE_ROUNDS);
     let mut sums = pristine;
     let (joins, ward_applied) = agglomerate(&mut sums, &links, Some(&group));
     let threshold = joins[..ward_applied]
