@@ -152,15 +152,19 @@ pub fn piece_sums(
             w / 12.0 * (p.iter().map(|v| v.length_squared()).sum::<f64>() + sp.length_squared());
     }
     // Per-frame columns, computed frame by frame into separate buffers, then interleaved.
+    let rest_corners: Vec<[DVec3; 3]> = tris.iter().map(|t| t.1.map(rest)).collect();
     let columns: Vec<Vec<f64>> = parallel_map(frames, threads, |k| {
         let points = &sample.positions[k];
         // Centred on its own box, scaled like the rest pose (a frame's own scale would read
         // a stretched pose as a deformation).
         let (qc, _) = frame_box(points);
+        let q: Vec<DVec3> = (0..points.len() as u32 / 3)
+            .map(|v| point(points, v, qc, rs))
+            .collect();
         let mut col = vec![0.0; count * PER_FRAME];
-        for &(piece, t, w) in &tris {
+        for (&(piece, t, w), p) in tris.iter().zip(&rest_corners) {
             let out = &mut col[piece as usize * PER_FRAME..][..PER_FRAME];
-            add_frame_moments(out, w, t.map(rest), t.map(|v| point(points, v, qc, rs)));
+            add_frame_moments(out, w, *p, t.map(|v| q[v as usize]));
         }
         col
     });
