@@ -293,6 +293,7 @@ fn golden_spec() -> JobSpec {
         chunk: 30,
         jobdir: "/farm/jobs/cat".into(),
         threads: Some(2),
+        paper: false,
         show: "testing".into(),
         shot: "default".into(),
         user: "render".into(),

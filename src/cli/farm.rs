@@ -34,6 +34,9 @@ pub struct Args {
     /// Accumulator threads per map task (default: all cores of the node).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// The method the reduce runs (the partials serve both).
+    #[arg(long, value_enum, default_value = "rigid")]
+    pub method: super::thresholds::MethodArg,
     /// OpenCue show.
     #[arg(long, default_value = "testing")]
     pub show: String,
@@ -79,6 +82,7 @@ pub fn run(args: Args) -> Result<()> {
         chunk: args.chunk,
         jobdir: absolute(&args.out)?,
         threads: args.threads,
+        paper: matches!(args.method, super::thresholds::MethodArg::Paper),
         show: args.show,
         shot: args.shot,
         user: args

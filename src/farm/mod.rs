@@ -38,6 +38,8 @@ pub struct JobSpec {
     pub chunk: u64,
     pub jobdir: PathBuf,
     pub threads: Option<usize>,
+    /// The reduce runs `--method paper` (default: the rigid method; partials serve both).
+    pub paper: bool,
     /// OpenCue show, shot and user.
     pub show: String,
     pub shot: String,
@@ -98,7 +100,7 @@ impl JobSpec {
     }
 
     pub fn reduce_args(&self) -> Vec<String> {
-        vec![
+        let mut args = vec![
             "reduce".into(),
             self.partials_dir().display().to_string(),
             "--mesh".into(),
@@ -106,7 +108,11 @@ impl JobSpec {
             format!("--frames={}", self.frame_range()),
             "-o".into(),
             self.result_dir().display().to_string(),
-        ]
+        ];
+        if self.paper {
+            args.extend(["--method".into(), "paper".into()]);
+        }
+        args
     }
 
     pub fn frame_range(&self) -> String {
@@ -210,10 +216,22 @@ mod tests {
             chunk: 30,
             jobdir: "/farm/jobs/cat".into(),
             threads: None,
+            paper: false,
             show: "testing".into(),
             shot: "default".into(),
             user: "render".into(),
         }
+    }
+
+    #[test]
+    fn the_reduce_runs_the_method_asked_for() {
+        assert!(!spec().reduce_args().contains(&"--method".to_string()));
+        let paper = JobSpec {
+            paper: true,
+            ..spec()
+        }
+        .reduce_args();
+        assert_eq!(paper[paper.len() - 2..], ["--method", "paper"]);
     }
 
     #[test]
