@@ -5,10 +5,14 @@ use crate::io::output::{npy_i32, AtomicFiles};
 use crate::io::state::{State, STATE_FILE};
 use crate::mesh::Mesh;
 use crate::method::accumulate::{Accumulator, ArcTable};
+use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
+use crate::method::rigid_segment::rigid_segmentation;
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
 use crate::method::topology::{dual_graph_welded, DualGraph};
 use crate::method::tree::{minimum_spanning_forest, TreeArc};
+use crate::method::unionfind::UnionFind;
 use crate::method::weld::{self, Weld};
+use crate::method::Method;
 use crate::progress::ProgressMode;
 use crate::source::{FrameSelection, FrameSource};
 use crate::stream::{self, StreamReport};
@@ -21,6 +25,7 @@ pub const DEFAULT_NOISE_FLOOR: f32 = 1e-4;
 
 #[derive(Debug, Clone)]
 pub struct SegmentOptions {
+    pub method: Method,
     pub t1: Option<f64>,
     pub t2: Option<f64>,
     pub t1_fit: T1Fit,
@@ -37,6 +42,7 @@ pub struct SegmentOptions {
 impl Default for SegmentOptions {
     fn default() -> Self {
         SegmentOptions {
+            method: Method::default(),
             t1: None,
             t2: None,
             t1_fit: T1Fit::Tree,
@@ -46,6 +52,16 @@ impl Default for SegmentOptions {
             progress: ProgressMode::Quiet,
             weld: true,
             allow_one_pose: false,
+        }
+    }
+}
+
+impl SegmentOptions {
+    /// The defaults with the paper's method.
+    pub fn paper() -> SegmentOptions {
+        SegmentOptions {
+            method: Method::Paper,
+            ..Default::default()
         }
     }
 }
@@ -79,6 +95,18 @@ pub struct SegmentRun {
     pub weld: WeldReport,
     /// Degenerate results and other things the user should know (also on stderr).
     pub warnings: Vec<String>,
+    pub method: Method,
+    /// The rigidity method's own facts (None for the paper's method).
+    pub rigid: Option<RigidFacts>,
+}
+
+/// What report.json says about a rigidity run.
+#[derive(Debug, Clone)]
+pub struct RigidFacts {
+    pub pieces: usize,
+    pub threshold: f64,
+    pub rule: &'static str,
+    pub frames_sampled: Vec<f64>,
 }
 
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -143,27 +171,37 @@ pub fn segment(
     let total = Instant::now();
     check_pose_count(source.as_ref(), opts)?;
     let prepared = prepare_with(mesh, opts.weld);
-    let (acc, report) = stream::accumulate(
+    let budget = match opts.method {
+        Method::Paper => 0,
+        Method::Rigid => FRAME_BUDGET,
+    };
+    let (acc, report, sample) = stream::accumulate_sampled(
         &prepared.table,
         source,
         &opts.selection,
         opts.threads,
         opts.progress,
+        budget,
     )?;
-    let mut run = segment_accumulated(mesh, &prepared, &acc, report, opts)?;
+    let mut run = segment_accumulated(mesh, &prepared, &acc, &sample, report, opts)?;
     run.seconds.insert(0, ("topology", prepared.seconds));
     run.seconds.push(("total", total.elapsed().as_secs_f64()));
     Ok(run)
 }
 
-/// Tree, thresholds, merge and labels from accumulated extremes.
+/// Tree, thresholds, merge and labels from accumulated extremes (and, for the rigidity method,
+/// the sampled frames).
 pub fn segment_accumulated(
     mesh: &Mesh,
     prepared: &Prepared,
     acc: &Accumulator,
+    sample: &FrameSample,
     stream: StreamReport,
     opts: &SegmentOptions,
 ) -> Result<SegmentRun> {
+    if opts.method == Method::Rigid {
+        return segment_rigid(mesh, prepared, acc, sample, stream, opts);
+    }
     for (flag, v) in [("--t1", opts.t1), ("--t2", opts.t2)] {
         if let Some(v) = v {
             if !v.is_finite() || v < 0.0 {
@@ -187,30 +225,8 @@ pub fn segment_accumulated(
     let segmentation = Segmentation::from_tree(mesh.face_count(), components, tree, t1, opts.t2);
     let merge_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let seams = &prepared.graph.seams;
-    let groups = weld::label_groups(mesh.vertex_count(), &seams.pairs, &acc.apart);
-    let vertex_labels = weld::vertex_labels_welded(
-        &mesh.face_starts,
-        &mesh.face_vertices,
-        &groups,
-        &segmentation.face_labels,
-    );
+    let (vertex_labels, weld) = welded_labels(mesh, prepared, acc, &cut, &segmentation.face_labels);
     let label_seconds = start.elapsed().as_secs_f64();
-    let weld = WeldReport {
-        enabled: prepared.welded,
-        tolerance: seams.tolerance,
-        welded_vertices: seams.welded_vertices,
-        seam_arcs: seams.arcs.len(),
-        pairs: seams.pairs.len(),
-        apart_pairs: seams
-            .pairs
-            .iter()
-            .zip(&acc.apart)
-            .filter(|(_, &a)| a)
-            .map(|(&p, _)| p)
-            .collect(),
-        arcs_cut: cut.iter().filter(|c| **c).count(),
-    };
     let warnings = degenerate_warnings(
         &segmentation,
         prepared.graph.arcs.len() - weld.arcs_cut,
@@ -247,10 +263,146 @@ pub fn segment_accumulated(
         },
         weld,
         warnings,
+        method: Method::Paper,
+        rigid: None,
+    })
+}
+
+/// The rigidity method: Ward merge on rigid-fit residual, its count fitted to the merge costs.
+fn segment_rigid(
+    mesh: &Mesh,
+    prepared: &Prepared,
+    acc: &Accumulator,
+    sample: &FrameSample,
+    stream: StreamReport,
+    opts: &SegmentOptions,
+) -> Result<SegmentRun> {
+    if opts.t1.is_some() || opts.t2.is_some() {
+        return Err(Error::msg(
+            "--t1 and --t2 are thresholds of --method paper; the rigid method fits its own (relabel --segments N or --t1 on its run picks another count)",
+        ));
+    }
+    let start = Instant::now();
+    let weights = acc.weights(opts.noise_floor);
+    let cut = prepared.cut_arcs(acc);
+    let mut rigid = if cut.contains(&true) {
+        // Seams that opened are real cuts: merge only along the arcs left.
+        let (live, graph) = live_graph(mesh.face_count(), &prepared.graph, &cut);
+        let live_weights: Vec<f32> = live.iter().map(|&i| weights[i as usize]).collect();
+        let mut run = rigid_segmentation(mesh, &graph, &live_weights, sample, opts.threads);
+        for a in &mut run.segmentation.tree {
+            a.arc = live[a.arc as usize];
+        }
+        run
+    } else {
+        rigid_segmentation(mesh, &prepared.graph, &weights, sample, opts.threads)
+    };
+    let merge_seconds = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    let (vertex_labels, weld) =
+        welded_labels(mesh, prepared, acc, &cut, &rigid.segmentation.face_labels);
+    let label_seconds = start.elapsed().as_secs_f64();
+    let live_weights: Vec<f32> = weights
+        .iter()
+        .zip(&cut)
+        .filter(|(_, &c)| !c)
+        .map(|(&w, _)| w)
+        .collect();
+    let warnings = degenerate_warnings(
+        &rigid.segmentation,
+        prepared.graph.arcs.len() - weld.arcs_cut,
+        &live_weights,
+        stream.frames.len(),
+        &weld,
+    );
+    let frames_sampled = std::mem::take(&mut rigid.frames_sampled);
+    Ok(SegmentRun {
+        vertex_count: mesh.vertex_count(),
+        arc_count: prepared.graph.arcs.len(),
+        boundary_edges: prepared.graph.boundary_edges,
+        nonmanifold_edges: prepared.graph.nonmanifold_edges,
+        degenerate_faces: acc.degenerate_faces(),
+        seconds: vec![
+            ("frames", stream.seconds),
+            ("merge", merge_seconds),
+            ("labels", label_seconds),
+        ],
+        stream,
+        weights,
+        cut_arcs: cut,
+        segmentation: rigid.segmentation,
+        vertex_labels,
+        t1_source: "merge cost (ΔE) threshold of the automatic count",
+        t2_source: "none (the rigid method merges no small segments)",
+        weld,
+        warnings,
+        method: Method::Rigid,
+        rigid: Some(RigidFacts {
+            pieces: rigid.pieces,
+            threshold: rigid.threshold,
+            rule: rigid.rule,
+            frames_sampled,
+        }),
     })
 }
 
 /// The minimum spanning forest over the arcs not `cut`, with tree arcs numbered as in the full
+/// Vertex labels with welded copies sharing one (unless they moved apart), and what welding did.
+fn welded_labels(
+    mesh: &Mesh,
+    prepared: &Prepared,
+    acc: &Accumulator,
+    cut: &[bool],
+    face_labels: &[u32],
+) -> (Vec<i32>, WeldReport) {
+    let seams = &prepared.graph.seams;
+    let groups = weld::label_groups(mesh.vertex_count(), &seams.pairs, &acc.apart);
+    let vertex_labels =
+        weld::vertex_labels_welded(&mesh.face_starts, &mesh.face_vertices, &groups, face_labels);
+    let weld = WeldReport {
+        enabled: prepared.welded,
+        tolerance: seams.tolerance,
+        welded_vertices: seams.welded_vertices,
+        seam_arcs: seams.arcs.len(),
+        pairs: seams.pairs.len(),
+        apart_pairs: seams
+            .pairs
+            .iter()
+            .zip(&acc.apart)
+            .filter(|(_, &a)| a)
+            .map(|(&p, _)| p)
+            .collect(),
+        arcs_cut: cut.iter().filter(|c| **c).count(),
+    };
+    (vertex_labels, weld)
+}
+
+/// The dual graph without the `cut` arcs (their original indices, and the graph with its
+/// components recounted).
+fn live_graph(face_count: usize, graph: &DualGraph, cut: &[bool]) -> (Vec<u32>, DualGraph) {
+    let live: Vec<u32> = (0..graph.arcs.len() as u32)
+        .filter(|&i| !cut[i as usize])
+        .collect();
+    let arcs: Vec<_> = live
+        .iter()
+        .map(|&i| graph.arcs[i as usize])
+        .collect();
+    let mut uf = UnionFind::new(face_count);
+    let mut components = face_count;
+    for a in &arcs {
+        if uf.union(a.faces[0], a.faces[1]) {
+            components -= 1;
+        }
+    }
+    let graph = DualGraph {
+        arcs,
+        components,
+        seams: graph.seams.clone(),
+        ..*graph
+    };
+    (live, graph)
+}
+
 /// graph (ties still break by that number), and the weights of those arcs.
 fn spanning_forest_without(
     face_count: usize,
@@ -357,7 +509,7 @@ impl SegmentRun {
         for (k, v) in &self.seconds {
             seconds.insert(k.to_string(), json!(v));
         }
-        json!({
+        let mut report = json!({
             "rigidseg_version": env!("CARGO_PKG_VERSION"),
             "faces": s.face_count,
             "vertices": self.vertex_count,
@@ -389,6 +541,7 @@ impl SegmentRun {
                 "arcs_cut": self.weld.arcs_cut,
             },
             "warnings": self.warnings,
+            "method": self.method.name(),
             "source": {
                 "format": self.stream.format,
                 "name": self.stream.source,
@@ -400,7 +553,18 @@ impl SegmentRun {
                 "notes": self.stream.notes,
             },
             "seconds": seconds,
-        })
+        });
+        if let Some(r) = &self.rigid {
+            report["rigid"] = json!({
+                "threshold": r.threshold,
+                "rule": r.rule,
+                "pieces": r.pieces,
+                "frame_budget": FRAME_BUDGET,
+                "frames_sampled": r.frames_sampled.len(),
+                "sampled_frames": frame_list(&r.frames_sampled),
+            });
+        }
+        report
     }
 
     /// Writes report.json, face_labels.npy, vertex_labels.npy and the state file.
@@ -419,6 +583,7 @@ impl SegmentRun {
         extra: &[(&str, &[u8])],
     ) -> Result<()> {
         let state = State {
+            method: self.method,
             vertex_count: mesh.vertex_count(),
             face_starts: mesh.face_starts.clone(),
             face_vertices: mesh.face_vertices.clone(),

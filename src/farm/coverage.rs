@@ -132,6 +132,7 @@ mod tests {
             max: vec![],
             degenerate: vec![],
             apart: vec![],
+            sample: Default::default(),
         }
     }
 

@@ -5,7 +5,8 @@
 //! belongs to (topology hash and counts), the frames it read and the cache frames on either side
 //! (to find gaps), the source, the diamond-angle extremes, the measured/degenerate flags and,
 //! per welded vertex pair, whether its copies moved apart (OR-merged: exact with welding).
-//! Version 2 added the pair count (header, after the frame count) and the apart bits (last).
+//! Version 2 added the pair count (header, after the frame count) and the apart bits; version 3
+//! the sample count (header, after the pair count) and the sampled frames (last).
 //!
 //! Layout, little endian: magic, format version, then the header fields in the order of
 //! [`Partial`], the arrays, and an FNV-1a checksum of everything before it. Nothing depends on
@@ -15,10 +16,12 @@ use crate::error::{Error, Result};
 use crate::io::checksum::fnv64;
 use crate::io::output::AtomicFiles;
 use crate::method::accumulate::Accumulator;
+use crate::method::frame_sample::FrameSample;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"RSGPART\0";
-pub const PARTIAL_VERSION: u32 = 2;
+/// Version 2 added the welded pairs that moved apart; 3 the sampled frames (the rigid method's input).
+pub const PARTIAL_VERSION: u32 = 3;
 /// The extension `reduce` looks for when given a directory.
 pub const PARTIAL_EXTENSION: &str = "rsp";
 
@@ -47,6 +50,9 @@ pub struct Partial {
     pub degenerate: Vec<bool>,
     /// Per welded vertex pair: its copies were farther apart than the weld tolerance.
     pub apart: Vec<bool>,
+    /// The chunk's frames in the rigidity sample (at most the frame budget): reduce keeps
+    /// the budget's worth with the smallest keys over all partials, as `segment` would.
+    pub sample: FrameSample,
 }
 
 impl Partial {
@@ -88,6 +94,7 @@ impl Partial {
             self.arc_count,
             self.frames.len() as u64,
             self.apart.len() as u64,
+            self.sample.len() as u64,
         ] {
             b.extend_from_slice(&n.to_le_bytes());
         }
@@ -115,6 +122,12 @@ impl Partial {
         put_bits(&mut b, &measured);
         put_bits(&mut b, &self.degenerate);
         put_bits(&mut b, &self.apart);
+        for (n, frame) in self.sample.numbers.iter().zip(&self.sample.positions) {
+            b.extend_from_slice(&n.to_le_bytes());
+            for x in frame {
+                b.extend_from_slice(&x.to_le_bytes());
+            }
+        }
         let sum = fnv64(&b);
         b.extend_from_slice(&sum.to_le_bytes());
         b
@@ -179,6 +192,7 @@ impl Partial {
         let arc_count = r.u64().ok_or_else(damaged)?;
         let frame_count = r.u64().ok_or_else(damaged)? as usize;
         let pair_count = r.u64().ok_or_else(damaged)? as usize;
+        let sampled = r.u64().ok_or_else(damaged)? as usize;
         let range = (r.f64().ok_or_else(damaged)?, r.f64().ok_or_else(damaged)?);
         let frames: Vec<f64> = (0..frame_count)
             .map(|_| r.f64().unwrap_or(f64::NAN))
@@ -194,6 +208,16 @@ impl Partial {
         let measured = r.bits(arcs).ok_or_else(damaged)?;
         let degenerate = r.bits(face_count as usize).ok_or_else(damaged)?;
         let apart = r.bits(pair_count).ok_or_else(damaged)?;
+        let mut sample = FrameSample::default();
+        for _ in 0..sampled {
+            sample.numbers.push(r.f64().ok_or_else(damaged)?);
+            let frame: Option<Vec<f32>> = (0..3 * vertex_count as usize).map(|_| r.f32()).collect();
+            sample.positions.push(frame.ok_or_else(damaged)?);
+        }
+        let sample_ok = sampled <= frame_count
+            && sample.numbers.windows(2).all(|w| w[0] < w[1])
+            && sample.numbers.iter().all(|n| frames.contains(n))
+            && sample.positions.iter().flatten().all(|x| x.is_finite());
         let ascending = frames.windows(2).all(|w| w[0] < w[1]);
         let framed = frames.first().is_some_and(|&f| before < f && range.0 <= f)
             && frames.last().is_some_and(|&l| l < after && l <= range.1);
@@ -207,6 +231,7 @@ impl Partial {
             || !framed
             || frames.iter().any(|f| !f.is_finite())
             || !consistent
+            || !sample_ok
         {
             return Err(damaged());
         }
@@ -226,6 +251,7 @@ impl Partial {
             max,
             degenerate,
             apart,
+            sample,
         })
     }
 }
@@ -234,11 +260,12 @@ impl Partial {
 fn expected_len(bytes: &[u8]) -> Option<usize> {
     let mut r = Reader { bytes, at: 12 };
     let _hash = r.u64()?;
-    let _vertices = r.u64()?;
+    let vertices = r.u64()? as usize;
     let faces = r.u64()? as usize;
     let arcs = r.u64()? as usize;
     let frames = r.u64()? as usize;
     let pairs = r.u64()? as usize;
+    let sampled = r.u64()? as usize;
     r.at = r.at.checked_add(frames.checked_mul(8)?.checked_add(40)?)?;
     let format_len = r.u32()? as usize;
     r.at = r.at.checked_add(format_len)?;
@@ -248,6 +275,7 @@ fn expected_len(bytes: &[u8]) -> Option<usize> {
         .checked_add(arcs.div_ceil(8))?
         .checked_add(faces.div_ceil(8))?
         .checked_add(pairs.div_ceil(8))?
+        .checked_add(sampled.checked_mul(vertices.checked_mul(12)?.checked_add(8)?)?)?
         .checked_add(8)?;
     r.at.checked_add(name_len)?.checked_add(tail)
 }
@@ -341,6 +369,10 @@ mod tests {
             max: vec![0.5, f32::NEG_INFINITY, 0.25],
             degenerate: vec![false, true, false],
             apart: vec![true, false, false, true, false, false, false, false, true],
+            sample: FrameSample {
+                numbers: vec![6.0],
+                positions: vec![(0..12).map(|i| i as f32).collect()],
+            },
         }
     }
 

@@ -6,13 +6,40 @@
 //! welded for topology first ([`weld`]).
 
 pub mod accumulate;
+pub mod frame_sample;
 pub mod kernel;
 pub mod labels;
 pub mod motion;
+pub mod piece_sums;
+pub mod pieces;
+pub mod refine;
 pub mod rigid;
+pub mod rigid_merge;
+pub mod rigid_segment;
 pub mod segmentation;
 pub mod skeleton;
+pub mod stopping;
 pub mod topology;
 pub mod tree;
 pub mod unionfind;
 pub mod weld;
+
+/// Which method segments the mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u32)]
+pub enum Method {
+    /// Ward agglomeration on rigid-fit residual over a sample of frames ([`rigid_segment`]).
+    #[default]
+    Rigid = 0,
+    /// The paper's dual-graph method: dihedral ranges, t1 cut, t2 merge (bit-for-bit).
+    Paper = 1,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Rigid => "rigid",
+            Method::Paper => "paper",
+        }
+    }
+}

@@ -1,0 +1,144 @@
+//! The rigidity method end to end over plain arrays: pieces, their moments over the sampled
+//! frames, the Ward merge, the automatic count, and the result as a [`Segmentation`] whose join
+//! tree is the merge order (so the hierarchy, relabel and levels work on it unchanged).
+
+use crate::mesh::Mesh;
+use crate::method::frame_sample::FrameSample;
+use crate::method::piece_sums::{face_shares, piece_sums};
+use crate::method::pieces::capped_pieces;
+use crate::method::refine::{dissolve_blends, settle_boundaries};
+
+/// Rounds of boundary settling after the blend zones are split (it converges in 2–3).
+const SETTLE_ROUNDS: usize = 3;
+use crate::method::rigid_merge::{agglomerate, heights, Join};
+use crate::method::segmentation::Segmentation;
+use crate::method::stopping::automatic_count;
+use crate::method::topology::DualGraph;
+use crate::method::tree::TreeArc;
+
+/// What the rigidity method found besides the segmentation.
+#[derive(Debug, Clone)]
+pub struct RigidRun {
+    pub segmentation: Segmentation,
+    /// The merges after the pieces, in order.
+    pub joins: Vec<Join>,
+    pub pieces: usize,
+    /// The merge cost (ΔE) the automatic count stops below.
+    pub threshold: f64,
+    pub rule: &'static str,
+    pub frames_sampled: Vec<f64>,
+}
+
+/// Segments `mesh` by rigidity over `sample`; `dihedral` (the arcs' dihedral ranges) only shapes
+/// the starting pieces of fine meshes.
+pub fn rigid_segmentation(
+    mesh: &Mesh,
+    graph: &DualGraph,
+    dihedral: &[f32],
+    sample: &FrameSample,
+    threads: usize,
+) -> RigidRun {
+    let faces = mesh.face_count();
+    let arc_faces: Vec<[u32; 2]> = graph.arcs.iter().map(|a| a.faces).collect();
+    let mut shares = face_shares(mesh);
+    // A source without rest positions (a USD dump: zeros) is fitted against its first sampled
+    // frame, as the state later keeps its first frame as the rest pose.
+    let from_frame;
+    let mesh = match sample.positions.first() {
+        Some(first) if shares.iter().all(|&w| w == 0.0) => {
+            from_frame = Mesh {
+                positions: first.clone(),
+                ..mesh.clone()
+            };
+            shares = face_shares(&from_frame);
+            &from_frame
+        }
+        _ => mesh,
+    };
+    let pieces = capped_pieces(&shares, &arc_faces, dihedral);
+    let mut sums = piece_sums(mesh, &pieces.of_face, pieces.count, sample, threads);
+    let links: Vec<(u32, u32, u32)> = arc_faces
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            (
+                pieces.of_face[f[0] as usize],
+                pieces.of_face[f[1] as usize],
+                i as u32,
+            )
+        })
+        .collect();
+    let pristine = sums.clone();
+    let (first, _) = agglomerate(&mut sums, &links, None);
+    let (stop, _, _) = automatic_count(&first, sample.len());
+    // The parts at the automatic count, blend zones split among their neighbours; then the
+    // merge again, inside those parts first, so that they are a level of the hierarchy.
+    let mut group = piece_groups(pieces.count, &first[..stop], &arc_faces, &pieces.of_face);
+    let adjacency = piece_adjacency(pieces.count, &links);
+    dissolve_blends(&pristine, &adjacency, &mut group);
+    settle_boundaries(&pristine, &adjacency, &mut group, SETTLE_ROUNDS);
+    let mut sums = pristine;
+    let (joins, ward_applied) = agglomerate(&mut sums, &links, Some(&group));
+    let threshold = joins[..ward_applied]
+        .iter()
+        .map(|j| j.cost)
+        .fold(0.0, f64::max);
+    let rule = "last doubling of merge costs; blend zones split";
+    let costs = pieces
+        .joins
+        .iter()
+        .map(|_| 0.0)
+        .chain(joins.iter().map(|j| j.cost));
+    let tree: Vec<TreeArc> = pieces
+        .joins
+        .iter()
+        .copied()
+        .chain(joins.iter().map(|j| j.arc))
+        .zip(heights(costs))
+        .map(|(arc, weight)| TreeArc {
+            arc,
+            faces: arc_faces[arc as usize],
+            weight,
+        })
+        .collect();
+    let applied = pieces.joins.len() + ward_applied;
+    let t1 = if applied == 0 {
+        0.0
+    } else {
+        tree[applied - 1].weight as f64
+    };
+    let segmentation = Segmentation::from_tree(faces, graph.components, tree, t1, Some(0.0));
+    RigidRun {
+        segmentation,
+        joins,
+        pieces: pieces.count,
+        threshold,
+        rule,
+        frames_sampled: sample.numbers.clone(),
+    }
+}
+
+/// The group of every piece after `joins`, numbered 0.. by lowest piece.
+fn piece_groups(count: usize, joins: &[Join], arc_faces: &[[u32; 2]], of_face: &[u32]) -> Vec<u32> {
+    let mut uf = crate::method::unionfind::UnionFind::new(count);
+    for j in joins {
+        let [a, b] = arc_faces[j.arc as usize];
+        uf.union(of_face[a as usize], of_face[b as usize]);
+    }
+    uf.labels()
+}
+
+fn piece_adjacency(count: usize, links: &[(u32, u32, u32)]) -> Vec<Vec<u32>> {
+    let mut adj = vec![Vec::new(); count];
+    for &(a, b, _) in links {
+        if a != b {
+            adj[a as usize].push(b);
+            adj[b as usize].push(a);
+        }
+    }
+    for l in &mut adj {
+        l.sort_unstable();
+        l.dedup();
+    }
+    adj
+}

@@ -1,0 +1,122 @@
+//! The rigidity method (the default): skinned characters with known parts, low and high poly,
+//! limbs of very different sizes; resolution independence; determinism.
+
+mod common;
+
+use rigidseg::pipeline::SegmentOptions;
+use rigidseg::synth::Articulated;
+
+/// Adjusted Rand index of two labelings (Hubert & Arabie).
+fn ari(a: &[u32], b: &[u32]) -> f64 {
+    let (na, nb) = (
+        *a.iter().max().unwrap() as usize + 1,
+        *b.iter().max().unwrap() as usize + 1,
+    );
+    let mut n = vec![0f64; na * nb];
+    for (&x, &y) in a.iter().zip(b) {
+        n[x as usize * nb + y as usize] += 1.0;
+    }
+    let c2 = |x: f64| x * (x - 1.0) / 2.0;
+    let rows: f64 = (0..na)
+        .map(|i| c2((0..nb).map(|j| n[i * nb + j]).sum()))
+        .sum();
+    let cols: f64 = (0..nb)
+        .map(|j| c2((0..na).map(|i| n[i * nb + j]).sum()))
+        .sum();
+    let both: f64 = n.iter().map(|&x| c2(x)).sum();
+    let expected = rows * cols / c2(a.len() as f64);
+    (both - expected) / ((rows + cols) / 2.0 - expected)
+}
+
+fn character(detail: usize) -> Articulated {
+    Articulated::limbs(detail)
+}
+
+fn vertex_labels(anim: &Articulated, frames: usize) -> (Vec<u32>, usize) {
+    let run = common::segment_frames(
+        &anim.mesh,
+        (0..frames).map(|t| anim.frame(t)).collect(),
+        &SegmentOptions::default(),
+    );
+    assert_eq!(run.method, rigidseg::method::Method::Rigid);
+    let labels = run.vertex_labels.iter().map(|&l| l as u32).collect();
+    (labels, run.segmentation.d2)
+}
+
+#[test]
+fn finds_the_parts_of_skinned_characters_low_and_high_poly() {
+    // (detail, faces): a game-resolution character and two film-resolution ones. The finger's
+    // two links are a tenth of the body's length; merging them is the one mistake allowed.
+    for (detail, min_ari) in [(4, 0.7), (24, 0.9), (48, 0.9)] {
+        let anim = character(detail);
+        let (labels, count) = vertex_labels(&anim, 16);
+        let score = ari(&labels, &anim.vertex_part);
+        let parts = anim.part_count();
+        assert!(
+            score > min_ari && count.abs_diff(parts) <= 1,
+            "detail {detail}: ARI {score:.3} with {count} segments for {parts} parts ({} faces)",
+            anim.mesh.face_count()
+        );
+    }
+}
+
+/// The vertex of `fine` (detail 2D) at the place of each vertex of `coarse` (detail D): ring 2r,
+/// side 2s of the same chain (every chain doubles its rings and sides with the detail).
+fn coarse_in_fine(coarse: &Articulated, fine: &Articulated) -> Vec<usize> {
+    let (mut out, mut base_c, mut base_f) = (Vec::new(), 0, 0);
+    for (c, f) in coarse.chains.iter().zip(&fine.chains) {
+        assert_eq!(
+            (2 * c.sides, 2 * c.rings_per_link),
+            (f.sides, f.rings_per_link)
+        );
+        let rings = c.links * c.rings_per_link + 1;
+        for r in 0..rings {
+            for s in 0..c.sides {
+                out.push(base_f + 2 * r * f.sides + 2 * s);
+            }
+        }
+        base_c += rings * c.sides;
+        base_f += (f.links * f.rings_per_link + 1) * f.sides;
+    }
+    assert_eq!(out.len(), base_c);
+    out
+}
+
+#[test]
+fn the_count_and_the_parts_do_not_depend_on_resolution() {
+    // 3,816 and 15,264 faces of the same shape (rings and sides doubled).
+    let (coarse, fine) = (character(24), character(48));
+    let (a, na) = vertex_labels(&coarse, 16);
+    let (b, nb) = vertex_labels(&fine, 16);
+    assert_eq!(
+        na,
+        nb,
+        "{} vs {} faces",
+        coarse.mesh.face_count(),
+        fine.mesh.face_count()
+    );
+    let at: Vec<u32> = coarse_in_fine(&coarse, &fine)
+        .iter()
+        .map(|&v| b[v])
+        .collect();
+    let agree = ari(&a, &at);
+    assert!(agree >= 0.95, "ARI between the resolutions {agree:.3}");
+}
+
+#[test]
+fn labels_do_not_depend_on_thread_count() {
+    let anim = character(8);
+    let frames: Vec<Vec<f32>> = (0..12).map(|t| anim.frame(t)).collect();
+    let runs: Vec<_> = [1, 2, 3]
+        .into_iter()
+        .map(|threads| {
+            let opts = SegmentOptions {
+                threads,
+                ..Default::default()
+            };
+            let run = common::segment_frames(&anim.mesh, frames.clone(), &opts);
+            (run.segmentation.face_labels, run.segmentation.tree)
+        })
+        .collect();
+    assert!(runs.windows(2).all(|w| w[0] == w[1]));
+}
