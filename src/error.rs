@@ -28,12 +28,19 @@ impl Error {
 
     /// An I/O failure on `path`, phrased for a user.
     pub fn io(path: impl AsRef<Path>, err: &std::io::Error) -> Error {
-        let what = match err.kind() {
-            std::io::ErrorKind::NotFound => "no such file".to_string(),
-            std::io::ErrorKind::PermissionDenied => "permission denied".to_string(),
+        Error::file(path, Error::reason(err))
+    }
+
+    /// An I/O failure in words, without a path ("permission denied", "no space left on the device").
+    pub fn reason(err: &std::io::Error) -> String {
+        match (err.kind(), err.raw_os_error()) {
+            (std::io::ErrorKind::NotFound, _) => "no such file".to_string(),
+            (std::io::ErrorKind::PermissionDenied, _) => "permission denied".to_string(),
+            (_, Some(libc::ENOSPC)) => "no space left on the device".to_string(),
+            (_, Some(libc::EDQUOT)) => "disk quota exceeded".to_string(),
+            (_, Some(libc::EROFS)) => "read-only file system".to_string(),
             _ => err.to_string(),
-        };
-        Error::file(path, what)
+        }
     }
 
     pub fn message(&self) -> &str {

@@ -44,10 +44,25 @@ impl Default for SegmentOptions {
     }
 }
 
+/// Accumulator threads at most: each holds a copy of the per-arc extremes.
+pub const MAX_THREADS: usize = 1024;
+
 pub fn default_threads() -> usize {
     std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)
+        .min(MAX_THREADS)
+}
+
+/// Checks a `--threads` value: 1 ..= [`MAX_THREADS`].
+pub fn check_threads(threads: usize) -> Result<()> {
+    match threads {
+        0 => Err(Error::msg("--threads 0: need at least one thread")),
+        t if t > MAX_THREADS => Err(Error::msg(format!(
+            "--threads {t}: at most {MAX_THREADS} (labels do not depend on it)"
+        ))),
+        _ => Ok(()),
+    }
 }
 
 /// Everything one run produced.
@@ -92,6 +107,7 @@ pub fn segment(
     source: Box<dyn FrameSource>,
     opts: &SegmentOptions,
 ) -> Result<SegmentRun> {
+    check_threads(opts.threads)?;
     let total = Instant::now();
     let prepared = prepare(mesh);
     let (acc, report) = stream::accumulate(
@@ -221,8 +237,15 @@ impl SegmentRun {
         })
     }
 
-    /// Writes report.json, face_labels.npy, vertex_labels.npy and the state file.
+    /// Writes report.json, face_labels.npy, vertex_labels.npy and the state file, as one set.
     pub fn write(&self, outdir: &Path, mesh: &Mesh) -> Result<()> {
+        let mut files = AtomicFiles::new(outdir)?;
+        self.add_outputs(&mut files, "", mesh)?;
+        files.commit()
+    }
+
+    /// Adds this run's files to `files`, under the subfolder `prefix` ("" or "World/Body/").
+    pub fn add_outputs(&self, files: &mut AtomicFiles, prefix: &str, mesh: &Mesh) -> Result<()> {
         let report = self.report();
         let state = State {
             vertex_count: mesh.vertex_count(),
@@ -236,8 +259,9 @@ impl SegmentRun {
             t1_labels: crate::hierarchy::t1_labels(&self.segmentation),
             report: report.to_string(),
         };
-        write_labels(
-            outdir,
+        add_labels(
+            files,
+            prefix,
             &report,
             &self.segmentation.face_labels,
             &self.vertex_labels,
@@ -255,18 +279,33 @@ pub fn write_labels(
     state: Option<&State>,
 ) -> Result<()> {
     let mut files = AtomicFiles::new(outdir)?;
+    add_labels(&mut files, "", report, face_labels, vertex_labels, state)?;
+    files.commit()
+}
+
+/// Adds the label files and the report (and state, when given) to an output set.
+pub fn add_labels(
+    files: &mut AtomicFiles,
+    prefix: &str,
+    report: &Value,
+    face_labels: &[u32],
+    vertex_labels: &[i32],
+    state: Option<&State>,
+) -> Result<()> {
     files.add(
-        "face_labels.npy",
+        &format!("{prefix}face_labels.npy"),
         &npy_i32(face_labels.iter().map(|&l| l as i32)),
     )?;
-    files.add("vertex_labels.npy", &npy_i32(vertex_labels.iter().copied()))?;
+    files.add(
+        &format!("{prefix}vertex_labels.npy"),
+        &npy_i32(vertex_labels.iter().copied()),
+    )?;
     if let Some(state) = state {
-        files.add(STATE_FILE, &state.to_bytes())?;
+        files.add(&format!("{prefix}{STATE_FILE}"), &state.to_bytes())?;
     }
     let mut text = serde_json::to_string_pretty(report).map_err(|e| Error::msg(e.to_string()))?;
     text.push('\n');
-    files.add("report.json", text.as_bytes())?;
-    files.commit()
+    files.add(&format!("{prefix}report.json"), text.as_bytes())
 }
 
 /// Frame numbers as a compact list of runs: {"first", "last", "step", "count"}.

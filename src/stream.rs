@@ -50,6 +50,7 @@ pub fn accumulate(
     // Only the chosen frames' numbers are kept (for messages and the report).
     let frames: Vec<f64> = chosen.iter().map(|&i| source.frame_numbers()[i]).collect();
     let threads = threads.max(1);
+    crate::pipeline::check_threads(threads)?;
     let start = Instant::now();
 
     let (full_tx, full_rx) = bounded::<FrameBuf>(CHANNEL_DEPTH);

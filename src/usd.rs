@@ -219,10 +219,15 @@ pub fn prim_dir(prim: &str) -> PathBuf {
     prim.split('/').filter(|s| !s.is_empty()).collect()
 }
 
-/// Writes every mesh's labels (and the index of a multi-mesh dump) under `outdir`.
+/// Writes every mesh's labels (and the index of a multi-mesh dump) under `outdir`, as one set.
 pub fn write_results(outdir: &Path, results: &[MeshResult]) -> Result<()> {
+    let mut files = crate::io::output::AtomicFiles::new(outdir)?;
     for r in results {
-        r.run.write(&outdir.join(&r.subdir), &r.mesh)?;
+        let mut prefix = r.subdir.to_string_lossy().into_owned();
+        if !prefix.is_empty() {
+            prefix.push('/');
+        }
+        r.run.add_outputs(&mut files, &prefix, &r.mesh)?;
     }
     if results.iter().any(|r| !r.subdir.as_os_str().is_empty()) {
         let meshes: Vec<_> = results
@@ -232,9 +237,9 @@ pub fn write_results(outdir: &Path, results: &[MeshResult]) -> Result<()> {
         let mut text = serde_json::to_string_pretty(&json!({ "meshes": meshes }))
             .map_err(|e| Error::msg(e.to_string()))?;
         text.push('\n');
-        crate::io::output::write_atomic(&outdir.join(MESH_INDEX), text.as_bytes())?;
+        files.add(MESH_INDEX, text.as_bytes())?;
     }
-    Ok(())
+    files.commit()
 }
 
 /// Reads a dump from a file, or stdin for "-".

@@ -18,16 +18,33 @@ pub struct Args {
     pub progress: super::ProgressArgs,
 }
 
+/// Demo frames at most: the creature's motion repeats long before, and the report lists frames.
+pub const MAX_FRAMES: usize = 100_000;
+
 pub fn run(args: Args) -> Result<()> {
+    if args.frames < 2 || args.frames > MAX_FRAMES {
+        return Err(crate::Error::msg(format!(
+            "--frames {}: the demo needs 2 to {MAX_FRAMES} frames (parts only show by moving)",
+            args.frames
+        )));
+    }
+    crate::io::output::claim_output(&args.output)?;
     let anim = Arc::new(Articulated::creature());
     let opts = SegmentOptions {
         progress: ProgressMode::detect(args.progress.quiet),
         ..Default::default()
     };
-    let source = Box::new(SynthSource::new(anim.clone(), args.frames.max(1)));
+    let source = Box::new(SynthSource::new(anim.clone(), args.frames));
     let run = pipeline::segment(&anim.mesh, source, &opts)?;
-    run.write(&args.output, &anim.mesh)?;
+    let (worst, one_to_one) = part_agreement(&anim, &run.segmentation.face_labels);
+    if !one_to_one {
+        return Err(crate::Error::msg(format!(
+            "demo segmentation did not recover the rigid parts ({:.1}% of a part in one segment at worst); nothing written",
+            100.0 * worst
+        )));
+    }
     let mut extra = crate::io::output::AtomicFiles::new(&args.output)?;
+    run.add_outputs(&mut extra, "", &anim.mesh)?;
     extra.add(
         "demo_mesh.obj",
         anim.obj_text(&anim.mesh.positions).as_bytes(),
@@ -41,7 +58,6 @@ pub fn run(args: Args) -> Result<()> {
         &npy_i32(anim.vertex_part.iter().map(|&p| p as i32)),
     )?;
     extra.commit()?;
-    let (worst, one_to_one) = part_agreement(&anim, &run.segmentation.face_labels);
     let s = &run.segmentation;
     println!(
         "rigidseg demo: a creature of {} rigid parts, {} faces, {} frames",
@@ -54,22 +70,12 @@ pub fn run(args: Args) -> Result<()> {
         s.t1, s.d1, s.t2, s.d2
     );
     println!(
-        "  {}: every part's faces (outside joints) at least {:.1}% in one segment",
-        if one_to_one {
-            "one segment per rigid part"
-        } else {
-            "segments do NOT match the parts"
-        },
+        "  one segment per rigid part: every part's faces (outside joints) at least {:.1}% in one segment",
         100.0 * worst
     );
     println!(
         "  wrote {} (report.json, face_labels.npy, vertex_labels.npy, demo_mesh.obj)",
         args.output.display()
     );
-    if !one_to_one {
-        return Err(crate::Error::msg(
-            "demo segmentation did not recover the rigid parts",
-        ));
-    }
     Ok(())
 }

@@ -53,8 +53,8 @@ pub fn run(args: Args) -> Result<()> {
             args.frames
         )));
     }
-    if args.threads == Some(0) {
-        return Err(Error::msg("--threads 0: need at least one thread"));
+    if let Some(t) = args.threads {
+        crate::pipeline::check_threads(t)?;
     }
     let rigidseg = match args.rigidseg {
         Some(p) => absolute(&p)?,

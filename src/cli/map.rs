@@ -32,8 +32,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    if args.threads == Some(0) {
-        return Err(Error::msg("--threads 0: need at least one thread"));
+    if let Some(t) = args.threads {
+        crate::pipeline::check_threads(t)?;
     }
     let range = args
         .frames
@@ -45,6 +45,7 @@ pub fn run(args: Args) -> Result<()> {
         .as_deref()
         .map(FrameSelection::parse_range)
         .transpose()?;
+    check_partial_path(&args.output)?;
     let mesh = crate::io::obj::read_mesh(&args.mesh)?;
     let prepared = pipeline::prepare(&mesh);
     let threads = args.threads.unwrap_or_else(pipeline::default_threads);
@@ -71,4 +72,35 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The partial's path must name a file in a directory we can write, before any frame is read.
+fn check_partial_path(path: &std::path::Path) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::file(
+            path,
+            "is a directory; -o names the partial file",
+        ));
+    }
+    if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) && !path.exists() {
+        return Err(Error::file(path, "is a symbolic link to a missing target"));
+    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => std::path::Path::new("."),
+    };
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
+    let probe = tempfile_probe(dir);
+    std::fs::write(&probe, b"").map_err(|e| {
+        Error::file(
+            path,
+            format!("cannot write in {}: {}", dir.display(), Error::reason(&e)),
+        )
+    })?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+fn tempfile_probe(dir: &std::path::Path) -> std::path::PathBuf {
+    dir.join(format!(".rigidseg-probe.tmp-{}", std::process::id()))
 }

@@ -42,6 +42,7 @@ pub fn run(args: Args) -> Result<()> {
             .transpose()?,
         allow_gaps: args.allow_gaps,
     };
+    crate::io::output::claim_output(&args.output)?;
     let mesh = crate::io::obj::read_mesh(&args.mesh)?;
     let prepared = pipeline::prepare(&mesh);
     let reduced = mapreduce::reduce(&mesh, &prepared, &args.partials, &opts)?;

@@ -32,6 +32,13 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let start = Instant::now();
+    // Locked before the state is read: a run replacing OUTDIR meanwhile would mix the sets.
+    crate::io::output::claim_output(&args.outdir)?;
+    if let Some(o) = &args.output {
+        if !same_dir(&args.outdir, o) {
+            crate::io::output::claim_output(o)?;
+        }
+    }
     let state = State::load_dir(&args.outdir)?;
     let load_seconds = start.elapsed().as_secs_f64();
     let request = match args.segments {

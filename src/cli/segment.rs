@@ -43,8 +43,8 @@ impl Args {
         if self.step == 0 {
             return Err(Error::msg("--step 0: the step must be at least 1"));
         }
-        if self.threads == Some(0) {
-            return Err(Error::msg("--threads 0: need at least one thread"));
+        if let Some(t) = self.threads {
+            pipeline::check_threads(t)?;
         }
         let range = self
             .frames
@@ -65,6 +65,7 @@ impl Args {
 
 pub fn run(args: Args) -> Result<()> {
     let opts = args.options()?;
+    crate::io::output::claim_output(&args.output)?;
     if args.usd.applies(&args.inputs) {
         let results = super::usd::run(
             &args.usd,

@@ -36,8 +36,12 @@ impl ThresholdArgs {
                 )));
             }
         }
-        if !(self.noise_floor.is_finite() && self.noise_floor >= 0.0) {
-            return Err(Error::msg("--noise-floor must be a finite number ≥ 0"));
+        let most = std::f32::consts::TAU;
+        if !(self.noise_floor >= 0.0 && self.noise_floor <= most) {
+            return Err(Error::msg(format!(
+                "--noise-floor {}: must be between 0 and 2π = {most:.4} radians (weights are angles)",
+                self.noise_floor
+            )));
         }
         Ok(SegmentOptions {
             t1: self.t1,

@@ -332,14 +332,14 @@ impl Reduced {
     }
 
     /// Writes the same files as `segment` (labels, state, report.json, whose source notes
-    /// carry the coverage) plus `coverage.json`, each to a temporary name and renamed.
+    /// carry the coverage) plus `coverage.json`, as one output set.
     pub fn write(&self, outdir: &Path, mesh: &Mesh) -> Result<()> {
         let mut text = serde_json::to_string_pretty(&self.coverage_json())
             .map_err(|e| Error::msg(e.to_string()))?;
         text.push('\n');
-        let mut extra = AtomicFiles::new(outdir)?;
-        extra.add(COVERAGE_FILE, text.as_bytes())?;
-        self.run.write(outdir, mesh)?;
-        extra.commit()
+        let mut files = AtomicFiles::new(outdir)?;
+        files.add(COVERAGE_FILE, text.as_bytes())?;
+        self.run.add_outputs(&mut files, "", mesh)?;
+        files.commit()
     }
 }

@@ -12,7 +12,7 @@ pub mod openjd;
 pub mod slurm;
 
 use crate::error::{Error, Result};
-use crate::io::output::AtomicFiles;
+use crate::io::output::write_atomic;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -26,6 +26,9 @@ pub enum Engine {
     /// Deadline 10 job-info and plugin-info files for the map and the reduce job.
     Deadline,
 }
+
+/// Map tasks per job at most: far above any farm's use, low enough that the job files stay small.
+pub const MAX_CHUNKS: u64 = 100_000;
 
 /// Everything a job needs; paths are absolute so tasks run from any directory.
 #[derive(Debug, Clone)]
@@ -124,6 +127,18 @@ impl JobSpec {
         if self.chunk == 0 {
             return Err(Error::msg("--chunk 0: a chunk needs at least one frame"));
         }
+        let frames = (self.frames.1 as i128 - self.frames.0 as i128 + 1) as u128;
+        let chunks = frames.div_ceil(self.chunk as u128);
+        if chunks > MAX_CHUNKS as u128 {
+            return Err(Error::msg(format!(
+                "--frames {} --chunk {}: {chunks} map tasks; a job may have at most {MAX_CHUNKS} (use a larger --chunk)",
+                self.frame_range(),
+                self.chunk
+            )));
+        }
+        if let Some(t) = self.threads {
+            crate::pipeline::check_threads(t)?;
+        }
         if self.cache.is_empty() {
             return Err(Error::msg(
                 "--cache: give the cache (or the pose OBJ files)",
@@ -150,11 +165,11 @@ pub fn write_job(engine: Engine, spec: &JobSpec) -> Result<Vec<PathBuf>> {
     for dir in [spec.partials_dir(), spec.logs_dir()] {
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, &e))?;
     }
-    let mut out = AtomicFiles::new(&spec.jobdir)?;
+    // File by file: running tasks write partials and logs inside the job directory, so it is
+    // never swapped as a whole.
     for f in &files {
-        out.add(f.name, f.text.as_bytes())?;
+        write_atomic(&spec.jobdir.join(f.name), f.text.as_bytes())?;
     }
-    out.commit()?;
     let mut written = Vec::new();
     for f in &files {
         let path = spec.jobdir.join(f.name);

@@ -1,8 +1,7 @@
-//! Writing results: NPY arrays and atomic file replacement.
+//! Writing results: NPY arrays, and (from [`super::atomic`]) atomic output sets and files.
 
 use crate::error::{Error, Result};
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// An NPY (format 1.0) file holding a 1-D little-endian int32 array, as numpy.save writes it.
 pub fn npy_i32(values: impl ExactSizeIterator<Item = i32>) -> Vec<u8> {
@@ -27,7 +26,7 @@ pub fn npy_i32(values: impl ExactSizeIterator<Item = i32>) -> Vec<u8> {
 
 /// Reads a 1-D integer NPY array (int32 or int64, either byte order) as i64.
 pub fn read_npy_ints(path: &Path) -> Result<Vec<i64>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let bytes = crate::io::read_input(path)?;
     parse_npy_ints(&bytes).map_err(|e| Error::file(path, e))
 }
 
@@ -91,61 +90,7 @@ pub fn parse_npy_ints(bytes: &[u8]) -> std::result::Result<Vec<i64>, String> {
         .collect())
 }
 
-/// Files written to temporary names in one directory, renamed into place only when all are
-/// written, so a failure leaves no partial output.
-pub struct AtomicFiles {
-    dir: PathBuf,
-    pending: Vec<(PathBuf, PathBuf)>,
-}
-
-impl AtomicFiles {
-    pub fn new(dir: &Path) -> Result<AtomicFiles> {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
-        Ok(AtomicFiles {
-            dir: dir.to_path_buf(),
-            pending: Vec::new(),
-        })
-    }
-
-    pub fn add(&mut self, name: &str, bytes: &[u8]) -> Result<()> {
-        let target = self.dir.join(name);
-        let temp = self.dir.join(format!(".{name}.tmp-{}", std::process::id()));
-        let mut f = std::fs::File::create(&temp).map_err(|e| Error::io(&temp, &e))?;
-        let written = f.write_all(bytes).and_then(|_| f.sync_data());
-        self.pending.push((temp.clone(), target));
-        written.map_err(|e| Error::io(&temp, &e))
-    }
-
-    /// Renames every file into place.
-    pub fn commit(mut self) -> Result<()> {
-        for (temp, target) in std::mem::take(&mut self.pending) {
-            std::fs::rename(&temp, &target).map_err(|e| Error::io(&target, &e))?;
-        }
-        Ok(())
-    }
-}
-
-impl Drop for AtomicFiles {
-    fn drop(&mut self) {
-        for (temp, _) in &self.pending {
-            let _ = std::fs::remove_file(temp);
-        }
-    }
-}
-
-/// Writes one file atomically (temporary name, then rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| Error::file(path, "not a file name"))?;
-    let mut files = AtomicFiles::new(&dir)?;
-    files.add(&name.to_string_lossy(), bytes)?;
-    files.commit()
-}
+pub use super::atomic::{claim_output, release_all, write_atomic, AtomicFiles};
 
 #[cfg(test)]
 mod tests {

@@ -10,8 +10,8 @@
 //! the time, the process or the thread count, so re-running a chunk writes identical bytes.
 
 use crate::error::{Error, Result};
+use crate::io::atomic::write_atomic_then;
 use crate::io::checksum::fnv64;
-use crate::io::output::AtomicFiles;
 use crate::method::accumulate::Accumulator;
 use std::path::Path;
 
@@ -111,21 +111,13 @@ impl Partial {
 
     /// Writes the partial to a temporary name in the same directory and renames it into place.
     pub fn write(&self, path: &Path) -> Result<()> {
-        let dir = match path.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p,
-            _ => Path::new("."),
-        };
-        let name = path
-            .file_name()
-            .ok_or_else(|| Error::file(path, "not a file name"))?;
-        let mut files = AtomicFiles::new(dir)?;
-        files.add(&name.to_string_lossy(), &self.to_bytes())?;
-        failpoint("partial-before-rename");
-        files.commit()
+        write_atomic_then(path, &self.to_bytes(), || {
+            failpoint("partial-before-rename")
+        })
     }
 
     pub fn load(path: &Path) -> Result<Partial> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+        let bytes = crate::io::read_input(path)?;
         Partial::from_bytes(&bytes).map_err(|e| Error::file(path, e))
     }
 

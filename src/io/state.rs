@@ -122,6 +122,8 @@ impl State {
         if !path.exists() {
             let what = if outdir.is_dir() {
                 "no state file; run `rigidseg segment -o` into this directory first"
+            } else if outdir.exists() {
+                "is not a directory; give the OUTDIR `rigidseg segment -o` wrote"
             } else {
                 "no such directory"
             };

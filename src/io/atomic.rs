@@ -1,0 +1,667 @@
+//! Output sets that appear whole or not at all, and single files replaced atomically.
+//!
+//! An output directory (OUTDIR) is replaced as one directory: the new files are written and
+//! fsynced into a hidden sibling `.NAME.rigidseg-new-PID-N`, every entry of the old OUTDIR the
+//! new set does not replace is hard-linked beside them (so `relabel` in place keeps `state.rsg`,
+//! and other files stay), and one `renameat2(RENAME_EXCHANGE)` swaps the two directories. A kill
+//! at any moment leaves OUTDIR as the old complete set or the new one; hidden siblings of dead runs
+//! are removed by the next run. Where the filesystem cannot exchange, the old OUTDIR is renamed
+//! aside first and put back by the next run if the kill fell between the two renames.
+//!
+//! Writers of one OUTDIR exclude each other with an flock on `.NAME.rigidseg-lock` beside it
+//! (taken before any frame is read, removed when the run ends): a second run fails at once with
+//! one line naming the running one.
+
+use crate::error::{Error, Result};
+use std::ffi::OsString;
+use std::fs::{self, File};
+use std::io::{Read, Seek, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+const LOCK_SUFFIX: &str = ".rigidseg-lock";
+const NEW_TAG: &str = ".rigidseg-new-";
+const OLD_TAG: &str = ".rigidseg-old-";
+
+/// An OUTDIR resolved to (existing real parent, name), with its writer lock held.
+struct Claim {
+    parent: PathBuf,
+    name: OsString,
+    lock_path: PathBuf,
+    lock: File,
+    /// Directories created to hold OUTDIR, outermost first (removed again if nothing came of it).
+    created: Vec<PathBuf>,
+}
+
+impl Claim {
+    fn outdir(&self) -> PathBuf {
+        self.parent.join(&self.name)
+    }
+
+    fn sibling(&self, tag: &str, suffix: &str) -> PathBuf {
+        let mut n = OsString::from(".");
+        n.push(&self.name);
+        n.push(tag);
+        n.push(suffix);
+        self.parent.join(n)
+    }
+
+    /// Drops the lock: removes what was created for an OUTDIR that never came to be, and the
+    /// lock file (while still holding it; acquirers check they locked the file that is there).
+    fn release(&self) {
+        let _ = fs::remove_file(&self.lock_path);
+        if !self.outdir().exists() {
+            for d in self.created.iter().rev() {
+                let _ = fs::remove_dir(d);
+            }
+        }
+    }
+}
+
+/// Claims held for the whole process (taken by [`claim_output`]), released by [`release_all`].
+static CLAIMS: Mutex<Vec<Arc<Claim>>> = Mutex::new(Vec::new());
+static SERIAL: AtomicUsize = AtomicUsize::new(0);
+
+fn claims() -> std::sync::MutexGuard<'static, Vec<Arc<Claim>>> {
+    CLAIMS.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Checks that `dir` can be an output directory and takes its writer lock for the rest of the
+/// process. Call it before the long work: a bad `-o` (a file, /dev/null, a dangling symlink, an
+/// unwritable place, a directory another run is writing) fails here in one line.
+pub fn claim_output(dir: &Path) -> Result<()> {
+    let claim = acquire(dir)?;
+    claims().push(Arc::new(claim));
+    Ok(())
+}
+
+/// Releases every claim of this process (the CLI calls it before exiting, on success or error).
+pub fn release_all() {
+    for c in claims().drain(..) {
+        c.release();
+    }
+}
+
+fn held(parent: &Path, name: &OsString) -> Option<Arc<Claim>> {
+    claims()
+        .iter()
+        .find(|c| c.parent == parent && &c.name == name)
+        .cloned()
+}
+
+/// Where OUTDIR really is: (real parent, name), creating missing parents (returned in `created`).
+fn resolve(dir: &Path, created: &mut Vec<PathBuf>) -> Result<(PathBuf, OsString)> {
+    match fs::symlink_metadata(dir) {
+        Ok(m) if m.file_type().is_symlink() => match fs::metadata(dir) {
+            Ok(t) if t.is_dir() => {}
+            Ok(_) => return Err(Error::file(dir, "exists and is not a directory (a symbolic link to a file); give a directory for the outputs")),
+            Err(_) => return Err(Error::file(dir, "is a symbolic link to a missing target; give a directory for the outputs")),
+        },
+        Ok(m) if !m.is_dir() => {
+            return Err(Error::file(
+                dir,
+                "exists and is not a directory; give a directory for the outputs",
+            ))
+        }
+        _ => {}
+    }
+    if dir.is_dir() {
+        let real = dir.canonicalize().map_err(|e| Error::io(dir, &e))?;
+        let (Some(parent), Some(name)) = (real.parent(), real.file_name()) else {
+            return Err(Error::file(
+                dir,
+                "cannot replace the root directory; give a directory inside it",
+            ));
+        };
+        return Ok((parent.to_path_buf(), name.to_os_string()));
+    }
+    let absolute = std::path::absolute(dir).map_err(|e| Error::io(dir, &e))?;
+    let name = match absolute.file_name() {
+        Some(n) if !matches!(n.to_str(), Some(".") | Some("..")) => n.to_os_string(),
+        _ => return Err(Error::file(dir, "is not a directory name")),
+    };
+    let parent = absolute.parent().unwrap_or(Path::new("/"));
+    let mut missing = Vec::new();
+    let mut p = parent;
+    while !p.exists() {
+        missing.push(p.to_path_buf());
+        match p.parent() {
+            Some(q) => p = q,
+            None => break,
+        }
+    }
+    for m in missing.iter().rev() {
+        if let Err(e) = fs::create_dir(m) {
+            if e.kind() != std::io::ErrorKind::AlreadyExists {
+                return Err(Error::file(
+                    dir,
+                    format!("cannot create {}: {}", m.display(), Error::reason(&e)),
+                ));
+            }
+        } else {
+            created.push(m.clone());
+        }
+    }
+    if !parent.is_dir() {
+        return Err(Error::file(
+            dir,
+            format!("{} is not a directory", parent.display()),
+        ));
+    }
+    let real = parent.canonicalize().map_err(|e| Error::io(parent, &e))?;
+    Ok((real, name))
+}
+
+fn acquire(dir: &Path) -> Result<Claim> {
+    let mut created = Vec::new();
+    let result = acquire_inner(dir, &mut created);
+    if result.is_err() {
+        for d in created.iter().rev() {
+            let _ = fs::remove_dir(d);
+        }
+    }
+    result
+}
+
+fn acquire_inner(dir: &Path, created: &mut Vec<PathBuf>) -> Result<Claim> {
+    let (parent, name) = resolve(dir, created)?;
+    let outdir = parent.join(&name);
+    if is_mount_point(&parent, &outdir) {
+        return Err(Error::file(dir, "is a mount point; rigidseg replaces its output directory as a whole (see README, Reliability): give a directory inside it"));
+    }
+    let mut lock_name = OsString::from(".");
+    lock_name.push(&name);
+    lock_name.push(LOCK_SUFFIX);
+    let lock_path = parent.join(lock_name);
+    let lock = loop {
+        let mut file = fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&lock_path)
+            .map_err(|e| {
+                Error::file(
+                    dir,
+                    format!(
+                        "cannot write in {}: {}",
+                        parent.display(),
+                        Error::reason(&e)
+                    ),
+                )
+            })?;
+        if !try_lock(&file) {
+            let mut pid = String::new();
+            let _ = file.read_to_string(&mut pid);
+            let pid = pid.trim();
+            let who = if pid.is_empty() {
+                "another rigidseg run".to_string()
+            } else {
+                format!("another rigidseg run (pid {pid})")
+            };
+            return Err(Error::file(
+                dir,
+                format!("{who} is writing this output directory; wait for it to finish or give another -o"),
+            ));
+        }
+        // The file may have been removed by its last holder between our open and our lock.
+        if same_file(&file, &lock_path) {
+            let _ = file.set_len(0);
+            let _ = file.rewind();
+            let _ = writeln!(file, "{}", std::process::id());
+            break file;
+        }
+    };
+    let claim = Claim {
+        parent,
+        name,
+        lock_path,
+        lock,
+        created: std::mem::take(created),
+    };
+    recover(&claim);
+    let _ = &claim.lock;
+    Ok(claim)
+}
+
+/// Cleans up after dead runs (we hold the lock, so no live writer owns these): puts back an
+/// OUTDIR renamed aside, removes hidden staging siblings and stale temporary files inside OUTDIR.
+fn recover(claim: &Claim) {
+    let outdir = claim.outdir();
+    let mut prefix = OsString::from(".");
+    prefix.push(&claim.name);
+    let prefix = prefix.to_string_lossy().into_owned();
+    let Ok(entries) = fs::read_dir(&claim.parent) else {
+        return;
+    };
+    let mut olds = Vec::new();
+    for e in entries.flatten() {
+        let n = e.file_name().to_string_lossy().into_owned();
+        let Some(rest) = n.strip_prefix(&prefix) else {
+            continue;
+        };
+        if rest.starts_with(NEW_TAG) {
+            let _ = fs::remove_dir_all(e.path());
+        } else if rest.starts_with(OLD_TAG) {
+            olds.push(e.path());
+        }
+    }
+    for old in olds {
+        if !outdir.exists() {
+            let _ = fs::rename(&old, &outdir);
+        } else {
+            let _ = fs::remove_dir_all(&old);
+        }
+    }
+    remove_stale_temps(&outdir, None);
+}
+
+/// Removes `.NAME.tmp-PID` files (of `only` NAME, when given) whose process is gone.
+fn remove_stale_temps(dir: &Path, only: Option<&str>) {
+    let Ok(entries) = fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let n = e.file_name().to_string_lossy().into_owned();
+        if let Some((target, pid)) = parse_temp_name(&n) {
+            if only.is_some_and(|o| o != target) {
+                continue;
+            }
+            if pid != std::process::id() && !process_alive(pid) {
+                let _ = fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+/// `.NAME.tmp-PID` → (NAME, PID).
+fn parse_temp_name(n: &str) -> Option<(&str, u32)> {
+    let rest = n.strip_prefix('.')?;
+    let at = rest.rfind(".tmp-")?;
+    let pid = rest[at + 5..].parse().ok()?;
+    Some((&rest[..at], pid))
+}
+
+fn is_temp_name(n: &str) -> bool {
+    parse_temp_name(n).is_some()
+}
+
+/// Files written into a staging directory beside OUTDIR and swapped in as one directory by
+/// [`commit`](Self::commit), so a failure or a kill leaves no partial or mixed output. Names may
+/// hold subfolders (`World/Body/face_labels.npy`).
+pub struct AtomicFiles {
+    claim: Arc<Claim>,
+    /// True when this set took the lock itself (and releases it when done).
+    owns_claim: bool,
+    staging: PathBuf,
+    names: Vec<PathBuf>,
+    committed: bool,
+}
+
+impl AtomicFiles {
+    pub fn new(dir: &Path) -> Result<AtomicFiles> {
+        let mut created = Vec::new();
+        let (parent, name) = resolve(dir, &mut created)?;
+        let (claim, owns_claim) = match held(&parent, &name) {
+            Some(c) => (c, false),
+            None => {
+                for d in created.iter().rev() {
+                    let _ = fs::remove_dir(d);
+                }
+                (Arc::new(acquire(dir)?), true)
+            }
+        };
+        let serial = SERIAL.fetch_add(1, Ordering::Relaxed);
+        let staging = claim.sibling(NEW_TAG, &format!("{}-{serial}", std::process::id()));
+        let files = AtomicFiles {
+            claim,
+            owns_claim,
+            staging,
+            names: Vec::new(),
+            committed: false,
+        };
+        fs::create_dir(&files.staging).map_err(|e| files.write_error(&e))?;
+        Ok(files)
+    }
+
+    /// The directory the set replaces.
+    pub fn dir(&self) -> PathBuf {
+        self.claim.outdir()
+    }
+
+    fn write_error(&self, e: &std::io::Error) -> Error {
+        Error::file(
+            self.dir(),
+            format!("cannot write the outputs: {}", Error::reason(e)),
+        )
+    }
+
+    pub fn add(&mut self, name: &str, bytes: &[u8]) -> Result<()> {
+        let rel = Path::new(name);
+        let plain = rel
+            .components()
+            .all(|c| matches!(c, std::path::Component::Normal(_)));
+        if name.is_empty() || !plain {
+            return Err(Error::msg(format!(
+                "internal: output name {name:?} must be a relative path"
+            )));
+        }
+        let path = self.staging.join(rel);
+        if let Some(p) = path.parent() {
+            fs::create_dir_all(p).map_err(|e| self.write_error(&e))?;
+        }
+        fault_pause();
+        write_synced(&path, bytes).map_err(|e| self.write_error(&e))?;
+        self.names.push(rel.to_path_buf());
+        Ok(())
+    }
+
+    /// Carries the rest of the old OUTDIR over, fsyncs, and swaps the set into place.
+    pub fn commit(mut self) -> Result<()> {
+        let outdir = self.claim.outdir();
+        if outdir.is_dir() {
+            carry_over(&outdir, &self.staging).map_err(|e| self.write_error(&e))?;
+        }
+        sync_tree(&self.staging).map_err(|e| self.write_error(&e))?;
+        fault_pause();
+        swap_in(&self.staging, &outdir, &self.claim)
+            .map_err(|e| Error::file(&outdir, format!("cannot replace the outputs: {e}")))?;
+        self.committed = true;
+        // After the exchange the staging path holds the old set.
+        let _ = fs::remove_dir_all(&self.staging);
+        Ok(())
+    }
+}
+
+impl Drop for AtomicFiles {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = fs::remove_dir_all(&self.staging);
+        }
+        if self.owns_claim {
+            self.claim.release();
+        }
+    }
+}
+
+/// Hard-links (or copies, where links fail) every entry of `old` the staged set lacks.
+fn carry_over(old: &Path, staged: &Path) -> std::io::Result<()> {
+    for e in fs::read_dir(old)? {
+        let e = e?;
+        let name = e.file_name();
+        if is_temp_name(&name.to_string_lossy()) {
+            continue;
+        }
+        let (from, to) = (e.path(), staged.join(&name));
+        let ty = e.file_type()?;
+        match fs::symlink_metadata(&to) {
+            Ok(m) if m.is_dir() && ty.is_dir() => carry_over(&from, &to)?,
+            Ok(_) => {} // replaced by the new set
+            Err(_) if ty.is_dir() => {
+                fs::create_dir(&to)?;
+                carry_over(&from, &to)?;
+            }
+            Err(_) if ty.is_symlink() => {
+                std::os::unix::fs::symlink(fs::read_link(&from)?, &to)?;
+            }
+            Err(_) => {
+                if fs::hard_link(&from, &to).is_err() {
+                    fs::copy(&from, &to)?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn write_synced(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let mut f = File::create(path)?;
+    f.write_all(bytes)?;
+    f.sync_all()
+}
+
+/// fsyncs every directory of the staged tree (files were synced as they were written).
+fn sync_tree(dir: &Path) -> std::io::Result<()> {
+    for e in fs::read_dir(dir)? {
+        let e = e?;
+        if e.file_type()?.is_dir() {
+            sync_tree(&e.path())?;
+        }
+    }
+    sync_dir(dir)
+}
+
+fn sync_dir(dir: &Path) -> std::io::Result<()> {
+    File::open(dir)?.sync_all()
+}
+
+/// Puts `staged` at `outdir`: one atomic exchange when OUTDIR exists, else a rename.
+fn swap_in(staged: &Path, outdir: &Path, claim: &Claim) -> std::io::Result<()> {
+    if !outdir.exists() {
+        fs::rename(staged, outdir)?;
+        return sync_dir(&claim.parent);
+    }
+    match exchange(staged, outdir) {
+        Ok(()) => {}
+        Err(e)
+            if matches!(
+                e.raw_os_error(),
+                Some(libc::EINVAL) | Some(libc::ENOSYS) | Some(libc::EOPNOTSUPP)
+            ) =>
+        {
+            // No exchange here: rename the old set aside (restored by the next run if we die
+            // before the second rename), then the new one into place.
+            let aside = claim.sibling(OLD_TAG, &std::process::id().to_string());
+            fs::rename(outdir, &aside)?;
+            fault_pause();
+            fs::rename(staged, outdir)?;
+            fs::rename(&aside, staged)?;
+        }
+        Err(e) => return Err(e),
+    }
+    sync_dir(&claim.parent)
+}
+
+#[cfg(target_os = "linux")]
+fn exchange(a: &Path, b: &Path) -> std::io::Result<()> {
+    use std::os::unix::ffi::OsStrExt;
+    let ca = std::ffi::CString::new(a.as_os_str().as_bytes())?;
+    let cb = std::ffi::CString::new(b.as_os_str().as_bytes())?;
+    if std::env::var_os("RIGIDSEG_TEST_NO_EXCHANGE").is_some() && cfg!(debug_assertions) {
+        return Err(std::io::Error::from_raw_os_error(libc::EINVAL));
+    }
+    // SAFETY: two NUL-terminated paths; renameat2 reads them and nothing else.
+    let rc = unsafe {
+        libc::syscall(
+            libc::SYS_renameat2,
+            libc::AT_FDCWD,
+            ca.as_ptr(),
+            libc::AT_FDCWD,
+            cb.as_ptr(),
+            libc::RENAME_EXCHANGE,
+        )
+    };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn exchange(_a: &Path, _b: &Path) -> std::io::Result<()> {
+    Err(std::io::Error::from_raw_os_error(libc::ENOSYS))
+}
+
+fn try_lock(f: &File) -> bool {
+    use std::os::unix::io::AsRawFd;
+    // SAFETY: flock on a file descriptor we own.
+    unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) == 0 }
+}
+
+fn same_file(f: &File, path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (f.metadata(), fs::metadata(path)) {
+        (Ok(a), Ok(b)) => a.ino() == b.ino() && a.dev() == b.dev(),
+        _ => false,
+    }
+}
+
+fn is_mount_point(parent: &Path, dir: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (fs::metadata(parent), fs::metadata(dir)) {
+        (Ok(p), Ok(d)) => p.dev() != d.dev(),
+        _ => false,
+    }
+}
+
+fn process_alive(pid: u32) -> bool {
+    // SAFETY: signal 0 only checks that the process exists.
+    let rc = unsafe { libc::kill(pid as libc::pid_t, 0) };
+    rc == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}
+
+/// Fault tests (debug builds): `RIGIDSEG_TEST_PAUSE_MS=N` sleeps before each write step so that
+/// a kill at a random time lands anywhere in the commit.
+fn fault_pause() {
+    #[cfg(debug_assertions)]
+    if let Some(ms) = std::env::var("RIGIDSEG_TEST_PAUSE_MS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+    {
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+    }
+}
+
+/// Writes one file atomically: a temporary name beside it, fsync, rename, fsync the directory.
+/// Temporary files of dead runs for the same name are removed first.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomic_then(path, bytes, || {})
+}
+
+/// [`write_atomic`], calling `before_rename` once the temporary file is written (fault tests).
+pub fn write_atomic_then(path: &Path, bytes: &[u8], before_rename: impl FnOnce()) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .ok_or_else(|| Error::file(path, "not a file name"))?
+        .to_string_lossy()
+        .into_owned();
+    if path.is_dir() {
+        return Err(Error::file(path, "is a directory; give a file name"));
+    }
+    fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, &e))?;
+    remove_stale_temps(&dir, Some(&name));
+    let temp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let fail = |e: &std::io::Error| {
+        let _ = fs::remove_file(&temp);
+        Error::file(path, format!("cannot write: {}", Error::reason(e)))
+    };
+    write_synced(&temp, bytes).map_err(|e| fail(&e))?;
+    fault_pause();
+    before_rename();
+    fs::rename(&temp, path).map_err(|e| fail(&e))?;
+    sync_dir(&dir).map_err(|e| Error::io(&dir, &e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> = fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn a_set_replaces_its_files_and_keeps_the_others() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("out");
+        fs::create_dir_all(out.join("sub")).unwrap();
+        fs::write(out.join("keep.txt"), "k").unwrap();
+        fs::write(out.join("a.txt"), "old").unwrap();
+        fs::write(out.join("sub/x"), "old x").unwrap();
+        fs::write(out.join(".a.txt.tmp-999999999"), "stale").unwrap();
+        let mut set = AtomicFiles::new(&out).unwrap();
+        set.add("a.txt", b"new").unwrap();
+        set.add("sub/y", b"new y").unwrap();
+        set.commit().unwrap();
+        assert_eq!(names(&out), ["a.txt", "keep.txt", "sub"]);
+        assert_eq!(fs::read_to_string(out.join("a.txt")).unwrap(), "new");
+        assert_eq!(fs::read_to_string(out.join("sub/x")).unwrap(), "old x");
+        assert_eq!(fs::read_to_string(out.join("sub/y")).unwrap(), "new y");
+        // Nothing hidden is left beside OUTDIR.
+        assert_eq!(names(tmp.path()), ["out"]);
+    }
+
+    #[test]
+    fn a_dropped_set_leaves_nothing_and_no_new_directory() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("a/b/out");
+        let mut set = AtomicFiles::new(&out).unwrap();
+        set.add("x", b"1").unwrap();
+        drop(set);
+        assert_eq!(names(tmp.path()), Vec::<String>::new());
+    }
+
+    #[test]
+    fn without_exchange_the_old_set_is_put_back_by_the_next_run() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("out");
+        fs::create_dir(&out).unwrap();
+        fs::write(out.join("a"), "old").unwrap();
+        // A run died between renaming OUTDIR aside and renaming the new set in.
+        fs::rename(&out, tmp.path().join(".out.rigidseg-old-999999999")).unwrap();
+        fs::create_dir(tmp.path().join(".out.rigidseg-new-999999999-0")).unwrap();
+        let set = AtomicFiles::new(&out).unwrap();
+        drop(set);
+        assert_eq!(names(tmp.path()), ["out"]);
+        assert_eq!(fs::read_to_string(out.join("a")).unwrap(), "old");
+    }
+
+    #[test]
+    fn a_second_writer_is_refused_while_the_first_holds_the_lock() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("out");
+        let first = acquire(&out).unwrap();
+        let err = acquire(&out).err().unwrap().to_string();
+        assert!(err.contains("is writing this output directory"), "{err}");
+        first.release();
+        drop(first);
+        acquire(&out).unwrap().release();
+    }
+
+    #[test]
+    fn bad_output_paths_are_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        let file = tmp.path().join("f");
+        fs::write(&file, "x").unwrap();
+        let link = tmp.path().join("dangling");
+        std::os::unix::fs::symlink(tmp.path().join("missing"), &link).unwrap();
+        for (p, want) in [
+            (file.as_path(), "not a directory"),
+            (Path::new("/dev/null"), "not a directory"),
+            (link.as_path(), "missing target"),
+        ] {
+            let err = acquire(p).err().unwrap().to_string();
+            assert!(err.contains(want), "{p:?}: {err}");
+        }
+    }
+
+    #[test]
+    fn temp_names_parse() {
+        assert_eq!(
+            parse_temp_name(".face_labels.npy.tmp-123"),
+            Some(("face_labels.npy", 123))
+        );
+        assert_eq!(parse_temp_name("face_labels.npy"), None);
+    }
+}
