@@ -33,7 +33,7 @@ impl Domain {
 
 /// Ground-truth labels: an NPY integer array, or text with one integer per line; −1 = unlabelled.
 pub fn read_truth(path: &Path) -> Result<Vec<i64>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let bytes = crate::io::read_input(path)?;
     let labels = if bytes.starts_with(b"\x93NUMPY") {
         parse_npy_ints(&bytes)
     } else {

@@ -2,8 +2,45 @@
 //! outputs ([`output`]), the hierarchy state ([`state`]), farm partials ([`partial`]) and the
 //! checksum they share ([`checksum`]).
 
+pub mod atomic;
 pub mod checksum;
 pub mod obj;
 pub mod output;
 pub mod partial;
 pub mod state;
+
+use crate::error::{Error, Result};
+use std::io::Read;
+use std::path::Path;
+
+/// Reads a whole input file. Only regular files: a device such as /dev/zero or a pipe could be
+/// endless, so it is refused before anything is read; a file that grows while being read stops
+/// at its size when opened.
+pub fn read_input(path: &Path) -> Result<Vec<u8>> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
+    let meta = file.metadata().map_err(|e| Error::io(path, &e))?;
+    if meta.is_dir() {
+        return Err(Error::file(path, "is a directory, not a file"));
+    }
+    if !meta.is_file() {
+        return Err(Error::file(
+            path,
+            "is not a regular file (a device, pipe or socket); give a file",
+        ));
+    }
+    let size = meta.len();
+    let mut bytes = Vec::with_capacity(size as usize);
+    file.take(size)
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, &e))?;
+    if (bytes.len() as u64) < size {
+        return Err(Error::file(
+            path,
+            format!(
+                "changed while being read: {size} bytes when opened, {} when read",
+                bytes.len()
+            ),
+        ));
+    }
+    Ok(bytes)
+}

@@ -15,7 +15,7 @@ pub struct ObjData {
 
 /// Reads a whole mesh (vertices and faces) from an OBJ file.
 pub fn read_mesh(path: &Path) -> Result<Mesh> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let bytes = crate::io::read_input(path)?;
     let data = parse(&bytes, true).map_err(|e| Error::file(path, e))?;
     let mesh = Mesh {
         positions: data.positions,
@@ -39,7 +39,7 @@ pub fn read_mesh(path: &Path) -> Result<Mesh> {
 
 /// Reads only the vertex positions of an OBJ file into `out` (cleared first).
 pub fn read_positions(path: &Path, out: &mut Vec<f32>) -> Result<()> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let bytes = crate::io::read_input(path)?;
     parse_positions(&bytes, out).map_err(|e| Error::file(path, e))
 }
 

@@ -113,7 +113,10 @@ impl FrameSource for Mdd {
         let frame_bytes = 12 * self.points;
         self.bytes.resize(frame_bytes, 0);
         let at = self.data_start + (index * frame_bytes) as u64;
-        read_at(&self.file, &mut self.bytes, at).map_err(|e| Error::io(&self.path, &e))?;
+        read_at(&self.file, &mut self.bytes, at).map_err(|e| {
+            let size = self.data_start + (self.numbers.len() * frame_bytes) as u64;
+            super::changed_while_read(&self.path, index, self.numbers.len(), size, &e)
+        })?;
         self.bytes_read += frame_bytes as u64;
         let out = buf.owned();
         out.clear();

@@ -108,8 +108,13 @@ impl FrameSelection {
         let (a, b) = (&text[..split], &text[split + 1..]);
         let a: f64 = a.trim().parse().map_err(|_| bad())?;
         let b: f64 = b.trim().parse().map_err(|_| bad())?;
-        if !(a.is_finite() && b.is_finite()) || a > b {
+        if !(a.is_finite() && b.is_finite()) {
             return Err(bad());
+        }
+        if a > b {
+            return Err(Error::msg(format!(
+                "--frames {text}: the end ({b}) is before the start ({a})"
+            )));
         }
         Ok((a, b))
     }
@@ -152,6 +157,32 @@ pub fn open_inputs(
     vertex_count: usize,
 ) -> Result<Box<dyn FrameSource>> {
     open_inputs_with(inputs, &InputOptions::default(), vertex_count)
+}
+
+/// The error for frame `index` (of `frames`) of a cache that no longer holds it in full: the
+/// file was truncated or changed under the job.
+pub(crate) fn changed_while_read(
+    path: &std::path::Path,
+    index: usize,
+    frames: usize,
+    size_when_opened: u64,
+    err: &std::io::Error,
+) -> Error {
+    let why = if err.kind() == std::io::ErrorKind::UnexpectedEof {
+        match std::fs::metadata(path) {
+            Ok(m) => format!("truncated to {} bytes", m.len()),
+            Err(e) => Error::reason(&e),
+        }
+    } else {
+        Error::reason(err)
+    };
+    Error::file(
+        path,
+        format!(
+            "changed while being read: frame {} of {frames} cannot be read ({why}; {size_when_opened} bytes when opened)",
+            index + 1
+        ),
+    )
 }
 
 /// "size disagrees with the header" for caches of `frames` × `points` xyz f32.

@@ -58,7 +58,7 @@ impl ObjSequence {
 }
 
 fn parse_pose(path: &std::path::Path, vertex_count: usize) -> Parsed {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let bytes = crate::io::read_input(path)?;
     let mut out = Vec::with_capacity(3 * vertex_count);
     crate::io::obj::parse_positions(&bytes, &mut out).map_err(|e| Error::file(path, e))?;
     let n = out.len() / 3;

@@ -97,7 +97,17 @@ fn looks_like_obj(head: &[u8]) -> bool {
 
 fn sniff(path: &Path) -> Result<Option<Format>> {
     let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
-    let size = file.metadata().map_err(|e| Error::io(path, &e))?.len();
+    let meta = file.metadata().map_err(|e| Error::io(path, &e))?;
+    if meta.is_dir() {
+        return Err(Error::file(path, "is a directory, not a file"));
+    }
+    if !meta.is_file() {
+        return Err(Error::file(
+            path,
+            "is not a regular file (a device, pipe or socket); give a file",
+        ));
+    }
+    let size = meta.len();
     if size == 0 {
         return Err(Error::file(path, "the file is empty"));
     }
@@ -152,7 +162,20 @@ pub fn open_inputs_with(
                 "cannot tell the format (not PC2, MDD, OpenEXR or OBJ); give --format",
             )
         })?,
-        (None, _) => Format::Obj,
+        (None, several) => {
+            for p in several {
+                if let Some(f) = sniff(p)?.filter(|&f| f != Format::Obj) {
+                    return Err(Error::file(
+                        p,
+                        format!(
+                            "is a {} cache; caches are read one file at a time (give one cache, or OBJ poses)",
+                            f.name()
+                        ),
+                    ));
+                }
+            }
+            Format::Obj
+        }
     };
     if format != Format::Obj && inputs.len() != 1 {
         return Err(Error::msg(format!(

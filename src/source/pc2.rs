@@ -3,22 +3,20 @@
 //! Layout, little-endian: 12-byte "POINTCACHE2\0", i32 version (1), i32 points, f32 start frame,
 //! f32 sample rate (frames between samples), i32 samples, then f32 xyz per point per sample.
 //!
-//! The file is mapped a window of a few frames at a time, never whole: a frame buffer keeps its
-//! window mapped, and the window is unmapped when its last buffer is recycled. Resident memory
-//! then stays at the frames in flight however long the cache is (a whole-file map would keep
-//! every page read, and the kernel maps file pages a large folio at a time).
+//! Frames are read with `pread` into the reader's recycled buffers, not memory-mapped: a mapped
+//! file truncated under the job kills the process with SIGBUS, while a short read is an error
+//! naming the frame ("changed while being read"). Measured on the cat ×16 1,000-frame PC2
+//! (README, Reliability), the copy costs little next to the accumulation it overlaps with.
 
 use super::{FrameBuf, FrameSource};
 use crate::error::{Error, Result};
 use std::fs::File;
 use std::io::Read;
+use std::os::unix::fs::FileExt;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 pub const MAGIC: &[u8; 12] = b"POINTCACHE2\0";
 const HEADER_BYTES: usize = 32;
-/// Windows hold at least one frame and at most about this many bytes.
-const WINDOW_BYTES: usize = 256 * 1024;
 
 pub struct Pc2 {
     path: PathBuf,
@@ -26,9 +24,8 @@ pub struct Pc2 {
     file: File,
     points: usize,
     numbers: Vec<f64>,
-    frames_per_window: usize,
-    /// (window index, its map): the window frames are being handed out from.
-    window: Option<(usize, Arc<memmap2::Mmap>)>,
+    /// The file's size when opened (checked against the header).
+    size: u64,
     bytes_read: u64,
 }
 
@@ -98,30 +95,9 @@ impl Pc2 {
             numbers: (0..samples)
                 .map(|i| start as f64 + i as f64 * rate as f64)
                 .collect(),
-            frames_per_window: (WINDOW_BYTES / (12 * points)).max(1),
-            window: None,
+            size,
             bytes_read: HEADER_BYTES as u64,
         })
-    }
-
-    /// Maps window `w` (frames w·k .. w·k + k) and its pages, in one call each.
-    fn map_window(&self, w: usize) -> Result<Arc<memmap2::Mmap>> {
-        let frame_bytes = 12 * self.points;
-        let first = w * self.frames_per_window;
-        let count = self.frames_per_window.min(self.numbers.len() - first);
-        let offset = (HEADER_BYTES + first * frame_bytes) as u64;
-        // SAFETY: a read-only map; a cache rewritten under a running job is outside our control,
-        // as it is for every reader of the file.
-        let map = unsafe {
-            memmap2::MmapOptions::new()
-                .offset(offset)
-                .len(count * frame_bytes)
-                .map(&self.file)
-        }
-        .map_err(|e| Error::io(&self.path, &e))?;
-        #[cfg(target_os = "linux")]
-        let _ = map.advise(memmap2::Advice::PopulateRead);
-        Ok(Arc::new(map))
     }
 }
 
@@ -144,28 +120,18 @@ impl FrameSource for Pc2 {
 
     fn read_frame(&mut self, index: usize, buf: &mut FrameBuf) -> Result<()> {
         let len = 3 * self.points;
-        let w = index / self.frames_per_window;
-        let map = match &self.window {
-            Some((current, map)) if *current == w => map.clone(),
-            _ => {
-                let map = self.map_window(w)?;
-                self.window = Some((w, map.clone()));
-                map
+        let offset = HEADER_BYTES as u64 + index as u64 * 4 * len as u64;
+        let out = buf.owned();
+        out.resize(len, 0.0);
+        // SAFETY: f32 has no invalid bit patterns and no padding; the byte view covers `out`.
+        let bytes = unsafe { std::slice::from_raw_parts_mut(out.as_mut_ptr() as *mut u8, 4 * len) };
+        self.file.read_exact_at(bytes, offset).map_err(|e| {
+            super::changed_while_read(&self.path, index, self.numbers.len(), self.size, &e)
+        })?;
+        if cfg!(target_endian = "big") {
+            for v in out.iter_mut() {
+                *v = f32::from_bits(v.to_bits().swap_bytes());
             }
-        };
-        let offset = (index - w * self.frames_per_window) * 4 * len;
-        if cfg!(target_endian = "little") {
-            // Replacing the buffer drops its old window; the last buffer out unmaps it.
-            *buf = FrameBuf::Mapped { map, offset, len };
-        } else {
-            let out = buf.owned();
-            out.clear();
-            let bytes = &map[offset..offset + 4 * len];
-            out.extend(
-                bytes
-                    .chunks_exact(4)
-                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
-            );
         }
         self.bytes_read += 4 * len as u64;
         Ok(())
