@@ -115,3 +115,133 @@ fn endless_and_special_inputs_are_refused_at_once() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn pose_face_records_must_match_the_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let (anim, f) = cache_frames(3);
+    let poses = write_poses(dir.path(), &anim, &f);
+    let text = std::fs::read_to_string(&poses[1]).unwrap();
+    let first_face = text.lines().position(|l| l.starts_with("f ")).unwrap();
+    let out = dir.path().join("out");
+    for (replacement, want) in [
+        ("f 1 x 3", "bad"),
+        ("f 1 2 999999", "differs from the mesh's"),
+        ("f 3 2 1", "differs from the mesh's"),
+    ] {
+        let mut lines: Vec<&str> = text.lines().collect();
+        lines[first_face] = replacement;
+        std::fs::write(&poses[1], lines.join("\n")).unwrap();
+        let r = rigidseg(&[
+            "segment",
+            "-o",
+            out.to_str().unwrap(),
+            "-q",
+            poses[0].to_str().unwrap(),
+            poses[1].to_str().unwrap(),
+            poses[2].to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success(), "{replacement} accepted");
+        let at = format!("pose-001.obj: line {}", first_face + 1);
+        assert!(
+            err.contains(&at) && err.contains(want),
+            "{replacement}: {err}"
+        );
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn exr_attribute_errors_are_words_not_debug_text() {
+    use exr::prelude::{AttributeValue, Text};
+    let dir = tempfile::tempdir().unwrap();
+    let (anim, f) = cache_frames(3);
+    let path = dir.path().join("anim.exr");
+    let layout = w::Vat {
+        attributes: vec![("vatFrameCount", AttributeValue::Text(Text::from("knt")))],
+        ..Default::default()
+    };
+    w::vat(&path, &f, &layout);
+    let err = open_inputs(std::slice::from_ref(&path), anim.mesh.vertex_count())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("vatFrameCount must be a whole number ≥ 0, not the text \"knt\""),
+        "{err}"
+    );
+    assert!(!err.contains("Text(") && !err.contains('{'), "{err}");
+}
+
+/// A valid state whose bytes are changed at `at` and re-checksummed, as a tool that patched it
+/// would leave it.
+fn patched_state(dir: &Path, patch: impl Fn(&mut Vec<u8>)) -> std::path::PathBuf {
+    let (anim, f) = cache_frames(6);
+    let run = segment_frames(&anim.mesh, f, &Default::default());
+    let out = dir.join("seg");
+    run.write(&out, &anim.mesh).unwrap();
+    let path = out.join("state.rsg");
+    let mut b = std::fs::read(&path).unwrap();
+    patch(&mut b);
+    let body = b.len() - 8;
+    let sum = rigidseg::io::checksum::words64(&b[..body]);
+    b[body..].copy_from_slice(&sum.to_le_bytes());
+    std::fs::write(&path, b).unwrap();
+    out
+}
+
+#[test]
+fn a_state_with_an_out_of_range_or_cyclic_tree_is_refused_on_load() {
+    let dir = tempfile::tempdir().unwrap();
+    // Tree arcs start at byte 68, 4 words each (arc, face, face, weight). levels panicked on
+    // the first (found by tests/fuzz.rs); relabel and eval accepted them.
+    let cases: [(&str, fn(&mut Vec<u8>)); 4] = [
+        ("flip bit 6 @172", |b| b[172] ^= 1 << 6),
+        ("second arc = first arc (a cycle)", |b| {
+            let first: Vec<u8> = b[68..84].to_vec();
+            b[84..100].copy_from_slice(&first);
+        }),
+        ("face out of range", |b| {
+            b[72..76].copy_from_slice(&(1u32 << 30).to_le_bytes())
+        }),
+        ("arc out of range", |b| {
+            b[68..72].copy_from_slice(&(1u32 << 30).to_le_bytes())
+        }),
+    ];
+    for (at, patch) in cases {
+        let out = patched_state(dir.path(), patch);
+        for cmd in ["levels", "relabel"] {
+            let mut args = vec![cmd, out.to_str().unwrap()];
+            if cmd == "relabel" {
+                args.extend(["--segments", "2"]);
+            }
+            let r = rigidseg(&args);
+            let err = String::from_utf8_lossy(&r.stderr);
+            assert_eq!(r.status.code(), Some(1), "{cmd} @{at}: {err}");
+            assert!(err.contains("state.rsg: state file"), "{cmd} @{at}: {err}");
+        }
+    }
+}
+
+#[test]
+fn a_state_whose_report_is_not_json_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let (anim, f) = cache_frames(6);
+    let run = segment_frames(&anim.mesh, f, &Default::default());
+    let out = dir.path().join("seg");
+    run.write(&out, &anim.mesh).unwrap();
+    let path = out.join("state.rsg");
+    let mut state = rigidseg::io::state::State::load(&path).unwrap();
+    state.report = "not json".into();
+    std::fs::write(&path, state.to_bytes()).unwrap();
+    let r = rigidseg(&["relabel", out.to_str().unwrap(), "--segments", "2"]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains(&format!(
+            "{}: the state's stored report is not a JSON object",
+            path.display()
+        )),
+        "{err}"
+    );
+}

@@ -44,6 +44,7 @@ impl InputArgs {
                 frames: self.vat_frames,
                 rows_per_frame: self.vat_rows_per_frame,
             },
+            faces: None,
         })
     }
 }

@@ -92,12 +92,16 @@ pub fn run(args: Args) -> Result<()> {
         }
         return Ok(());
     }
-    let input = args.input.options()?;
+    let mut input = args.input.options()?;
     let mesh_path = match &args.mesh {
         Some(m) => m.clone(),
         None => source::open::require_obj_for_mesh(&args.inputs, &input)?,
     };
     let mesh = crate::io::obj::read_mesh(&mesh_path)?;
+    input.faces = Some(std::sync::Arc::new(crate::io::obj::Faces {
+        face_starts: mesh.face_starts.clone(),
+        face_vertices: mesh.face_vertices.clone(),
+    }));
     let source = source::open_inputs_with(&args.inputs, &input, mesh.vertex_count())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
     run.write(&args.output, &mesh)?;

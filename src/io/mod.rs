@@ -8,6 +8,7 @@ pub mod obj;
 pub mod output;
 pub mod partial;
 pub mod state;
+mod state_check;
 
 use crate::error::{Error, Result};
 use std::io::Read;

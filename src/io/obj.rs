@@ -54,6 +54,73 @@ pub fn parse_positions(bytes: &[u8], out: &mut Vec<f32>) -> std::result::Result<
     })
 }
 
+/// A mesh's faces, for checking that a pose's `f` records are the same.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Faces {
+    pub face_starts: Vec<u32>,
+    pub face_vertices: Vec<u32>,
+}
+
+/// Parses a pose: its vertex positions into `out`, and, when `mesh` is given, checks that its
+/// face records (if it has any) are the mesh's, face by face. A pose without faces is accepted.
+pub fn parse_pose(
+    bytes: &[u8],
+    out: &mut Vec<f32>,
+    mesh: Option<&Faces>,
+) -> std::result::Result<(), String> {
+    let Some(mesh) = mesh else {
+        return parse_positions(bytes, out);
+    };
+    out.clear();
+    let mut face = 0usize;
+    let face_count = mesh.face_starts.len().saturating_sub(1);
+    for_each_line(bytes, |line_no, line| {
+        if let Some(rest) = record(line, b"v") {
+            parse_vertex(rest, out).map_err(|e| format!("line {line_no}: {e}"))?;
+        } else if let Some(rest) = record(line, b"f") {
+            let defined = out.len() / 3;
+            let want = match mesh.face_starts.get(face..face + 2) {
+                Some(&[a, b]) => &mesh.face_vertices[a as usize..b as usize],
+                _ => {
+                    return Err(format!(
+                        "line {line_no}: more faces than the mesh's {face_count}; every pose needs the mesh's faces"
+                    ))
+                }
+            };
+            let mut corners = 0;
+            for token in tokens(rest) {
+                let v = parse_index(token, defined).map_err(|e| format!("line {line_no}: {e}"))?;
+                if want.get(corners) != Some(&v) {
+                    return Err(format!(
+                        "line {line_no}: face {} differs from the mesh's (f {})",
+                        face + 1,
+                        want.iter()
+                            .map(|v| (v + 1).to_string())
+                            .collect::<Vec<_>>()
+                            .join(" ")
+                    ));
+                }
+                corners += 1;
+            }
+            if corners != want.len() {
+                return Err(format!(
+                    "line {line_no}: face {} has {corners} corners but the mesh's has {}",
+                    face + 1,
+                    want.len()
+                ));
+            }
+            face += 1;
+        }
+        Ok(())
+    })?;
+    if face != 0 && face != face_count {
+        return Err(format!(
+            "has {face} faces but the mesh has {face_count}; every pose needs the mesh's faces"
+        ));
+    }
+    Ok(())
+}
+
 /// Parses an OBJ file. With `faces` false, `f` records are skipped unread.
 pub fn parse(bytes: &[u8], faces: bool) -> std::result::Result<ObjData, String> {
     let mut data = ObjData {

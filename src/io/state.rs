@@ -265,7 +265,7 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
         face_labels,
         sizes,
     };
-    Ok(State {
+    let state = State {
         vertex_count,
         face_starts,
         face_vertices,
@@ -275,7 +275,9 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
         segmentation: seg,
         t1_labels,
         report,
-    })
+    };
+    state.validate()?;
+    Ok(state)
 }
 
 fn put_u32(b: &mut Vec<u8>, v: u32) {
@@ -455,7 +457,7 @@ mod tests {
             dual_mean: 5.0,
             t1_labels: crate::hierarchy::t1_labels(&seg),
             segmentation: seg,
-            report: "x".repeat(3 * CHUNK),
+            report: format!("{{\"pad\": \"{}\"}}", "x".repeat(3 * CHUNK)),
         };
         let bytes = state.to_bytes();
         assert!(bytes.len() > 4 * CHUNK);

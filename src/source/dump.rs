@@ -125,6 +125,9 @@ pub struct DumpStream {
     next_frame: usize,
     hit_eof: bool,
     scratch: Vec<u8>,
+    /// Frame 0's points, read with the header: the vertex count is then backed by bytes that
+    /// arrived before anything the size of the mesh is allocated.
+    first: Option<Vec<u8>>,
 }
 
 impl DumpStream {
@@ -137,6 +140,7 @@ impl DumpStream {
             next_frame: 0,
             hit_eof: false,
             scratch: Vec::new(),
+            first: None,
         }
     }
 
@@ -164,6 +168,27 @@ impl DumpStream {
             }
         }
         self.bytes_read += got as u64;
+        Ok(Ok(()))
+    }
+
+    /// Reads `len` bytes into `buf`, growing it a piece at a time as data arrives, so a lying
+    /// count fails at the end of the stream instead of allocating. Err(bytes got) when cut.
+    fn read_growing(
+        &mut self,
+        buf: &mut Vec<u8>,
+        len: usize,
+    ) -> Result<std::result::Result<(), usize>> {
+        const PIECE: usize = 1 << 20;
+        buf.clear();
+        while buf.len() < len {
+            let at = buf.len();
+            let n = (len - at).min(PIECE.max(at));
+            buf.resize(at + n, 0);
+            if let Err(got) = self.read_full(&mut buf[at..])? {
+                buf.truncate(at + got);
+                return Ok(Err(at + got));
+            }
+        }
         Ok(Ok(()))
     }
 
@@ -350,13 +375,46 @@ impl DumpStream {
                 ),
             ));
         }
+        if header.time_codes.is_empty() {
+            return Err(Error::file(
+                &self.name,
+                format!("{}: the dump holds no frames", header.prim),
+            ));
+        }
         self.header = Some(header.clone());
         self.next_frame = 0;
+        self.first = None;
+        let mut first = Vec::new();
+        self.read_frame_bytes(0, &mut first)?;
+        self.first = Some(first);
         Ok(Some(header))
     }
 
     /// Reads frame `index` of the current mesh into `out`, skipping the frames before it.
     fn read_frame(&mut self, index: usize, out: &mut Vec<f32>) -> Result<()> {
+        while self.next_frame <= index {
+            let i = self.next_frame;
+            let mut bytes = std::mem::take(&mut self.scratch);
+            match self.first.take() {
+                Some(first) if i == 0 => bytes = first,
+                _ => self.read_frame_bytes(i, &mut bytes)?,
+            }
+            if i == index {
+                out.clear();
+                out.extend(
+                    bytes
+                        .chunks_exact(4)
+                        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+                );
+            }
+            self.scratch = bytes;
+            self.next_frame += 1;
+        }
+        Ok(())
+    }
+
+    /// Reads frame `i`'s time code (checked against the header) and its points' bytes.
+    fn read_frame_bytes(&mut self, i: usize, bytes: &mut Vec<u8>) -> Result<()> {
         let header = self
             .header
             .as_ref()
@@ -366,44 +424,34 @@ impl DumpStream {
             header.time_codes.clone(),
             header.vertex_count,
         );
-        while self.next_frame <= index {
-            let i = self.next_frame;
-            let mut tc = [0u8; 8];
-            let name = self.name.clone();
-            let cut = |got: usize| -> String {
-                if got == 0 {
-                    format!(
-                        "{prim}: the dump stream ends before frame {} of {} (time code {})",
-                        i + 1,
-                        times.len(),
-                        times[i]
-                    )
-                } else {
-                    format!(
-                        "{prim}: the dump stream ends in the middle of frame {} (time code {})",
-                        i + 1,
-                        times[i]
-                    )
-                }
-            };
-            self.read_exact_or(&mut tc, cut)?;
-            let t = f64::from_le_bytes(tc);
-            if t != times[i] {
-                return Err(Error::file(name, format!("{prim}: frame {} has time code {t} but the header lists {}; the stream is corrupt", i + 1, times[i])));
+        let name = self.name.clone();
+        let cut = |got: usize| -> String {
+            if got == 0 {
+                format!(
+                    "{prim}: the dump stream ends before frame {} of {} (time code {})",
+                    i + 1,
+                    times.len(),
+                    times[i]
+                )
+            } else {
+                format!(
+                    "{prim}: the dump stream ends in the middle of frame {} (time code {})",
+                    i + 1,
+                    times[i]
+                )
             }
-            out.resize(3 * n, 0.0);
-            let mut bytes = std::mem::take(&mut self.scratch);
-            bytes.resize(12 * n, 0);
-            let got = self.read_full(&mut bytes)?;
-            if let Err(got) = got {
-                self.scratch = bytes;
-                return Err(Error::file(name, cut(got + 8)));
-            }
-            for (p, b) in out.iter_mut().zip(bytes.chunks_exact(4)) {
-                *p = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-            }
-            self.scratch = bytes;
-            self.next_frame += 1;
+        };
+        let mut tc = [0u8; 8];
+        self.read_exact_or(&mut tc, cut)?;
+        let t = f64::from_le_bytes(tc);
+        if t != times[i] {
+            return Err(Error::file(name, format!("{prim}: frame {} has time code {t} but the header lists {}; the stream is corrupt", i + 1, times[i])));
+        }
+        let len = n
+            .checked_mul(12)
+            .ok_or_else(|| Error::file(&name, format!("{prim}: {n} vertices is not plausible")))?;
+        if let Err(got) = self.read_growing(bytes, len)? {
+            return Err(Error::file(name, cut(got + 8)));
         }
         Ok(())
     }
@@ -451,7 +499,9 @@ impl DumpSource {
     pub fn new(stream: Arc<Mutex<DumpStream>>, header: &DumpHeader) -> DumpSource {
         let (name, bytes_at_start) = {
             let s = lock(&stream);
-            (s.name.clone(), s.bytes_read)
+            // Frame 0 was read with the header; count it as this source's.
+            let preread = s.first.as_ref().map_or(0, |f| 8 + f.len() as u64);
+            (s.name.clone(), s.bytes_read - preread)
         };
         let mut notes = vec![format!("USD prim {}", header.prim)];
         if !header.hole_indices.is_empty() {

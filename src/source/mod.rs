@@ -3,6 +3,7 @@
 //! Every format implements [`FrameSource`]; the reader thread in [`crate::stream`] drives it.
 
 pub mod dump;
+mod exr_check;
 pub mod mdd;
 pub mod memory;
 pub mod obj_seq;

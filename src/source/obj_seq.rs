@@ -5,8 +5,10 @@
 
 use super::{FrameBuf, FrameSource};
 use crate::error::{Error, Result};
+use crate::io::obj::Faces;
 use std::collections::VecDeque;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::thread::JoinHandle;
 
 type Parsed = Result<(Vec<f32>, u64)>;
@@ -20,11 +22,23 @@ pub struct ObjSequence {
     ahead: usize,
     /// (index, parse job) for files being parsed ahead, in index order.
     pending: VecDeque<(usize, JoinHandle<Parsed>)>,
+    /// The mesh's faces, when poses' face records are to be checked against them.
+    faces: Option<Arc<Faces>>,
 }
 
 impl ObjSequence {
     /// Poses in the given order; each must have `vertex_count` vertices.
     pub fn new(paths: Vec<PathBuf>, vertex_count: usize) -> Result<ObjSequence> {
+        ObjSequence::with_faces(paths, vertex_count, None)
+    }
+
+    /// [`new`](Self::new), checking every pose's face records (when it has any) against
+    /// `faces` (the mesh's).
+    pub fn with_faces(
+        paths: Vec<PathBuf>,
+        vertex_count: usize,
+        faces: Option<Arc<Faces>>,
+    ) -> Result<ObjSequence> {
         if paths.is_empty() {
             return Err(Error::msg("no pose files given"));
         }
@@ -42,6 +56,7 @@ impl ObjSequence {
             name,
             ahead,
             pending: VecDeque::new(),
+            faces,
         };
         // Start parsing now: it overlaps with building the topology.
         for i in 0..seq.ahead.min(seq.paths.len()) {
@@ -53,14 +68,15 @@ impl ObjSequence {
 
     fn spawn(&self, index: usize) -> JoinHandle<Parsed> {
         let (path, n) = (self.paths[index].clone(), self.vertex_count);
-        std::thread::spawn(move || parse_pose(&path, n))
+        let faces = self.faces.clone();
+        std::thread::spawn(move || parse_pose(&path, n, faces.as_deref()))
     }
 }
 
-fn parse_pose(path: &std::path::Path, vertex_count: usize) -> Parsed {
+fn parse_pose(path: &std::path::Path, vertex_count: usize, faces: Option<&Faces>) -> Parsed {
     let bytes = crate::io::read_input(path)?;
     let mut out = Vec::with_capacity(3 * vertex_count);
-    crate::io::obj::parse_positions(&bytes, &mut out).map_err(|e| Error::file(path, e))?;
+    crate::io::obj::parse_pose(&bytes, &mut out, faces).map_err(|e| Error::file(path, e))?;
     let n = out.len() / 3;
     if n != vertex_count {
         return Err(Error::file(
@@ -107,7 +123,7 @@ impl FrameSource for ObjSequence {
             Some(job) => job
                 .join()
                 .unwrap_or_else(|_| Err(Error::file(&self.paths[index], "parser thread panicked"))),
-            None => parse_pose(&self.paths[index], self.vertex_count),
+            None => parse_pose(&self.paths[index], self.vertex_count, self.faces.as_deref()),
         };
         let (points, bytes) = parsed?;
         self.bytes_read += bytes;

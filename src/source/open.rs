@@ -56,6 +56,8 @@ impl Format {
 pub struct InputOptions {
     pub format: Option<Format>,
     pub vat: VatOptions,
+    /// The mesh's faces: OBJ poses that have face records must have these.
+    pub faces: Option<std::sync::Arc<crate::io::obj::Faces>>,
 }
 
 /// Tells the format from the first bytes of a file and its size; None if nothing fits.
@@ -185,7 +187,11 @@ pub fn open_inputs_with(
         )));
     }
     Ok(match format {
-        Format::Obj => Box::new(ObjSequence::new(inputs.to_vec(), vertex_count)?),
+        Format::Obj => Box::new(ObjSequence::with_faces(
+            inputs.to_vec(),
+            vertex_count,
+            opts.faces.clone(),
+        )?),
         Format::Pc2 => Box::new(Pc2::open(&inputs[0])?),
         Format::Mdd => Box::new(Mdd::open(&inputs[0])?),
         Format::Exr => Box::new(Vat::open(&inputs[0], &opts.vat, vertex_count)?),

@@ -71,7 +71,12 @@ struct Candidate {
 impl Vat {
     pub fn open(path: &Path, opts: &VatOptions, mesh_vertices: usize) -> Result<Vat> {
         let err = |m: String| Error::file(path, m);
-        let file = File::open(path).map_err(|e| Error::io(path, &e))?;
+        let mut file = File::open(path).map_err(|e| Error::io(path, &e))?;
+        let size = file.metadata().map_err(|e| Error::io(path, &e))?.len();
+        super::exr_check::check_header(&mut BufReader::new(&mut file), size, mesh_vertices)
+            .map_err(err)?;
+        file.seek(SeekFrom::Start(0))
+            .map_err(|e| Error::io(path, &e))?;
         let bytes = Arc::new(AtomicU64::new(0));
         let reader = BufReader::new(Counting {
             file,
@@ -387,8 +392,25 @@ fn int_attr(h: &Header, name: &str) -> std::result::Result<Option<usize>, String
         Some(AttributeValue::I32(v)) if *v >= 0 => Ok(Some(*v as usize)),
         Some(AttributeValue::F32(v)) if *v >= 0.0 && v.fract() == 0.0 => Ok(Some(*v as usize)),
         Some(v) => Err(format!(
-            "header attribute {name} must be a whole number ≥ 0, not {v:?}"
+            "header attribute {name} must be a whole number ≥ 0, not {}",
+            describe(v)
         )),
+    }
+}
+
+/// An attribute value in words, for messages (not Rust's Debug text).
+fn describe(v: &AttributeValue) -> String {
+    match v {
+        AttributeValue::I32(x) => format!("the int {x}"),
+        AttributeValue::F32(x) => format!("the float {x}"),
+        AttributeValue::F64(x) => format!("the double {x}"),
+        AttributeValue::Text(t) => format!("the text {:?}", t.to_string()),
+        AttributeValue::Custom { kind, bytes } => format!(
+            "an attribute of type {:?} ({} bytes)",
+            kind.to_string(),
+            bytes.len()
+        ),
+        _ => "an attribute of another type".to_string(),
     }
 }
 
@@ -399,7 +421,8 @@ fn float_attr(h: &Header, name: &str) -> std::result::Result<Option<f32>, String
         Some(AttributeValue::F64(v)) => Ok(Some(*v as f32)),
         Some(AttributeValue::I32(v)) => Ok(Some(*v as f32)),
         Some(v) => Err(format!(
-            "header attribute {name} must be a number, not {v:?}"
+            "header attribute {name} must be a number, not {}",
+            describe(v)
         )),
     }
 }
