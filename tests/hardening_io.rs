@@ -196,7 +196,8 @@ fn a_state_with_an_out_of_range_or_cyclic_tree_is_refused_on_load() {
     let dir = tempfile::tempdir().unwrap();
     // Tree arcs start at byte 68, 4 words each (arc, face, face, weight). levels panicked on
     // the first (found by tests/fuzz.rs); relabel and eval accepted them.
-    let cases: [(&str, fn(&mut Vec<u8>)); 4] = [
+    type Patch = fn(&mut Vec<u8>);
+    let cases: [(&str, Patch); 4] = [
         ("flip bit 6 @172", |b| b[172] ^= 1 << 6),
         ("second arc = first arc (a cycle)", |b| {
             let first: Vec<u8> = b[68..84].to_vec();
