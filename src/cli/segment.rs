@@ -98,7 +98,9 @@ pub fn run(args: Args) -> Result<()> {
         None => source::open::require_obj_for_mesh(&args.inputs, &input)?,
     };
     let mesh = crate::io::obj::read_mesh(&mesh_path)?;
-    input.faces = Some(std::sync::Arc::new(crate::io::obj::Faces {
+    // RIGIDSEG_BENCH_NO_FACE_CHECK: only for measuring the check's cost (README, Reliability).
+    let check_faces = std::env::var_os("RIGIDSEG_BENCH_NO_FACE_CHECK").is_none();
+    input.faces = check_faces.then(|| std::sync::Arc::new(crate::io::obj::Faces {
         face_starts: mesh.face_starts.clone(),
         face_vertices: mesh.face_vertices.clone(),
     }));

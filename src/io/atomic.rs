@@ -418,7 +418,17 @@ fn carry_over(old: &Path, staged: &Path) -> std::io::Result<()> {
 fn write_synced(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let mut f = File::create(path)?;
     f.write_all(bytes)?;
-    f.sync_all()
+    if durable() {
+        f.sync_all()?;
+    }
+    Ok(())
+}
+
+/// fsync unless RIGIDSEG_BENCH_NO_FSYNC is set: only for measuring what durability costs
+/// (README, Reliability); never set it in production.
+fn durable() -> bool {
+    static NO_FSYNC: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    !*NO_FSYNC.get_or_init(|| std::env::var_os("RIGIDSEG_BENCH_NO_FSYNC").is_some())
 }
 
 /// fsyncs every directory of the staged tree (files were synced as they were written).
@@ -433,6 +443,9 @@ fn sync_tree(dir: &Path) -> std::io::Result<()> {
 }
 
 fn sync_dir(dir: &Path) -> std::io::Result<()> {
+    if !durable() {
+        return Ok(());
+    }
     File::open(dir)?.sync_all()
 }
 
