@@ -358,7 +358,9 @@ fn parse_obj(path: &Path) -> Result<(), String> {
         face_vertices: data.face_vertices,
     };
     let mut out = Vec::new();
-    rigidseg::io::obj::parse_pose(&bytes, &mut out, Some(&faces))?;
+    if let Some(problem) = rigidseg::io::obj::parse_pose(&bytes, &mut out, Some(&faces))? {
+        return Err(problem);
+    }
     rigidseg::pipeline::prepare(&mesh);
     Ok(())
 }

@@ -100,10 +100,12 @@ pub fn run(args: Args) -> Result<()> {
     let mesh = crate::io::obj::read_mesh(&mesh_path)?;
     // RIGIDSEG_BENCH_NO_FACE_CHECK: only for measuring the check's cost (README, Reliability).
     let check_faces = std::env::var_os("RIGIDSEG_BENCH_NO_FACE_CHECK").is_none();
-    input.faces = check_faces.then(|| std::sync::Arc::new(crate::io::obj::Faces {
-        face_starts: mesh.face_starts.clone(),
-        face_vertices: mesh.face_vertices.clone(),
-    }));
+    input.faces = check_faces.then(|| {
+        std::sync::Arc::new(crate::io::obj::Faces {
+            face_starts: mesh.face_starts.clone(),
+            face_vertices: mesh.face_vertices.clone(),
+        })
+    });
     let source = source::open_inputs_with(&args.inputs, &input, mesh.vertex_count())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
     run.write(&args.output, &mesh)?;

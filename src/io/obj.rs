@@ -63,59 +63,76 @@ pub struct Faces {
 
 /// Parses a pose: its vertex positions into `out`, and, when `mesh` is given, checks that its
 /// face records (if it has any) are the mesh's, face by face. A pose without faces is accepted.
+/// Ok(Some(problem)) when the positions parsed but the faces differ (callers report a wrong
+/// vertex count first).
 pub fn parse_pose(
     bytes: &[u8],
     out: &mut Vec<f32>,
     mesh: Option<&Faces>,
-) -> std::result::Result<(), String> {
+) -> std::result::Result<Option<String>, String> {
     let Some(mesh) = mesh else {
-        return parse_positions(bytes, out);
+        return parse_positions(bytes, out).map(|()| None);
     };
     out.clear();
     let mut face = 0usize;
+    let mut problem: Option<String> = None;
     let face_count = mesh.face_starts.len().saturating_sub(1);
     for_each_line(bytes, |line_no, line| {
         if let Some(rest) = record(line, b"v") {
             parse_vertex(rest, out).map_err(|e| format!("line {line_no}: {e}"))?;
-        } else if let Some(rest) = record(line, b"f") {
-            let defined = out.len() / 3;
-            let want = match mesh.face_starts.get(face..face + 2) {
-                Some(&[a, b]) => &mesh.face_vertices[a as usize..b as usize],
-                _ => {
-                    return Err(format!(
-                        "line {line_no}: more faces than the mesh's {face_count}; every pose needs the mesh's faces"
-                    ))
-                }
-            };
-            let mut corners = 0;
-            for token in tokens(rest) {
-                let v = parse_index(token, defined).map_err(|e| format!("line {line_no}: {e}"))?;
-                if want.get(corners) != Some(&v) {
-                    return Err(format!(
-                        "line {line_no}: face {} differs from the mesh's (f {})",
-                        face + 1,
-                        want.iter()
-                            .map(|v| (v + 1).to_string())
-                            .collect::<Vec<_>>()
-                            .join(" ")
-                    ));
-                }
-                corners += 1;
+        } else if problem.is_none() {
+            if let Some(rest) = record(line, b"f") {
+                problem = check_face(rest, line_no, face, out.len() / 3, mesh).err();
+                face += 1;
             }
-            if corners != want.len() {
-                return Err(format!(
-                    "line {line_no}: face {} has {corners} corners but the mesh's has {}",
-                    face + 1,
-                    want.len()
-                ));
-            }
-            face += 1;
         }
         Ok(())
     })?;
-    if face != 0 && face != face_count {
-        return Err(format!(
+    if problem.is_none() && face != 0 && face != face_count {
+        problem = Some(format!(
             "has {face} faces but the mesh has {face_count}; every pose needs the mesh's faces"
+        ));
+    }
+    Ok(problem)
+}
+
+/// Checks one `f` record (arguments `rest`, on line `line_no`) against the mesh's face `face`.
+fn check_face(
+    rest: &[u8],
+    line_no: usize,
+    face: usize,
+    defined: usize,
+    mesh: &Faces,
+) -> std::result::Result<(), String> {
+    let face_count = mesh.face_starts.len().saturating_sub(1);
+    let want = match mesh.face_starts.get(face..face + 2) {
+        Some(&[a, b]) => &mesh.face_vertices[a as usize..b as usize],
+        _ => {
+            return Err(format!(
+                "line {line_no}: more faces than the mesh's {face_count}; every pose needs the mesh's faces"
+            ))
+        }
+    };
+    let mut corners = 0;
+    for token in tokens(rest) {
+        let v = parse_index(token, defined).map_err(|e| format!("line {line_no}: {e}"))?;
+        if want.get(corners) != Some(&v) {
+            return Err(format!(
+                "line {line_no}: face {} differs from the mesh's (f {})",
+                face + 1,
+                want.iter()
+                    .map(|v| (v + 1).to_string())
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            ));
+        }
+        corners += 1;
+    }
+    if corners != want.len() {
+        return Err(format!(
+            "line {line_no}: face {} has {corners} corners but the mesh's has {}",
+            face + 1,
+            want.len()
         ));
     }
     Ok(())

@@ -76,13 +76,17 @@ impl ObjSequence {
 fn parse_pose(path: &std::path::Path, vertex_count: usize, faces: Option<&Faces>) -> Parsed {
     let bytes = crate::io::read_input(path)?;
     let mut out = Vec::with_capacity(3 * vertex_count);
-    crate::io::obj::parse_pose(&bytes, &mut out, faces).map_err(|e| Error::file(path, e))?;
+    let face_problem =
+        crate::io::obj::parse_pose(&bytes, &mut out, faces).map_err(|e| Error::file(path, e))?;
     let n = out.len() / 3;
     if n != vertex_count {
         return Err(Error::file(
             path,
             format!("has {n} vertices but the mesh has {vertex_count}; every pose needs the same vertices in the same order"),
         ));
+    }
+    if let Some(problem) = face_problem {
+        return Err(Error::file(path, problem));
     }
     Ok((out, bytes.len() as u64))
 }
