@@ -13,5 +13,5 @@ rounds=${2:-5}
 for round in $(seq 1 "$rounds"); do
     echo "fuzz: round $round of $rounds, $cases cases per parser, FUZZ_SEED=$round"
     FUZZ_SEED=$round FUZZ_CASES=$cases cargo test --release --quiet --test fuzz -- --nocapture 2>&1 \
-        | grep -E '^fuzz |panicked|FAILED|test result'
+        | grep -E 'fuzz [a-z0-9]+: |panicked|FAILED|test result'
 done
