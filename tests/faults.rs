@@ -424,6 +424,7 @@ fn a_cache_truncated_mid_run_is_an_error_not_a_signal() {
     let out = dir.path().join("out");
     let mut frames_n = 4000;
     for attempt in 0..5 {
+        let _ = std::fs::remove_dir_all(&out);
         let f: Vec<Vec<f32>> = (0..frames_n).map(|t| a.frame(t % 40)).collect();
         cache_writers::pc2(&cache, &f, 1.0, 1.0);
         let len = std::fs::metadata(&cache).unwrap().len();

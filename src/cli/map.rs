@@ -90,17 +90,17 @@ fn check_partial_path(path: &std::path::Path) -> Result<()> {
         _ => std::path::Path::new("."),
     };
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
-    let probe = tempfile_probe(dir);
-    std::fs::write(&probe, b"").map_err(|e| {
-        Error::file(
+    // access(2), not a probe file: a kill must not leave anything behind.
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(dir.as_os_str().as_bytes())
+        .map_err(|_| Error::file(path, "the path holds a NUL byte"))?;
+    // SAFETY: a NUL-terminated path; access only reads it.
+    if unsafe { libc::access(c.as_ptr(), libc::W_OK) } != 0 {
+        let e = std::io::Error::last_os_error();
+        return Err(Error::file(
             path,
             format!("cannot write in {}: {}", dir.display(), Error::reason(&e)),
-        )
-    })?;
-    let _ = std::fs::remove_file(&probe);
+        ));
+    }
     Ok(())
-}
-
-fn tempfile_probe(dir: &std::path::Path) -> std::path::PathBuf {
-    dir.join(format!(".rigidseg-probe.tmp-{}", std::process::id()))
 }
