@@ -94,6 +94,13 @@ fn endless_and_special_inputs_are_refused_at_once() {
         assert!(!r.status.success());
         assert!(err.contains("/dev/zero: is not a regular file"), "{err}");
     }
+    // --truth /dev/zero, after a run that worked.
+    let r = rigidseg(&["segment", "-o", &outs, "-q", &mesh, &pose]);
+    assert!(r.status.success());
+    let r = rigidseg(&["eval", &outs, "--truth", "/dev/zero"]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("/dev/zero: is not a regular file"), "{err}");
+    std::fs::remove_dir_all(&out).unwrap();
     // Two caches: say so, rather than "has 0 vertices".
     let (a, b) = (dir.path().join("a.pc2"), dir.path().join("b.pc2"));
     w::pc2(&a, &f, 1.0, 1.0);

@@ -33,7 +33,15 @@ pub fn map(
     threads: usize,
     progress: ProgressMode,
 ) -> Result<Partial> {
-    let source = open_cache(inputs, mesh.vertex_count())?;
+    // Pose OBJ files' face records are checked against the mesh, as `segment` checks them.
+    let opts = source::InputOptions {
+        faces: Some(std::sync::Arc::new(crate::io::obj::Faces {
+            face_starts: mesh.face_starts.clone(),
+            face_vertices: mesh.face_vertices.clone(),
+        })),
+        ..Default::default()
+    };
+    let source = source::open_inputs_with(inputs, &opts, mesh.vertex_count())?;
     let mut source_size = 0u64;
     for p in inputs {
         source_size += std::fs::metadata(p).map_err(|e| Error::io(p, &e))?.len();
