@@ -68,6 +68,7 @@ pub fn accumulate_sampled(
     let keep = frame_sample::chosen(&frames, budget);
     let mut sample = FrameSample::default();
     let threads = threads.max(1);
+    crate::pipeline::check_threads(threads)?;
     let start = Instant::now();
 
     let (full_tx, full_rx) = bounded::<FrameBuf>(CHANNEL_DEPTH);

@@ -280,7 +280,7 @@ pub fn prim_dir(prim: &str) -> PathBuf {
 }
 
 /// Writes every mesh's labels, report and state (and the index of a multi-mesh dump) under
-/// `outdir`, then removes the outputs of an earlier run that this one did not write
+/// `outdir` as one set, then removes the outputs of an earlier run that this one did not write
 /// ([`crate::io::owned`]).
 pub fn write_results(outdir: &Path, run: &UsdRun) -> Result<()> {
     let previous = Previous::scan(outdir);
@@ -289,26 +289,31 @@ pub fn write_results(outdir: &Path, run: &UsdRun) -> Result<()> {
     Ok(())
 }
 
-/// The files of [`write_results`] (the state only `with_state`); returns their paths relative
-/// to `outdir`.
+/// The files of [`write_results`] (the state only `with_state`), as one set; returns their
+/// paths relative to `outdir`.
 fn write_files(outdir: &Path, run: &UsdRun, with_state: bool) -> Result<Vec<PathBuf>> {
+    let mut files = crate::io::output::AtomicFiles::new(outdir)?;
     let mut written = Vec::new();
     for r in &run.results {
-        let dir = outdir.join(&r.subdir);
+        let mut prefix = r.subdir.to_string_lossy().into_owned();
+        if !prefix.is_empty() {
+            prefix.push('/');
+        }
         let report = r.report();
         if with_state {
-            r.run.write_with(&dir, &r.mesh, &report, &[])?;
+            r.run.add_outputs(&mut files, &prefix, &r.mesh, &report)?;
         } else {
-            pipeline::write_labels(
-                &dir,
+            pipeline::add_labels(
+                &mut files,
+                &prefix,
                 &report,
                 &r.run.segmentation.face_labels,
                 &r.run.vertex_labels,
                 None,
             )?;
         }
-        let files = if with_state { 4 } else { 3 };
-        written.extend(SEGMENT_FILES[..files].iter().map(|f| r.subdir.join(f)));
+        let count = if with_state { 4 } else { 3 };
+        written.extend(SEGMENT_FILES[..count].iter().map(|f| r.subdir.join(f)));
     }
     if run.results.iter().any(|r| !r.subdir.as_os_str().is_empty()) {
         let meshes: Vec<_> = run
@@ -325,9 +330,10 @@ fn write_files(outdir: &Path, run: &UsdRun, with_state: bool) -> Result<Vec<Path
             serde_json::to_string_pretty(&json!({ "meshes": meshes, "skipped": skipped }))
                 .map_err(|e| Error::msg(e.to_string()))?;
         text.push('\n');
-        crate::io::output::write_atomic(&outdir.join(MESH_INDEX), text.as_bytes())?;
+        files.add(MESH_INDEX, text.as_bytes())?;
         written.push(PathBuf::from(MESH_INDEX));
     }
+    files.commit()?;
     Ok(written)
 }
 

@@ -49,6 +49,7 @@ impl InputArgs {
                 rows_per_frame: self.vat_rows_per_frame,
             },
             object: self.object.clone(),
+            faces: None,
         })
     }
 }

@@ -38,8 +38,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    if args.threads == Some(0) {
-        return Err(Error::msg("--threads 0: need at least one thread"));
+    if let Some(t) = args.threads {
+        crate::pipeline::check_threads(t)?;
     }
     let range = args
         .frames
@@ -51,6 +51,7 @@ pub fn run(args: Args) -> Result<()> {
         .as_deref()
         .map(FrameSelection::parse_range)
         .transpose()?;
+    check_partial_path(&args.output)?;
     let input = args.input.options()?;
     let mesh = crate::source::open::input_mesh(&args.inputs, &input, args.mesh.as_deref())?;
     let prepared = pipeline::prepare_with(&mesh, !args.no_weld);
@@ -77,6 +78,37 @@ pub fn run(args: Args) -> Result<()> {
             partial.arc_count,
             args.output.display()
         );
+    }
+    Ok(())
+}
+
+/// The partial's path must name a file in a directory we can write, before any frame is read.
+fn check_partial_path(path: &std::path::Path) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::file(
+            path,
+            "is a directory; -o names the partial file",
+        ));
+    }
+    if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) && !path.exists() {
+        return Err(Error::file(path, "is a symbolic link to a missing target"));
+    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => std::path::Path::new("."),
+    };
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, &e))?;
+    // access(2), not a probe file: a kill must not leave anything behind.
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(dir.as_os_str().as_bytes())
+        .map_err(|_| Error::file(path, "the path holds a NUL byte"))?;
+    // SAFETY: a NUL-terminated path; access only reads it.
+    if unsafe { libc::access(c.as_ptr(), libc::W_OK) } != 0 {
+        let e = std::io::Error::last_os_error();
+        return Err(Error::file(
+            path,
+            format!("cannot write in {}: {}", dir.display(), Error::reason(&e)),
+        ));
     }
     Ok(())
 }

@@ -46,6 +46,7 @@ pub fn run(args: Args) -> Result<()> {
             .transpose()?,
         allow_gaps: args.allow_gaps,
     };
+    crate::io::output::claim_output(&args.output)?;
     let input = crate::source::InputOptions {
         object: args.object.clone(),
         ..Default::default()

@@ -40,7 +40,9 @@ pub fn map(
     threads: usize,
     progress: ProgressMode,
 ) -> Result<Partial> {
-    let source = open_cache(inputs, input, mesh.vertex_count())?;
+    // Pose OBJ files' face records are checked against the mesh, as `segment` checks them.
+    let input = source::open::with_faces(input, mesh);
+    let source = open_cache(inputs, &input, mesh.vertex_count())?;
     let mut source_size = 0u64;
     for p in inputs {
         source_size += std::fs::metadata(p).map_err(|e| Error::io(p, &e))?.len();
@@ -368,14 +370,15 @@ impl Reduced {
     }
 
     /// Writes the same files as `segment` (labels, state, report.json, whose source notes
-    /// carry the coverage) plus `coverage.json`, each to a temporary name and renamed.
+    /// carry the coverage) plus `coverage.json`, as one output set.
     pub fn write(&self, outdir: &Path, mesh: &Mesh) -> Result<()> {
         let mut text = serde_json::to_string_pretty(&self.coverage_json())
             .map_err(|e| Error::msg(e.to_string()))?;
         text.push('\n');
-        let mut extra = AtomicFiles::new(outdir)?;
-        extra.add(COVERAGE_FILE, text.as_bytes())?;
-        self.run.write(outdir, mesh)?;
-        extra.commit()
+        let mut files = AtomicFiles::new(outdir)?;
+        files.add(COVERAGE_FILE, text.as_bytes())?;
+        self.run
+            .add_outputs(&mut files, "", mesh, &self.run.report())?;
+        files.commit()
     }
 }

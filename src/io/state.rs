@@ -127,6 +127,8 @@ impl State {
         if !path.exists() {
             let what = if outdir.is_dir() {
                 "no state file; run `rigidseg segment -o` into this directory first"
+            } else if outdir.exists() {
+                "is not a directory; give the OUTDIR `rigidseg segment -o` wrote"
             } else {
                 "no such directory"
             };
@@ -273,7 +275,7 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
         face_labels,
         sizes,
     };
-    Ok(State {
+    let state = State {
         method,
         vertex_count,
         face_starts,
@@ -284,7 +286,9 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
         segmentation: seg,
         t1_labels,
         report,
-    })
+    };
+    state.validate()?;
+    Ok(state)
 }
 
 fn put_u32(b: &mut Vec<u8>, v: u32) {
@@ -466,7 +470,7 @@ mod tests {
             dual_mean: 5.0,
             t1_labels: crate::hierarchy::t1_labels(&seg),
             segmentation: seg,
-            report: "x".repeat(3 * CHUNK),
+            report: format!("{{\"pad\": \"{}\"}}", "x".repeat(3 * CHUNK)),
         };
         let bytes = state.to_bytes();
         assert!(bytes.len() > 4 * CHUNK);

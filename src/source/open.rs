@@ -63,6 +63,8 @@ pub struct InputOptions {
     pub format: Option<Format>,
     pub vat: VatOptions,
     pub object: Option<String>,
+    /// The mesh's faces: OBJ poses that have face records must have these.
+    pub faces: Option<std::sync::Arc<crate::io::obj::Faces>>,
 }
 
 /// Tells the format from the first bytes of a file and its size; None if nothing fits.
@@ -156,7 +158,17 @@ pub fn refuse_foreign(path: &Path) -> Result<()> {
 
 pub fn sniff(path: &Path) -> Result<Option<Format>> {
     let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
-    let size = file.metadata().map_err(|e| Error::io(path, &e))?.len();
+    let meta = file.metadata().map_err(|e| Error::io(path, &e))?;
+    if meta.is_dir() {
+        return Err(Error::file(path, "is a directory, not a file"));
+    }
+    if !meta.is_file() {
+        return Err(Error::file(
+            path,
+            "is not a regular file (a device, pipe or socket); give a file",
+        ));
+    }
+    let size = meta.len();
     if size == 0 {
         return Err(Error::file(path, "the file is empty"));
     }
@@ -257,8 +269,23 @@ pub fn open_mesh_and_frames(
     mesh: Option<&Path>,
 ) -> Result<(Mesh, Box<dyn FrameSource>)> {
     let mesh = input_mesh(inputs, opts, mesh)?;
-    let source = open_inputs_with(inputs, opts, mesh.vertex_count())?;
+    let source = open_inputs_with(inputs, &with_faces(opts, &mesh), mesh.vertex_count())?;
     Ok((mesh, source))
+}
+
+/// `opts` with the mesh's faces, which OBJ poses that have face records must match.
+/// (RIGIDSEG_BENCH_NO_FACE_CHECK: only for measuring the check's cost; README, Reliability.)
+pub fn with_faces(opts: &InputOptions, mesh: &Mesh) -> InputOptions {
+    let check = std::env::var_os("RIGIDSEG_BENCH_NO_FACE_CHECK").is_none();
+    InputOptions {
+        faces: check.then(|| {
+            std::sync::Arc::new(crate::io::obj::Faces {
+                face_starts: mesh.face_starts.clone(),
+                face_vertices: mesh.face_vertices.clone(),
+            })
+        }),
+        ..opts.clone()
+    }
 }
 
 /// Whether two meshes have the same vertices and faces (each face the same cycle of vertices,
@@ -326,7 +353,20 @@ pub fn open_inputs_with(
                 "cannot tell the format (not PC2, MDD, OpenEXR, Alembic or OBJ); give --format",
             )
         })?,
-        (None, _) => Format::Obj,
+        (None, several) => {
+            for p in several {
+                if let Some(f) = sniff(p)?.filter(|&f| f != Format::Obj) {
+                    return Err(Error::file(
+                        p,
+                        format!(
+                            "is a {} cache; caches are read one file at a time (give one cache, or OBJ poses)",
+                            f.name()
+                        ),
+                    ));
+                }
+            }
+            Format::Obj
+        }
     };
     if format != Format::Obj && inputs.len() != 1 {
         return Err(Error::msg(format!(
@@ -336,7 +376,11 @@ pub fn open_inputs_with(
         )));
     }
     Ok(match format {
-        Format::Obj => Box::new(ObjSequence::new(inputs.to_vec(), vertex_count)?),
+        Format::Obj => Box::new(ObjSequence::with_faces(
+            inputs.to_vec(),
+            vertex_count,
+            opts.faces.clone(),
+        )?),
         Format::Pc2 => Box::new(Pc2::open(&inputs[0])?),
         Format::Mdd => Box::new(Mdd::open(&inputs[0])?),
         Format::Exr => Box::new(Vat::open(&inputs[0], &opts.vat, vertex_count)?),
