@@ -185,7 +185,7 @@ fn exr_attribute_errors_are_words_not_debug_text() {
 /// would leave it.
 fn patched_state(dir: &Path, patch: impl Fn(&mut Vec<u8>)) -> std::path::PathBuf {
     let (anim, f) = cache_frames(6);
-    let run = segment_frames(&anim.mesh, f, &Default::default());
+    let run = segment_frames(&anim.mesh, f, &rigidseg::pipeline::SegmentOptions::paper());
     let out = dir.join("seg");
     run.write(&out, &anim.mesh).unwrap();
     let path = out.join("state.rsg");
@@ -201,20 +201,20 @@ fn patched_state(dir: &Path, patch: impl Fn(&mut Vec<u8>)) -> std::path::PathBuf
 #[test]
 fn a_state_with_an_out_of_range_or_cyclic_tree_is_refused_on_load() {
     let dir = tempfile::tempdir().unwrap();
-    // Tree arcs start at byte 68, 4 words each (arc, face, face, weight). levels panicked on
+    // Tree arcs start at byte 72 (state version 3: the method follows the version), 4 words each (arc, face, face, weight). levels panicked on
     // the first (found by tests/fuzz.rs); relabel and eval accepted them.
     type Patch = fn(&mut Vec<u8>);
     let cases: [(&str, Patch); 4] = [
-        ("flip bit 6 @172", |b| b[172] ^= 1 << 6),
+        ("flip bit 6 @176", |b| b[176] ^= 1 << 6),
         ("second arc = first arc (a cycle)", |b| {
-            let first: Vec<u8> = b[68..84].to_vec();
-            b[84..100].copy_from_slice(&first);
+            let first: Vec<u8> = b[72..88].to_vec();
+            b[88..104].copy_from_slice(&first);
         }),
         ("face out of range", |b| {
-            b[72..76].copy_from_slice(&(1u32 << 30).to_le_bytes())
+            b[76..80].copy_from_slice(&(1u32 << 30).to_le_bytes())
         }),
         ("arc out of range", |b| {
-            b[68..72].copy_from_slice(&(1u32 << 30).to_le_bytes())
+            b[72..76].copy_from_slice(&(1u32 << 30).to_le_bytes())
         }),
     ];
     for (at, patch) in cases {
