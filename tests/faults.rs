@@ -171,7 +171,11 @@ fn kill_9_during_segment_leaves_the_old_or_the_new_set() {
     let out = f.root.join("out");
     let old_dir = f.root.join("old");
     let new_dir = f.root.join("new");
-    run(&segment_args(&f.other, &old_dir, &["--method", "paper", "--t1", "0.2"]));
+    run(&segment_args(
+        &f.other,
+        &old_dir,
+        &["--method", "paper", "--t1", "0.2"],
+    ));
     run(&segment_args(&f.poses, &new_dir, &[]));
     let (old, new) = (snapshot(&old_dir), snapshot(&new_dir));
     assert!(!same_set(&old, &new));

@@ -111,9 +111,18 @@ struct Target {
     parse: fn(&Path) -> Result<(), String>,
 }
 
-/// One row per parser. (Alembic, when its reader lands: one more row.)
+/// One row per parser.
 fn targets() -> Vec<Target> {
     vec![
+        Target {
+            name: "abc",
+            file: "anim.abc",
+            seeds: seeds_abc,
+            // Ogawa: magic, frozen flag, version, then the root group's offset.
+            fields: vec![le(5, 1), le(6, 2), le(8, 8)],
+            checksum: Checksum::None,
+            parse: parse_abc,
+        },
         Target {
             name: "obj",
             file: "pose.obj",
@@ -375,6 +384,28 @@ fn drain(mut src: Box<dyn FrameSource>) -> Result<(), String> {
     Ok(())
 }
 
+/// Blender-written archives (tests/fixtures/alembic): one mesh, and several.
+fn seeds_abc(_: &Path) -> Vec<Vec<u8>> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/alembic");
+    ["tube.abc", "subframes.abc", "several.abc"]
+        .iter()
+        .map(|f| std::fs::read(dir.join(f)).unwrap())
+        .collect()
+}
+
+/// Every animated mesh of the archive, as `segment --all-meshes` reads them.
+fn parse_abc(path: &Path) -> Result<(), String> {
+    let file =
+        std::sync::Arc::new(rigidseg::source::alembic::AlembicFile::open(path).map_err(text)?);
+    let meshes: Vec<_> = file.animated().into_iter().cloned().collect();
+    for m in &meshes {
+        let (mesh, source) = file.open_mesh(m).map_err(text)?;
+        rigidseg::pipeline::prepare(&mesh);
+        drain(Box::new(source))?;
+    }
+    Ok(())
+}
+
 fn parse_cache(path: &Path) -> Result<(), String> {
     let vertices = anim().mesh.vertex_count();
     let src = rigidseg::source::open_inputs(&[path.to_path_buf()], vertices).map_err(text)?;
@@ -617,6 +648,11 @@ fn fuzz(name: &str) {
         );
     }
     eprintln!("fuzz {name}: {total} cases, {failed} refused, {accepted} accepted");
+}
+
+#[test]
+fn fuzz_abc() {
+    fuzz("abc");
 }
 
 #[test]

@@ -51,6 +51,32 @@ fn a_pc2_truncated_while_read_is_an_error_not_sigbus() {
 }
 
 #[test]
+fn an_alembic_truncated_while_read_is_an_error_not_sigbus() {
+    // The Ogawa reader maps the archive: it checks the file's size before every frame.
+    let dir = tempfile::tempdir().unwrap();
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/alembic/tube.abc");
+    let path = dir.path().join("anim.abc");
+    for cut in [0u64, 100, 15000] {
+        std::fs::copy(&fixture, &path).unwrap();
+        let file =
+            std::sync::Arc::new(rigidseg::source::alembic::AlembicFile::open(&path).unwrap());
+        let mesh = file.animated()[0].clone();
+        let (_, mut src) = file.open_mesh(&mesh).unwrap();
+        let mut buf = FrameBuf::default();
+        rigidseg::source::FrameSource::read_frame(&mut src, 0, &mut buf).unwrap();
+        truncate(&path, cut);
+        let err = rigidseg::source::FrameSource::read_frame(&mut src, 1, &mut buf)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("anim.abc: changed while being read")
+                && err.contains(&format!("now {cut} bytes")),
+            "{err}"
+        );
+    }
+}
+
+#[test]
 fn a_truncated_mdd_names_the_frame() {
     let dir = tempfile::tempdir().unwrap();
     let (anim, f) = cache_frames(20);

@@ -33,6 +33,9 @@ pub struct AlembicFile {
     /// Pages of a file map can be dropped after use (they fault back in from the page cache);
     /// those of an anonymous map cannot (they would read back as zeros).
     file_backed: bool,
+    /// The mapped file, to see it shrink before a frame is read from the map (a mapped page
+    /// past the end of a truncated file would raise SIGBUS).
+    handle: Option<std::fs::File>,
     pub meshes: Vec<MeshInfo>,
 }
 
@@ -42,7 +45,29 @@ impl AlembicFile {
         // SAFETY: the file is only read; a cache rewritten while we read it can yield wrong
         // numbers (every offset is still checked), as with any reader.
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, &e))?;
-        AlembicFile::from_map(&path.display().to_string(), map, true)
+        let mut archive = AlembicFile::from_map(&path.display().to_string(), map, true)?;
+        archive.handle = Some(file);
+        Ok(archive)
+    }
+
+    /// An error if the file is now shorter than when it was mapped (truncated or rewritten
+    /// under the reader): checked before every frame, so a cache cut mid-run is one clear line.
+    fn check_unchanged(&self) -> Result<()> {
+        let Some(file) = &self.handle else {
+            return Ok(());
+        };
+        let mapped = self.archive.container.map().len() as u64;
+        let now = file
+            .metadata()
+            .map_err(|e| Error::io(&self.name, &e))?
+            .len();
+        if now < mapped {
+            return Err(Error::file(
+                &self.name,
+                format!("changed while being read: now {now} bytes, {mapped} when opened"),
+            ));
+        }
+        Ok(())
     }
 
     /// An archive held in memory (`bytes` is copied into an anonymous map).
@@ -64,6 +89,7 @@ impl AlembicFile {
             name: name.to_string(),
             archive,
             file_backed,
+            handle: None,
             meshes,
         })
     }
@@ -195,6 +221,7 @@ impl FrameSource for AlembicSource {
         &self.frames
     }
     fn read_frame(&mut self, index: usize, buf: &mut FrameBuf) -> Result<()> {
+        self.file.check_unchanged()?;
         let a = &self.file.archive;
         let s = self.p.stored_index(index);
         let fail = |p: String| Error::file(&self.file.name, format!("{}: {p}", self.path));
