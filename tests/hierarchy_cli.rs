@@ -241,6 +241,34 @@ fn relabel_in_place_replaces_labels_atomically() {
 }
 
 #[test]
+fn outputs_made_from_the_old_labels_do_not_outlive_them() {
+    // A preview and the rigid motion describe one labelling: relabel in place drops them, and
+    // a new segment run into the folder drops a motion it did not compute.
+    let tmp = tempfile::tempdir().unwrap();
+    let base = tmp.path().join("base");
+    let seg = segmented(&base);
+    for name in [
+        "preview.png",
+        "motion.npy",
+        "frames.npy",
+        "motion_labels.npy",
+    ] {
+        std::fs::write(base.join(name), b"old").unwrap();
+    }
+    std::fs::write(base.join("notes.txt"), b"mine").unwrap();
+    ok(&["relabel", s(&base), "--segments", &(seg.d2 + 1).to_string()]);
+    for name in [
+        "preview.png",
+        "motion.npy",
+        "frames.npy",
+        "motion_labels.npy",
+    ] {
+        assert!(!base.join(name).exists(), "{name} outlived the labels");
+    }
+    assert_eq!(std::fs::read(base.join("notes.txt")).unwrap(), b"mine");
+}
+
+#[test]
 fn counts_outside_the_hierarchy_fail_naming_the_range_and_write_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let (base, new) = (tmp.path().join("base"), tmp.path().join("new"));

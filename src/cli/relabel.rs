@@ -107,6 +107,15 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     if let Some(previous) = previous {
         previous.remove_stale(&newdir, &written_by_segment())?;
+    } else {
+        for name in crate::io::owned::FROM_LABELS {
+            match std::fs::remove_file(newdir.join(name)) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(Error::io(&newdir.join(name), &e))
+                }
+                _ => {}
+            }
+        }
     }
     if args.json {
         let text =

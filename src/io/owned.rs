@@ -17,6 +17,18 @@ pub const OUTPUT_NAMES: &[&str] = &[
     crate::usd::MESH_INDEX,
     "coverage.json",
     "preview.png",
+    "motion.npy",
+    "frames.npy",
+    "motion_labels.npy",
+];
+
+/// Outputs that describe the labels (a picture, their rigid motion): stale once a `relabel`
+/// in place changes the labels, so it removes them.
+pub const FROM_LABELS: [&str; 4] = [
+    "preview.png",
+    "motion.npy",
+    "frames.npy",
+    "motion_labels.npy",
 ];
 
 /// The files `segment` writes into one mesh's folder (the state last).

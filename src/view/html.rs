@@ -1,4 +1,5 @@
-//! The viewer page: one HTML file holding the mesh, the hierarchy's joins down from d1 and the
+//! The viewer page: one HTML file holding the mesh, the hierarchy's joins down from d1 (on a
+//! rigid-method run, from up to 256 segments) and the
 //! viewer's script (plain WebGL 2, no libraries, nothing fetched). Arrays are embedded as base64
 //! of little-endian binary; the page computes the labels of any count from 1 (or the component
 //! count) to d1 with a union-find over the t1 components, exactly as `relabel --segments` does.
@@ -61,37 +62,50 @@ struct Hierarchy {
     automatic: usize,
 }
 
-fn hierarchy(scene: &Scene) -> Hierarchy {
+/// The finest count the slider offers on a rigid-method run, whose t1 level is its automatic
+/// count (finer parts are still meaningful there: they split the least rigid joints first).
+const RIGID_FINEST: usize = 256;
+
+fn hierarchy(scene: &Scene) -> Result<Hierarchy> {
     match &scene.state {
         Some(s) => {
             let seg = &s.segmentation;
+            let max = match s.method {
+                crate::method::Method::Paper => seg.d1,
+                crate::method::Method::Rigid => seg.face_count.min(seg.d1.max(RIGID_FINEST)),
+            };
+            let components = if max == seg.d1 {
+                s.t1_labels.clone()
+            } else {
+                crate::hierarchy::labels_at(seg, &s.t1_labels, max)?
+            };
             let order = seg.join_order();
-            let joins = order[seg.uncut..]
+            let joins = order[seg.face_count - max..]
                 .iter()
                 .flat_map(|&j| {
                     let a = seg.tree[j as usize];
                     [
-                        s.t1_labels[a.faces[0] as usize],
-                        s.t1_labels[a.faces[1] as usize],
+                        components[a.faces[0] as usize],
+                        components[a.faces[1] as usize],
                     ]
                 })
                 .collect();
-            Hierarchy {
-                components: s.t1_labels.clone(),
+            Ok(Hierarchy {
+                components,
                 joins,
                 min: seg.min_segments(),
-                max: seg.d1,
+                max,
                 automatic: seg.d2,
-            }
+            })
         }
         // Labels without a state: that one count only.
-        None => Hierarchy {
+        None => Ok(Hierarchy {
             components: scene.face_labels.clone(),
             joins: Vec::new(),
             min: scene.segments,
             max: scene.segments,
             automatic: scene.segments,
-        },
+        }),
     }
 }
 
@@ -176,11 +190,11 @@ pub fn page(
     initial: Option<usize>,
     frames: &[Vec<f32>],
 ) -> Result<String> {
-    let h = hierarchy(scene);
+    let h = hierarchy(scene)?;
     let start = initial.unwrap_or(h.automatic);
     if start < h.min || start > h.max {
         return Err(Error::msg(format!(
-            "--segments {start}: the viewer's slider offers {} to {} segments (up to d1)",
+            "--segments {start}: the viewer's slider offers {} to {} segments",
             h.min, h.max
         )));
     }

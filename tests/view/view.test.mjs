@@ -104,7 +104,7 @@ try {
   }
 
   // The slider itself (logarithmic over a long range): its positions for small counts.
-  for (const n of [info.min, report.d2 - 1, report.d2 + 2].filter((n) => n >= info.min)) {
+  for (const n of [info.min, report.d2 - 1, report.d2 + 2].filter((n) => n >= info.min && n <= info.max)) {
     const pos = await page.evaluate((n) => window.rigidseg.sliderPosition(n), n);
     await page.locator("#slider").fill(String(pos));
     const shown = await page.evaluate(() => window.rigidseg.count());
