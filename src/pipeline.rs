@@ -236,12 +236,7 @@ fn segment_rigid(
     let rigid = rigid_segmentation(mesh, &prepared.graph, &weights, sample, opts.threads);
     let merge_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let vertex_labels = vertex_labels(
-        &mesh.face_starts,
-        &mesh.face_vertices,
-        mesh.vertex_count(),
-        &rigid.segmentation.face_labels,
-    );
+    let vertex_labels = rigid.vertex_labels.clone();
     let label_seconds = start.elapsed().as_secs_f64();
     Ok(SegmentRun {
         vertex_count: mesh.vertex_count(),

@@ -120,3 +120,59 @@ fn labels_do_not_depend_on_thread_count() {
         .collect();
     assert!(runs.windows(2).all(|w| w[0] == w[1]));
 }
+
+#[test]
+fn border_vertices_go_to_the_part_whose_motion_fits_them() {
+    // A game-resolution character (360 faces): a majority vote of the faces puts every joint's
+    // whole blend ring on one side; the fit moves ring vertices to the part they follow most.
+    let anim = character(4);
+    let frames: Vec<Vec<f32>> = (0..16).map(|t| anim.frame(t)).collect();
+    let run = common::segment_frames(&anim.mesh, frames.clone(), &SegmentOptions::default());
+    let mesh = &anim.mesh;
+    let faces = &run.segmentation.face_labels;
+    let majority = rigidseg::method::labels::vertex_labels(
+        &mesh.face_starts,
+        &mesh.face_vertices,
+        mesh.vertex_count(),
+        faces,
+    );
+    let sample = rigidseg::method::frame_sample::FrameSample {
+        numbers: (0..frames.len()).map(|t| t as f64).collect(),
+        positions: frames,
+    };
+    let fitted = rigidseg::method::reassign::fitted_vertex_labels(mesh, &sample, faces, 1);
+    assert_eq!(fitted, run.vertex_labels, "the run's vertex labels are the fitted ones");
+    // Each segment stands for the true part most of its vertices belong to.
+    let segments = run.segmentation.d2;
+    let parts = anim.part_count();
+    let mut votes = vec![0usize; segments * parts];
+    for (&s, &p) in majority.iter().zip(&anim.vertex_part) {
+        votes[s as usize * parts + p as usize] += 1;
+    }
+    let part_of = |s: i32| {
+        let row = &votes[s as usize * parts..][..parts];
+        (0..parts).max_by_key(|&p| (row[p], std::cmp::Reverse(p))).unwrap() as u32
+    };
+    let moved: Vec<usize> = (0..mesh.vertex_count())
+        .filter(|&v| fitted[v] != majority[v])
+        .collect();
+    let right = |labels: &[i32]| {
+        moved
+            .iter()
+            .filter(|&&v| part_of(labels[v]) == anim.vertex_part[v])
+            .count()
+    };
+    assert!(
+        !moved.is_empty() && right(&fitted) > 2 * right(&majority),
+        "{} border vertices moved: {} now on their true part, {} were",
+        moved.len(),
+        right(&fitted),
+        right(&majority)
+    );
+    let to_u32 = |l: &[i32]| l.iter().map(|&x| x as u32).collect::<Vec<_>>();
+    let (after, before) = (
+        ari(&to_u32(&fitted), &anim.vertex_part),
+        ari(&to_u32(&majority), &anim.vertex_part),
+    );
+    assert!(after > before + 0.05, "ARI {before:.3} → {after:.3}");
+}

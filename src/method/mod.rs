@@ -9,6 +9,7 @@ pub mod kernel;
 pub mod labels;
 pub mod piece_sums;
 pub mod pieces;
+pub mod reassign;
 pub mod refine;
 pub mod rigid;
 pub mod rigid_merge;

@@ -71,7 +71,7 @@ pub fn residual(a: &[f64], b: Option<&[f64]>, frames: usize) -> f64 {
 }
 
 /// Centre and scale: (bounding-box centre, 1 / diagonal) of xyz-interleaved points.
-fn frame_box(points: &[f32]) -> (DVec3, f64) {
+pub(crate) fn frame_box(points: &[f32]) -> (DVec3, f64) {
     let mut lo = DVec3::splat(f64::INFINITY);
     let mut hi = DVec3::splat(f64::NEG_INFINITY);
     for p in points.chunks_exact(3) {
@@ -83,13 +83,13 @@ fn frame_box(points: &[f32]) -> (DVec3, f64) {
     ((lo + hi) / 2.0, if diag > 0.0 { 1.0 / diag } else { 1.0 })
 }
 
-fn point(points: &[f32], v: u32, centre: DVec3, scale: f64) -> DVec3 {
+pub(crate) fn point(points: &[f32], v: u32, centre: DVec3, scale: f64) -> DVec3 {
     let i = 3 * v as usize;
     (DVec3::new(points[i] as f64, points[i + 1] as f64, points[i + 2] as f64) - centre) * scale
 }
 
 /// The triangles of every face (a fan from its first corner), as corner vertex triples.
-fn fan(mesh: &Mesh, f: usize) -> impl Iterator<Item = [u32; 3]> + '_ {
+pub(crate) fn fan(mesh: &Mesh, f: usize) -> impl Iterator<Item = [u32; 3]> + '_ {
     let c = mesh.face(f);
     (1..c.len().saturating_sub(1)).map(move |i| [c[0], c[i], c[i + 1]])
 }

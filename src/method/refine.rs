@@ -19,7 +19,7 @@ const BLEND_SHARE: f64 = 0.1;
 /// is far from the other).
 const BETWEEN: f64 = 4.0;
 
-fn frame_sums(row: &[f64], f: usize) -> RigidSums {
+pub(crate) fn frame_sums(row: &[f64], f: usize) -> RigidSums {
     let o = STATIC + f * PER_FRAME;
     let m = &row[o + 4..o + 13];
     RigidSums {

@@ -6,6 +6,7 @@ use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
 use crate::method::piece_sums::{face_shares, piece_sums};
 use crate::method::pieces::capped_pieces;
+use crate::method::reassign::fitted_vertex_labels;
 use crate::method::refine::{dissolve_blends, settle_boundaries};
 
 /// Rounds of boundary settling after the blend zones are split (it converges in 2–3).
@@ -27,6 +28,9 @@ pub struct RigidRun {
     pub threshold: f64,
     pub rule: &'static str,
     pub frames_sampled: Vec<f64>,
+    /// Vertex labels of the base segmentation, border vertices by fit
+    /// ([`crate::method::reassign::fitted_vertex_labels`]).
+    pub vertex_labels: Vec<i32>,
 }
 
 /// Segments `mesh` by rigidity over `sample`; `dihedral` (the arcs' dihedral ranges) only shapes
@@ -108,8 +112,10 @@ pub fn rigid_segmentation(
         tree[applied - 1].weight as f64
     };
     let segmentation = Segmentation::from_tree(faces, graph.components, tree, t1, Some(0.0));
+    let vertex_labels = fitted_vertex_labels(mesh, sample, &segmentation.face_labels, threads);
     RigidRun {
         segmentation,
+        vertex_labels,
         joins,
         pieces: pieces.count,
         threshold,

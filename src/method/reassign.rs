@@ -1,0 +1,87 @@
+//! Vertex labels by fit, in the style of SSDR's initialisation (Le & Deng 2012, what Dem Bones
+//! does): one rigid motion per segment and sampled frame, then every vertex on a segment border
+//! takes the segment, among those of its own faces, whose motions best explain its trajectory.
+//! A majority vote of the incident faces puts a whole ring of joint vertices on one side; the
+//! fit splits the ring where the skin follows one bone more than the other (the argmax of the
+//! blend). Face labels, hence face-connected segments and the hierarchy, are left as they are.
+
+use crate::mesh::Mesh;
+use crate::method::frame_sample::FrameSample;
+use crate::method::labels::vertex_labels;
+use crate::method::piece_sums::{frame_box, piece_sums, point};
+use crate::method::refine::frame_sums;
+use crate::method::rigid::RigidFit;
+
+/// The label of every vertex (−1 for a vertex on no face): inside a segment its label, on a
+/// border the incident segment with the smallest Σ over sampled frames of |R p + t − q|² (ties
+/// and a sample without frames keep the majority of its faces).
+pub fn fitted_vertex_labels(
+    mesh: &Mesh,
+    sample: &FrameSample,
+    face_labels: &[u32],
+    threads: usize,
+) -> Vec<i32> {
+    let vertices = mesh.vertex_count();
+    let mut labels = vertex_labels(
+        &mesh.face_starts,
+        &mesh.face_vertices,
+        vertices,
+        face_labels,
+    );
+    let frames = sample.len();
+    if frames == 0 {
+        return labels;
+    }
+    // The segments of each border vertex: (vertex, label) corners, sorted and deduplicated.
+    let mut corners: Vec<(u32, u32)> = Vec::new();
+    for (f, w) in mesh.face_starts.windows(2).enumerate() {
+        for &v in &mesh.face_vertices[w[0] as usize..w[1] as usize] {
+            corners.push((v, face_labels[f]));
+        }
+    }
+    corners.sort_unstable();
+    corners.dedup();
+    let border: Vec<(u32, u32)> = corners
+        .chunk_by(|a, b| a.0 == b.0)
+        .filter(|run| run.len() > 1)
+        .flatten()
+        .copied()
+        .collect();
+    if border.is_empty() {
+        return labels;
+    }
+    let count = face_labels.iter().max().map_or(0, |&m| m as usize + 1);
+    let sums = piece_sums(mesh, face_labels, count, sample, threads);
+    let fits: Vec<Vec<RigidFit>> = (0..count)
+        .map(|s| {
+            (0..frames)
+                .map(|k| frame_sums(sums.row(s), k).fit())
+                .collect()
+        })
+        .collect();
+    // The same coordinates as the moments: rest and frames centred on their boxes, rest scale.
+    let (rc, rs) = frame_box(&mesh.positions);
+    let mut cost = vec![0.0f64; border.len()];
+    for (k, q) in sample.positions.iter().enumerate() {
+        let (qc, _) = frame_box(q);
+        for (c, &(v, s)) in cost.iter_mut().zip(&border) {
+            let p = point(&mesh.positions, v, rc, rs);
+            *c += (fits[s as usize][k].apply(p) - point(q, v, qc, rs)).length_squared();
+        }
+    }
+    let mut start = 0;
+    for run in border.chunk_by(|a, b| a.0 == b.0) {
+        let costs = &cost[start..start + run.len()];
+        start += run.len();
+        let v = run[0].0 as usize;
+        let min = costs.iter().copied().fold(f64::INFINITY, f64::min);
+        let majority = run.iter().zip(costs).find(|(c, _)| c.1 as i32 == labels[v]);
+        if majority.is_some_and(|(_, &m)| m <= min) {
+            continue;
+        }
+        if let Some((c, _)) = run.iter().zip(costs).find(|(_, &x)| x <= min) {
+            labels[v] = c.1 as i32;
+        }
+    }
+    labels
+}
