@@ -140,8 +140,11 @@ fn border_vertices_go_to_the_part_whose_motion_fits_them() {
         numbers: (0..frames.len()).map(|t| t as f64).collect(),
         positions: frames,
     };
-    let fitted = rigidseg::method::reassign::fitted_vertex_labels(mesh, &sample, faces, 1);
-    assert_eq!(fitted, run.vertex_labels, "the run's vertex labels are the fitted ones");
+    let fitted = rigidseg::method::reassign::fitted_vertex_labels(mesh, &sample, faces, None, 1);
+    assert_eq!(
+        fitted, run.vertex_labels,
+        "the run's vertex labels are the fitted ones"
+    );
     // Each segment stands for the true part most of its vertices belong to.
     let segments = run.segmentation.d2;
     let parts = anim.part_count();
@@ -151,7 +154,9 @@ fn border_vertices_go_to_the_part_whose_motion_fits_them() {
     }
     let part_of = |s: i32| {
         let row = &votes[s as usize * parts..][..parts];
-        (0..parts).max_by_key(|&p| (row[p], std::cmp::Reverse(p))).unwrap() as u32
+        (0..parts)
+            .max_by_key(|&p| (row[p], std::cmp::Reverse(p)))
+            .unwrap() as u32
     };
     let moved: Vec<usize> = (0..mesh.vertex_count())
         .filter(|&v| fitted[v] != majority[v])

@@ -8,17 +8,19 @@
 use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
 use crate::method::labels::vertex_labels;
-use crate::method::piece_sums::{frame_box, piece_sums, point};
+use crate::method::piece_sums::{frame_box, piece_sums, point, PieceSums};
 use crate::method::refine::frame_sums;
 use crate::method::rigid::RigidFit;
 
 /// The label of every vertex (−1 for a vertex on no face): inside a segment its label, on a
 /// border the incident segment with the smallest Σ over sampled frames of |R p + t − q|² (ties
-/// and a sample without frames keep the majority of its faces).
+/// and a sample without frames keep the majority of its faces). `segment_sums`: the segments'
+/// moments over `sample` when the caller has them (else they are computed on `threads`).
 pub fn fitted_vertex_labels(
     mesh: &Mesh,
     sample: &FrameSample,
     face_labels: &[u32],
+    segment_sums: Option<&PieceSums>,
     threads: usize,
 ) -> Vec<i32> {
     let vertices = mesh.vertex_count();
@@ -51,7 +53,14 @@ pub fn fitted_vertex_labels(
         return labels;
     }
     let count = face_labels.iter().max().map_or(0, |&m| m as usize + 1);
-    let sums = piece_sums(mesh, face_labels, count, sample, threads);
+    let owned;
+    let sums = match segment_sums {
+        Some(s) => s,
+        None => {
+            owned = piece_sums(mesh, face_labels, count, sample, threads);
+            &owned
+        }
+    };
     let fits: Vec<Vec<RigidFit>> = (0..count)
         .map(|s| {
             (0..frames)

@@ -4,7 +4,7 @@
 
 use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
-use crate::method::piece_sums::{face_shares, piece_sums};
+use crate::method::piece_sums::{face_shares, piece_sums, PieceSums};
 use crate::method::pieces::capped_pieces;
 use crate::method::reassign::fitted_vertex_labels;
 use crate::method::refine::{dissolve_blends, settle_boundaries};
@@ -81,6 +81,7 @@ pub fn rigid_segmentation(
     let adjacency = piece_adjacency(pieces.count, &links);
     dissolve_blends(&pristine, &adjacency, &mut group);
     settle_boundaries(&pristine, &adjacency, &mut group, SETTLE_ROUNDS);
+    let piece_rows = pristine.clone();
     let mut sums = pristine;
     let (joins, ward_applied) = agglomerate(&mut sums, &links, Some(&group));
     let threshold = joins[..ward_applied]
@@ -112,7 +113,23 @@ pub fn rigid_segmentation(
         tree[applied - 1].weight as f64
     };
     let segmentation = Segmentation::from_tree(faces, graph.components, tree, t1, Some(0.0));
-    let vertex_labels = fitted_vertex_labels(mesh, sample, &segmentation.face_labels, threads);
+    // The base segments' moments: their pieces' rows added (pieces lie inside base segments;
+    // were one not to, the moments are computed afresh).
+    let mut label_of_piece = vec![u32::MAX; pieces.count];
+    let mut nested = true;
+    for (f, &l) in segmentation.face_labels.iter().enumerate() {
+        let p = &mut label_of_piece[pieces.of_face[f] as usize];
+        nested &= *p == u32::MAX || *p == l;
+        *p = l;
+    }
+    let base_sums = nested.then(|| group_sums(&piece_rows, &label_of_piece));
+    let vertex_labels = fitted_vertex_labels(
+        mesh,
+        sample,
+        &segmentation.face_labels,
+        base_sums.as_ref(),
+        threads,
+    );
     RigidRun {
         segmentation,
         vertex_labels,
@@ -132,6 +149,23 @@ fn piece_groups(count: usize, joins: &[Join], arc_faces: &[[u32; 2]], of_face: &
         uf.union(of_face[a as usize], of_face[b as usize]);
     }
     uf.labels()
+}
+
+/// The rows of `sums` added by group (row `i` into row `group[i]`).
+fn group_sums(sums: &PieceSums, group: &[u32]) -> PieceSums {
+    let count = group.iter().max().map_or(0, |&m| m as usize + 1);
+    let n = sums.row_len();
+    let mut data = vec![0.0; count * n];
+    for (i, &g) in group.iter().enumerate() {
+        for (d, s) in data[g as usize * n..][..n].iter_mut().zip(sums.row(i)) {
+            *d += s;
+        }
+    }
+    PieceSums {
+        count,
+        frames: sums.frames,
+        data,
+    }
 }
 
 fn piece_adjacency(count: usize, links: &[(u32, u32, u32)]) -> Vec<Vec<u32>> {
