@@ -55,8 +55,8 @@ pub fn fitted_vertex_labels(
     let count = face_labels.iter().max().map_or(0, |&m| m as usize + 1);
     let owned;
     let sums = match segment_sums {
-        Some(s) => s,
-        None => {
+        Some(s) if s.count == count && s.frames == frames => s,
+        _ => {
             owned = piece_sums(mesh, face_labels, count, sample, threads);
             &owned
         }
