@@ -315,8 +315,14 @@ fn segment_rigid(
     };
     let merge_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let (vertex_labels, weld) =
-        welded_labels(mesh, prepared, acc, &cut, &rigid.segmentation.face_labels);
+    let (_, weld) = welded_labels(mesh, prepared, acc, &cut, &rigid.segmentation.face_labels);
+    // Border vertices by fit; welded copies (which may have fitted apart) then agree.
+    let mut vertex_labels = std::mem::take(&mut rigid.vertex_labels);
+    if !prepared.graph.seams.pairs.is_empty() {
+        let groups =
+            weld::label_groups(mesh.vertex_count(), &prepared.graph.seams.pairs, &acc.apart);
+        weld::unify_groups(&mut vertex_labels, &groups);
+    }
     let label_seconds = start.elapsed().as_secs_f64();
     let live_weights: Vec<f32> = weights
         .iter()

@@ -111,7 +111,7 @@ pub fn run(args: Args) -> Result<()> {
         for name in crate::io::owned::FROM_LABELS {
             match std::fs::remove_file(newdir.join(name)) {
                 Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    return Err(Error::io(&newdir.join(name), &e))
+                    return Err(Error::io(newdir.join(name), &e))
                 }
                 _ => {}
             }

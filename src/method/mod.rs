@@ -12,6 +12,7 @@ pub mod labels;
 pub mod motion;
 pub mod piece_sums;
 pub mod pieces;
+pub mod reassign;
 pub mod refine;
 pub mod rigid;
 pub mod rigid_merge;
