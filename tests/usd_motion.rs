@@ -119,8 +119,10 @@ fn a_skinned_source_is_rebound_to_the_rigid_skeleton() {
     let (stage, _) = skel_stage(dir.path());
     let prim = "/World/Rig/Body";
     let out = dir.path().join("out");
+    // The paper's majority vertex labels: the default method already labels border vertices
+    // by fit, which leaves `motion` nothing to rebind.
     ok(&run(args![
-        "segment", &stage, "--prim", prim, "-o", &out, "-q"
+        "segment", &stage, "--prim", prim, "-o", &out, "-q", "--method", "paper"
     ]));
     let layer = dir.path().join("rigid.usdc");
     ok(&run(args![
