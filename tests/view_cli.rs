@@ -254,7 +254,13 @@ fn view_writes_one_self_contained_page() {
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(data["automatic"], report["d2"]);
-    assert_eq!(data["max"], report["d1"]);
+    // A paper run's slider ends at d1; a rigid run's (d1 = its automatic count) goes finer.
+    let finest = if report["method"] == "paper" {
+        report["d1"].as_u64().unwrap()
+    } else {
+        report["faces"].as_u64().unwrap().min(256)
+    };
+    assert_eq!(data["max"].as_u64(), Some(finest));
     assert_eq!(
         data["residuals"],
         serde_json::Value::Null,
