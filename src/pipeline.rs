@@ -6,6 +6,7 @@ use crate::io::state::{State, STATE_FILE};
 use crate::mesh::Mesh;
 use crate::method::accumulate::{Accumulator, ArcTable};
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
+use crate::method::reassign::fitted_vertex_labels;
 use crate::method::rigid_segment::rigid_segmentation;
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
 use crate::method::topology::{dual_graph_welded, DualGraph};
@@ -316,12 +317,28 @@ fn segment_rigid(
     let merge_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
     let (_, weld) = welded_labels(mesh, prepared, acc, &cut, &rigid.segmentation.face_labels);
-    // Border vertices by fit; welded copies (which may have fitted apart) then agree.
+    // Border vertices by fit. Welded copies are one vertex there (every face around them), so
+    // an unwelded export gets the welded mesh's labels.
     let mut vertex_labels = std::mem::take(&mut rigid.vertex_labels);
     if !prepared.graph.seams.pairs.is_empty() {
         let groups =
             weld::label_groups(mesh.vertex_count(), &prepared.graph.seams.pairs, &acc.apart);
-        weld::unify_groups(&mut vertex_labels, &groups);
+        let welded = Mesh {
+            face_vertices: mesh
+                .face_vertices
+                .iter()
+                .map(|&v| groups[v as usize])
+                .collect(),
+            ..mesh.clone()
+        };
+        let fitted = fitted_vertex_labels(
+            &welded,
+            sample,
+            &rigid.segmentation.face_labels,
+            None,
+            opts.threads,
+        );
+        vertex_labels = groups.iter().map(|&g| fitted[g as usize]).collect();
     }
     let label_seconds = start.elapsed().as_secs_f64();
     let live_weights: Vec<f32> = weights

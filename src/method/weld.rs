@@ -229,41 +229,6 @@ pub fn label_groups(vertex_count: usize, pairs: &[[u32; 2]], apart: &[bool]) -> 
         .collect()
 }
 
-/// Makes `labels` one per welded group: every copy takes the label most of its group's copies
-/// have (ties to the lower label).
-pub fn unify_groups(labels: &mut [i32], groups: &[u32]) {
-    let mut members: Vec<(u32, i32, u32)> = (0..labels.len() as u32)
-        .map(|v| (groups[v as usize], labels[v as usize], v))
-        .collect();
-    members.sort_unstable();
-    let mut i = 0;
-    while i < members.len() {
-        let group = members[i].0;
-        let end = members[i..]
-            .iter()
-            .position(|m| m.0 != group)
-            .map_or(members.len(), |k| i + k);
-        if end - i > 1 {
-            // Runs of equal labels, ascending: the longest wins, the first (lowest) on ties.
-            let (mut best, mut best_len, mut j) = (members[i].1, 0, i);
-            while j < end {
-                let run = members[j..end]
-                    .iter()
-                    .take_while(|m| m.1 == members[j].1)
-                    .count();
-                if run > best_len {
-                    (best, best_len) = (members[j].1, run);
-                }
-                j += run;
-            }
-            for m in &members[i..end] {
-                labels[m.2 as usize] = best;
-            }
-        }
-        i = end;
-    }
-}
-
 /// [`crate::method::labels::vertex_labels`] over welded groups: every copy takes the label
 /// its group's faces give, so welded copies share a label.
 pub fn vertex_labels_welded(
@@ -321,15 +286,6 @@ pub fn groups_from_stored(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn welded_copies_take_their_group_majority_label() {
-        // Groups {0, 2, 3} and {1}, {4, 5}: labels 7, 9, 7 → 7; 4 alone; 3 vs 1 tie → 1.
-        let groups = [0, 1, 0, 0, 4, 4];
-        let mut labels = [7, 4, 9, 7, 3, 1];
-        unify_groups(&mut labels, &groups);
-        assert_eq!(labels, [7, 4, 7, 7, 1, 1]);
-    }
 
     #[test]
     fn coincident_copies_join_and_face_corners_never_do() {
