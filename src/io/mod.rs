@@ -17,10 +17,9 @@ use crate::error::{Error, Result};
 use std::io::Read;
 use std::path::Path;
 
-/// Reads a whole input file. Only regular files: a device such as /dev/zero or a pipe could be
-/// endless, so it is refused before anything is read; a file that grows while being read stops
-/// at its size when opened.
-pub fn read_input(path: &Path) -> Result<Vec<u8>> {
+/// Opens an input that must be a regular file (a device or pipe could be endless) and returns
+/// it with its size.
+pub fn open_regular(path: &Path) -> Result<(std::fs::File, u64)> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
     let meta = file.metadata().map_err(|e| Error::io(path, &e))?;
     if meta.is_dir() {
@@ -32,7 +31,14 @@ pub fn read_input(path: &Path) -> Result<Vec<u8>> {
             "is not a regular file (a device, pipe or socket); give a file",
         ));
     }
-    let size = meta.len();
+    Ok((file, meta.len()))
+}
+
+/// Reads a whole input file. Only regular files: a device such as /dev/zero or a pipe could be
+/// endless, so it is refused before anything is read; a file that grows while being read stops
+/// at its size when opened.
+pub fn read_input(path: &Path) -> Result<Vec<u8>> {
+    let (file, size) = open_regular(path)?;
     let mut bytes = Vec::with_capacity(size as usize);
     file.take(size)
         .read_to_end(&mut bytes)

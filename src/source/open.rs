@@ -157,18 +157,7 @@ pub fn refuse_foreign(path: &Path) -> Result<()> {
 }
 
 pub fn sniff(path: &Path) -> Result<Option<Format>> {
-    let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
-    let meta = file.metadata().map_err(|e| Error::io(path, &e))?;
-    if meta.is_dir() {
-        return Err(Error::file(path, "is a directory, not a file"));
-    }
-    if !meta.is_file() {
-        return Err(Error::file(
-            path,
-            "is not a regular file (a device, pipe or socket); give a file",
-        ));
-    }
-    let size = meta.len();
+    let (mut file, size) = crate::io::open_regular(path)?;
     if size == 0 {
         return Err(Error::file(path, "the file is empty"));
     }
