@@ -6,7 +6,6 @@ use crate::io::state::{State, STATE_FILE};
 use crate::mesh::Mesh;
 use crate::method::accumulate::{Accumulator, ArcTable};
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
-use crate::method::reassign::fitted_vertex_labels;
 use crate::method::rigid_segment::rigid_segmentation;
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
 use crate::method::topology::{dual_graph_welded, DualGraph};
@@ -242,15 +241,16 @@ pub fn segment_accumulated(
     let segmentation = Segmentation::from_tree(mesh.face_count(), components, tree, t1, opts.t2);
     let merge_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let (vertex_labels, weld) = welded_labels(mesh, prepared, acc, &cut, &segmentation.face_labels);
-    let label_seconds = start.elapsed().as_secs_f64();
-    let warnings = degenerate_warnings(
-        &segmentation,
-        prepared.graph.arcs.len() - weld.arcs_cut,
-        &live_weights,
-        stream.frames.len(),
-        &weld,
+    let groups = label_groups(mesh, prepared, acc);
+    let vertex_labels = weld::vertex_labels_welded(
+        &mesh.face_starts,
+        &mesh.face_vertices,
+        &groups,
+        &segmentation.face_labels,
     );
+    let weld = weld_report(prepared, acc, &cut);
+    let label_seconds = start.elapsed().as_secs_f64();
+    let warnings = degenerate_warnings(&segmentation, &live_weights, stream.frames.len(), &weld);
     Ok(SegmentRun {
         vertex_count: mesh.vertex_count(),
         arc_count: prepared.graph.arcs.len(),
@@ -302,54 +302,41 @@ fn segment_rigid(
     let start = Instant::now();
     let weights = acc.weights(opts.noise_floor);
     let cut = prepared.cut_arcs(acc);
-    let mut rigid = if cut.contains(&true) {
+    let groups =
+        (!prepared.graph.seams.pairs.is_empty()).then(|| label_groups(mesh, prepared, acc));
+    let (live, live_weights) = live_arcs(&weights, &cut);
+    let mut rigid = if live.len() < weights.len() {
         // Seams that opened are real cuts: merge only along the arcs left.
-        let (live, graph) = live_graph(mesh.face_count(), &prepared.graph, &cut);
-        let live_weights: Vec<f32> = live.iter().map(|&i| weights[i as usize]).collect();
-        let mut run = rigid_segmentation(mesh, &graph, &live_weights, sample, opts.threads);
+        let graph = live_graph(mesh.face_count(), &prepared.graph, &live);
+        let mut run = rigid_segmentation(
+            mesh,
+            &graph,
+            &live_weights,
+            sample,
+            groups.as_deref(),
+            opts.threads,
+        );
         for a in &mut run.segmentation.tree {
             a.arc = live[a.arc as usize];
         }
         run
     } else {
-        rigid_segmentation(mesh, &prepared.graph, &weights, sample, opts.threads)
+        rigid_segmentation(
+            mesh,
+            &prepared.graph,
+            &weights,
+            sample,
+            groups.as_deref(),
+            opts.threads,
+        )
     };
     let merge_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let (_, weld) = welded_labels(mesh, prepared, acc, &cut, &rigid.segmentation.face_labels);
-    // Border vertices by fit. Welded copies are one vertex there (every face around them), so
-    // an unwelded export gets the welded mesh's labels.
-    let mut vertex_labels = std::mem::take(&mut rigid.vertex_labels);
-    if !prepared.graph.seams.pairs.is_empty() {
-        let groups =
-            weld::label_groups(mesh.vertex_count(), &prepared.graph.seams.pairs, &acc.apart);
-        let welded = Mesh {
-            face_vertices: mesh
-                .face_vertices
-                .iter()
-                .map(|&v| groups[v as usize])
-                .collect(),
-            ..mesh.clone()
-        };
-        let fitted = fitted_vertex_labels(
-            &welded,
-            sample,
-            &rigid.segmentation.face_labels,
-            None,
-            opts.threads,
-        );
-        vertex_labels = groups.iter().map(|&g| fitted[g as usize]).collect();
-    }
+    let weld = weld_report(prepared, acc, &cut);
+    let vertex_labels = std::mem::take(&mut rigid.vertex_labels);
     let label_seconds = start.elapsed().as_secs_f64();
-    let live_weights: Vec<f32> = weights
-        .iter()
-        .zip(&cut)
-        .filter(|(_, &c)| !c)
-        .map(|(&w, _)| w)
-        .collect();
     let warnings = degenerate_warnings(
         &rigid.segmentation,
-        prepared.graph.arcs.len() - weld.arcs_cut,
         &live_weights,
         stream.frames.len(),
         &weld,
@@ -385,20 +372,15 @@ fn segment_rigid(
     })
 }
 
-/// The minimum spanning forest over the arcs not `cut`, with tree arcs numbered as in the full
-/// Vertex labels with welded copies sharing one (unless they moved apart), and what welding did.
-fn welded_labels(
-    mesh: &Mesh,
-    prepared: &Prepared,
-    acc: &Accumulator,
-    cut: &[bool],
-    face_labels: &[u32],
-) -> (Vec<i32>, WeldReport) {
+/// Vertex groups for labels: welded copies that stayed together, by lowest member.
+fn label_groups(mesh: &Mesh, prepared: &Prepared, acc: &Accumulator) -> Vec<u32> {
+    weld::label_groups(mesh.vertex_count(), &prepared.graph.seams.pairs, &acc.apart)
+}
+
+/// What welding did, for report.json.
+fn weld_report(prepared: &Prepared, acc: &Accumulator, cut: &[bool]) -> WeldReport {
     let seams = &prepared.graph.seams;
-    let groups = weld::label_groups(mesh.vertex_count(), &seams.pairs, &acc.apart);
-    let vertex_labels =
-        weld::vertex_labels_welded(&mesh.face_starts, &mesh.face_vertices, &groups, face_labels);
-    let weld = WeldReport {
+    WeldReport {
         enabled: prepared.welded,
         tolerance: seams.tolerance,
         welded_vertices: seams.welded_vertices,
@@ -412,16 +394,19 @@ fn welded_labels(
             .map(|(&p, _)| p)
             .collect(),
         arcs_cut: cut.iter().filter(|c| **c).count(),
-    };
-    (vertex_labels, weld)
+    }
 }
 
-/// The dual graph without the `cut` arcs (their original indices, and the graph with its
-/// components recounted).
-fn live_graph(face_count: usize, graph: &DualGraph, cut: &[bool]) -> (Vec<u32>, DualGraph) {
-    let live: Vec<u32> = (0..graph.arcs.len() as u32)
+/// The arcs not `cut` (their indices) and their weights.
+fn live_arcs(weights: &[f32], cut: &[bool]) -> (Vec<u32>, Vec<f32>) {
+    (0..weights.len() as u32)
         .filter(|&i| !cut[i as usize])
-        .collect();
+        .map(|i| (i, weights[i as usize]))
+        .unzip()
+}
+
+/// The dual graph with only the `live` arcs, its components recounted.
+fn live_graph(face_count: usize, graph: &DualGraph, live: &[u32]) -> DualGraph {
     let arcs: Vec<_> = live.iter().map(|&i| graph.arcs[i as usize]).collect();
     let mut uf = UnionFind::new(face_count);
     let mut components = face_count;
@@ -430,15 +415,15 @@ fn live_graph(face_count: usize, graph: &DualGraph, cut: &[bool]) -> (Vec<u32>, 
             components -= 1;
         }
     }
-    let graph = DualGraph {
+    DualGraph {
         arcs,
         components,
         seams: graph.seams.clone(),
         ..*graph
-    };
-    (live, graph)
+    }
 }
 
+/// The minimum spanning forest over the arcs not `cut`, with tree arcs numbered as in the full
 /// graph (ties still break by that number), and the weights of those arcs.
 fn spanning_forest_without(
     face_count: usize,
@@ -454,11 +439,8 @@ fn spanning_forest_without(
             weights.to_vec(),
         );
     }
-    let live: Vec<u32> = (0..arcs.len() as u32)
-        .filter(|&i| !cut[i as usize])
-        .collect();
+    let (live, live_weights) = live_arcs(weights, cut);
     let arc_faces: Vec<[u32; 2]> = live.iter().map(|&i| arcs[i as usize].faces).collect();
-    let live_weights: Vec<f32> = live.iter().map(|&i| weights[i as usize]).collect();
     let mut tree = minimum_spanning_forest(face_count, &arc_faces, &live_weights);
     for a in &mut tree {
         a.arc = live[a.arc as usize];
@@ -469,10 +451,10 @@ fn spanning_forest_without(
 /// Weights above this (radians, about 11°) on some arc: the mesh clearly bends somewhere.
 const CLEARLY_BENDS: f32 = 0.2;
 
-/// Warnings for results that are almost certainly not what the user wanted.
+/// Warnings for results that are almost certainly not what the user wanted (`weights`: those of
+/// the arcs left after cuts).
 fn degenerate_warnings(
     s: &Segmentation,
-    live_arcs: usize,
     weights: &[f32],
     frames: usize,
     weld: &WeldReport,
@@ -483,7 +465,7 @@ fn degenerate_warnings(
     } else {
         "the mesh may be split along seams (welding is off: drop --no-weld)"
     };
-    if s.face_count > 1 && live_arcs == 0 {
+    if s.face_count > 1 && weights.is_empty() {
         out.push(format!(
             "the dual graph has no arcs: no two faces share an edge, so every face is its own segment; {hint}"
         ));

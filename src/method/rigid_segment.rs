@@ -34,12 +34,14 @@ pub struct RigidRun {
 }
 
 /// Segments `mesh` by rigidity over `sample`; `dihedral` (the arcs' dihedral ranges) only shapes
-/// the starting pieces of fine meshes.
+/// the starting pieces of fine meshes. `vertex_groups` (welded copies, by lowest member) makes
+/// each group one vertex for the vertex labels, so an unwelded export gets the welded labels.
 pub fn rigid_segmentation(
     mesh: &Mesh,
     graph: &DualGraph,
     dihedral: &[f32],
     sample: &FrameSample,
+    vertex_groups: Option<&[u32]>,
     threads: usize,
 ) -> RigidRun {
     let faces = mesh.face_count();
@@ -123,13 +125,30 @@ pub fn rigid_segmentation(
         *p = l;
     }
     let base_sums = nested.then(|| group_sums(&piece_rows, &label_of_piece));
-    let vertex_labels = fitted_vertex_labels(
-        mesh,
-        sample,
-        &segmentation.face_labels,
-        base_sums.as_ref(),
-        threads,
-    );
+    let vertex_labels = match vertex_groups {
+        None => fitted_vertex_labels(
+            mesh,
+            sample,
+            &segmentation.face_labels,
+            base_sums.as_ref(),
+            threads,
+        ),
+        // A group is one vertex there (every face around it); its copies take its label. The
+        // segments' moments come from the welded corners (copies may differ in the last bits).
+        Some(groups) => {
+            let welded = Mesh {
+                face_vertices: mesh
+                    .face_vertices
+                    .iter()
+                    .map(|&v| groups[v as usize])
+                    .collect(),
+                ..mesh.clone()
+            };
+            let labels =
+                fitted_vertex_labels(&welded, sample, &segmentation.face_labels, None, threads);
+            groups.iter().map(|&g| labels[g as usize]).collect()
+        }
+    };
     RigidRun {
         segmentation,
         vertex_labels,
