@@ -585,6 +585,23 @@ impl SegmentRun {
         report
     }
 
+    /// One phrase saying what the method fitted and the count it gave (terminal summaries).
+    pub fn how_segmented(&self) -> String {
+        let s = &self.segmentation;
+        match &self.rigid {
+            Some(r) => format!(
+                "rigid method, {} segments (merge cost up to {:.3e} over {} sampled frames; `rigidseg levels` lists the others)",
+                s.d2,
+                r.threshold,
+                r.frames_sampled.len()
+            ),
+            None => format!(
+                "t1 = {:.4} rad cut {} segments, t2 = {:.1} faces merged to {}",
+                s.t1, s.d1, s.t2, s.d2
+            ),
+        }
+    }
+
     /// Writes report.json, face_labels.npy, vertex_labels.npy and the state file, as one set.
     pub fn write(&self, outdir: &Path, mesh: &Mesh) -> Result<()> {
         self.write_with(outdir, mesh, &self.report(), &[])

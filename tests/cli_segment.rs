@@ -254,6 +254,18 @@ fn method_paper_is_the_paper_method_and_rigid_records_its_fit() {
     assert!(rigid["rigid"]["threshold"].as_f64().unwrap() > 0.0);
     assert_eq!(rigid["rigid"]["frames_sampled"], 12);
     assert_eq!(*labels.iter().max().unwrap(), 2);
+    // The summary line says what each method fitted.
+    for (method, says) in [("rigid", "rigid method, 3 segments"), ("paper", "t1 = ")] {
+        let out = dir.path().join(format!("summary-{method}"));
+        let mut args = vec!["segment", "-o", s(&out), "--method", method];
+        args.extend(poses.iter().map(|p| s(p)));
+        let r = rigidseg(&args);
+        let text = String::from_utf8_lossy(&r.stdout);
+        assert!(
+            r.status.success() && text.contains(says),
+            "{method}: {text}"
+        );
+    }
     // relabel and levels work on a rigid state; the paper's --t2 does not apply to it.
     let again = dir.path().join("again");
     let r = rigidseg(&[

@@ -65,10 +65,7 @@ pub fn run(args: Args) -> Result<()> {
         s.face_count,
         run.stream.frames.len()
     );
-    println!(
-        "  t1 = {:.4} rad -> d1 = {} segments; t2 = {:.1} faces -> d2 = {} segments",
-        s.t1, s.d1, s.t2, s.d2
-    );
+    println!("  {}", run.how_segmented());
     println!(
         "  one segment per rigid part: every part's faces (outside joints) at least {:.1}% in one segment",
         100.0 * worst

@@ -154,18 +154,7 @@ pub fn run(args: Args) -> Result<()> {
 
 fn summarise(run: &pipeline::SegmentRun, outdir: &std::path::Path) {
     let s = &run.segmentation;
-    let how = match &run.rigid {
-        Some(r) => format!(
-            "rigid method, {} segments (merge cost up to {:.3e} over {} sampled frames; `rigidseg levels` lists the others)",
-            s.d2,
-            r.threshold,
-            r.frames_sampled.len()
-        ),
-        None => format!(
-            "t1 = {:.4} rad cut {} segments, t2 = {:.1} faces merged to {}",
-            s.t1, s.d1, s.t2, s.d2
-        ),
-    };
+    let how = run.how_segmented();
     println!(
         "rigidseg: {} faces, {} frames: {how}; wrote {}",
         s.face_count,
