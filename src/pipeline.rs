@@ -2,7 +2,7 @@
 
 use crate::error::{Error, Result};
 use crate::io::output::{npy_i32, AtomicFiles};
-use crate::io::state::{State, STATE_FILE};
+use crate::io::state::{State, StoredPieces, STATE_FILE};
 use crate::mesh::Mesh;
 use crate::method::accumulate::{Accumulator, ArcTable};
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
@@ -102,6 +102,9 @@ pub struct SegmentRun {
     pub cut_arcs: Vec<bool>,
     pub segmentation: Segmentation,
     pub vertex_labels: Vec<i32>,
+    /// The vertex groups the labels were given by (welded copies: their lowest member); empty
+    /// when every vertex is its own. The state keeps them for later levels.
+    pub label_groups: Vec<u32>,
     /// (stage, seconds), in order.
     pub seconds: Vec<(&'static str, f64)>,
     pub t1_source: &'static str,
@@ -122,6 +125,19 @@ pub struct RigidFacts {
     pub threshold: f64,
     pub rule: &'static str,
     pub frames_sampled: Vec<f64>,
+    /// The sampled frames themselves, and the pieces with their moments over them: the state
+    /// keeps both for vertex labels by fit at any level.
+    pub sample: FrameSample,
+    pub stored_pieces: StoredPieces,
+}
+
+/// `groups` as the state keeps them: empty when every vertex is its own group.
+fn stored_groups(groups: Vec<u32>) -> Vec<u32> {
+    if groups.iter().enumerate().all(|(v, &g)| g as usize == v) {
+        Vec::new()
+    } else {
+        groups
+    }
 }
 
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -252,6 +268,7 @@ pub fn segment_accumulated(
     let label_seconds = start.elapsed().as_secs_f64();
     let warnings = degenerate_warnings(&segmentation, &live_weights, stream.frames.len(), &weld);
     Ok(SegmentRun {
+        label_groups: stored_groups(groups),
         vertex_count: mesh.vertex_count(),
         arc_count: prepared.graph.arcs.len(),
         boundary_edges: prepared.graph.boundary_edges,
@@ -342,7 +359,12 @@ fn segment_rigid(
         &weld,
     );
     let frames_sampled = std::mem::take(&mut rigid.frames_sampled);
+    let stored_pieces = StoredPieces {
+        of_face: std::mem::take(&mut rigid.piece_of_face),
+        rows: std::mem::take(&mut rigid.piece_rows.data),
+    };
     Ok(SegmentRun {
+        label_groups: stored_groups(groups.unwrap_or_default()),
         vertex_count: mesh.vertex_count(),
         arc_count: prepared.graph.arcs.len(),
         boundary_edges: prepared.graph.boundary_edges,
@@ -368,6 +390,8 @@ fn segment_rigid(
             threshold: rigid.threshold,
             rule: rigid.rule,
             frames_sampled,
+            sample: sample.clone(),
+            stored_pieces,
         }),
     })
 }
@@ -645,6 +669,12 @@ impl SegmentRun {
             segmentation: self.segmentation.clone(),
             t1_labels: crate::hierarchy::t1_labels(&self.segmentation),
             report: report.to_string(),
+            label_groups: self.label_groups.clone(),
+            pieces: self.rigid.as_ref().map(|r| r.stored_pieces.clone()),
+            sample: self
+                .rigid
+                .as_ref()
+                .map_or_else(FrameSample::default, |r| r.sample.clone()),
         };
         add_labels(
             files,

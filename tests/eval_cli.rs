@@ -220,6 +220,9 @@ fn tiny(dir: &Path, predicted: &[u32]) {
         t1_labels: rigidseg::hierarchy::t1_labels(&seg),
         segmentation: seg,
         report: "{}".into(),
+        sample: Default::default(),
+        label_groups: Vec::new(),
+        pieces: None,
     };
     let vertex = rigidseg::method::labels::vertex_labels(
         &mesh.face_starts,

@@ -227,20 +227,20 @@ fn patched_state(dir: &Path, patch: impl Fn(&mut Vec<u8>)) -> std::path::PathBuf
 #[test]
 fn a_state_with_an_out_of_range_or_cyclic_tree_is_refused_on_load() {
     let dir = tempfile::tempdir().unwrap();
-    // Tree arcs start at byte 72 (state version 3: the method follows the version), 4 words each (arc, face, face, weight). levels panicked on
+    // Tree arcs start at byte 84 (state version 4: the method follows the version, eleven counts), 4 words each (arc, face, face, weight). levels panicked on
     // the first (found by tests/fuzz.rs); relabel and eval accepted them.
     type Patch = fn(&mut Vec<u8>);
     let cases: [(&str, Patch); 4] = [
-        ("flip bit 6 @176", |b| b[176] ^= 1 << 6),
+        ("flip bit 6 @188", |b| b[188] ^= 1 << 6),
         ("second arc = first arc (a cycle)", |b| {
-            let first: Vec<u8> = b[72..88].to_vec();
-            b[88..104].copy_from_slice(&first);
+            let first: Vec<u8> = b[84..100].to_vec();
+            b[100..116].copy_from_slice(&first);
         }),
         ("face out of range", |b| {
-            b[76..80].copy_from_slice(&(1u32 << 30).to_le_bytes())
+            b[88..92].copy_from_slice(&(1u32 << 30).to_le_bytes())
         }),
         ("arc out of range", |b| {
-            b[72..76].copy_from_slice(&(1u32 << 30).to_le_bytes())
+            b[84..88].copy_from_slice(&(1u32 << 30).to_le_bytes())
         }),
     ];
     for (at, patch) in cases {

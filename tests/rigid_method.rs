@@ -181,3 +181,93 @@ fn border_vertices_go_to_the_part_whose_motion_fits_them() {
     );
     assert!(after > before + 0.05, "ARI {before:.3} → {after:.3}");
 }
+
+#[test]
+fn relabel_and_eval_fit_border_vertices_at_every_level_as_segment_does() {
+    // The state keeps the frame sample, so a level picked later gets the labels `segment`
+    // would give it: at the run's own count exactly segment's, at the true count fitted ones.
+    let anim = character(4);
+    let dir = tempfile::tempdir().unwrap();
+    let frames: Vec<Vec<f32>> = (0..16).map(|t| anim.frame(t)).collect();
+    let poses = common::write_poses(dir.path(), &anim, &frames);
+    let out = dir.path().join("run");
+    let mut args = vec!["segment", "-o", out.to_str().unwrap(), "-q"];
+    args.extend(poses.iter().map(|p| p.to_str().unwrap()));
+    let r = common::rigidseg(&args);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let level = |n: usize| {
+        let o = dir.path().join(format!("at{n}"));
+        let r = common::rigidseg(&[
+            "relabel",
+            out.to_str().unwrap(),
+            "--segments",
+            &n.to_string(),
+            "-o",
+            o.to_str().unwrap(),
+            "-q",
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        (
+            common::read_labels(&o.join("face_labels.npy")),
+            common::read_labels(&o.join("vertex_labels.npy")),
+        )
+    };
+    let base = report["segments"].as_u64().unwrap() as usize;
+    assert_eq!(
+        level(base).1,
+        common::read_labels(&out.join("vertex_labels.npy"))
+    );
+    let parts = anim.part_count();
+    let (faces, vertices) = level(parts);
+    let faces: Vec<u32> = faces.iter().map(|&l| l as u32).collect();
+    // The frames as the CLI read them (OBJ text), the first pose being the mesh.
+    let read: Vec<rigidseg::mesh::Mesh> = poses
+        .iter()
+        .map(|p| rigidseg::io::obj::read_mesh(p).unwrap())
+        .collect();
+    let mesh = &read[0];
+    let sample = rigidseg::method::frame_sample::FrameSample {
+        numbers: (0..read.len()).map(|t| t as f64).collect(),
+        positions: read.iter().map(|m| m.positions.clone()).collect(),
+    };
+    assert_eq!(report["rigid"]["frames_sampled"], frames.len());
+    let fitted = rigidseg::method::reassign::fitted_vertex_labels(mesh, &sample, &faces, None, 1);
+    assert_eq!(
+        vertices,
+        fitted.iter().map(|&l| l as i64).collect::<Vec<_>>()
+    );
+    let majority = rigidseg::method::labels::vertex_labels(
+        &mesh.face_starts,
+        &mesh.face_vertices,
+        mesh.vertex_count(),
+        &faces,
+    );
+    let as_u32 = |l: &[i32]| l.iter().map(|&x| x as u32).collect::<Vec<_>>();
+    let (by_fit, by_vote) = (
+        ari(&as_u32(&fitted), &anim.vertex_part),
+        ari(&as_u32(&majority), &anim.vertex_part),
+    );
+    assert!(
+        by_fit > by_vote + 0.02,
+        "ARI {by_fit} by fit, {by_vote} by vote"
+    );
+    // eval's --segments-from-truth scores the same fitted labels.
+    let truth = dir.path().join("truth.txt");
+    let text: Vec<String> = anim.vertex_part.iter().map(|p| p.to_string()).collect();
+    std::fs::write(&truth, text.join("\n")).unwrap();
+    let r = common::rigidseg(&[
+        "eval",
+        out.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+        "--on",
+        "vertex",
+        "--segments-from-truth",
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let e: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert!((e["ari"].as_f64().unwrap() - by_fit).abs() < 1e-9, "{e}");
+}

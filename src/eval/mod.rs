@@ -95,12 +95,7 @@ pub fn disconnected_segments(state: &State, domain: Domain, labels: &[i64]) -> u
         }
     };
     // Copies welded for topology are one vertex here too.
-    let groups = crate::method::weld::groups_from_stored(
-        &state.positions,
-        &state.face_starts,
-        &state.face_vertices,
-        &state.report,
-    );
+    let groups = state.vertex_groups();
     match domain {
         Domain::Face => {
             let weld = crate::method::weld::Weld {
@@ -225,20 +220,10 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
         let face_labels = hierarchy::labels_at(&state.segmentation, &state.t1_labels, d)?;
         let labels: Vec<i64> = match domain {
             Domain::Face => face_labels.iter().map(|&l| l as i64).collect(),
-            Domain::Vertex => crate::method::weld::vertex_labels_welded(
-                &state.face_starts,
-                &state.face_vertices,
-                &crate::method::weld::groups_from_stored(
-                    &state.positions,
-                    &state.face_starts,
-                    &state.face_vertices,
-                    &state.report,
-                ),
-                &face_labels,
-            )
-            .into_iter()
-            .map(i64::from)
-            .collect(),
+            Domain::Vertex => crate::hierarchy::relabel::level_vertex_labels(&state, &face_labels)
+                .into_iter()
+                .map(i64::from)
+                .collect(),
         };
         let mut seen: Vec<i64> = labels.iter().copied().filter(|&l| l >= 0).collect();
         seen.sort_unstable();
@@ -246,10 +231,10 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
         let lost = d - seen.len().min(d);
         let mut from = format!("hierarchy level with {d} segments (the truth's count)");
         if lost > 0 {
-            // A vertex takes the label most of its faces have: a segment too small to hold a
-            // majority around any vertex never shows in vertex labels.
+            // A vertex takes the label of its faces (the majority, or on a rigid run the best
+            // fit among them): a segment too small to win any vertex never shows there.
             from.push_str(&format!(
-                "; {lost} of them win no vertex (each is too small to hold most of any vertex's faces), so only {} appear in the vertex labels; score face truth with --on face to see them all",
+                "; {lost} of them win no vertex (each is too small to be the label of any vertex's faces), so only {} appear in the vertex labels; score face truth with --on face to see them all",
                 seen.len()
             ));
         }

@@ -113,18 +113,7 @@ pub fn relabel(
     };
     let label_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let groups = crate::method::weld::groups_from_stored(
-        &state.positions,
-        &state.face_starts,
-        &state.face_vertices,
-        &state.report,
-    );
-    let vertex_labels = crate::method::weld::vertex_labels_welded(
-        &state.face_starts,
-        &state.face_vertices,
-        &groups,
-        &face_labels,
-    );
+    let vertex_labels = level_vertex_labels(state, &face_labels);
     let vertex_seconds = start.elapsed().as_secs_f64();
     let segments = face_labels.iter().max().map_or(0, |&m| m as usize + 1);
     let mut sizes = vec![0u32; segments];
@@ -146,6 +135,52 @@ pub fn relabel(
         vertex_labels,
         report: Value::Object(report),
     })
+}
+
+/// Vertex labels of a level (`face_labels`) of `state`'s hierarchy: on a rigid run with its
+/// frame sample, border vertices by fit, as `segment` labels its own level (so `relabel` at
+/// the base count gives `segment`'s labels); otherwise the majority of each vertex's faces.
+/// Welded copies share a label either way.
+pub fn level_vertex_labels(state: &State, face_labels: &[u32]) -> Vec<i32> {
+    let groups = state.vertex_groups();
+    if state.method != Method::Rigid || state.sample.is_empty() {
+        return crate::method::weld::vertex_labels_welded(
+            &state.face_starts,
+            &state.face_vertices,
+            &groups,
+            face_labels,
+        );
+    }
+    let welded = !state.label_groups.is_empty();
+    // A level made of whole pieces takes its segments' moments from the stored pieces' rows
+    // (a sum over pieces, no pass over the faces), as `segment` does at its own level.
+    let level_sums = match (&state.pieces, state.piece_sums()) {
+        (Some(p), Some(rows)) if !welded => level_of_pieces(&p.of_face, face_labels, rows.count)
+            .map(|of_piece| crate::method::rigid_segment::group_sums(&rows, &of_piece)),
+        _ => None,
+    };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(8));
+    crate::method::reassign::fitted_labels_at(
+        &state.mesh(),
+        &state.sample,
+        face_labels,
+        welded.then_some(&groups[..]),
+        level_sums.as_ref(),
+        threads,
+    )
+}
+
+/// The label of every piece, when each piece lies inside one segment of `face_labels`.
+fn level_of_pieces(of_face: &[u32], face_labels: &[u32], pieces: usize) -> Option<Vec<u32>> {
+    let mut of_piece = vec![u32::MAX; pieces];
+    for (&p, &l) in of_face.iter().zip(face_labels) {
+        let slot = of_piece.get_mut(p as usize)?;
+        if *slot != u32::MAX && *slot != l {
+            return None;
+        }
+        *slot = l;
+    }
+    (!of_piece.contains(&u32::MAX)).then_some(of_piece)
 }
 
 /// Which of the method's moves a level amounts to, relative to the base.

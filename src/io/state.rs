@@ -1,10 +1,13 @@
 //! The compact state `segment` leaves in OUTDIR so the hierarchy can be explored without
 //! re-reading frames: topology, rest positions, tree arcs with weights, thresholds, merge order
-//! and the segment run's report (no frame data).
+//! and the segment run's report; for the rigid method also its sample of at most
+//! [`FRAME_BUDGET`] frames, so any level of the hierarchy gets vertex labels by fit.
 
 use crate::error::{Error, Result};
 use crate::io::checksum::{words64, Words64};
 use crate::mesh::Mesh;
+use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
+use crate::method::piece_sums::{PieceSums, PER_FRAME, STATIC};
 use crate::method::segmentation::Segmentation;
 use crate::method::tree::{self, TreeArc};
 use crate::method::Method;
@@ -15,10 +18,11 @@ const MAGIC: &[u8; 8] = b"RGSTATE\0";
 /// Version 2 added rest positions (face areas for `eval`), the base and t1 labels (so loading
 /// and relabelling need no union-find pass over faces), the segment report (for `relabel`) and a faster checksum.
 /// Version 3 added the method (rigid: the join tree is the rigidity merge order, t1 its
-/// merge-cost threshold).
-pub const STATE_VERSION: u32 = 3;
-/// Magic, version, method, eight counts, three f64s.
-const HEADER_LEN: usize = 8 + 4 + 4 + 4 * 8 + 8 * 3;
+/// merge-cost threshold). Version 4 added the weld's label groups and the rigid method's frame
+/// sample and piece moments.
+pub const STATE_VERSION: u32 = 4;
+/// Magic, version, method, eleven counts, three f64s.
+const HEADER_LEN: usize = 8 + 4 + 4 + 4 * 11 + 8 * 3;
 
 /// Everything in the state file.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,6 +41,23 @@ pub struct State {
     pub t1_labels: Vec<u32>,
     /// The report.json `segment` wrote, so later commands can report the same facts.
     pub report: String,
+    /// The vertex groups labels were given by (welded copies share their lowest member);
+    /// empty when every vertex is its own group.
+    pub label_groups: Vec<u32>,
+    /// The rigid method's sampled frames (none for the paper's): `relabel` and `eval` fit
+    /// border vertices at any level with them, as `segment` does at its own.
+    pub sample: FrameSample,
+    /// The rigid method's pieces (every level up to their count is a union of them) and their
+    /// moments over the sample, so a level's motions cost no pass over the faces.
+    pub pieces: Option<StoredPieces>,
+}
+
+/// The rigid method's pieces as the state keeps them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoredPieces {
+    pub of_face: Vec<u32>,
+    /// Rows of [`PieceSums`] (count = pieces, frames = the sample's).
+    pub rows: Vec<f64>,
 }
 
 impl State {
@@ -47,7 +68,13 @@ impl State {
             + self.face_starts.len()
             + self.face_vertices.len()
             + self.positions.len()
-            + 2 * s.face_count;
+            + 2 * s.face_count
+            + self.sample.len() * (2 + self.positions.len())
+            + self.label_groups.len()
+            + self
+                .pieces
+                .as_ref()
+                .map_or(0, |p| p.of_face.len() + 2 * p.rows.len());
         let mut b = Vec::with_capacity(HEADER_LEN + 4 * words + self.report.len() + 8);
         b.extend_from_slice(MAGIC);
         put_u32(&mut b, STATE_VERSION);
@@ -61,6 +88,9 @@ impl State {
             s.merges.len(),
             self.face_vertices.len(),
             self.report.len(),
+            self.sample.len(),
+            self.label_groups.len(),
+            self.piece_count(),
         ];
         for n in counts {
             put_u32(&mut b, n as u32);
@@ -86,6 +116,25 @@ impl State {
         }
         for &l in s.face_labels.iter().chain(&self.t1_labels) {
             put_u32(&mut b, l);
+        }
+        for &n in &self.sample.numbers {
+            b.extend_from_slice(&n.to_le_bytes());
+        }
+        for frame in &self.sample.positions {
+            for &p in frame {
+                put_u32(&mut b, p.to_bits());
+            }
+        }
+        for &g in &self.label_groups {
+            put_u32(&mut b, g);
+        }
+        if let Some(p) = &self.pieces {
+            for &f in &p.of_face {
+                put_u32(&mut b, f);
+            }
+            for &x in &p.rows {
+                b.extend_from_slice(&x.to_le_bytes());
+            }
         }
         b.extend_from_slice(self.report.as_bytes());
         let sum = words64(&b);
@@ -140,6 +189,31 @@ impl State {
         State::load(&path)
     }
 
+    /// How many pieces the rigid method stored (0: none).
+    pub fn piece_count(&self) -> usize {
+        self.pieces.as_ref().map_or(0, |p| {
+            p.rows.len() / (STATIC + self.sample.len() * PER_FRAME)
+        })
+    }
+
+    /// The stored piece moments as [`PieceSums`].
+    pub fn piece_sums(&self) -> Option<PieceSums> {
+        self.pieces.as_ref().map(|p| PieceSums {
+            count: self.piece_count(),
+            frames: self.sample.len(),
+            data: p.rows.clone(),
+        })
+    }
+
+    /// The group of every vertex (itself unless welded to a lower copy).
+    pub fn vertex_groups(&self) -> Vec<u32> {
+        if self.label_groups.is_empty() {
+            (0..self.vertex_count as u32).collect()
+        } else {
+            self.label_groups.clone()
+        }
+    }
+
     /// The rest mesh.
     pub fn mesh(&self) -> Mesh {
         Mesh {
@@ -191,14 +265,34 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
         1 => Method::Paper,
         _ => return Err(damaged()),
     };
-    let counts = r.u32s(8).ok_or_else(damaged)?;
-    let [vertex_count, face_count, arc_count, components, tree_len, merges_len, fv_len, report_len] =
+    let counts = r.u32s(11).ok_or_else(damaged)?;
+    let [vertex_count, face_count, arc_count, components, tree_len, merges_len, fv_len, report_len, frames, groups_len, piece_count] =
         std::array::from_fn(|i| counts[i] as usize);
+    if frames > FRAME_BUDGET
+        || (groups_len != 0 && groups_len != vertex_count)
+        || piece_count > face_count
+    {
+        return Err(damaged());
+    }
+    let row_len = STATIC + frames * PER_FRAME;
+    let piece_words = if piece_count == 0 {
+        0
+    } else {
+        face_count + 2 * piece_count * row_len
+    };
     let t1 = r.f64().ok_or_else(damaged)?;
     let t2 = r.f64().ok_or_else(damaged)?;
     let dual_mean = r.f64().ok_or_else(damaged)?;
-    let words =
-        4 * tree_len + merges_len + face_count + 1 + fv_len + 3 * vertex_count + 2 * face_count;
+    let words = 4 * tree_len
+        + merges_len
+        + face_count
+        + 1
+        + fv_len
+        + 3 * vertex_count
+        + 2 * face_count
+        + frames * (2 + 3 * vertex_count)
+        + groups_len
+        + piece_words;
     if len - 8 != HEADER_LEN + 4 * words + report_len
         || tree_len >= face_count.max(1)
         || components + tree_len != face_count
@@ -234,6 +328,29 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
         .collect();
     let face_labels = r.u32s(face_count).ok_or_else(damaged)?;
     let t1_labels = r.u32s(face_count).ok_or_else(damaged)?;
+    let mut sample = FrameSample::default();
+    for _ in 0..frames {
+        sample.numbers.push(r.f64().ok_or_else(damaged)?);
+    }
+    for _ in 0..frames {
+        let frame = r.u32s(3 * vertex_count).ok_or_else(damaged)?;
+        sample
+            .positions
+            .push(frame.into_iter().map(f32::from_bits).collect());
+    }
+    let label_groups = r.u32s(groups_len).ok_or_else(damaged)?;
+    let pieces = if piece_count == 0 {
+        None
+    } else {
+        let of_face = r.u32s(face_count).ok_or_else(damaged)?;
+        let rows = r
+            .u32s(2 * piece_count * row_len)
+            .ok_or_else(damaged)?
+            .chunks_exact(2)
+            .map(|w| f64::from_bits(u64::from(w[0]) | (u64::from(w[1]) << 32)))
+            .collect();
+        Some(StoredPieces { of_face, rows })
+    };
     let report = r
         .vec(report_len)
         .and_then(|b| String::from_utf8(b).ok())
@@ -286,6 +403,9 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
         segmentation: seg,
         t1_labels,
         report,
+        label_groups,
+        sample,
+        pieces,
     };
     state.validate()?;
     Ok(state)
@@ -428,7 +548,35 @@ mod tests {
             t1_labels: crate::hierarchy::t1_labels(&seg),
             segmentation: seg,
             report: "{\"faces\": 6}".into(),
+            label_groups: Vec::new(),
+            sample: FrameSample::default(),
+            pieces: None,
         }
+    }
+
+    #[test]
+    fn a_rigid_state_keeps_its_frame_sample() {
+        let mut state = small_state();
+        state.method = Method::Rigid;
+        let moved: Vec<f32> = state.positions.iter().map(|p| p + 0.5).collect();
+        state.sample = FrameSample {
+            numbers: vec![1.0, 9.0],
+            positions: vec![state.positions.clone(), moved],
+        };
+        state.label_groups = (0..state.vertex_count as u32).collect();
+        state.pieces = Some(StoredPieces {
+            of_face: vec![0, 0, 1, 1, 1, 0],
+            rows: (0..2 * (STATIC + 2 * PER_FRAME))
+                .map(|i| i as f64)
+                .collect(),
+        });
+        let bytes = state.to_bytes();
+        assert_eq!(State::from_bytes(&bytes).unwrap().piece_count(), 2);
+        assert_eq!(State::from_bytes(&bytes).unwrap(), state);
+        // A frame count over the budget is refused before anything is allocated for it.
+        let mut big = bytes.clone();
+        big[16 + 4 * 8..16 + 4 * 9].copy_from_slice(&1000u32.to_le_bytes());
+        assert!(State::from_bytes(&big).unwrap_err().contains("damaged"));
     }
 
     #[test]
@@ -471,6 +619,9 @@ mod tests {
             t1_labels: crate::hierarchy::t1_labels(&seg),
             segmentation: seg,
             report: format!("{{\"pad\": \"{}\"}}", "x".repeat(3 * CHUNK)),
+            label_groups: Vec::new(),
+            sample: FrameSample::default(),
+            pieces: None,
         };
         let bytes = state.to_bytes();
         assert!(bytes.len() > 4 * CHUNK);
@@ -509,7 +660,7 @@ mod tests {
         old[8..12].copy_from_slice(&1u32.to_le_bytes());
         let e = State::from_bytes(&old).unwrap_err();
         assert!(
-            e.contains("version 1") && e.contains("reads version 3"),
+            e.contains("version 1") && e.contains("reads version 4"),
             "{e}"
         );
         for at in [20, HEADER_LEN + 5, bytes.len() - 20] {

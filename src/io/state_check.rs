@@ -59,6 +59,36 @@ impl State {
         if seg.face_labels != tree::labels_after_joins(n, &seg.tree, &order[..joins]) {
             return bad("the stored labels do not follow from the tree and merges".into());
         }
+        let frames = &self.sample;
+        if frames.numbers.len() != frames.positions.len()
+            || frames
+                .positions
+                .iter()
+                .any(|f| f.len() != self.positions.len())
+            || frames
+                .numbers
+                .windows(2)
+                .any(|w| w[0].partial_cmp(&w[1]) != Some(std::cmp::Ordering::Less))
+            || frames.numbers.iter().any(|n| !n.is_finite())
+        {
+            return bad("the frame sample is not ascending finite frames of the mesh".into());
+        }
+        let groups = &self.label_groups;
+        if groups
+            .iter()
+            .enumerate()
+            .any(|(v, &g)| g as usize > v || groups[g as usize] != g)
+        {
+            return bad("the vertex groups do not name their lowest members".into());
+        }
+        if let Some(p) = &self.pieces {
+            let count = self.piece_count();
+            if p.of_face.iter().any(|&x| x as usize >= count)
+                || p.rows.iter().any(|x| !x.is_finite())
+            {
+                return bad("the stored pieces are out of range or not finite".into());
+            }
+        }
         match serde_json::from_str::<serde_json::Value>(&self.report) {
             Ok(serde_json::Value::Object(_)) => Ok(()),
             _ => Err(

@@ -8,9 +8,52 @@
 use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
 use crate::method::labels::vertex_labels;
-use crate::method::piece_sums::{frame_box, piece_sums, point, PieceSums};
+use crate::method::piece_sums::{face_shares, frame_box, piece_sums, point, PieceSums};
 use crate::method::refine::frame_sums;
 use crate::method::rigid::RigidFit;
+
+/// [`fitted_vertex_labels`] for any labelling of the faces (a hierarchy level, by `relabel` and
+/// `eval` from the state's sample as much as by `segment`). `vertex_groups` (welded copies, by
+/// lowest member) makes each group one vertex fitted on every face around it, so an unwelded
+/// export gets the welded labels. A mesh without rest positions (a USD dump) is fitted against
+/// the first sampled frame, as the method fits it.
+pub fn fitted_labels_at(
+    mesh: &Mesh,
+    sample: &FrameSample,
+    face_labels: &[u32],
+    vertex_groups: Option<&[u32]>,
+    segment_sums: Option<&PieceSums>,
+    threads: usize,
+) -> Vec<i32> {
+    let from_frame;
+    let mesh = match sample.positions.first() {
+        Some(first) if face_shares(mesh).iter().all(|&w| w == 0.0) => {
+            from_frame = Mesh {
+                positions: first.clone(),
+                ..mesh.clone()
+            };
+            &from_frame
+        }
+        _ => mesh,
+    };
+    match vertex_groups {
+        None => fitted_vertex_labels(mesh, sample, face_labels, segment_sums, threads),
+        Some(groups) => {
+            // The segments' moments come from the welded corners (copies may differ in the
+            // last bits), so the caller's sums are not used.
+            let welded = Mesh {
+                face_vertices: mesh
+                    .face_vertices
+                    .iter()
+                    .map(|&v| groups[v as usize])
+                    .collect(),
+                ..mesh.clone()
+            };
+            let labels = fitted_vertex_labels(&welded, sample, face_labels, None, threads);
+            groups.iter().map(|&g| labels[g as usize]).collect()
+        }
+    }
+}
 
 /// The label of every vertex (−1 for a vertex on no face): inside a segment its label, on a
 /// border the incident segment with the smallest Σ over sampled frames of |R p + t − q|² (ties
@@ -35,10 +78,25 @@ pub fn fitted_vertex_labels(
         return labels;
     }
     // The segments of each border vertex: (vertex, label) corners, sorted and deduplicated.
+    // Border vertices are found first, so only their corners are sorted.
+    let mut first = vec![u32::MAX; vertices];
+    let mut on_border = vec![false; vertices];
+    for (f, w) in mesh.face_starts.windows(2).enumerate() {
+        for &v in &mesh.face_vertices[w[0] as usize..w[1] as usize] {
+            let seen = &mut first[v as usize];
+            if *seen == u32::MAX {
+                *seen = face_labels[f];
+            } else if *seen != face_labels[f] {
+                on_border[v as usize] = true;
+            }
+        }
+    }
     let mut corners: Vec<(u32, u32)> = Vec::new();
     for (f, w) in mesh.face_starts.windows(2).enumerate() {
         for &v in &mesh.face_vertices[w[0] as usize..w[1] as usize] {
-            corners.push((v, face_labels[f]));
+            if on_border[v as usize] {
+                corners.push((v, face_labels[f]));
+            }
         }
     }
     corners.sort_unstable();

@@ -6,7 +6,7 @@ use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
 use crate::method::piece_sums::{face_shares, piece_sums, PieceSums};
 use crate::method::pieces::capped_pieces;
-use crate::method::reassign::fitted_vertex_labels;
+use crate::method::reassign::fitted_labels_at;
 use crate::method::refine::{dissolve_blends, settle_boundaries};
 
 /// Rounds of boundary settling after the blend zones are split (it converges in 2–3).
@@ -31,6 +31,10 @@ pub struct RigidRun {
     /// Vertex labels of the base segmentation, border vertices by fit
     /// ([`crate::method::reassign::fitted_vertex_labels`]).
     pub vertex_labels: Vec<i32>,
+    /// The piece of every face, and the pieces' moments over the sample (every level of the
+    /// hierarchy up to the piece count is a union of pieces).
+    pub piece_of_face: Vec<u32>,
+    pub piece_rows: PieceSums,
 }
 
 /// Segments `mesh` by rigidity over `sample`; `dihedral` (the arcs' dihedral ranges) only shapes
@@ -125,33 +129,19 @@ pub fn rigid_segmentation(
         *p = l;
     }
     let base_sums = nested.then(|| group_sums(&piece_rows, &label_of_piece));
-    let vertex_labels = match vertex_groups {
-        None => fitted_vertex_labels(
-            mesh,
-            sample,
-            &segmentation.face_labels,
-            base_sums.as_ref(),
-            threads,
-        ),
-        // A group is one vertex there (every face around it); its copies take its label. The
-        // segments' moments come from the welded corners (copies may differ in the last bits).
-        Some(groups) => {
-            let welded = Mesh {
-                face_vertices: mesh
-                    .face_vertices
-                    .iter()
-                    .map(|&v| groups[v as usize])
-                    .collect(),
-                ..mesh.clone()
-            };
-            let labels =
-                fitted_vertex_labels(&welded, sample, &segmentation.face_labels, None, threads);
-            groups.iter().map(|&g| labels[g as usize]).collect()
-        }
-    };
+    let vertex_labels = fitted_labels_at(
+        mesh,
+        sample,
+        &segmentation.face_labels,
+        vertex_groups,
+        base_sums.as_ref(),
+        threads,
+    );
     RigidRun {
         segmentation,
         vertex_labels,
+        piece_of_face: pieces.of_face,
+        piece_rows,
         joins,
         pieces: pieces.count,
         threshold,
@@ -171,7 +161,7 @@ fn piece_groups(count: usize, joins: &[Join], arc_faces: &[[u32; 2]], of_face: &
 }
 
 /// The rows of `sums` added by group (row `i` into row `group[i]`).
-fn group_sums(sums: &PieceSums, group: &[u32]) -> PieceSums {
+pub fn group_sums(sums: &PieceSums, group: &[u32]) -> PieceSums {
     let count = group.iter().max().map_or(0, |&m| m as usize + 1);
     let n = sums.row_len();
     let mut data = vec![0.0; count * n];

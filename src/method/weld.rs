@@ -246,43 +246,6 @@ pub fn vertex_labels_welded(
     groups.iter().map(|&g| by_group[g as usize]).collect()
 }
 
-/// The label groups a stored run used: the rest-pose welding recomputed (deterministic from
-/// the stored rest positions and faces) minus the pairs its report lists as apart; none when
-/// the run did not weld.
-pub fn groups_from_stored(
-    positions: &[f32],
-    face_starts: &[u32],
-    face_vertices: &[u32],
-    report: &str,
-) -> Vec<u32> {
-    let n = positions.len() / 3;
-    let report: serde_json::Value = serde_json::from_str(report).unwrap_or_default();
-    if report["weld"]["enabled"] != serde_json::Value::Bool(true) {
-        return (0..n as u32).collect();
-    }
-    let weld = find_coincident(positions, face_starts, face_vertices);
-    let mesh = crate::mesh::Mesh {
-        positions: positions.to_vec(),
-        face_starts: face_starts.to_vec(),
-        face_vertices: face_vertices.to_vec(),
-    };
-    let seams = crate::method::topology::dual_graph_welded(&mesh, &weld).seams;
-    let stored: Vec<[u32; 2]> = report["weld"]["apart_pairs"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|p| Some([p[0].as_u64()? as u32, p[1].as_u64()? as u32]))
-                .collect()
-        })
-        .unwrap_or_default();
-    let apart: Vec<bool> = seams
-        .pairs
-        .iter()
-        .map(|p| stored.binary_search(p).is_ok())
-        .collect();
-    label_groups(n, &seams.pairs, &apart)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
