@@ -5,7 +5,8 @@
 #
 # Builds the release binary, generates what it needs under bench-out/ (Loop-subdivided cats,
 # blended PC2 caches, farm partials; several GB, git-ignored) and prints one Markdown table:
-# whole-process median time, peak RSS, frames/s and arc updates/s. Env: RUNS (default 5).
+# whole-process median time, peak RSS, frames/s and arc updates/s. Env: RUNS (default 5),
+# BENCH_ONLY (a regular expression: only the rows whose label it matches, e.g. 'cat|rigid').
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet --bin rigidseg --example bench_tools

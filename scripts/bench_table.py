@@ -10,6 +10,7 @@ import glob
 import json
 import os
 import platform
+import re
 import shutil
 import statistics
 import subprocess
@@ -88,7 +89,11 @@ def main():
     rows = []
     abc_note = None
 
+    only = os.environ.get("BENCH_ONLY")  # a regular expression: run only the rows it matches
+
     def row(label, cmd, outdir=None, section=None):
+        if only and not re.search(only, label):
+            return
         r = measure(cmd, a.runs, os.path.join(outdir, "report.json") if outdir else None, section)
         r["label"] = label
         rows.append(r)

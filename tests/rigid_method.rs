@@ -141,9 +141,11 @@ fn border_vertices_go_to_the_part_whose_motion_fits_them() {
         positions: frames,
     };
     let fitted = rigidseg::method::reassign::fitted_vertex_labels(mesh, &sample, faces, None, 1);
+    let robust =
+        rigidseg::method::robust_labels::robust_vertex_labels(mesh, &sample, fitted.clone(), 1);
     assert_eq!(
-        fitted, run.vertex_labels,
-        "the run's vertex labels are the fitted ones"
+        robust, run.vertex_labels,
+        "the run's vertex labels are the fitted ones, refined with robust motions"
     );
     // Each segment stands for the true part most of its vertices belong to.
     let segments = run.segmentation.d2;
@@ -180,6 +182,13 @@ fn border_vertices_go_to_the_part_whose_motion_fits_them() {
         ari(&to_u32(&majority), &anim.vertex_part),
     );
     assert!(after > before + 0.05, "ARI {before:.3} → {after:.3}");
+    // Robust motions (blend vertices down-weighted) put the joint rings where the skin
+    // follows one bone more: closer to the truth again.
+    let refined = ari(&to_u32(&robust), &anim.vertex_part);
+    assert!(
+        refined > after + 0.02,
+        "ARI {after:.3} → {refined:.3} with robust motions"
+    );
 }
 
 #[test]
@@ -233,7 +242,7 @@ fn relabel_and_eval_fit_border_vertices_at_every_level_as_segment_does() {
         positions: read.iter().map(|m| m.positions.clone()).collect(),
     };
     assert_eq!(report["rigid"]["frames_sampled"], frames.len());
-    let fitted = rigidseg::method::reassign::fitted_vertex_labels(mesh, &sample, &faces, None, 1);
+    let fitted = rigidseg::method::reassign::fitted_labels_at(mesh, &sample, &faces, None, None, 1);
     assert_eq!(
         vertices,
         fitted.iter().map(|&l| l as i64).collect::<Vec<_>>()

@@ -17,6 +17,7 @@ pub mod refine;
 pub mod rigid;
 pub mod rigid_merge;
 pub mod rigid_segment;
+pub mod robust_labels;
 pub mod segmentation;
 pub mod skeleton;
 pub mod stopping;

@@ -11,9 +11,11 @@ use crate::method::labels::vertex_labels;
 use crate::method::piece_sums::{face_shares, frame_box, piece_sums, point, PieceSums};
 use crate::method::refine::frame_sums;
 use crate::method::rigid::RigidFit;
+use crate::method::robust_labels::robust_vertex_labels;
 
-/// [`fitted_vertex_labels`] for any labelling of the faces (a hierarchy level, by `relabel` and
-/// `eval` from the state's sample as much as by `segment`). `vertex_groups` (welded copies, by
+/// The vertex labels of any labelling of the faces (a hierarchy level, by `relabel` and `eval`
+/// from the state's sample as much as by `segment`): [`fitted_vertex_labels`], then
+/// [`robust_vertex_labels`]. `vertex_groups` (welded copies, by
 /// lowest member) makes each group one vertex fitted on every face around it, so an unwelded
 /// export gets the welded labels. A mesh without rest positions (a USD dump) is fitted against
 /// the first sampled frame, as the method fits it.
@@ -37,7 +39,10 @@ pub fn fitted_labels_at(
         _ => mesh,
     };
     match vertex_groups {
-        None => fitted_vertex_labels(mesh, sample, face_labels, segment_sums, threads),
+        None => {
+            let labels = fitted_vertex_labels(mesh, sample, face_labels, segment_sums, threads);
+            robust_vertex_labels(mesh, sample, labels, threads)
+        }
         Some(groups) => {
             // The segments' moments come from the welded corners (copies may differ in the
             // last bits), so the caller's sums are not used.
@@ -50,6 +55,7 @@ pub fn fitted_labels_at(
                 ..mesh.clone()
             };
             let labels = fitted_vertex_labels(&welded, sample, face_labels, None, threads);
+            let labels = robust_vertex_labels(&welded, sample, labels, threads);
             groups.iter().map(|&g| labels[g as usize]).collect()
         }
     }

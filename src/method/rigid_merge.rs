@@ -6,9 +6,9 @@
 //! A heap of candidate pairs with lazy invalidation (a version per segment); ties broken by the
 //! pair's ids, so the order is deterministic.
 
-use crate::method::piece_sums::{residual, PieceSums};
+use crate::method::piece_sums::{parallel_map, residual, PieceSums};
 use std::cmp::Reverse;
-use std::collections::BinaryHeap;
+use std::collections::{BinaryHeap, VecDeque};
 
 /// One merge of the agglomeration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -26,11 +26,97 @@ pub struct Join {
 /// Adjacent pieces: (piece, piece, arc) for every dual arc between different pieces. With
 /// `groups` (a group per piece), merges inside groups come first, cheapest first, and merges
 /// across groups only once none is left; returns the joins and how many stayed inside groups.
+/// Each group's own merges are found on its own (Ward inside a group sees only the group), on
+/// `threads` threads, and then interleaved as one heap would order them: the joins do not
+/// depend on the thread count.
 pub fn agglomerate(
     sums: &mut PieceSums,
     links: &[(u32, u32, u32)],
     groups: Option<&[u32]>,
+    threads: usize,
 ) -> (Vec<Join>, usize) {
+    match groups {
+        None => {
+            let (steps, inside) = ward(sums, links, None, threads);
+            (steps.into_iter().map(|s| s.join).collect(), inside)
+        }
+        Some(group) => {
+            let queues = group_merges(sums, links, group, threads);
+            let (steps, inside) = ward(sums, links, Some((group, queues)), threads);
+            (steps.into_iter().map(|s| s.join).collect(), inside)
+        }
+    }
+}
+
+/// A heap key of a merge: (cost bits, lower id, higher id).
+type Key = (u64, u32, u32);
+
+/// A join with the heap key it was taken at.
+struct Step {
+    join: Join,
+    key: Key,
+}
+
+/// Every group's merges by Ward on that group alone, as heap keys in the order taken.
+fn group_merges(
+    sums: &PieceSums,
+    links: &[(u32, u32, u32)],
+    group: &[u32],
+    threads: usize,
+) -> Vec<VecDeque<Key>> {
+    let count = group.iter().max().map_or(0, |&m| m as usize + 1);
+    let mut members: Vec<Vec<u32>> = vec![Vec::new(); count];
+    let mut local = vec![0u32; group.len()];
+    for (p, &g) in group.iter().enumerate() {
+        local[p] = members[g as usize].len() as u32;
+        members[g as usize].push(p as u32);
+    }
+    let mut inner: Vec<Vec<(u32, u32, u32)>> = vec![Vec::new(); count];
+    for &(a, b, arc) in links {
+        let g = group[a as usize];
+        if a != b && g == group[b as usize] {
+            inner[g as usize].push((local[a as usize], local[b as usize], arc));
+        }
+    }
+    // Largest groups first, so the threads share the work evenly.
+    let mut order: Vec<usize> = (0..count).collect();
+    order.sort_by_key(|&g| std::cmp::Reverse(members[g].len()));
+    let n = sums.row_len();
+    let found = parallel_map(count, threads, |i| {
+        let g = order[i];
+        let ids = &members[g];
+        let mut rows = PieceSums {
+            count: ids.len(),
+            frames: sums.frames,
+            data: Vec::with_capacity(ids.len() * n),
+        };
+        for &p in ids {
+            rows.data.extend_from_slice(sums.row(p as usize));
+        }
+        let (steps, _) = ward(&mut rows, &inner[g], None, 1);
+        // Local ids follow the global ones in order, so lower stays lower.
+        steps
+            .iter()
+            .map(|s| (s.key.0, ids[s.key.1 as usize], ids[s.key.2 as usize]))
+            .collect::<VecDeque<_>>()
+    });
+    let mut queues = vec![VecDeque::new(); count];
+    for (i, q) in found.into_iter().enumerate() {
+        queues[order[i]] = q;
+    }
+    queues
+}
+
+/// The merge loop. Without `replay`, Ward over every pair. With `(groups, queues)`, the merges
+/// inside groups are the queues' (each group's in order, interleaved by key as one heap over
+/// all pairs would take them); pairs across groups are costed once no merge inside is left
+/// (the heap would only keep their latest costs, which are the costs at that moment).
+fn ward(
+    sums: &mut PieceSums,
+    links: &[(u32, u32, u32)],
+    replay: Option<(&[u32], Vec<VecDeque<Key>>)>,
+    threads: usize,
+) -> (Vec<Step>, usize) {
     let n = sums.count;
     let frames = sums.frames;
     let mut adj: Vec<Vec<(u32, u32)>> = vec![Vec::new(); n];
@@ -44,14 +130,14 @@ pub fn agglomerate(
         list.sort_unstable();
         list.dedup_by_key(|e| e.0);
     }
-    let mut group: Vec<u32> = match groups {
-        Some(g) => g.to_vec(),
-        None => vec![0; n],
+    let (group, mut queues) = match replay {
+        Some((g, q)) => (Some(g), q),
+        None => (None, Vec::new()),
     };
-    let mut inside = 0;
-    let mut energy: Vec<f64> = (0..n)
-        .map(|i| residual(sums.row(i), None, frames))
-        .collect();
+    let mut energy: Vec<f64> = {
+        let sums = &*sums;
+        parallel_map(n, threads, |i| residual(sums.row(i), None, frames))
+    };
     let mut version = vec![0u32; n];
     let mut alive = vec![true; n];
     let mut heap = BinaryHeap::new();
@@ -59,25 +145,73 @@ pub fn agglomerate(
         let union = residual(sums.row(a), Some(sums.row(b)), frames);
         (union - energy[a] - energy[b]).max(0.0)
     };
-    for a in 0..n {
-        for &(b, _) in &adj[a] {
-            let b = b as usize;
-            if a < b {
-                let c = cost(sums, &energy, a, b);
-                let across = group[a] != group[b];
-                heap.push(Reverse((
-                    across,
-                    c.to_bits(),
-                    a as u32,
-                    b as u32,
-                    0u32,
-                    0u32,
-                )));
-            }
+    let push_pairs = |heap: &mut BinaryHeap<_>,
+                      pairs: Vec<(usize, usize)>,
+                      sums: &PieceSums,
+                      energy: &[f64],
+                      version: &[u32],
+                      across: bool| {
+        let costs = parallel_map(pairs.len(), threads, |i| {
+            cost(sums, energy, pairs[i].0, pairs[i].1)
+        });
+        for (&(a, b), c) in pairs.iter().zip(costs) {
+            heap.push(Reverse((
+                across,
+                c.to_bits(),
+                a as u32,
+                b as u32,
+                version[a],
+                version[b],
+            )));
+        }
+    };
+    let pairs_of = |adj: &[Vec<(u32, u32)>], alive: &[bool]| -> Vec<(usize, usize)> {
+        (0..n)
+            .filter(|&a| alive[a])
+            .flat_map(|a| {
+                adj[a]
+                    .iter()
+                    .map(move |&(b, _)| (a, b as usize))
+                    .filter(|&(a, b)| a < b)
+            })
+            .collect()
+    };
+    // Replaying, every pair is costed only in the across phase.
+    let mut across = group.is_none();
+    if group.is_none() {
+        push_pairs(
+            &mut heap,
+            pairs_of(&adj, &alive),
+            sums,
+            &energy,
+            &version,
+            false,
+        );
+    }
+    for q in &queues {
+        if let Some(&(bits, a, b)) = q.front() {
+            heap.push(Reverse((false, bits, a, b, 0, 0)));
         }
     }
-    let mut joins = Vec::with_capacity(n);
-    while let Some(Reverse((across, bits, a, b, va, vb))) = heap.pop() {
+    let mut inside = 0;
+    let mut steps = Vec::with_capacity(n);
+    loop {
+        let Some(Reverse((is_across, bits, a, b, va, vb))) = heap.pop() else {
+            if across {
+                break;
+            }
+            // Every group is whole: from here on every pair is "across".
+            across = true;
+            push_pairs(
+                &mut heap,
+                pairs_of(&adj, &alive),
+                sums,
+                &energy,
+                &version,
+                true,
+            );
+            continue;
+        };
         let (a, b) = (a as usize, b as usize);
         if !alive[a] || !alive[b] || version[a] != va || version[b] != vb {
             continue;
@@ -88,17 +222,17 @@ pub fn agglomerate(
         energy[a] = residual(sums.row(a), None, frames);
         alive[b] = false;
         version[a] += 1;
-        if across {
-            // Groups are done: from here on every pair is "across".
-            group[a] = u32::MAX;
-        } else {
+        if !is_across {
             inside += 1;
         }
-        joins.push(Join {
-            arc,
-            cost: f64::from_bits(bits),
-            weights,
-            residual: energy[a],
+        steps.push(Step {
+            join: Join {
+                arc,
+                cost: f64::from_bits(bits),
+                weights,
+                residual: energy[a],
+            },
+            key: (bits, a as u32, b as u32),
         });
         // The union's neighbours: both lists without the pair, lowest arc per neighbour.
         let mut merged: Vec<(u32, u32)> = adj[a]
@@ -115,12 +249,23 @@ pub fn agglomerate(
             list.retain(|e| e.0 as usize != a && e.0 as usize != b);
             list.push((a as u32, arc));
         }
-        for &(m, _) in &merged {
+        adj[a] = merged;
+        if let (Some(g), false) = (group, across) {
+            let q = &mut queues[g[a] as usize];
+            q.pop_front();
+            if let Some(&(bits, x, y)) = q.front() {
+                let v = (version[x as usize], version[y as usize]);
+                heap.push(Reverse((false, bits, x, y, v.0, v.1)));
+            }
+            continue;
+        }
+        let flag = group.is_some();
+        for &(m, _) in &adj[a] {
             let m = m as usize;
             let c = cost(sums, &energy, a, m);
             let (lo, hi) = (a.min(m), a.max(m));
             heap.push(Reverse((
-                group[a] != group[m] || group[a] == u32::MAX,
+                flag,
                 c.to_bits(),
                 lo as u32,
                 hi as u32,
@@ -128,9 +273,8 @@ pub fn agglomerate(
                 version[hi],
             )));
         }
-        adj[a] = merged;
     }
-    (joins, inside)
+    (steps, inside)
 }
 
 /// Strictly increasing f32 heights for the joins (the running maximum of the costs, nudged up

@@ -79,7 +79,7 @@ pub fn rigid_segmentation(
         })
         .collect();
     let pristine = sums.clone();
-    let (first, _) = agglomerate(&mut sums, &links, None);
+    let (first, _) = agglomerate(&mut sums, &links, None, threads);
     let (stop, _, _) = automatic_count(&first, sample.len());
     // The parts at the automatic count, blend zones split among their neighbours; then the
     // merge again, inside those parts first, so that they are a level of the hierarchy.
@@ -89,7 +89,7 @@ pub fn rigid_segmentation(
     settle_boundaries(&pristine, &adjacency, &mut group, SETTLE_ROUNDS);
     let piece_rows = pristine.clone();
     let mut sums = pristine;
-    let (joins, ward_applied) = agglomerate(&mut sums, &links, Some(&group));
+    let (joins, ward_applied) = agglomerate(&mut sums, &links, Some(&group), threads);
     let threshold = joins[..ward_applied]
         .iter()
         .map(|j| j.cost)

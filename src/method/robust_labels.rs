@@ -1,0 +1,313 @@
+//! Vertex labels with robust motions (the finish of SSDR-style labelling): every segment's
+//! rigid motion is refitted with its blend vertices down-weighted, then vertices on segment
+//! borders move to the neighbouring segment whose motion explains them best. A least-squares
+//! fit to all of a part's vertices is pulled towards the bones it blends with; the robust fit
+//! follows the part's own bone, so the border lands where the skin follows one bone more.
+
+use crate::mesh::Mesh;
+use crate::method::frame_sample::FrameSample;
+use crate::method::piece_sums::{frame_box, point};
+use crate::method::rigid::RigidFit;
+use glam::DVec3;
+
+/// Reweighting rounds of [`robust_motions`] (Cauchy weights with the part's own median error
+/// as the scale; three settle it).
+const ROBUST_ROUNDS: usize = 3;
+/// At most this many vertices of a part (evenly by index) are used to fit its robust motion.
+const ROBUST_VERTICES: usize = 1024;
+/// Relabelling rounds of [`robust_vertex_labels`].
+const RELABEL_ROUNDS: usize = 3;
+
+/// Each vertex's share of the rest area (a third of every incident triangle), summing to 1.
+fn vertex_shares(mesh: &Mesh) -> Vec<f64> {
+    let (c, s) = frame_box(&mesh.positions);
+    let mut share = vec![0.0; mesh.vertex_count()];
+    for f in 0..mesh.face_count() {
+        for t in crate::method::piece_sums::fan(mesh, f) {
+            let p = t.map(|v| point(&mesh.positions, v, c, s));
+            let a = (p[1] - p[0]).cross(p[2] - p[0]).length() / 6.0;
+            for v in t {
+                share[v as usize] += a;
+            }
+        }
+    }
+    let total: f64 = share.iter().sum();
+    if total > 0.0 {
+        share.iter_mut().for_each(|x| *x /= total);
+    }
+    share
+}
+
+/// Rest and frame coordinates as the moments use them (centred on their boxes, rest scale),
+/// converted when read: only a few vertices of a dense mesh are ever looked at.
+struct Trajectories<'a> {
+    rest: &'a [f32],
+    frames: &'a [Vec<f32>],
+    rest_centre: DVec3,
+    frame_centres: Vec<DVec3>,
+    scale: f64,
+}
+
+impl<'a> Trajectories<'a> {
+    fn new(mesh: &'a Mesh, sample: &'a FrameSample) -> Trajectories<'a> {
+        let (rest_centre, scale) = frame_box(&mesh.positions);
+        Trajectories {
+            rest: &mesh.positions,
+            frames: &sample.positions,
+            rest_centre,
+            frame_centres: sample.positions.iter().map(|q| frame_box(q).0).collect(),
+            scale,
+        }
+    }
+
+    fn rest(&self, v: usize) -> DVec3 {
+        point(self.rest, v as u32, self.rest_centre, self.scale)
+    }
+
+    fn at(&self, f: usize, v: usize) -> DVec3 {
+        point(&self.frames[f], v as u32, self.frame_centres[f], self.scale)
+    }
+
+    /// Mean over frames of |R p + t − q|² for vertex `v` under `motion`.
+    fn error(&self, v: usize, motion: &[RigidFit]) -> f64 {
+        let p = self.rest(v);
+        let sum: f64 = motion
+            .iter()
+            .enumerate()
+            .map(|(f, m)| (m.apply(p) - self.at(f, v)).length_squared())
+            .sum();
+        sum / motion.len().max(1) as f64
+    }
+
+    /// The weighted least-squares rigid motion per frame of `vertices` (weights alongside).
+    fn fit(&self, vertices: &[u32], weights: &[f64]) -> Vec<RigidFit> {
+        (0..self.frames.len())
+            .map(|f| {
+                let mut s = crate::method::rigid::RigidSums {
+                    weight: 0.0,
+                    sum_p: DVec3::ZERO,
+                    sum_q: DVec3::ZERO,
+                    sum_pp: 0.0,
+                    sum_qq: 0.0,
+                    sum_pq: glam::DMat3::ZERO,
+                };
+                for (&v, &w) in vertices.iter().zip(weights) {
+                    let (p, x) = (self.rest(v as usize), self.at(f, v as usize));
+                    s.weight += w;
+                    s.sum_p += w * p;
+                    s.sum_q += w * x;
+                    s.sum_pp += w * p.length_squared();
+                    s.sum_qq += w * x.length_squared();
+                    s.sum_pq += glam::DMat3::from_cols(w * p * x.x, w * p * x.y, w * p * x.z);
+                }
+                s.fit()
+            })
+            .collect()
+    }
+}
+
+/// The 1-ring of every vertex along polygon edges, compressed: (starts, neighbours), each
+/// vertex's neighbours ascending.
+fn one_ring(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {
+    let n = mesh.vertex_count();
+    let edges = || {
+        (0..mesh.face_count()).flat_map(move |f| {
+            let c = mesh.face(f);
+            (0..c.len())
+                .map(move |i| (c[i], c[(i + 1) % c.len()]))
+                .filter(|(a, b)| a != b)
+        })
+    };
+    let mut starts = vec![0u32; n + 1];
+    for (a, b) in edges() {
+        starts[a as usize + 1] += 1;
+        starts[b as usize + 1] += 1;
+    }
+    for i in 0..n {
+        starts[i + 1] += starts[i];
+    }
+    let mut fill = starts.clone();
+    let mut all = vec![0u32; starts[n] as usize];
+    for (a, b) in edges() {
+        all[fill[a as usize] as usize] = b;
+        fill[a as usize] += 1;
+        all[fill[b as usize] as usize] = a;
+        fill[b as usize] += 1;
+    }
+    // Sort and deduplicate each list in place, packing them to the front.
+    let mut out_starts = vec![0u32; n + 1];
+    let mut len = 0usize;
+    for v in 0..n {
+        let (s, e) = (starts[v] as usize, starts[v + 1] as usize);
+        all[s..e].sort_unstable();
+        let mut last = u32::MAX;
+        for i in s..e {
+            if all[i] != last {
+                last = all[i];
+                all[len] = last;
+                len += 1;
+            }
+        }
+        out_starts[v + 1] = len as u32;
+    }
+    all.truncate(len);
+    (out_starts, all)
+}
+
+/// The weighted median of `values` (weights alongside).
+fn weighted_median(values: &[f64], weights: &[f64]) -> f64 {
+    let mut order: Vec<usize> = (0..values.len()).collect();
+    order.sort_by(|&a, &b| values[a].total_cmp(&values[b]));
+    let total: f64 = weights.iter().sum();
+    let mut run = 0.0;
+    for &i in &order {
+        run += weights[i];
+        if run >= total / 2.0 {
+            return values[i];
+        }
+    }
+    values
+        .get(order.last().copied().unwrap_or(0))
+        .copied()
+        .unwrap_or(0.0)
+}
+
+/// Every segment's rigid motion per frame, fitted to its vertices with the blend vertices
+/// down-weighted: area weights divided by 1 + e / s (e a vertex's error, s the segment's own
+/// area-weighted median error), refitted [`ROBUST_ROUNDS`] times. A fit to all of a part's
+/// vertices is pulled towards the bones it blends with; this recovers the part's own motion.
+fn robust_motions(
+    traj: &Trajectories,
+    labels: &[i32],
+    share: &[f64],
+    count: usize,
+    threads: usize,
+) -> Vec<Vec<RigidFit>> {
+    let mut members: Vec<Vec<u32>> = vec![Vec::new(); count];
+    for (v, &l) in labels.iter().enumerate() {
+        if l >= 0 {
+            members[l as usize].push(v as u32);
+        }
+    }
+    crate::method::piece_sums::parallel_map(count, threads, |s| {
+        // A fixed share of a dense part's vertices fits its motion as well as all of them.
+        let stride = members[s].len().div_ceil(ROBUST_VERTICES).max(1);
+        let vs: Vec<u32> = members[s].iter().step_by(stride).copied().collect();
+        let vs = &vs;
+        let area: Vec<f64> = vs.iter().map(|&v| share[v as usize]).collect();
+        let mut motion = traj.fit(vs, &area);
+        for _ in 0..ROBUST_ROUNDS {
+            let e: Vec<f64> = vs
+                .iter()
+                .map(|&v| traj.error(v as usize, &motion))
+                .collect();
+            let scale = weighted_median(&e, &area);
+            if scale <= 0.0 {
+                break;
+            }
+            let w: Vec<f64> = area
+                .iter()
+                .zip(&e)
+                .map(|(a, e)| a / (1.0 + e / scale))
+                .collect();
+            motion = traj.fit(vs, &w);
+        }
+        motion
+    })
+}
+
+/// Vertex labels refitted with robust motions: from `labels` (the border vertices by fit),
+/// every vertex takes, among its own label and its neighbours', the segment whose robust
+/// motion leaves it the least error, until no vertex moves ([`RELABEL_ROUNDS`] at most).
+/// Under linear blend skinning a vertex's error under bone b grows as (1 − w_b)², so this is
+/// the argmax of its weights, the skinning's own idea of where it belongs.
+pub fn robust_vertex_labels(
+    mesh: &Mesh,
+    sample: &FrameSample,
+    mut labels: Vec<i32>,
+    threads: usize,
+) -> Vec<i32> {
+    let vertices = mesh.vertex_count();
+    if sample.is_empty() {
+        return labels;
+    }
+    let count = labels.iter().max().map_or(0, |&m| m.max(-1) + 1) as usize;
+    let traj = Trajectories::new(mesh, sample);
+    let share = vertex_shares(mesh);
+    let motions = robust_motions(&traj, &labels, &share, count, threads);
+    let ring = one_ring(mesh);
+    let neighbours = |v: usize| &ring.1[ring.0[v] as usize..ring.0[v + 1] as usize];
+    // First every vertex with a neighbour of another label, then those next to a vertex that
+    // moved.
+    let mut todo: Vec<u32> = (0..vertices as u32)
+        .filter(|&v| {
+            let own = labels[v as usize];
+            own >= 0
+                && neighbours(v as usize)
+                    .iter()
+                    .any(|&u| labels[u as usize] != own)
+        })
+        .collect();
+    for _ in 0..RELABEL_ROUNDS {
+        let old = labels.clone();
+        let mut moved = Vec::new();
+        for &v in &todo {
+            let v = v as usize;
+            let own = old[v];
+            if own < 0 {
+                continue;
+            }
+            let mut best: Option<(f64, i32)> = None;
+            for l in std::iter::once(own).chain(neighbours(v).iter().map(|&u| old[u as usize])) {
+                if l < 0 || best.is_some_and(|b| b.1 == l) {
+                    continue;
+                }
+                let e = traj.error(v, &motions[l as usize]);
+                if best.is_none_or(|b| e < b.0 || (e == b.0 && l == own)) {
+                    best = Some((e, l));
+                }
+            }
+            if let Some((_, l)) = best.filter(|b| b.1 != own) {
+                labels[v] = l;
+                moved.push(v as u32);
+            }
+        }
+        if moved.is_empty() {
+            break;
+        }
+        let mut next: Vec<u32> = moved
+            .iter()
+            .flat_map(|&v| neighbours(v as usize).iter().copied().chain([v]))
+            .collect();
+        next.sort_unstable();
+        next.dedup();
+        todo = next;
+    }
+    labels
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_one_ring_follows_polygon_edges_once_each() {
+        // A quad 0-1-2-3 and a triangle 2-1-4 sharing edge 1-2.
+        let p = vec![0.0f32; 15];
+        let mesh = Mesh::from_polygons(p, &[vec![0, 1, 2, 3], vec![2, 1, 4]]).unwrap();
+        let (starts, ring) = one_ring(&mesh);
+        let of = |v: usize| ring[starts[v] as usize..starts[v + 1] as usize].to_vec();
+        assert_eq!(of(0), [1, 3]);
+        assert_eq!(of(1), [0, 2, 4]);
+        assert_eq!(of(2), [1, 3, 4]);
+        assert_eq!(of(4), [1, 2]);
+    }
+
+    #[test]
+    fn the_weighted_median_splits_the_weight_in_half() {
+        assert_eq!(weighted_median(&[5.0, 1.0, 3.0], &[1.0, 1.0, 1.0]), 3.0);
+        // One heavy value holds more than half of the weight.
+        assert_eq!(weighted_median(&[5.0, 1.0, 3.0], &[0.1, 0.1, 5.0]), 3.0);
+        assert_eq!(weighted_median(&[5.0, 1.0, 3.0], &[4.0, 0.5, 0.5]), 5.0);
+    }
+}
