@@ -14,7 +14,7 @@ use glam::DVec3;
 /// as the scale; three settle it).
 const ROBUST_ROUNDS: usize = 3;
 /// At most this many vertices of a part (evenly by index) are used to fit its robust motion.
-const ROBUST_VERTICES: usize = 1024;
+const ROBUST_VERTICES: usize = 256;
 /// Relabelling rounds of [`robust_vertex_labels`].
 const RELABEL_ROUNDS: usize = 3;
 
