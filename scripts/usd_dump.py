@@ -331,6 +331,8 @@ def main():
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument("--prim", help="path of the Mesh prim, e.g. /World/Char/Body")
     which.add_argument("--all-meshes", action="store_true", help="every Mesh with animated points")
+    which.add_argument("--list", action="store_true",
+                       help="print the path of every Mesh with animated points, one per line, and stop")
     parser.add_argument("--frames", help="only time codes START-END (inclusive)")
     parser.add_argument("-o", "--output", default="-", help="output file, or - for stdout (default)")
     parser.add_argument("--check-layer", metavar="LAYER", help="first check that a labels layer can be written at LAYER")
@@ -339,6 +341,15 @@ def main():
     args = parser.parse_args()
     import_usd()
 
+    if args.list:
+        try:
+            stage = open_stage(args.stage)
+            frames = parse_frames(args.frames) if args.frames else None
+            for job in animated_meshes(stage, args.stage, frames):
+                print(job.path)
+        except DumpError as e:
+            fail(e)
+        return
     if args.output == "-":
         try:
             dump(args, sys.stdout.buffer)

@@ -358,6 +358,46 @@ pub struct StageJob {
     pub python: PathBuf,
 }
 
+/// The prim to read when the user named none: the stage's only animated mesh. With several,
+/// the error lists them (the first ten), so the user can pick one without opening the stage.
+pub fn only_animated_mesh(python: &Path, stage: &Path, all_meshes_hint: bool) -> Result<String> {
+    let args: Vec<std::ffi::OsString> = vec![stage.into(), "--list".into()];
+    let mut helper = Helper::spawn(python, DUMP_SCRIPT, &args, true)?;
+    let mut text = String::new();
+    if let Some(mut out) = helper.take_stdout() {
+        use std::io::Read;
+        // A listing is a few paths; cap it so a runaway helper cannot fill memory.
+        let _ = (&mut out).take(1 << 20).read_to_string(&mut text);
+    }
+    helper.wait()?;
+    let meshes: Vec<&str> = text.lines().filter(|l| !l.is_empty()).collect();
+    match meshes.as_slice() {
+        [one] => Ok(one.to_string()),
+        [] => Err(Error::file(
+            stage,
+            "no Mesh with animated points in the stage",
+        )),
+        many => {
+            let mut list = many[..many.len().min(10)].join(", ");
+            if many.len() > 10 {
+                list.push_str(&format!(" and {} more", many.len() - 10));
+            }
+            let also = if all_meshes_hint {
+                " or --all-meshes"
+            } else {
+                ""
+            };
+            Err(Error::file(
+                stage,
+                format!(
+                    "{} animated meshes ({list}): which one? give --prim PATH{also}",
+                    many.len()
+                ),
+            ))
+        }
+    }
+}
+
 impl StageJob {
     pub fn dump_args(
         &self,

@@ -235,3 +235,43 @@ fn labels_of_another_mesh_are_refused() {
     );
     assert!(!layer.exists());
 }
+
+#[test]
+fn without_prim_the_only_animated_mesh_is_read_and_several_are_listed() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    // One animated mesh beside a static prop: it is the one read, as with --prim.
+    let one = mesh_stage(
+        dir.path(),
+        "one.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--static-prop"],
+    );
+    let out = dir.path().join("one");
+    ok(&rigidseg(args![&one, "-o", &out, "-q"]));
+    assert_eq!(report(&out)["usd"]["prim"], BODY);
+    // Two animated meshes: the error lists both and says how to choose; nothing is written.
+    let two = mesh_stage(
+        dir.path(),
+        "two.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--second", "--static-prop"],
+    );
+    let run = rigidseg(args![&two, "-o", &dir.path().join("two"), "-q"]);
+    fails_cleanly(
+        dir.path(),
+        "two",
+        run,
+        &[
+            "2 animated meshes",
+            BODY,
+            "/World/Char/Twin",
+            "--prim PATH or --all-meshes",
+            two.to_str().unwrap(),
+        ],
+    );
+}

@@ -211,12 +211,10 @@ fn usd_motion(
     if !stage.exists() {
         return Err(Error::file(&stage, "no such file"));
     }
-    let prim = args.prim.clone().ok_or_else(|| {
-        Error::file(
-            &stage,
-            "which mesh? give --prim PATH (e.g. /World/Char/Body)",
-        )
-    })?;
+    let prim = match &args.prim {
+        Some(p) => p.clone(),
+        None => usd::only_animated_mesh(python, &stage, false)?,
+    };
     let job = StageJob {
         stage: stage.clone(),
         prim: Some(prim.clone()),

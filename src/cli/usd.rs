@@ -129,19 +129,21 @@ fn stage_job(usd_args: &UsdArgs, inputs: &[PathBuf]) -> Result<StageJob> {
     if !stage.exists() {
         return Err(Error::file(&stage, "no such file"));
     }
+    let python = usd::python(usd_args.python.as_deref());
     let prim = match (&usd_args.prim, usd_args.all_meshes) {
         (Some(p), false) => Some(p.clone()),
         (None, true) => None,
-        _ => {
+        (None, false) => Some(usd::only_animated_mesh(&python, &stage, true)?),
+        (Some(_), true) => {
             return Err(Error::file(
                 &stage,
-                "which mesh? give --prim PATH (e.g. /World/Char/Body) or --all-meshes",
+                "--prim and --all-meshes: give one of them",
             ))
         }
     };
     Ok(StageJob {
         stage,
         prim,
-        python: usd::python(usd_args.python.as_deref()),
+        python,
     })
 }
