@@ -295,6 +295,7 @@ fn golden_spec() -> JobSpec {
         jobdir: "/farm/jobs/cat".into(),
         threads: Some(2),
         paper: false,
+        no_weld: false,
         show: "testing".into(),
         shot: "default".into(),
         user: "render".into(),

@@ -41,6 +41,9 @@ pub struct Args {
     /// The method the reduce runs (the partials serve both).
     #[arg(long, value_enum, default_value = "rigid")]
     pub method: super::thresholds::MethodArg,
+    /// Do not weld coincident vertices (every map and the reduce run `--no-weld`).
+    #[arg(long)]
+    pub no_weld: bool,
     /// OpenCue show.
     #[arg(long, default_value = "testing")]
     pub show: String,
@@ -88,6 +91,7 @@ pub fn run(args: Args) -> Result<()> {
         jobdir: absolute(&args.out)?,
         threads: args.threads,
         paper: matches!(args.method, super::thresholds::MethodArg::Paper),
+        no_weld: args.no_weld,
         show: args.show,
         shot: args.shot,
         user: args

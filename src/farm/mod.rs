@@ -45,6 +45,8 @@ pub struct JobSpec {
     pub threads: Option<usize>,
     /// The reduce runs `--method paper` (default: the rigid method; partials serve both).
     pub paper: bool,
+    /// Map and reduce run `--no-weld` (they must agree).
+    pub no_weld: bool,
     /// OpenCue show, shot and user.
     pub show: String,
     pub shot: String,
@@ -102,6 +104,9 @@ impl JobSpec {
         if let Some(t) = self.threads {
             args.extend(["--threads".into(), t.to_string()]);
         }
+        if self.no_weld {
+            args.push("--no-weld".into());
+        }
         let part = self.partials_dir().join(format!("chunk-{start}.rsp"));
         args.extend(["-o".into(), part.display().to_string(), "--quiet".into()]);
         args
@@ -122,6 +127,9 @@ impl JobSpec {
             "-o".into(),
             self.result_dir().display().to_string(),
         ]);
+        if self.no_weld {
+            args.push("--no-weld".into());
+        }
         if self.paper {
             args.extend(["--method".into(), "paper".into()]);
         }
@@ -243,6 +251,7 @@ mod tests {
             jobdir: "/farm/jobs/cat".into(),
             threads: None,
             paper: false,
+            no_weld: false,
             show: "testing".into(),
             shot: "default".into(),
             user: "render".into(),
@@ -258,6 +267,23 @@ mod tests {
         }
         .reduce_args();
         assert_eq!(paper[paper.len() - 2..], ["--method", "paper"]);
+    }
+
+    #[test]
+    fn no_weld_reaches_every_map_and_the_reduce() {
+        let plain = spec();
+        assert!(!plain
+            .map_args("1", "30", false)
+            .contains(&"--no-weld".to_string()));
+        assert!(!plain.reduce_args().contains(&"--no-weld".to_string()));
+        let raw = JobSpec {
+            no_weld: true,
+            ..spec()
+        };
+        assert!(raw
+            .map_args("1", "30", false)
+            .contains(&"--no-weld".to_string()));
+        assert!(raw.reduce_args().contains(&"--no-weld".to_string()));
     }
 
     #[test]
