@@ -92,10 +92,8 @@ const fn be(at: usize, size: usize) -> Field {
 #[derive(Clone, Copy)]
 enum Checksum {
     None,
-    /// Trailing u64 of `words64` over everything before it (state files).
+    /// Trailing u64 of `words64` over everything before it (state files, partials).
     Words64,
-    /// Trailing u64 of `fnv64` over everything before it (partials).
-    Fnv64,
 }
 
 struct Target {
@@ -212,7 +210,7 @@ fn targets() -> Vec<Target> {
                 le(52, 8),
                 le(60, 8),
             ],
-            checksum: Checksum::Fnv64,
+            checksum: Checksum::Words64,
             parse: parse_partial,
         },
         Target {
@@ -578,7 +576,6 @@ fn mutate(t: &Target, seed: &[u8], i: usize, rng: &mut Rng) -> (Vec<u8>, String)
         let sum = match t.checksum {
             Checksum::None => None,
             Checksum::Words64 => Some(rigidseg::io::checksum::words64(&b[..body])),
-            Checksum::Fnv64 => Some(rigidseg::io::checksum::fnv64(&b[..body])),
         };
         if let Some(sum) = sum {
             b[body..].copy_from_slice(&sum.to_le_bytes());

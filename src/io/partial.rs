@@ -14,14 +14,15 @@
 
 use crate::error::{Error, Result};
 use crate::io::atomic::write_atomic_then;
-use crate::io::checksum::fnv64;
+use crate::io::checksum::words64;
 use crate::method::accumulate::Accumulator;
 use crate::method::frame_sample::FrameSample;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"RSGPART\0";
-/// Version 2 added the welded pairs that moved apart; 3 the sampled frames (the rigid method's input).
-pub const PARTIAL_VERSION: u32 = 3;
+/// Version 2 added the welded pairs that moved apart; 3 the sampled frames (the rigid method's
+/// input); 4 the word-wise checksum (FNV-1a byte by byte was most of a reduce's parse time).
+pub const PARTIAL_VERSION: u32 = 4;
 /// The extension `reduce` looks for when given a directory.
 pub const PARTIAL_EXTENSION: &str = "rsp";
 
@@ -128,7 +129,7 @@ impl Partial {
                 b.extend_from_slice(&x.to_le_bytes());
             }
         }
-        let sum = fnv64(&b);
+        let sum = words64(&b);
         b.extend_from_slice(&sum.to_le_bytes());
         b
     }
@@ -158,7 +159,7 @@ impl Partial {
         let expected = expected_len(bytes);
         let checksum_ok = bytes.len() >= 20 && {
             let (body, sum) = bytes.split_at(bytes.len() - 8);
-            sum.try_into().ok().map(u64::from_le_bytes) == Some(fnv64(body))
+            sum.try_into().ok().map(u64::from_le_bytes) == Some(words64(body))
         };
         if !checksum_ok {
             return Err(match expected {
@@ -203,8 +204,8 @@ impl Partial {
         let mut sample = FrameSample::default();
         for _ in 0..sampled {
             sample.numbers.push(r.f64().ok_or_else(damaged)?);
-            let frame: Option<Vec<f32>> = (0..3 * vertex_count as usize).map(|_| r.f32()).collect();
-            sample.positions.push(frame.ok_or_else(damaged)?);
+            let frame = r.f32s(3 * vertex_count as usize).ok_or_else(damaged)?;
+            sample.positions.push(frame);
         }
         let sample_ok = sampled <= frame_count
             && sample.numbers.windows(2).all(|w| w[0] < w[1])
@@ -322,6 +323,18 @@ impl Reader<'_> {
 
     fn f64(&mut self) -> Option<f64> {
         self.take().map(f64::from_le_bytes)
+    }
+
+    /// `n` f32s at once (the sampled frames: most of a partial's bytes).
+    fn f32s(&mut self, n: usize) -> Option<Vec<f32>> {
+        let end = self.at.checked_add(n.checked_mul(4)?)?;
+        let v = self.bytes.get(self.at..end)?;
+        self.at = end;
+        Some(
+            v.chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect(),
+        )
     }
 
     fn string(&mut self) -> Option<String> {
