@@ -124,9 +124,8 @@ pub struct RigidFacts {
     pub pieces: usize,
     pub threshold: f64,
     pub rule: &'static str,
-    pub frames_sampled: Vec<f64>,
-    /// The sampled frames themselves, and the pieces with their moments over them: the state
-    /// keeps both for vertex labels by fit at any level.
+    /// The sampled frames, and the pieces with their moments over them: the state keeps both
+    /// for vertex labels by fit at any level.
     pub sample: FrameSample,
     pub stored_pieces: StoredPieces,
 }
@@ -358,7 +357,6 @@ fn segment_rigid(
         stream.frames.len(),
         &weld,
     );
-    let frames_sampled = std::mem::take(&mut rigid.frames_sampled);
     let stored_pieces = StoredPieces {
         of_face: std::mem::take(&mut rigid.piece_of_face),
         rows: std::mem::take(&mut rigid.piece_rows.data),
@@ -389,7 +387,6 @@ fn segment_rigid(
             pieces: rigid.pieces,
             threshold: rigid.threshold,
             rule: rigid.rule,
-            frames_sampled,
             sample: sample.clone(),
             stored_pieces,
         }),
@@ -602,8 +599,8 @@ impl SegmentRun {
                 "rule": r.rule,
                 "pieces": r.pieces,
                 "frame_budget": FRAME_BUDGET,
-                "frames_sampled": r.frames_sampled.len(),
-                "sampled_frames": frame_list(&r.frames_sampled),
+                "frames_sampled": r.sample.len(),
+                "sampled_frames": frame_list(&r.sample.numbers),
             });
         }
         report
@@ -617,7 +614,7 @@ impl SegmentRun {
                 "rigid method, {} segments (merge cost up to {:.3e} over {} sampled frames; `rigidseg levels` lists the others)",
                 s.d2,
                 r.threshold,
-                r.frames_sampled.len()
+                r.sample.len()
             ),
             None => format!(
                 "t1 = {:.4} rad cut {} segments, t2 = {:.1} faces merged to {}",

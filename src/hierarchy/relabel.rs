@@ -159,14 +159,15 @@ pub fn level_vertex_labels(state: &State, face_labels: &[u32]) -> Vec<i32> {
             .map(|of_piece| crate::method::rigid_segment::group_sums(&rows, &of_piece)),
         _ => None,
     };
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(8));
+    let mesh = state.mesh();
+    let (rest, _) = crate::method::piece_sums::rest_for_fit(&mesh, &state.sample);
     crate::method::reassign::fitted_labels_at(
-        &state.mesh(),
+        &rest,
         &state.sample,
         face_labels,
         welded.then_some(&groups[..]),
         level_sums.as_ref(),
-        threads,
+        crate::pipeline::default_threads(),
     )
 }
 

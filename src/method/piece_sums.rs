@@ -111,6 +111,27 @@ fn weighted_triangles(mesh: &Mesh, piece_of_face: &[u32]) -> Vec<(u32, [u32; 3],
     tris
 }
 
+/// The rest pose to fit against and its face shares: `mesh` itself, or, when its rest has no
+/// area (a USD dump: zeros), the first sampled frame, as the state later keeps its first frame
+/// as the rest pose.
+pub fn rest_for_fit<'a>(
+    mesh: &'a Mesh,
+    sample: &FrameSample,
+) -> (std::borrow::Cow<'a, Mesh>, Vec<f64>) {
+    let shares = face_shares(mesh);
+    match sample.positions.first() {
+        Some(first) if shares.iter().all(|&w| w == 0.0) => {
+            let from_frame = Mesh {
+                positions: first.clone(),
+                ..mesh.clone()
+            };
+            let shares = face_shares(&from_frame);
+            (std::borrow::Cow::Owned(from_frame), shares)
+        }
+        _ => (std::borrow::Cow::Borrowed(mesh), shares),
+    }
+}
+
 /// Each face's share of the rest area.
 pub fn face_shares(mesh: &Mesh) -> Vec<f64> {
     let mut shares = vec![0.0; mesh.face_count()];
@@ -177,7 +198,7 @@ pub fn piece_sums(
     sums
 }
 
-fn tri_area(p: [DVec3; 3]) -> f64 {
+pub(crate) fn tri_area(p: [DVec3; 3]) -> f64 {
     0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
 }
 

@@ -8,7 +8,7 @@
 use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
 use crate::method::labels::vertex_labels;
-use crate::method::piece_sums::{face_shares, frame_box, piece_sums, point, PieceSums};
+use crate::method::piece_sums::{frame_box, piece_sums, point, PieceSums};
 use crate::method::refine::frame_sums;
 use crate::method::rigid::RigidFit;
 use crate::method::robust_labels::robust_vertex_labels;
@@ -17,8 +17,8 @@ use crate::method::robust_labels::robust_vertex_labels;
 /// from the state's sample as much as by `segment`): [`fitted_vertex_labels`], then
 /// [`robust_vertex_labels`]. `vertex_groups` (welded copies, by
 /// lowest member) makes each group one vertex fitted on every face around it, so an unwelded
-/// export gets the welded labels. A mesh without rest positions (a USD dump) is fitted against
-/// the first sampled frame, as the method fits it.
+/// export gets the welded labels. `mesh` is the rest pose fitted against
+/// ([`crate::method::piece_sums::rest_for_fit`]).
 pub fn fitted_labels_at(
     mesh: &Mesh,
     sample: &FrameSample,
@@ -27,17 +27,6 @@ pub fn fitted_labels_at(
     segment_sums: Option<&PieceSums>,
     threads: usize,
 ) -> Vec<i32> {
-    let from_frame;
-    let mesh = match sample.positions.first() {
-        Some(first) if face_shares(mesh).iter().all(|&w| w == 0.0) => {
-            from_frame = Mesh {
-                positions: first.clone(),
-                ..mesh.clone()
-            };
-            &from_frame
-        }
-        _ => mesh,
-    };
     match vertex_groups {
         None => {
             let labels = fitted_vertex_labels(mesh, sample, face_labels, segment_sums, threads);

@@ -4,7 +4,7 @@
 
 use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
-use crate::method::piece_sums::{face_shares, piece_sums, PieceSums};
+use crate::method::piece_sums::{piece_sums, rest_for_fit, PieceSums};
 use crate::method::pieces::capped_pieces;
 use crate::method::reassign::fitted_labels_at;
 use crate::method::refine::{dissolve_blends, settle_boundaries};
@@ -27,7 +27,6 @@ pub struct RigidRun {
     /// The merge cost (ΔE) the automatic count stops below.
     pub threshold: f64,
     pub rule: &'static str,
-    pub frames_sampled: Vec<f64>,
     /// Vertex labels of the base segmentation, border vertices by fit
     /// ([`crate::method::reassign::fitted_vertex_labels`]).
     pub vertex_labels: Vec<i32>,
@@ -50,21 +49,8 @@ pub fn rigid_segmentation(
 ) -> RigidRun {
     let faces = mesh.face_count();
     let arc_faces: Vec<[u32; 2]> = graph.arcs.iter().map(|a| a.faces).collect();
-    let mut shares = face_shares(mesh);
-    // A source without rest positions (a USD dump: zeros) is fitted against its first sampled
-    // frame, as the state later keeps its first frame as the rest pose.
-    let from_frame;
-    let mesh = match sample.positions.first() {
-        Some(first) if shares.iter().all(|&w| w == 0.0) => {
-            from_frame = Mesh {
-                positions: first.clone(),
-                ..mesh.clone()
-            };
-            shares = face_shares(&from_frame);
-            &from_frame
-        }
-        _ => mesh,
-    };
+    let (rest, shares) = rest_for_fit(mesh, sample);
+    let mesh: &Mesh = &rest;
     let pieces = capped_pieces(&shares, &arc_faces, dihedral);
     let mut sums = piece_sums(mesh, &pieces.of_face, pieces.count, sample, threads);
     let links: Vec<(u32, u32, u32)> = arc_faces
@@ -146,7 +132,6 @@ pub fn rigid_segmentation(
         pieces: pieces.count,
         threshold,
         rule,
-        frames_sampled: sample.numbers.clone(),
     }
 }
 

@@ -6,8 +6,8 @@
 
 use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
-use crate::method::piece_sums::{frame_box, point};
-use crate::method::rigid::RigidFit;
+use crate::method::piece_sums::{frame_box, point, tri_area};
+use crate::method::rigid::{RigidFit, RigidSums};
 use glam::DVec3;
 
 /// Reweighting rounds of [`robust_motions`] (Cauchy weights with the part's own median error
@@ -24,8 +24,7 @@ fn vertex_shares(mesh: &Mesh) -> Vec<f64> {
     let mut share = vec![0.0; mesh.vertex_count()];
     for f in 0..mesh.face_count() {
         for t in crate::method::piece_sums::fan(mesh, f) {
-            let p = t.map(|v| point(&mesh.positions, v, c, s));
-            let a = (p[1] - p[0]).cross(p[2] - p[0]).length() / 6.0;
+            let a = tri_area(t.map(|v| point(&mesh.positions, v, c, s))) / 3.0;
             for v in t {
                 share[v as usize] += a;
             }
@@ -83,22 +82,9 @@ impl<'a> Trajectories<'a> {
     fn fit(&self, vertices: &[u32], weights: &[f64]) -> Vec<RigidFit> {
         (0..self.frames.len())
             .map(|f| {
-                let mut s = crate::method::rigid::RigidSums {
-                    weight: 0.0,
-                    sum_p: DVec3::ZERO,
-                    sum_q: DVec3::ZERO,
-                    sum_pp: 0.0,
-                    sum_qq: 0.0,
-                    sum_pq: glam::DMat3::ZERO,
-                };
+                let mut s = RigidSums::default();
                 for (&v, &w) in vertices.iter().zip(weights) {
-                    let (p, x) = (self.rest(v as usize), self.at(f, v as usize));
-                    s.weight += w;
-                    s.sum_p += w * p;
-                    s.sum_q += w * x;
-                    s.sum_pp += w * p.length_squared();
-                    s.sum_qq += w * x.length_squared();
-                    s.sum_pq += glam::DMat3::from_cols(w * p * x.x, w * p * x.y, w * p * x.z);
+                    s.add_point(w, self.rest(v as usize), self.at(f, v as usize));
                 }
                 s.fit()
             })
