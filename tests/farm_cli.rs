@@ -377,6 +377,49 @@ fn farm_command_writes_the_job_for_its_spec() {
         );
     }
     assert!(job.join("partials").is_dir() && job.join("logs").is_dir());
+    // --no-weld reaches the spec, so every map and the reduce run it.
+    let raw = dir.path().join("raw");
+    let out = rigidseg(&[
+        "farm",
+        "slurm",
+        "--cache",
+        "/shots/cat/cat walk.pc2",
+        "--mesh",
+        "/shots/cat/cat-reference.obj",
+        "--frames",
+        "1-100",
+        "--chunk",
+        "30",
+        "--out",
+        &s(&raw),
+        "--rigidseg",
+        "/opt/rigidseg/bin/rigidseg",
+        "--name",
+        "rigidseg-cat",
+        "--threads",
+        "2",
+        "--no-weld",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let spec = JobSpec {
+        jobdir: raw.clone(),
+        no_weld: true,
+        ..golden_spec()
+    };
+    for f in farm::job_files(Engine::Slurm, &spec).unwrap() {
+        let text = std::fs::read_to_string(raw.join(f.name)).unwrap();
+        assert_eq!(text, f.text, "{}", f.name);
+    }
+    let all: String = farm::job_files(Engine::Slurm, &spec)
+        .unwrap()
+        .iter()
+        .map(|f| f.text.clone())
+        .collect();
+    assert!(all.matches("--no-weld").count() >= 2, "{all}");
     let err = String::from_utf8_lossy(
         &rigidseg(&[
             "farm", "openjd", "--cache", "c", "--mesh", "m", "--frames", "1-10", "--chunk", "0",

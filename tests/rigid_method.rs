@@ -224,12 +224,36 @@ fn relabel_and_eval_fit_border_vertices_at_every_level_as_segment_does() {
         )
     };
     let base = report["segments"].as_u64().unwrap() as usize;
+    // What a level is, in the rigid method's own terms (not the paper's t1 cut).
+    let how = |n: usize| {
+        let o = dir.path().join(format!("at{n}"));
+        let r: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(o.join("report.json")).unwrap()).unwrap();
+        r["relabel"]["how"].as_str().unwrap().to_string()
+    };
     assert_eq!(
         level(base).1,
         common::read_labels(&out.join("vertex_labels.npy"))
     );
     let parts = anim.part_count();
     let (faces, vertices) = level(parts);
+    assert_eq!(how(base), "the base segmentation");
+    assert_eq!(
+        how(parts),
+        format!(
+            "the base with its last {} undone",
+            if parts - base == 1 {
+                "merge".to_string()
+            } else {
+                format!("{} merges", parts - base)
+            }
+        )
+    );
+    level(base - 2);
+    assert_eq!(
+        how(base - 2),
+        "the base joined further by the next 2 merges"
+    );
     let faces: Vec<u32> = faces.iter().map(|&l| l as u32).collect();
     // The frames as the CLI read them (OBJ text), the first pose being the mesh.
     let read: Vec<rigidseg::mesh::Mesh> = poses

@@ -250,8 +250,12 @@ fn without_prim_the_only_animated_mesh_is_read_and_several_are_listed() {
         &["--static-prop"],
     );
     let out = dir.path().join("one");
-    ok(&rigidseg(args![&one, "-o", &out, "-q"]));
+    let run = rigidseg(args![&one, "-o", &out]);
+    ok(&run);
     assert_eq!(report(&out)["usd"]["prim"], BODY);
+    // It says which mesh it read.
+    assert!(String::from_utf8_lossy(&run.stderr)
+        .contains(&format!("reading {BODY}, the stage's only animated mesh")));
     // Two animated meshes: the error lists both and says how to choose; nothing is written.
     let two = mesh_stage(
         dir.path(),

@@ -92,7 +92,11 @@ pub fn run(
         usd::write_results(outdir, &run)?;
         return Ok(run);
     }
-    let job = stage_job(usd_args, inputs)?;
+    let job = stage_job(
+        usd_args,
+        inputs,
+        opts.progress == crate::progress::ProgressMode::Quiet,
+    )?;
     let layer_opts = LayerOptions {
         subsets: usd_args.subsets,
         reference: usd_args.reference,
@@ -110,7 +114,7 @@ pub fn run(
     Ok(run)
 }
 
-fn stage_job(usd_args: &UsdArgs, inputs: &[PathBuf]) -> Result<StageJob> {
+fn stage_job(usd_args: &UsdArgs, inputs: &[PathBuf], quiet: bool) -> Result<StageJob> {
     let stage = match inputs {
         [one] => one.clone(),
         [] => return Err(Error::msg("give a USD stage (or --dump FILE|-)")),
@@ -133,7 +137,16 @@ fn stage_job(usd_args: &UsdArgs, inputs: &[PathBuf]) -> Result<StageJob> {
     let prim = match (&usd_args.prim, usd_args.all_meshes) {
         (Some(p), false) => Some(p.clone()),
         (None, true) => None,
-        (None, false) => Some(usd::only_animated_mesh(&python, &stage, true)?),
+        (None, false) => {
+            let prim = usd::only_animated_mesh(&python, &stage, true)?;
+            if !quiet {
+                eprintln!(
+                    "rigidseg: {}: reading {prim}, the stage's only animated mesh",
+                    stage.display()
+                );
+            }
+            Some(prim)
+        }
         (Some(_), true) => {
             return Err(Error::file(
                 &stage,

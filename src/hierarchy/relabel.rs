@@ -56,7 +56,10 @@ pub fn relabel(
             let labels = hierarchy::labels_at(base, &state.t1_labels, d)?;
             detail.insert("segments".into(), json!(d));
             detail.insert("joins".into(), json!(base.face_count - d));
-            detail.insert("how".into(), json!(describe_level(base.d1, base.d2, d)));
+            detail.insert(
+                "how".into(),
+                json!(describe_level(state.method, base.d1, base.d2, d)),
+            );
             report.insert("labels_from".into(), json!("relabel --segments"));
             labels
         }
@@ -185,7 +188,26 @@ fn level_of_pieces(of_face: &[u32], face_labels: &[u32], pieces: usize) -> Optio
 }
 
 /// Which of the method's moves a level amounts to, relative to the base.
-fn describe_level(d1: usize, d2: usize, d: usize) -> String {
+fn describe_level(method: Method, d1: usize, d2: usize, d: usize) -> String {
+    if method == Method::Rigid {
+        // The join tree is the rigidity merge order: a level undoes or adds merges.
+        let merges = |n: usize| {
+            if n == 1 {
+                "merge".to_string()
+            } else {
+                format!("{n} merges")
+            }
+        };
+        return match d.cmp(&d2) {
+            std::cmp::Ordering::Equal => "the base segmentation".into(),
+            std::cmp::Ordering::Greater => {
+                format!("the base with its last {} undone", merges(d - d2))
+            }
+            std::cmp::Ordering::Less => {
+                format!("the base joined further by the next {}", merges(d2 - d))
+            }
+        };
+    }
     if d == d2 {
         "the base segmentation (d2)".into()
     } else if d == d1 {

@@ -577,6 +577,20 @@ mod tests {
         let mut big = bytes.clone();
         big[16 + 4 * 8..16 + 4 * 9].copy_from_slice(&1000u32.to_le_bytes());
         assert!(State::from_bytes(&big).unwrap_err().contains("damaged"));
+        // Well checksummed but inconsistent: a group naming a higher vertex, a piece out of
+        // range, a frame sample out of order.
+        let mut bad = state.clone();
+        bad.label_groups[0] = 3;
+        let e = State::from_bytes(&bad.to_bytes()).unwrap_err();
+        assert!(e.contains("vertex groups"), "{e}");
+        let mut bad = state.clone();
+        bad.pieces.as_mut().unwrap().of_face[0] = 7;
+        let e = State::from_bytes(&bad.to_bytes()).unwrap_err();
+        assert!(e.contains("stored pieces"), "{e}");
+        let mut bad = state.clone();
+        bad.sample.numbers = vec![9.0, 1.0];
+        let e = State::from_bytes(&bad.to_bytes()).unwrap_err();
+        assert!(e.contains("frame sample"), "{e}");
     }
 
     #[test]
