@@ -38,6 +38,27 @@ def measure(cmd, runs, report=None, section=None):
     return row
 
 
+def measure_alternating(cmds, runs):
+    """measure() for commands compared side by side: their runs alternate (A B A B ...), so a
+    slow spell of the machine falls on both and their ratio stays meaningful."""
+    for cmd in cmds:
+        run_once(cmd)
+    results = [[] for _ in cmds]
+    for _ in range(runs):
+        for i, cmd in enumerate(cmds):
+            results[i].append(run_once(cmd))
+    return [{"median_s": statistics.median(w for w, _ in r), "rss_mb": max(m for _, m in r)} for r in results]
+
+
+def add_source(row, report, section=None):
+    if report and os.path.exists(report):
+        src = json.load(open(report))
+        src = (src.get(section, {}) if section else src).get("source", {})
+        row["fps"] = src.get("frames_per_second")
+        row["aps"] = src.get("arc_updates_per_second")
+    return row
+
+
 def sh(cmd):
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
 
@@ -99,23 +120,42 @@ def main():
         rows.append(r)
         print(f"  {label}: {r['median_s'] * 1e3:.1f} ms", file=sys.stderr)
 
+    # Issue 10's speed targets compare the rigid method (the default) with the paper's on the same
+    # input: each pair is measured alternating, its paper row goes into the table where the paper
+    # row stood, its rigid row into the rigid section, and the ratio into a table of its own.
+    rigid_rows, ratios = {}, []
+
+    def pair(label, cmd, outdir, rigid_label, rigid_outdir, target):
+        if only and not re.search(only, label) and not re.search(only, rigid_label):
+            return
+        paper_cmd = cmd(outdir) + ["--method", "paper"]
+        paper, rigid = measure_alternating([paper_cmd, cmd(rigid_outdir)], a.runs)
+        paper["label"], rigid["label"] = label, rigid_label
+        rows.append(add_source(paper, os.path.join(outdir, "report.json")))
+        rigid_rows[rigid_label] = add_source(rigid, os.path.join(rigid_outdir, "report.json"))
+        ratios.append((label, paper["median_s"], rigid["median_s"], target))
+        print(f"  {label}: {paper['median_s'] * 1e3:.1f} ms, rigid {rigid['median_s'] * 1e3:.1f} ms", file=sys.stderr)
+
     o = lambda name: os.path.join(OUT, "t-" + name)  # noqa: E731
     row("demo (synthetic creature, 24 frames)", [EXE, "demo", "-o", o("demo"), "-q"], o("demo"))
     have_data = os.path.isdir(os.path.join(a.data, "cat-poses"))
     if have_data:
         cat, lion = poses(os.path.join(a.data, "cat-poses"), "cat"), poses(os.path.join(a.data, "lion-poses"), "lion")
-        row("cat, 10 OBJ poses, 14,410 tris", [EXE, "segment", *cat, "-o", o("cat"), "-q", "--method", "paper"], o("cat"))
+        pair("cat, 10 OBJ poses, 14,410 tris", lambda out: [EXE, "segment", *cat, "-o", out, "-q"], o("cat"),
+             "rigid: cat, 10 OBJ poses", o("rcat"), "≤ 2×")
         row("lion, 10 OBJ poses, 9,996 tris", [EXE, "segment", *lion, "-o", o("lion"), "-q", "--method", "paper"], o("lion"))
         x4, x16 = subdivided(cat, 1), subdivided(cat, 2)
         row("cat x4, 10 OBJ poses, 57,640 tris", [EXE, "segment", *x4, "-o", o("x4"), "-q", "--method", "paper"], o("x4"))
-        row("cat x16, 10 OBJ poses, 230,560 tris", [EXE, "segment", *x16, "-o", o("x16"), "-q", "--method", "paper"], o("x16"))
+        pair("cat x16, 10 OBJ poses, 230,560 tris", lambda out: [EXE, "segment", *x16, "-o", out, "-q"], o("x16"),
+             "rigid: cat x16, 10 OBJ poses", o("rx16"), "rigid < 1 s")
         row("preview, 3 views 1600x600 (cat x16)", [EXE, "preview", o("x16"), "-o", o("x16-preview.png"), "-q"])
         row("view page (cat x16)", [EXE, "view", o("x16"), "-o", o("x16-view.html"), "-q"])
         for frames in (1000, 10000):
             pc2 = blended(cat, frames, "cat")
             row(f"cat, {frames:,} blended frames (PC2)", [EXE, "segment", pc2, "--mesh", cat[0], "-o", o(f"c{frames}"), "-q", "--method", "paper"], o(f"c{frames}"))
         pc2 = blended(x16, 1000, "cat-x16")
-        row("cat x16, 1,000 frames (PC2, 1.4 GB)", [EXE, "segment", pc2, "--mesh", x16[0], "-o", o("x16pc2"), "-q", "--method", "paper"], o("x16pc2"))
+        pair("cat x16, 1,000 frames (PC2, 1.4 GB)", lambda out: [EXE, "segment", pc2, "--mesh", x16[0], "-o", out, "-q"],
+             o("x16pc2"), "rigid: cat x16, 1,000 frames (PC2)", o("rx16pc2"), "≤ 1.5×")
         state = o("x16pc2")
         # The extra pass of `motion` over the same frames (rigid fit of every segment per frame).
         row("motion, cat x16, 1,000 frames (PC2)", [EXE, "motion", state, pc2, "-q"], state, "motion")
@@ -132,10 +172,9 @@ def main():
         row("reduce 40 partials (cat x16)", [EXE, "reduce", parts, "--mesh", x16[0], "-o", o("red"), "-q", "--method", "paper"], o("red"))
         # The rigid method (the default) on the same inputs (issue 10's speed targets: cat ≤ 2×
         # the paper, cat x16 with 10 poses < 1 s, cat x16 1,000 frames ≤ 1.5× the paper).
-        row("rigid: cat, 10 OBJ poses", [EXE, "segment", *cat, "-o", o("rcat"), "-q"], o("rcat"))
+        rows.extend(r for label, r in rigid_rows.items() if label.startswith("rigid: cat, "))
         row("rigid: cat x4, 10 OBJ poses", [EXE, "segment", *x4, "-o", o("rx4"), "-q"], o("rx4"))
-        row("rigid: cat x16, 10 OBJ poses", [EXE, "segment", *x16, "-o", o("rx16"), "-q"], o("rx16"))
-        row("rigid: cat x16, 1,000 frames (PC2)", [EXE, "segment", pc2, "--mesh", x16[0], "-o", o("rx16pc2"), "-q"], o("rx16pc2"))
+        rows.extend(r for label, r in rigid_rows.items() if not label.startswith("rigid: cat, "))
         row("rigid: relabel --segments 30 (cat x16)", [EXE, "relabel", o("rx16pc2"), "--segments", "30", "-o", o("rrl"), "-q"])
         row("rigid: reduce 40 partials (cat x16)", [EXE, "reduce", parts, "--mesh", x16[0], "-o", o("rred"), "-q"], o("rred"))
         if os.path.exists(BPY):
@@ -166,6 +205,13 @@ def main():
         print(f"| {r['label']} | {ts} | {r['rss_mb']:.1f} MB | {fps} | {aps} |")
     if abc_note:
         print(f"\n{abc_note}")
+    if ratios:
+        print("\nRigid method (the default) against `--method paper`, runs alternating:\n")
+        print("| input | paper | rigid | ratio | target |")
+        print("| --- | ---: | ---: | ---: | --- |")
+        for label, p, r, target in ratios:
+            fmt = lambda t: f"{t * 1e3:.1f} ms" if t < 10 else f"{t:.2f} s"  # noqa: E731
+            print(f"| {label} | {fmt(p)} | {fmt(r)} | {r / p:.2f}× | {target} |")
 
 
 if __name__ == "__main__":

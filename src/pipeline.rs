@@ -715,7 +715,9 @@ pub fn add_labels(
         &npy_i32(vertex_labels.iter().copied()),
     )?;
     if let Some(state) = state {
-        files.add(&format!("{prefix}{STATE_FILE}"), &state.to_bytes())?;
+        files.add_with(&format!("{prefix}{STATE_FILE}"), |f| {
+            state.write_to(f).map(|_| ())
+        })?;
     }
     let mut text = serde_json::to_string_pretty(report).map_err(|e| Error::msg(e.to_string()))?;
     text.push('\n');

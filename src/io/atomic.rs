@@ -338,6 +338,16 @@ impl AtomicFiles {
     }
 
     pub fn add(&mut self, name: &str, bytes: &[u8]) -> Result<()> {
+        self.add_with(name, |f| f.write_all(bytes))
+    }
+
+    /// [`AtomicFiles::add`] with the file's bytes written by `write` (a large file need not be
+    /// assembled in memory first).
+    pub fn add_with(
+        &mut self,
+        name: &str,
+        write: impl FnOnce(&mut File) -> std::io::Result<()>,
+    ) -> Result<()> {
         let rel = Path::new(name);
         let plain = rel
             .components()
@@ -352,7 +362,7 @@ impl AtomicFiles {
             fs::create_dir_all(p).map_err(|e| self.write_error(&e))?;
         }
         fault_pause();
-        write_synced(&path, bytes).map_err(|e| self.write_error(&e))?;
+        write_synced_with(&path, write).map_err(|e| self.write_error(&e))?;
         self.names.push(rel.to_path_buf());
         Ok(())
     }
@@ -416,8 +426,15 @@ fn carry_over(old: &Path, staged: &Path) -> std::io::Result<()> {
 }
 
 fn write_synced(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_synced_with(path, |f| f.write_all(bytes))
+}
+
+fn write_synced_with(
+    path: &Path,
+    write: impl FnOnce(&mut File) -> std::io::Result<()>,
+) -> std::io::Result<()> {
     let mut f = File::create(path)?;
-    f.write_all(bytes)?;
+    write(&mut f)?;
     if durable() {
         f.sync_all()?;
     }

@@ -4,7 +4,7 @@
 //! [`FRAME_BUDGET`] frames, so any level of the hierarchy gets vertex labels by fit.
 
 use crate::error::{Error, Result};
-use crate::io::checksum::{words64, Words64};
+use crate::io::checksum::Words64;
 use crate::mesh::Mesh;
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
 use crate::method::piece_sums::{PieceSums, PER_FRAME, STATIC};
@@ -62,6 +62,12 @@ pub struct StoredPieces {
 
 impl State {
     pub fn to_bytes(&self) -> Vec<u8> {
+        self.write_to(Vec::with_capacity(self.byte_len()))
+            .expect("a Vec takes any bytes")
+    }
+
+    /// The size of the state file.
+    pub fn byte_len(&self) -> usize {
         let s = &self.segmentation;
         let words = 4 * s.tree.len()
             + s.merges.len()
@@ -75,10 +81,17 @@ impl State {
                 .pieces
                 .as_ref()
                 .map_or(0, |p| p.of_face.len() + 2 * p.rows.len());
-        let mut b = Vec::with_capacity(HEADER_LEN + 4 * words + self.report.len() + 8);
-        b.extend_from_slice(MAGIC);
-        put_u32(&mut b, STATE_VERSION);
-        put_u32(&mut b, self.method as u32);
+        HEADER_LEN + 4 * words + self.report.len() + 8
+    }
+
+    /// Writes the state file's bytes to `out` a buffer at a time (a rigid run's frames and
+    /// moments are megabytes: one allocation of the whole file cost a page fault per 4 KB).
+    pub fn write_to<W: std::io::Write>(&self, out: W) -> std::io::Result<W> {
+        let s = &self.segmentation;
+        let mut b = Sink::new(out);
+        b.bytes(MAGIC)?;
+        b.u32(STATE_VERSION)?;
+        b.u32(self.method as u32)?;
         let counts = [
             self.vertex_count,
             s.face_count,
@@ -93,53 +106,33 @@ impl State {
             self.piece_count(),
         ];
         for n in counts {
-            put_u32(&mut b, n as u32);
+            b.u32(n as u32)?;
         }
         for x in [s.t1, s.t2, self.dual_mean] {
-            b.extend_from_slice(&x.to_le_bytes());
+            b.bytes(&x.to_le_bytes())?;
         }
         for a in &s.tree {
             for v in [a.arc, a.faces[0], a.faces[1], a.weight.to_bits()] {
-                put_u32(&mut b, v);
+                b.u32(v)?;
             }
         }
-        for &v in s
-            .merges
-            .iter()
-            .chain(&self.face_starts)
-            .chain(&self.face_vertices)
-        {
-            put_u32(&mut b, v);
+        for words in [&s.merges, &self.face_starts, &self.face_vertices] {
+            b.words(words, u32::to_le_bytes)?;
         }
-        for &p in &self.positions {
-            put_u32(&mut b, p.to_bits());
-        }
-        for &l in s.face_labels.iter().chain(&self.t1_labels) {
-            put_u32(&mut b, l);
-        }
-        for &n in &self.sample.numbers {
-            b.extend_from_slice(&n.to_le_bytes());
-        }
+        b.words(&self.positions, f32::to_le_bytes)?;
+        b.words(&s.face_labels, u32::to_le_bytes)?;
+        b.words(&self.t1_labels, u32::to_le_bytes)?;
+        b.words(&self.sample.numbers, f64::to_le_bytes)?;
         for frame in &self.sample.positions {
-            for &p in frame {
-                put_u32(&mut b, p.to_bits());
-            }
+            b.words(frame, f32::to_le_bytes)?;
         }
-        for &g in &self.label_groups {
-            put_u32(&mut b, g);
-        }
+        b.words(&self.label_groups, u32::to_le_bytes)?;
         if let Some(p) = &self.pieces {
-            for &f in &p.of_face {
-                put_u32(&mut b, f);
-            }
-            for &x in &p.rows {
-                b.extend_from_slice(&x.to_le_bytes());
-            }
+            b.words(&p.of_face, u32::to_le_bytes)?;
+            b.words(&p.rows, f64::to_le_bytes)?;
         }
-        b.extend_from_slice(self.report.as_bytes());
-        let sum = words64(&b);
-        b.extend_from_slice(&sum.to_le_bytes());
-        b
+        b.bytes(self.report.as_bytes())?;
+        b.finish()
     }
 
     /// Reads and checks a state file. The file goes through a small buffer rather than into
@@ -411,8 +404,70 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
     Ok(state)
 }
 
-fn put_u32(b: &mut Vec<u8>, v: u32) {
-    b.extend_from_slice(&v.to_le_bytes());
+/// Bytes on their way out: gathered in a buffer of [`CHUNK`], hashed and written a buffer at a
+/// time; `finish` appends the checksum.
+struct Sink<W: std::io::Write> {
+    out: W,
+    buf: Vec<u8>,
+    hash: Words64,
+}
+
+impl<W: std::io::Write> Sink<W> {
+    fn new(out: W) -> Self {
+        Sink {
+            out,
+            buf: Vec::with_capacity(CHUNK),
+            hash: Words64::new(),
+        }
+    }
+
+    fn bytes(&mut self, b: &[u8]) -> std::io::Result<()> {
+        if self.buf.len() + b.len() > CHUNK {
+            self.flush()?;
+        }
+        if b.len() > CHUNK {
+            self.hash.update(b);
+            return self.out.write_all(b);
+        }
+        self.buf.extend_from_slice(b);
+        Ok(())
+    }
+
+    fn u32(&mut self, v: u32) -> std::io::Result<()> {
+        self.bytes(&v.to_le_bytes())
+    }
+
+    /// `xs` as little-endian words, converted a buffer at a time.
+    fn words<T: Copy, const N: usize>(
+        &mut self,
+        xs: &[T],
+        bytes: impl Fn(T) -> [u8; N],
+    ) -> std::io::Result<()> {
+        for chunk in xs.chunks(CHUNK / N) {
+            if self.buf.len() + N * chunk.len() > CHUNK {
+                self.flush()?;
+            }
+            let start = self.buf.len();
+            self.buf.resize(start + N * chunk.len(), 0);
+            for (out, &x) in self.buf[start..].chunks_exact_mut(N).zip(chunk) {
+                out.copy_from_slice(&bytes(x));
+            }
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.hash.update(&self.buf);
+        self.out.write_all(&self.buf)?;
+        self.buf.clear();
+        Ok(())
+    }
+
+    fn finish(mut self) -> std::io::Result<W> {
+        self.flush()?;
+        self.out.write_all(&self.hash.finish().to_le_bytes())?;
+        Ok(self.out)
+    }
 }
 
 /// Bytes a file is read in; also the most `Reader::bytes` hands out at once.

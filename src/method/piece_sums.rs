@@ -49,21 +49,27 @@ impl PieceSums {
 
 /// The residual summed over frames of the union of rows (`b` may be None: one row alone).
 pub fn residual(a: &[f64], b: Option<&[f64]>, frames: usize) -> f64 {
-    let get = |i: usize| a[i] + b.map_or(0.0, |b| b[i]);
-    let w = get(0);
+    // The union's moments, a frame at a time.
+    fn union<const N: usize>(a: &[f64], b: Option<&[f64]>, at: usize) -> [f64; N] {
+        match b {
+            Some(b) => std::array::from_fn(|i| a[at + i] + b[at + i]),
+            None => std::array::from_fn(|i| a[at + i]),
+        }
+    }
+    let [w, px, py, pz, pp] = union::<STATIC>(a, b, 0);
     if w <= 0.0 {
         return 0.0;
     }
-    let sp = DVec3::new(get(1), get(2), get(3));
-    let spread_p = (get(4) - sp.length_squared() / w).max(0.0);
+    let sp = DVec3::new(px, py, pz);
+    let spread_p = (pp - sp.length_squared() / w).max(0.0);
     let mut total = 0.0;
     for f in 0..frames {
-        let o = STATIC + f * PER_FRAME;
-        let sq = DVec3::new(get(o), get(o + 1), get(o + 2));
+        let m = union::<PER_FRAME>(a, b, STATIC + f * PER_FRAME);
+        let sq = DVec3::new(m[0], m[1], m[2]);
         let mean_q = sq / w;
-        let spread_q = (get(o + 3) - sq.dot(mean_q)).max(0.0);
-        let m = |k: usize| get(o + 4 + k);
-        let spq = DMat3::from_cols_array(&[m(0), m(1), m(2), m(3), m(4), m(5), m(6), m(7), m(8)]);
+        let spread_q = (m[3] - sq.dot(mean_q)).max(0.0);
+        let spq =
+            DMat3::from_cols_array(&[m[4], m[5], m[6], m[7], m[8], m[9], m[10], m[11], m[12]]);
         let cov = spq - DMat3::from_cols(sp * mean_q.x, sp * mean_q.y, sp * mean_q.z);
         total += residual_from_moments(spread_p, spread_q, &cov);
     }
@@ -154,72 +160,161 @@ pub fn piece_sums(
     let frames = sample.len();
     let (rc, rs) = frame_box(&mesh.positions);
     let rest = |v: u32| point(&mesh.positions, v, rc, rs);
-    let tris = weighted_triangles(mesh, piece_of_face);
-    let mut sums = PieceSums {
-        count,
-        frames,
-        data: vec![0.0; count * (STATIC + frames * PER_FRAME)],
-    };
-    let n = sums.row_len();
-    for &(piece, t, w) in &tris {
-        let row = &mut sums.data[piece as usize * n..][..STATIC];
-        let p = t.map(rest);
-        let sp = p[0] + p[1] + p[2];
-        row[0] += w;
-        row[1] += w / 3.0 * sp.x;
-        row[2] += w / 3.0 * sp.y;
-        row[3] += w / 3.0 * sp.z;
-        row[4] +=
-            w / 12.0 * (p.iter().map(|v| v.length_squared()).sum::<f64>() + sp.length_squared());
+    // Triangles by piece (in mesh order inside a piece), so that every row is summed in
+    // registers and written once: adding into fresh zeroed pages costs a copy-on-write fault
+    // per page, with a TLB flush on every other thread.
+    let unsorted = weighted_triangles(mesh, piece_of_face);
+    let mut ends = vec![0usize; count];
+    for t in &unsorted {
+        ends[t.0 as usize] += 1;
     }
-    // Per-frame columns, computed frame by frame into separate buffers, then interleaved.
+    let mut run = 0;
+    for e in &mut ends {
+        run += *e;
+        *e = run;
+    }
+    // A counting sort, stable: each piece's triangles keep the mesh order.
+    let mut next: Vec<usize> = (0..count)
+        .map(|i| if i == 0 { 0 } else { ends[i - 1] })
+        .collect();
+    let mut tris = vec![(0, [0; 3], 0.0); unsorted.len()];
+    for t in unsorted {
+        let slot = &mut next[t.0 as usize];
+        tris[*slot] = t;
+        *slot += 1;
+    }
+    let of_piece = |i: usize| (if i == 0 { 0 } else { ends[i - 1] })..ends[i];
     let rest_corners: Vec<[DVec3; 3]> = tris.iter().map(|t| t.1.map(rest)).collect();
-    let columns: Vec<Vec<f64>> = parallel_map(frames, threads, |k| {
+    let statics: Vec<[f64; STATIC]> = (0..count)
+        .map(|i| {
+            let mut row = [0.0; STATIC];
+            for (&(_, _, w), p) in tris[of_piece(i)].iter().zip(&rest_corners[of_piece(i)]) {
+                let sp = p[0] + p[1] + p[2];
+                row[0] += w;
+                row[1] += w / 3.0 * sp.x;
+                row[2] += w / 3.0 * sp.y;
+                row[3] += w / 3.0 * sp.z;
+                row[4] += w / 12.0
+                    * (p.iter().map(|v| v.length_squared()).sum::<f64>() + sp.length_squared());
+            }
+            row
+        })
+        .collect();
+    let (corners, corner_ends, local_tris) =
+        piece_corners(&tris, &rest_corners, &ends, mesh.vertex_count());
+    let of_corners = |i: usize| (if i == 0 { 0 } else { corner_ends[i - 1] })..corner_ends[i];
+    let most_corners = (0..count).map(|i| of_corners(i).len()).max().unwrap_or(0);
+    let columns: Vec<Vec<[f64; PER_FRAME]>> = parallel_map(frames, threads, |k| {
         let points = &sample.positions[k];
         // Centred on its own box, scaled like the rest pose (a frame's own scale would read
         // a stretched pose as a deformation).
         let (qc, _) = frame_box(points);
-        let q: Vec<DVec3> = (0..points.len() as u32 / 3)
-            .map(|v| point(points, v, qc, rs))
-            .collect();
-        let mut col = vec![0.0; count * PER_FRAME];
-        for (&(piece, t, w), p) in tris.iter().zip(&rest_corners) {
-            let out = &mut col[piece as usize * PER_FRAME..][..PER_FRAME];
-            add_frame_moments(out, w, *p, t.map(|v| q[v as usize]));
-        }
-        col
+        // The piece's corners' positions, gathered once per corner (the triangles then read
+        // them from here, not from all over the frame).
+        let mut local = vec![DVec3::ZERO; most_corners];
+        (0..count)
+            .map(|i| {
+                let mut out = [0.0; PER_FRAME];
+                for (c, slot) in corners[of_corners(i)].iter().zip(&mut local) {
+                    let q = point(points, c.v, qc, rs);
+                    *slot = q;
+                    out[0] += c.b * q.x;
+                    out[1] += c.b * q.y;
+                    out[2] += c.b * q.z;
+                    out[3] += c.c * q.length_squared();
+                    for j in 0..3 {
+                        for r in 0..3 {
+                            out[4 + 3 * j + r] += c.a[r] * q[j];
+                        }
+                    }
+                }
+                for (&(_, _, w), t) in tris[of_piece(i)].iter().zip(&local_tris[of_piece(i)]) {
+                    let sq = local[t[0] as usize] + local[t[1] as usize] + local[t[2] as usize];
+                    out[3] += w / 12.0 * sq.length_squared();
+                }
+                out
+            })
+            .collect()
     });
-    for (k, col) in columns.iter().enumerate() {
-        for i in 0..count {
-            sums.data[i * n + STATIC + k * PER_FRAME..][..PER_FRAME]
-                .copy_from_slice(&col[i * PER_FRAME..(i + 1) * PER_FRAME]);
+    let mut data = Vec::with_capacity(count * (STATIC + frames * PER_FRAME));
+    for (i, row) in statics.iter().enumerate() {
+        data.extend_from_slice(row);
+        for col in &columns {
+            data.extend_from_slice(&col[i]);
         }
     }
-    sums
+    PieceSums {
+        count,
+        frames,
+        data,
+    }
 }
 
 pub(crate) fn tri_area(p: [DVec3; 3]) -> f64 {
     0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length()
 }
 
-/// The exact integrals of a uniform triangle of weight `w` moving from `p` to `q`.
-fn add_frame_moments(out: &mut [f64], w: f64, p: [DVec3; 3], q: [DVec3; 3]) {
-    let sp = p[0] + p[1] + p[2];
-    let sq = q[0] + q[1] + q[2];
-    let k = w / 12.0;
-    out[0] += w / 3.0 * sq.x;
-    out[1] += w / 3.0 * sq.y;
-    out[2] += w / 3.0 * sq.z;
-    out[3] += k * (q.iter().map(|v| v.length_squared()).sum::<f64>() + sq.length_squared());
-    for j in 0..3 {
-        for i in 0..3 {
-            let mut s = sp[i] * sq[j];
-            for c in 0..3 {
-                s += p[c][i] * q[c][j];
+/// A vertex of a piece with the frame-independent factors of its share of the piece's moments.
+/// A uniform triangle of weight w moving from p to q has ∫q = w/3 Σ q_c,
+/// ∫|q|² = w/12 (Σ |q_c|² + |Σ q_c|²) and ∫p qᵀ = w/12 Σ_c (p_c + Σ p) q_cᵀ, so every term but
+/// |Σ q_c|² is a frame-independent factor times one corner's position, and the corners a piece's
+/// triangles share are summed once instead of per triangle and frame.
+#[derive(Clone, Copy)]
+struct Corner {
+    v: u32,
+    /// Σ w/12 (p_c + Σ p) over the piece's triangles at this vertex.
+    a: DVec3,
+    /// Σ w/3.
+    b: f64,
+    /// Σ w/12.
+    c: f64,
+}
+
+/// The corners of every piece (in the order its triangles first meet them), where each piece's
+/// corners end, and every triangle's corners as indices among its piece's; `tris` are by
+/// piece, `ends` where each piece's triangles end.
+fn piece_corners(
+    tris: &[(u32, [u32; 3], f64)],
+    rest_corners: &[[DVec3; 3]],
+    ends: &[usize],
+    vertex_count: usize,
+) -> (Vec<Corner>, Vec<usize>, Vec<[u32; 3]>) {
+    let mut slot = vec![u32::MAX; vertex_count];
+    let mut local_tris = Vec::with_capacity(tris.len());
+    let mut corners: Vec<Corner> = Vec::with_capacity(tris.len() + ends.len());
+    let mut corner_ends = Vec::with_capacity(ends.len());
+    let mut start = 0;
+    for &end in ends {
+        let first = corners.len();
+        for (&(_, t, w), p) in tris[start..end].iter().zip(&rest_corners[start..end]) {
+            let sp = p[0] + p[1] + p[2];
+            let mut local = [0; 3];
+            for ((&v, &pc), l) in t.iter().zip(p).zip(&mut local) {
+                let s = &mut slot[v as usize];
+                if *s == u32::MAX {
+                    *s = corners.len() as u32;
+                    corners.push(Corner {
+                        v,
+                        a: DVec3::ZERO,
+                        b: 0.0,
+                        c: 0.0,
+                    });
+                }
+                *l = *s - first as u32;
+                let c = &mut corners[*s as usize];
+                c.a += w / 12.0 * (pc + sp);
+                c.b += w / 3.0;
+                c.c += w / 12.0;
             }
-            out[4 + 3 * j + i] += k * s;
+            local_tris.push(local);
         }
+        for c in &corners[first..] {
+            slot[c.v as usize] = u32::MAX;
+        }
+        corner_ends.push(corners.len());
+        start = end;
     }
+    (corners, corner_ends, local_tris)
 }
 
 /// `f(0..n)` on up to `threads` scoped threads, results in index order.

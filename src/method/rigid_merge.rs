@@ -8,7 +8,7 @@
 
 use crate::method::piece_sums::{parallel_map, residual, PieceSums};
 use std::cmp::Reverse;
-use std::collections::{BinaryHeap, VecDeque};
+use std::collections::{BinaryHeap, HashMap, VecDeque};
 
 /// One merge of the agglomeration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,7 +23,9 @@ pub struct Join {
     pub residual: f64,
 }
 
-/// Adjacent pieces: (piece, piece, arc) for every dual arc between different pieces. With
+/// Adjacent pieces: (piece, piece, arc) for every dual arc between different pieces. Costs and
+/// residuals already in `memo` (by the segments' pieces) are reused and new ones are recorded,
+/// so a second pass over the same pieces re-costs only the pairs the first did not see. With
 /// `groups` (a group per piece), merges inside groups come first, cheapest first, and merges
 /// across groups only once none is left; returns the joins and how many stayed inside groups.
 /// Each group's own merges are found on its own (Ward inside a group sees only the group), on
@@ -33,18 +35,87 @@ pub fn agglomerate(
     sums: &mut PieceSums,
     links: &[(u32, u32, u32)],
     groups: Option<&[u32]>,
+    memo: &mut CostMemo,
     threads: usize,
 ) -> (Vec<Join>, usize) {
-    match groups {
-        None => {
-            let (steps, inside) = ward(sums, links, None, threads);
-            (steps.into_iter().map(|s| s.join).collect(), inside)
+    let keys: Vec<MemberKey> = (0..sums.count).map(piece_key).collect();
+    let replay = groups.map(|group| {
+        (
+            group,
+            group_merges(sums, links, group, &keys, memo, threads),
+        )
+    });
+    let memo = match replay {
+        None => Memo::Record(memo),
+        Some(_) => Memo::Read(memo),
+    };
+    let (steps, inside) = ward(sums, links, replay, keys, memo, threads);
+    (steps.into_iter().map(|s| s.join).collect(), inside)
+}
+
+/// A segment's identity by membership: the wrapping sum of its pieces' random keys (128 bits, so
+/// two different sets of pieces share a key with odds of about 2⁻¹²⁸ per comparison).
+type MemberKey = u128;
+
+fn piece_key(piece: usize) -> MemberKey {
+    let mix = |mut z: u64| {
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    };
+    let x = (piece as u64)
+        .wrapping_add(1)
+        .wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    ((mix(x) as u128) << 64) | mix(x ^ 0x5851_f42d_4c95_7f2d) as u128
+}
+
+/// Merge costs and residuals by the segments' membership. A segment's moments are the sum of its
+/// pieces' whichever order they were added in, so a pair met again (the second merge replays
+/// most of the first inside the parts) costs a lookup instead of a rigid fit per frame.
+#[derive(Default)]
+pub struct CostMemo {
+    costs: HashMap<(MemberKey, MemberKey), f64, KeyHasher>,
+    residuals: HashMap<MemberKey, f64, KeyHasher>,
+}
+
+/// How a pass uses the memo: the first pass records, later ones (and the groups' passes, which
+/// run on threads) only read.
+enum Memo<'a> {
+    Record(&'a mut CostMemo),
+    Read(&'a CostMemo),
+}
+
+impl Memo<'_> {
+    fn get(&self) -> &CostMemo {
+        match self {
+            Memo::Record(m) => m,
+            Memo::Read(m) => m,
         }
-        Some(group) => {
-            let queues = group_merges(sums, links, group, threads);
-            let (steps, inside) = ward(sums, links, Some((group, queues)), threads);
-            (steps.into_iter().map(|s| s.join).collect(), inside)
+    }
+}
+
+/// The keys are already uniformly random: hashing passes their low bits through.
+#[derive(Default, Clone, Copy)]
+struct KeyHasher(u64);
+
+impl std::hash::BuildHasher for KeyHasher {
+    type Hasher = KeyHasher;
+    fn build_hasher(&self) -> KeyHasher {
+        KeyHasher(0)
+    }
+}
+
+impl std::hash::Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 = self.0.rotate_left(8) ^ *b as u64;
         }
+    }
+    fn write_u128(&mut self, k: u128) {
+        self.0 = self.0.rotate_left(29) ^ (k as u64);
     }
 }
 
@@ -62,6 +133,8 @@ fn group_merges(
     sums: &PieceSums,
     links: &[(u32, u32, u32)],
     group: &[u32],
+    keys: &[MemberKey],
+    memo: &CostMemo,
     threads: usize,
 ) -> Vec<VecDeque<Key>> {
     let count = group.iter().max().map_or(0, |&m| m as usize + 1);
@@ -93,7 +166,8 @@ fn group_merges(
         for &p in ids {
             rows.data.extend_from_slice(sums.row(p as usize));
         }
-        let (steps, _) = ward(&mut rows, &inner[g], None, 1);
+        let local_keys = ids.iter().map(|&p| keys[p as usize]).collect();
+        let (steps, _) = ward(&mut rows, &inner[g], None, local_keys, Memo::Read(memo), 1);
         // Local ids follow the global ones in order, so lower stays lower.
         steps
             .iter()
@@ -115,6 +189,8 @@ fn ward(
     sums: &mut PieceSums,
     links: &[(u32, u32, u32)],
     replay: Option<(&[u32], Vec<VecDeque<Key>>)>,
+    mut keys: Vec<MemberKey>,
+    memo: Memo,
     threads: usize,
 ) -> (Vec<Step>, usize) {
     let n = sums.count;
@@ -134,27 +210,50 @@ fn ward(
         Some((g, q)) => (Some(g), q),
         None => (None, Vec::new()),
     };
+    let mut memo = memo;
     let mut energy: Vec<f64> = {
-        let sums = &*sums;
-        parallel_map(n, threads, |i| residual(sums.row(i), None, frames))
+        let (sums, known) = (&*sums, memo.get());
+        parallel_map(n, threads, |i| match known.residuals.get(&keys[i]) {
+            Some(&e) => e,
+            None => residual(sums.row(i), None, frames),
+        })
     };
+    if let Memo::Record(m) = &mut memo {
+        m.residuals
+            .extend(keys.iter().copied().zip(energy.iter().copied()));
+    }
     let mut version = vec![0u32; n];
     let mut alive = vec![true; n];
     let mut heap = BinaryHeap::new();
-    let cost = |sums: &PieceSums, energy: &[f64], a: usize, b: usize| {
+    // A pair's cost, and whether it was computed (not found in the memo).
+    let cost = |sums: &PieceSums,
+                energy: &[f64],
+                keys: &[MemberKey],
+                known: &CostMemo,
+                a: usize,
+                b: usize| {
+        if let Some(&c) = known.costs.get(&(keys[a], keys[b])) {
+            return (c, false);
+        }
         let union = residual(sums.row(a), Some(sums.row(b)), frames);
-        (union - energy[a] - energy[b]).max(0.0)
+        ((union - energy[a] - energy[b]).max(0.0), true)
     };
     let push_pairs = |heap: &mut BinaryHeap<_>,
                       pairs: Vec<(usize, usize)>,
                       sums: &PieceSums,
                       energy: &[f64],
                       version: &[u32],
+                      keys: &[MemberKey],
+                      memo: &mut Memo,
                       across: bool| {
+        let known = memo.get();
         let costs = parallel_map(pairs.len(), threads, |i| {
-            cost(sums, energy, pairs[i].0, pairs[i].1)
+            cost(sums, energy, keys, known, pairs[i].0, pairs[i].1)
         });
-        for (&(a, b), c) in pairs.iter().zip(costs) {
+        for (&(a, b), (c, new)) in pairs.iter().zip(costs) {
+            if let (Memo::Record(m), true) = (&mut *memo, new) {
+                m.costs.insert((keys[a], keys[b]), c);
+            }
             heap.push(Reverse((
                 across,
                 c.to_bits(),
@@ -185,6 +284,8 @@ fn ward(
             sums,
             &energy,
             &version,
+            &keys,
+            &mut memo,
             false,
         );
     }
@@ -208,6 +309,8 @@ fn ward(
                 sums,
                 &energy,
                 &version,
+                &keys,
+                &mut memo,
                 true,
             );
             continue;
@@ -219,7 +322,17 @@ fn ward(
         let arc = adj[a].iter().find(|e| e.0 as usize == b).map_or(0, |e| e.1);
         let weights = [sums.row(a)[0], sums.row(b)[0]];
         sums.absorb(a, b);
-        energy[a] = residual(sums.row(a), None, frames);
+        keys[a] = keys[a].wrapping_add(keys[b]);
+        energy[a] = match memo.get().residuals.get(&keys[a]) {
+            Some(&e) => e,
+            None => {
+                let e = residual(sums.row(a), None, frames);
+                if let Memo::Record(m) = &mut memo {
+                    m.residuals.insert(keys[a], e);
+                }
+                e
+            }
+        };
         alive[b] = false;
         version[a] += 1;
         if !is_across {
@@ -262,7 +375,10 @@ fn ward(
         let flag = group.is_some();
         for &(m, _) in &adj[a] {
             let m = m as usize;
-            let c = cost(sums, &energy, a, m);
+            let (c, new) = cost(sums, &energy, &keys, memo.get(), a, m);
+            if let (Memo::Record(memo), true) = (&mut memo, new) {
+                memo.costs.insert((keys[a], keys[m]), c);
+            }
             let (lo, hi) = (a.min(m), a.max(m));
             heap.push(Reverse((
                 flag,

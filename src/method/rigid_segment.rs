@@ -11,7 +11,7 @@ use crate::method::refine::{dissolve_blends, settle_boundaries};
 
 /// Rounds of boundary settling after the blend zones are split (it converges in 2–3).
 const SETTLE_ROUNDS: usize = 3;
-use crate::method::rigid_merge::{agglomerate, heights, Join};
+use crate::method::rigid_merge::{agglomerate, heights, CostMemo, Join};
 use crate::method::segmentation::Segmentation;
 use crate::method::stopping::automatic_count;
 use crate::method::topology::DualGraph;
@@ -65,7 +65,9 @@ pub fn rigid_segmentation(
         })
         .collect();
     let pristine = sums.clone();
-    let (first, _) = agglomerate(&mut sums, &links, None, threads);
+    // The first merge's costs, which the second merge meets again inside the parts.
+    let mut memo = CostMemo::default();
+    let (first, _) = agglomerate(&mut sums, &links, None, &mut memo, threads);
     let (stop, _, _) = automatic_count(&first, sample.len());
     // The parts at the automatic count, blend zones split among their neighbours; then the
     // merge again, inside those parts first, so that they are a level of the hierarchy.
@@ -75,7 +77,7 @@ pub fn rigid_segmentation(
     settle_boundaries(&pristine, &adjacency, &mut group, SETTLE_ROUNDS);
     let piece_rows = pristine.clone();
     let mut sums = pristine;
-    let (joins, ward_applied) = agglomerate(&mut sums, &links, Some(&group), threads);
+    let (joins, ward_applied) = agglomerate(&mut sums, &links, Some(&group), &mut memo, threads);
     let threshold = joins[..ward_applied]
         .iter()
         .map(|j| j.cost)
