@@ -46,7 +46,12 @@ pub fn agglomerate(
         )
     });
     let memo = match replay {
-        None => Memo::Record(memo),
+        None => {
+            // About what the first pass records: every pair once, then a few per merge.
+            memo.costs.reserve(8 * sums.count);
+            memo.residuals.reserve(2 * sums.count);
+            Memo::Record(memo)
+        }
         Some(_) => Memo::Read(memo),
     };
     let (steps, inside) = ward(sums, links, replay, keys, memo, threads);
@@ -255,8 +260,7 @@ fn ward(
                 m.costs.insert((keys[a], keys[b]), c);
             }
             heap.push(Reverse((
-                across,
-                c.to_bits(),
+                rank(across, c.to_bits()),
                 a as u32,
                 b as u32,
                 version[a],
@@ -291,13 +295,13 @@ fn ward(
     }
     for q in &queues {
         if let Some(&(bits, a, b)) = q.front() {
-            heap.push(Reverse((false, bits, a, b, 0, 0)));
+            heap.push(Reverse((rank(false, bits), a, b, 0, 0)));
         }
     }
     let mut inside = 0;
     let mut steps = Vec::with_capacity(n);
     loop {
-        let Some(Reverse((is_across, bits, a, b, va, vb))) = heap.pop() else {
+        let Some(Reverse((ranked, a, b, va, vb))) = heap.pop() else {
             if across {
                 break;
             }
@@ -315,6 +319,7 @@ fn ward(
             );
             continue;
         };
+        let (is_across, bits) = (ranked >> 63 == 1, ranked & !(1 << 63));
         let (a, b) = (a as usize, b as usize);
         if !alive[a] || !alive[b] || version[a] != va || version[b] != vb {
             continue;
@@ -368,7 +373,7 @@ fn ward(
             q.pop_front();
             if let Some(&(bits, x, y)) = q.front() {
                 let v = (version[x as usize], version[y as usize]);
-                heap.push(Reverse((false, bits, x, y, v.0, v.1)));
+                heap.push(Reverse((rank(false, bits), x, y, v.0, v.1)));
             }
             continue;
         }
@@ -381,8 +386,7 @@ fn ward(
             }
             let (lo, hi) = (a.min(m), a.max(m));
             heap.push(Reverse((
-                flag,
-                c.to_bits(),
+                rank(flag, c.to_bits()),
                 lo as u32,
                 hi as u32,
                 version[lo],
@@ -391,6 +395,12 @@ fn ward(
         }
     }
     (steps, inside)
+}
+
+/// A heap entry's rank: merges across groups after every merge inside, then by cost (the bits
+/// of a non-negative f64 order as the values do, and leave the top bit free).
+fn rank(across: bool, cost_bits: u64) -> u64 {
+    ((across as u64) << 63) | cost_bits
 }
 
 /// Strictly increasing f32 heights for the joins (the running maximum of the costs, nudged up
