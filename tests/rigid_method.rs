@@ -46,14 +46,15 @@ fn vertex_labels(anim: &Articulated, frames: usize) -> (Vec<u32>, usize) {
 #[test]
 fn finds_the_parts_of_skinned_characters_low_and_high_poly() {
     // (detail, faces): a game-resolution character and two film-resolution ones. The finger's
-    // two links are a tenth of the body's length; merging them is the one mistake allowed.
-    for (detail, min_ari) in [(4, 0.7), (24, 0.9), (48, 0.9)] {
+    // two links are a tenth of the body's length and their joint costs about 1e-4 of a body
+    // joint's: only the rigid-split rule keeps them apart.
+    for (detail, min_ari) in [(4, 0.95), (24, 0.95), (48, 0.95)] {
         let anim = character(detail);
         let (labels, count) = vertex_labels(&anim, 16);
         let score = ari(&labels, &anim.vertex_part);
         let parts = anim.part_count();
         assert!(
-            score > min_ari && count.abs_diff(parts) <= 1,
+            score > min_ari && count == parts,
             "detail {detail}: ARI {score:.3} with {count} segments for {parts} parts ({} faces)",
             anim.mesh.face_count()
         );
@@ -238,17 +239,8 @@ fn relabel_and_eval_fit_border_vertices_at_every_level_as_segment_does() {
     let parts = anim.part_count();
     let (faces, vertices) = level(parts);
     assert_eq!(how(base), "the base segmentation");
-    assert_eq!(
-        how(parts),
-        format!(
-            "the base with its last {} undone",
-            if parts - base == 1 {
-                "merge".to_string()
-            } else {
-                format!("{} merges", parts - base)
-            }
-        )
-    );
+    level(base + 2);
+    assert_eq!(how(base + 2), "the base with its last 2 merges undone");
     level(base - 2);
     assert_eq!(
         how(base - 2),

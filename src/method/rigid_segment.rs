@@ -13,9 +13,10 @@ use crate::method::refine::{dissolve_blends, settle_boundaries};
 const SETTLE_ROUNDS: usize = 3;
 use crate::method::rigid_merge::{agglomerate, heights, CostMemo, Join};
 use crate::method::segmentation::Segmentation;
-use crate::method::stopping::automatic_count;
+use crate::method::stopping::{automatic_count, NOISE_PER_FRAME};
 use crate::method::topology::DualGraph;
 use crate::method::tree::TreeArc;
+use std::collections::BinaryHeap;
 
 /// What the rigidity method found besides the segmentation.
 #[derive(Debug, Clone)]
@@ -78,11 +79,19 @@ pub fn rigid_segmentation(
     let piece_rows = pristine.clone();
     let mut sums = pristine;
     let (joins, ward_applied) = agglomerate(&mut sums, &links, Some(&group), &mut memo, threads);
+    let (joins, rigid_splits) = split_order(
+        joins,
+        ward_applied,
+        &piece_rows,
+        &arc_faces,
+        &pieces.of_face,
+    );
+    let ward_applied = ward_applied - rigid_splits;
     let threshold = joins[..ward_applied]
         .iter()
         .map(|j| j.cost)
         .fold(0.0, f64::max);
-    let rule = "last doubling of merge costs; blend zones split";
+    let rule = "last doubling of merge costs; blend zones split; rigid bodies split";
     let costs = pieces
         .joins
         .iter()
@@ -177,4 +186,73 @@ fn piece_adjacency(count: usize, links: &[(u32, u32, u32)]) -> Vec<Vec<u32>> {
         l.dedup();
     }
     adj
+}
+
+/// A base segment whose best split removes at least this share of its misfit is two rigid
+/// bodies, not one part with a skin blend across it: it is split (see [`split_order`]).
+const RIGID_SPLIT: f64 = 0.95;
+
+/// The joins inside the base segments reordered for the levels finer than the base: undoing them
+/// from the last splits, at each step, the segment whose split explains the largest share of its
+/// misfit, ΔE / E(A ∪ B). Splitting a part across a joint explains nearly all of it; slicing a
+/// skin blend, where every slice still bends, explains far less, so joints come before blend
+/// slices (the reverse of the merge order put the costliest merges, often blends, first).
+/// Merges below the noise floor never split first. Returns the joins and how many of the leading
+/// splits are rigid ([`RIGID_SPLIT`]): those stay split at the automatic count.
+fn split_order(
+    joins: Vec<Join>,
+    inside: usize,
+    rows: &PieceSums,
+    arc_faces: &[[u32; 2]],
+    of_face: &[u32],
+) -> (Vec<Join>, usize) {
+    let pieces = rows.count;
+    // The two segments every inside join merged, as nodes: pieces, then joins by index.
+    let mut uf = crate::method::unionfind::UnionFind::new(pieces);
+    let mut node_of_root: Vec<usize> = (0..pieces).collect();
+    let mut children = Vec::with_capacity(inside);
+    for (j, join) in joins[..inside].iter().enumerate() {
+        let [fa, fb] = arc_faces[join.arc as usize];
+        let (pa, pb) = (of_face[fa as usize], of_face[fb as usize]);
+        let (ra, rb) = (uf.find(pa), uf.find(pb));
+        children.push([node_of_root[ra as usize], node_of_root[rb as usize]]);
+        uf.union(pa, pb);
+        node_of_root[uf.find(pa) as usize] = pieces + j;
+    }
+    let noise = NOISE_PER_FRAME * rows.frames.max(1) as f64;
+    let explained = |j: usize| -> f64 {
+        let Join { cost, residual, .. } = joins[j];
+        if cost <= noise || residual <= 0.0 {
+            0.0
+        } else {
+            (cost / residual).min(1.0)
+        }
+    };
+    let mut is_child = vec![false; inside];
+    for n in children.iter().flatten() {
+        if *n >= pieces {
+            is_child[n - pieces] = true;
+        }
+    }
+    // Top down from the base segments; ties by the later join first.
+    let mut frontier: BinaryHeap<(u64, usize)> = (0..inside)
+        .filter(|&j| !is_child[j])
+        .map(|j| (explained(j).to_bits(), j))
+        .collect();
+    let mut splits = Vec::with_capacity(inside);
+    let mut rigid = 0;
+    while let Some((score, j)) = frontier.pop() {
+        if rigid == splits.len() && f64::from_bits(score) >= RIGID_SPLIT {
+            rigid += 1;
+        }
+        splits.push(j);
+        for n in children[j] {
+            if n >= pieces {
+                frontier.push((explained(n - pieces).to_bits(), n - pieces));
+            }
+        }
+    }
+    let mut out: Vec<Join> = splits.iter().rev().map(|&j| joins[j]).collect();
+    out.extend_from_slice(&joins[inside..]);
+    (out, rigid)
 }

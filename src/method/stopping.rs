@@ -12,7 +12,7 @@ use crate::method::rigid_merge::Join;
 
 /// Costs below this per sampled frame are float rounding (f32 positions: ~1e-7 of the
 /// diagonal, squared, is 1e-14 per unit of area share), not motion.
-const NOISE_PER_FRAME: f64 = 1e-11;
+pub const NOISE_PER_FRAME: f64 = 1e-11;
 
 /// How many of `joins` to apply (their costs over `frames` sampled frames), the cost threshold
 /// (the costliest merge applied) and the rule's name.
