@@ -256,3 +256,49 @@ fn split_order(
     out.extend_from_slice(&joins[inside..]);
     (out, rigid)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn join(arc: u32, cost: f64, residual: f64) -> Join {
+        Join {
+            arc,
+            cost,
+            weights: [0.5, 0.5],
+            residual,
+        }
+    }
+
+    #[test]
+    fn finer_levels_split_joints_before_blends_and_rigid_pairs_stay_split() {
+        // Four pieces in a row, 0-1-2-3 (a face each, arcs 0: 0|1, 1: 2|3, 2: 1|2). The merge
+        // order joined 2+3 first; their split explains 96% of their misfit (a joint), 0+1's
+        // only 10% (a blend), so finer levels undo 2+3 before 0+1.
+        let rows = PieceSums {
+            count: 4,
+            frames: 2,
+            data: vec![0.0; 4 * (5 + 2 * 13)],
+        };
+        let arc_faces = [[0, 1], [2, 3], [1, 2]];
+        let of_face = [0, 1, 2, 3];
+        let joins = vec![join(1, 0.5, 0.52), join(0, 1.0, 10.0), join(2, 3.0, 13.52)];
+        let (order, rigid) = split_order(joins.clone(), 3, &rows, &arc_faces, &of_face);
+        let arcs: Vec<u32> = order.iter().map(|j| j.arc).collect();
+        assert_eq!((arcs, rigid), (vec![0, 1, 2], 0));
+        // When the base segment itself is two rigid bodies, it stays split, and so does each
+        // rigid pair below it; the blend does not.
+        let joins = vec![join(1, 0.5, 0.52), join(0, 1.0, 10.0), join(2, 13.0, 13.52)];
+        let (order, rigid) = split_order(joins, 3, &rows, &arc_faces, &of_face);
+        let arcs: Vec<u32> = order.iter().map(|j| j.arc).collect();
+        assert_eq!((arcs, rigid), (vec![0, 1, 2], 2));
+        // Merges below the noise floor never count as splits of their own.
+        let joins = vec![
+            join(1, 1e-14, 1.01e-14),
+            join(0, 1.0, 10.0),
+            join(2, 13.0, 13.52),
+        ];
+        let (_, rigid) = split_order(joins, 3, &rows, &arc_faces, &of_face);
+        assert_eq!(rigid, 1);
+    }
+}
