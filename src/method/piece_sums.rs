@@ -78,13 +78,17 @@ pub fn residual(a: &[f64], b: Option<&[f64]>, frames: usize) -> f64 {
 
 /// Centre and scale: (bounding-box centre, 1 / diagonal) of xyz-interleaved points.
 pub(crate) fn frame_box(points: &[f32]) -> (DVec3, f64) {
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    // In f32 (exact: widening keeps the order), so the loop vectorises; positions are finite.
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
     for p in points.chunks_exact(3) {
-        let v = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-        lo = lo.min(v);
-        hi = hi.max(v);
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
     }
+    let widen = |v: [f32; 3]| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
+    let (lo, hi) = (widen(lo), widen(hi));
     let diag = (hi - lo).length();
     ((lo + hi) / 2.0, if diag > 0.0 { 1.0 / diag } else { 1.0 })
 }
@@ -184,24 +188,12 @@ pub fn piece_sums(
         *slot += 1;
     }
     let of_piece = |i: usize| (if i == 0 { 0 } else { ends[i - 1] })..ends[i];
-    let rest_corners: Vec<[DVec3; 3]> = tris.iter().map(|t| t.1.map(rest)).collect();
-    let statics: Vec<[f64; STATIC]> = (0..count)
-        .map(|i| {
-            let mut row = [0.0; STATIC];
-            for (&(_, _, w), p) in tris[of_piece(i)].iter().zip(&rest_corners[of_piece(i)]) {
-                let sp = p[0] + p[1] + p[2];
-                row[0] += w;
-                row[1] += w / 3.0 * sp.x;
-                row[2] += w / 3.0 * sp.y;
-                row[3] += w / 3.0 * sp.z;
-                row[4] += w / 12.0
-                    * (p.iter().map(|v| v.length_squared()).sum::<f64>() + sp.length_squared());
-            }
-            row
-        })
-        .collect();
-    let (corners, corner_ends, local_tris) =
-        piece_corners(&tris, &rest_corners, &ends, mesh.vertex_count());
+    let PieceCorners {
+        statics,
+        corners,
+        corner_ends,
+        local_tris,
+    } = piece_corners(&tris, &ends, &rest, mesh.vertex_count(), threads);
     let of_corners = |i: usize| (if i == 0 { 0 } else { corner_ends[i - 1] })..corner_ends[i];
     let most_corners = (0..count).map(|i| of_corners(i).len()).max().unwrap_or(0);
     let columns: Vec<Vec<[f64; PER_FRAME]>> = parallel_map(frames, threads, |k| {
@@ -270,51 +262,108 @@ struct Corner {
     c: f64,
 }
 
-/// The corners of every piece (in the order its triangles first meet them), where each piece's
-/// corners end, and every triangle's corners as indices among its piece's; `tris` are by
-/// piece, `ends` where each piece's triangles end.
+/// What the frames' moments need of each piece, found once.
+struct PieceCorners {
+    /// The frame-independent moments (weight, Σp, Σ|p|²).
+    statics: Vec<[f64; STATIC]>,
+    /// Every piece's corners, in the order its triangles first meet them.
+    corners: Vec<Corner>,
+    /// Where each piece's corners end.
+    corner_ends: Vec<usize>,
+    /// Every triangle's corners as indices among its piece's.
+    local_tris: Vec<[u32; 3]>,
+}
+
+/// [`PieceCorners`] of `tris` (by piece; `ends` where each piece's triangles end), `rest` giving
+/// a vertex's rest position. Pieces are split into contiguous runs, one per thread, and the
+/// runs' results joined in order, so the result is the same on any thread count.
 fn piece_corners(
     tris: &[(u32, [u32; 3], f64)],
-    rest_corners: &[[DVec3; 3]],
     ends: &[usize],
+    rest: &(impl Fn(u32) -> DVec3 + Sync),
     vertex_count: usize,
-) -> (Vec<Corner>, Vec<usize>, Vec<[u32; 3]>) {
-    let mut slot = vec![u32::MAX; vertex_count];
-    let mut local_tris = Vec::with_capacity(tris.len());
-    let mut corners: Vec<Corner> = Vec::with_capacity(tris.len() + ends.len());
-    let mut corner_ends = Vec::with_capacity(ends.len());
-    let mut start = 0;
-    for &end in ends {
-        let first = corners.len();
-        for (&(_, t, w), p) in tris[start..end].iter().zip(&rest_corners[start..end]) {
-            let sp = p[0] + p[1] + p[2];
-            let mut local = [0; 3];
-            for ((&v, &pc), l) in t.iter().zip(p).zip(&mut local) {
-                let s = &mut slot[v as usize];
-                if *s == u32::MAX {
-                    *s = corners.len() as u32;
-                    corners.push(Corner {
-                        v,
-                        a: DVec3::ZERO,
-                        b: 0.0,
-                        c: 0.0,
-                    });
+    threads: usize,
+) -> PieceCorners {
+    let count = ends.len();
+    let runs = threads.clamp(1, count.max(1));
+    // Run r holds the pieces whose triangles start in the r-th share of all triangles.
+    let first_piece = |r: usize| {
+        let from = tris.len() * r / runs;
+        if r == 0 {
+            0
+        } else {
+            ends.partition_point(|&e| e <= from).min(count)
+        }
+    };
+    let parts = parallel_map(runs, threads, |r| {
+        let pieces = first_piece(r)..if r + 1 == runs {
+            count
+        } else {
+            first_piece(r + 1)
+        };
+        let mut slot = vec![u32::MAX; vertex_count];
+        let mut out = PieceCorners {
+            statics: Vec::with_capacity(pieces.len()),
+            corners: Vec::new(),
+            corner_ends: Vec::with_capacity(pieces.len()),
+            local_tris: Vec::new(),
+        };
+        for i in pieces {
+            let start = if i == 0 { 0 } else { ends[i - 1] };
+            let first = out.corners.len();
+            let mut row = [0.0; STATIC];
+            for &(_, t, w) in &tris[start..ends[i]] {
+                let p = t.map(rest);
+                let sp = p[0] + p[1] + p[2];
+                row[0] += w;
+                row[1] += w / 3.0 * sp.x;
+                row[2] += w / 3.0 * sp.y;
+                row[3] += w / 3.0 * sp.z;
+                row[4] += w / 12.0
+                    * (p.iter().map(|v| v.length_squared()).sum::<f64>() + sp.length_squared());
+                let mut local = [0; 3];
+                for ((&v, &pc), l) in t.iter().zip(&p).zip(&mut local) {
+                    let s = &mut slot[v as usize];
+                    if *s == u32::MAX {
+                        *s = out.corners.len() as u32;
+                        out.corners.push(Corner {
+                            v,
+                            a: DVec3::ZERO,
+                            b: 0.0,
+                            c: 0.0,
+                        });
+                    }
+                    *l = *s - first as u32;
+                    let c = &mut out.corners[*s as usize];
+                    c.a += w / 12.0 * (pc + sp);
+                    c.b += w / 3.0;
+                    c.c += w / 12.0;
                 }
-                *l = *s - first as u32;
-                let c = &mut corners[*s as usize];
-                c.a += w / 12.0 * (pc + sp);
-                c.b += w / 3.0;
-                c.c += w / 12.0;
+                out.local_tris.push(local);
             }
-            local_tris.push(local);
+            for c in &out.corners[first..] {
+                slot[c.v as usize] = u32::MAX;
+            }
+            out.statics.push(row);
+            out.corner_ends.push(out.corners.len());
         }
-        for c in &corners[first..] {
-            slot[c.v as usize] = u32::MAX;
-        }
-        corner_ends.push(corners.len());
-        start = end;
+        out
+    });
+    let mut all = PieceCorners {
+        statics: Vec::with_capacity(count),
+        corners: Vec::new(),
+        corner_ends: Vec::with_capacity(count),
+        local_tris: Vec::with_capacity(tris.len()),
+    };
+    for part in parts {
+        let offset = all.corners.len();
+        all.statics.extend(part.statics);
+        all.corner_ends
+            .extend(part.corner_ends.iter().map(|e| e + offset));
+        all.corners.extend(part.corners);
+        all.local_tris.extend(part.local_tris);
     }
-    (corners, corner_ends, local_tris)
+    all
 }
 
 /// `f(0..n)` on up to `threads` scoped threads, results in index order.

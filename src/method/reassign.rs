@@ -123,12 +123,22 @@ pub fn fitted_vertex_labels(
         .collect();
     // The same coordinates as the moments: rest and frames centred on their boxes, rest scale.
     let (rc, rs) = frame_box(&mesh.positions);
-    let mut cost = vec![0.0f64; border.len()];
-    for (k, q) in sample.positions.iter().enumerate() {
+    // Each frame's misfits on the threads, summed in frame order (the bits do not depend on them).
+    let per_frame: Vec<Vec<f64>> = crate::method::piece_sums::parallel_map(frames, threads, |k| {
+        let q = &sample.positions[k];
         let (qc, _) = frame_box(q);
-        for (c, &(v, s)) in cost.iter_mut().zip(&border) {
-            let p = point(&mesh.positions, v, rc, rs);
-            *c += (fits[s as usize][k].apply(p) - point(q, v, qc, rs)).length_squared();
+        border
+            .iter()
+            .map(|&(v, s)| {
+                let p = point(&mesh.positions, v, rc, rs);
+                (fits[s as usize][k].apply(p) - point(q, v, qc, rs)).length_squared()
+            })
+            .collect()
+    });
+    let mut cost = vec![0.0f64; border.len()];
+    for frame in &per_frame {
+        for (c, x) in cost.iter_mut().zip(frame) {
+            *c += x;
         }
     }
     let mut start = 0;

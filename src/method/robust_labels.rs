@@ -48,13 +48,15 @@ struct Trajectories<'a> {
 }
 
 impl<'a> Trajectories<'a> {
-    fn new(mesh: &'a Mesh, sample: &'a FrameSample) -> Trajectories<'a> {
+    fn new(mesh: &'a Mesh, sample: &'a FrameSample, threads: usize) -> Trajectories<'a> {
         let (rest_centre, scale) = frame_box(&mesh.positions);
         Trajectories {
             rest: &mesh.positions,
             frames: &sample.positions,
             rest_centre,
-            frame_centres: sample.positions.iter().map(|q| frame_box(q).0).collect(),
+            frame_centres: crate::method::piece_sums::parallel_map(sample.len(), threads, |k| {
+                frame_box(&sample.positions[k]).0
+            }),
             scale,
         }
     }
@@ -218,7 +220,7 @@ pub fn robust_vertex_labels(
         return labels;
     }
     let count = labels.iter().max().map_or(0, |&m| m.max(-1) + 1) as usize;
-    let traj = Trajectories::new(mesh, sample);
+    let traj = Trajectories::new(mesh, sample, threads);
     let share = vertex_shares(mesh);
     let motions = robust_motions(&traj, &labels, &share, count, threads);
     let ring = one_ring(mesh);
@@ -235,13 +237,14 @@ pub fn robust_vertex_labels(
         })
         .collect();
     for _ in 0..RELABEL_ROUNDS {
-        let old = labels.clone();
-        let mut moved = Vec::new();
-        for &v in &todo {
-            let v = v as usize;
+        // Rounds are synchronous (every vertex looks at the labels of the round before), so the
+        // vertices are decided on the threads.
+        let old = &labels;
+        let decided = crate::method::piece_sums::parallel_map(todo.len(), threads, |i| {
+            let v = todo[i] as usize;
             let own = old[v];
             if own < 0 {
-                continue;
+                return own;
             }
             let mut best: Option<(f64, i32)> = None;
             for l in std::iter::once(own).chain(neighbours(v).iter().map(|&u| old[u as usize])) {
@@ -253,9 +256,13 @@ pub fn robust_vertex_labels(
                     best = Some((e, l));
                 }
             }
-            if let Some((_, l)) = best.filter(|b| b.1 != own) {
-                labels[v] = l;
-                moved.push(v as u32);
+            best.map_or(own, |b| b.1)
+        });
+        let mut moved = Vec::new();
+        for (&v, l) in todo.iter().zip(decided) {
+            if l != labels[v as usize] {
+                labels[v as usize] = l;
+                moved.push(v);
             }
         }
         if moved.is_empty() {
