@@ -192,13 +192,15 @@ fn piece_adjacency(count: usize, links: &[(u32, u32, u32)]) -> Vec<Vec<u32>> {
 /// bodies, not one part with a skin blend across it: it is split (see [`split_order`]).
 const RIGID_SPLIT: f64 = 0.95;
 
-/// The joins inside the base segments reordered for the levels finer than the base: undoing them
-/// from the last splits, at each step, the segment whose split explains the largest share of its
-/// misfit, ΔE / E(A ∪ B). Splitting a part across a joint explains nearly all of it; slicing a
-/// skin blend, where every slice still bends, explains far less, so joints come before blend
-/// slices (the reverse of the merge order put the costliest merges, often blends, first).
-/// Merges below the noise floor never split first. Returns the joins and how many of the leading
-/// splits are rigid ([`RIGID_SPLIT`]): those stay split at the automatic count.
+/// The joins inside the base segments reordered for the levels finer than the base, which undo
+/// them from the last: top down, splitting first every base segment whose split explains at
+/// least [`RIGID_SPLIT`] of its misfit (the share ΔE / E(A ∪ B); those splits are rigid and
+/// stay split at the automatic count), then, at each step, the segment with the largest
+/// ΔE × ΔE / E(A ∪ B): the misfit the split removes, weighted by the share of the union's misfit
+/// it removes. A split across a joint removes nearly all of it; slicing a skin blend, where every
+/// slice still bends, far less, so joints come before blend slices (the reverse of the merge
+/// order put the costliest merges, often blends, first). Merges below the noise floor explain
+/// nothing. Returns the joins and how many of the leading splits are rigid.
 fn split_order(
     joins: Vec<Join>,
     inside: usize,
@@ -234,21 +236,36 @@ fn split_order(
             is_child[n - pieces] = true;
         }
     }
-    // Top down from the base segments; ties by the later join first.
+    // Top down from the base segments; ties by the later join first. First the rigid splits.
+    // Then by the misfit a split removes, weighted by the share of the union's it removes.
+    let finer = |j: usize| explained(j) * joins[j].cost.max(0.0);
     let mut frontier: BinaryHeap<(u64, usize)> = (0..inside)
         .filter(|&j| !is_child[j])
         .map(|j| (explained(j).to_bits(), j))
         .collect();
     let mut splits = Vec::with_capacity(inside);
-    let mut rigid = 0;
-    while let Some((score, j)) = frontier.pop() {
-        if rigid == splits.len() && f64::from_bits(score) >= RIGID_SPLIT {
-            rigid += 1;
+    while let Some(&(score, j)) = frontier.peek() {
+        if f64::from_bits(score) < RIGID_SPLIT {
+            break;
         }
+        frontier.pop();
         splits.push(j);
         for n in children[j] {
             if n >= pieces {
                 frontier.push((explained(n - pieces).to_bits(), n - pieces));
+            }
+        }
+    }
+    let rigid = splits.len();
+    let mut frontier: BinaryHeap<(u64, usize)> = frontier
+        .into_iter()
+        .map(|(_, j)| (finer(j).to_bits(), j))
+        .collect();
+    while let Some((_, j)) = frontier.pop() {
+        splits.push(j);
+        for n in children[j] {
+            if n >= pieces {
+                frontier.push((finer(n - pieces).to_bits(), n - pieces));
             }
         }
     }
