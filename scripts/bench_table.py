@@ -27,22 +27,16 @@ PY = sys.executable
 
 
 def measure(cmd, runs, report=None, section=None):
-    run_once(cmd)  # warm the page cache
-    results = [run_once(cmd) for _ in range(runs)]
-    row = {"median_s": statistics.median(w for w, _ in results), "rss_mb": max(r for _, r in results)}
-    if report and os.path.exists(report):
-        src = json.load(open(report))
-        src = (src.get(section, {}) if section else src).get("source", {})
-        row["fps"] = src.get("frames_per_second")
-        row["aps"] = src.get("arc_updates_per_second")
-    return row
+    """Median wall time and peak RSS of `cmd` over `runs` runs (after one that warms the page
+    cache), with the frame-stream figures its report states."""
+    return add_source(measure_alternating([cmd], runs)[0], report, section)
 
 
 def measure_alternating(cmds, runs):
     """measure() for commands compared side by side: their runs alternate (A B A B ...), so a
     slow spell of the machine falls on both and their ratio stays meaningful."""
     for cmd in cmds:
-        run_once(cmd)
+        run_once(cmd)  # warm the page cache
     results = [[] for _ in cmds]
     for _ in range(runs):
         for i, cmd in enumerate(cmds):
@@ -51,6 +45,7 @@ def measure_alternating(cmds, runs):
 
 
 def add_source(row, report, section=None):
+    """`row` with the frames/s and arc updates/s that the run's report.json states."""
     if report and os.path.exists(report):
         src = json.load(open(report))
         src = (src.get(section, {}) if section else src).get("source", {})

@@ -338,26 +338,33 @@ fn deadline_job_matches_golden() {
 fn farm_command_writes_the_job_for_its_spec() {
     let dir = tempfile::tempdir().unwrap();
     let job = dir.path().join("job");
-    let out = rigidseg(&[
-        "farm",
-        "slurm",
-        "--cache",
-        "/shots/cat/cat walk.pc2",
-        "--mesh",
-        "/shots/cat/cat-reference.obj",
-        "--frames",
-        "1-100",
-        "--chunk",
-        "30",
-        "--out",
-        &s(&job),
-        "--rigidseg",
-        "/opt/rigidseg/bin/rigidseg",
-        "--name",
-        "rigidseg-cat",
-        "--threads",
-        "2",
-    ]);
+    // The golden spec's job, into `jobdir`, with `extra` flags.
+    let farm = |jobdir: &Path, extra: &[&str]| {
+        let jobdir = s(jobdir);
+        let mut args = vec![
+            "farm",
+            "slurm",
+            "--cache",
+            "/shots/cat/cat walk.pc2",
+            "--mesh",
+            "/shots/cat/cat-reference.obj",
+            "--frames",
+            "1-100",
+            "--chunk",
+            "30",
+            "--out",
+            &jobdir,
+            "--rigidseg",
+            "/opt/rigidseg/bin/rigidseg",
+            "--name",
+            "rigidseg-cat",
+            "--threads",
+            "2",
+        ];
+        args.extend_from_slice(extra);
+        rigidseg(&args)
+    };
+    let out = farm(&job, &[]);
     assert!(
         out.status.success(),
         "{}",
@@ -379,27 +386,7 @@ fn farm_command_writes_the_job_for_its_spec() {
     assert!(job.join("partials").is_dir() && job.join("logs").is_dir());
     // --no-weld reaches the spec, so every map and the reduce run it.
     let raw = dir.path().join("raw");
-    let out = rigidseg(&[
-        "farm",
-        "slurm",
-        "--cache",
-        "/shots/cat/cat walk.pc2",
-        "--mesh",
-        "/shots/cat/cat-reference.obj",
-        "--frames",
-        "1-100",
-        "--chunk",
-        "30",
-        "--out",
-        &s(&raw),
-        "--rigidseg",
-        "/opt/rigidseg/bin/rigidseg",
-        "--name",
-        "rigidseg-cat",
-        "--threads",
-        "2",
-        "--no-weld",
-    ]);
+    let out = farm(&raw, &["--no-weld"]);
     assert!(
         out.status.success(),
         "{}",

@@ -207,23 +207,7 @@ fn relabel_and_eval_fit_border_vertices_at_every_level_as_segment_does() {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
-    let level = |n: usize| {
-        let o = dir.path().join(format!("at{n}"));
-        let r = common::rigidseg(&[
-            "relabel",
-            out.to_str().unwrap(),
-            "--segments",
-            &n.to_string(),
-            "-o",
-            o.to_str().unwrap(),
-            "-q",
-        ]);
-        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-        (
-            common::read_labels(&o.join("face_labels.npy")),
-            common::read_labels(&o.join("vertex_labels.npy")),
-        )
-    };
+    let level = |n: usize| common::relabel_segments(&out, n, &dir.path().join(format!("at{n}")));
     let base = report["segments"].as_u64().unwrap() as usize;
     // What a level is, in the rigid method's own terms (not the paper's t1 cut).
     let how = |n: usize| {

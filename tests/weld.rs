@@ -413,22 +413,7 @@ fn blender_tube_split_along_its_uv_seams_segments_as_the_welded_tube() {
 
     // Another level from the state: the copies still share labels, as the welded tube's do.
     let level = |out: &str, src: &str| {
-        let o = dir.path().join(out);
-        let src = dir.path().join(src);
-        let r = rigidseg(&[
-            "relabel",
-            src.to_str().unwrap(),
-            "--segments",
-            "3",
-            "-o",
-            o.to_str().unwrap(),
-            "-q",
-        ]);
-        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-        (
-            common::read_labels(&o.join("face_labels.npy")),
-            common::read_labels(&o.join("vertex_labels.npy")),
-        )
+        common::relabel_segments(&dir.path().join(src), 3, &dir.path().join(out))
     };
     let (sf, sv) = level("split3", "split");
     let (wf, wv) = level("welded3", "welded");

@@ -168,33 +168,30 @@ pub fn piece_sums(
     // registers and written once: adding into fresh zeroed pages costs a copy-on-write fault
     // per page, with a TLB flush on every other thread.
     let unsorted = weighted_triangles(mesh, piece_of_face);
-    let mut ends = vec![0usize; count];
+    // A counting sort, stable: each piece's triangles keep the mesh order; piece i's are
+    // tris[starts[i]..starts[i + 1]].
+    let mut starts = vec![0usize; count + 1];
     for t in &unsorted {
-        ends[t.0 as usize] += 1;
+        starts[t.0 as usize + 1] += 1;
     }
-    let mut run = 0;
-    for e in &mut ends {
-        run += *e;
-        *e = run;
+    for i in 0..count {
+        starts[i + 1] += starts[i];
     }
-    // A counting sort, stable: each piece's triangles keep the mesh order.
-    let mut next: Vec<usize> = (0..count)
-        .map(|i| if i == 0 { 0 } else { ends[i - 1] })
-        .collect();
+    let mut next = starts.clone();
     let mut tris = vec![(0, [0; 3], 0.0); unsorted.len()];
     for t in unsorted {
         let slot = &mut next[t.0 as usize];
         tris[*slot] = t;
         *slot += 1;
     }
-    let of_piece = |i: usize| (if i == 0 { 0 } else { ends[i - 1] })..ends[i];
+    let of_piece = |i: usize| starts[i]..starts[i + 1];
     let PieceCorners {
         statics,
         corners,
-        corner_ends,
+        corner_starts,
         local_tris,
-    } = piece_corners(&tris, &ends, &rest, mesh.vertex_count(), threads);
-    let of_corners = |i: usize| (if i == 0 { 0 } else { corner_ends[i - 1] })..corner_ends[i];
+    } = piece_corners(&tris, &starts, &rest, mesh.vertex_count(), threads);
+    let of_corners = |i: usize| corner_starts[i]..corner_starts[i + 1];
     let most_corners = (0..count).map(|i| of_corners(i).len()).max().unwrap_or(0);
     let columns: Vec<Vec<[f64; PER_FRAME]>> = parallel_map(frames, threads, |k| {
         let points = &sample.positions[k];
@@ -268,23 +265,23 @@ struct PieceCorners {
     statics: Vec<[f64; STATIC]>,
     /// Every piece's corners, in the order its triangles first meet them.
     corners: Vec<Corner>,
-    /// Where each piece's corners end.
-    corner_ends: Vec<usize>,
+    /// Piece i's corners are corners[corner_starts[i]..corner_starts[i + 1]].
+    corner_starts: Vec<usize>,
     /// Every triangle's corners as indices among its piece's.
     local_tris: Vec<[u32; 3]>,
 }
 
-/// [`PieceCorners`] of `tris` (by piece; `ends` where each piece's triangles end), `rest` giving
+/// [`PieceCorners`] of `tris` (by piece; piece i's are tris[starts[i]..starts[i + 1]]), `rest` giving
 /// a vertex's rest position. Pieces are split into contiguous runs, one per thread, and the
 /// runs' results joined in order, so the result is the same on any thread count.
 fn piece_corners(
     tris: &[(u32, [u32; 3], f64)],
-    ends: &[usize],
+    starts: &[usize],
     rest: &(impl Fn(u32) -> DVec3 + Sync),
     vertex_count: usize,
     threads: usize,
 ) -> PieceCorners {
-    let count = ends.len();
+    let count = starts.len() - 1;
     let runs = threads.clamp(1, count.max(1));
     // Run r holds the pieces whose triangles start in the r-th share of all triangles.
     let first_piece = |r: usize| {
@@ -292,7 +289,7 @@ fn piece_corners(
         if r == 0 {
             0
         } else {
-            ends.partition_point(|&e| e <= from).min(count)
+            starts[1..].partition_point(|&e| e <= from).min(count)
         }
     };
     let parts = parallel_map(runs, threads, |r| {
@@ -305,14 +302,13 @@ fn piece_corners(
         let mut out = PieceCorners {
             statics: Vec::with_capacity(pieces.len()),
             corners: Vec::new(),
-            corner_ends: Vec::with_capacity(pieces.len()),
+            corner_starts: Vec::with_capacity(pieces.len()),
             local_tris: Vec::new(),
         };
         for i in pieces {
-            let start = if i == 0 { 0 } else { ends[i - 1] };
             let first = out.corners.len();
             let mut row = [0.0; STATIC];
-            for &(_, t, w) in &tris[start..ends[i]] {
+            for &(_, t, w) in &tris[starts[i]..starts[i + 1]] {
                 let p = t.map(rest);
                 let sp = p[0] + p[1] + p[2];
                 row[0] += w;
@@ -345,21 +341,22 @@ fn piece_corners(
                 slot[c.v as usize] = u32::MAX;
             }
             out.statics.push(row);
-            out.corner_ends.push(out.corners.len());
+            // A run's own ends; the join below turns them into starts.
+            out.corner_starts.push(out.corners.len());
         }
         out
     });
     let mut all = PieceCorners {
         statics: Vec::with_capacity(count),
         corners: Vec::new(),
-        corner_ends: Vec::with_capacity(count),
+        corner_starts: vec![0],
         local_tris: Vec::with_capacity(tris.len()),
     };
     for part in parts {
         let offset = all.corners.len();
         all.statics.extend(part.statics);
-        all.corner_ends
-            .extend(part.corner_ends.iter().map(|e| e + offset));
+        all.corner_starts
+            .extend(part.corner_starts.iter().map(|e| e + offset));
         all.corners.extend(part.corners);
         all.local_tris.extend(part.local_tris);
     }

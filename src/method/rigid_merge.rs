@@ -97,6 +97,24 @@ impl Memo<'_> {
             Memo::Read(m) => m,
         }
     }
+
+    /// The residual of the segment `key`, computed by `fit` unless known (and then recorded).
+    fn residual(&mut self, key: MemberKey, fit: impl FnOnce() -> f64) -> f64 {
+        if let Some(&e) = self.get().residuals.get(&key) {
+            return e;
+        }
+        let e = fit();
+        if let Memo::Record(m) = self {
+            m.residuals.insert(key, e);
+        }
+        e
+    }
+
+    fn note_cost(&mut self, pair: (MemberKey, MemberKey), cost: f64) {
+        if let Memo::Record(m) = self {
+            m.costs.insert(pair, cost);
+        }
+    }
 }
 
 /// The keys are already uniformly random: hashing passes their low bits through.
@@ -230,7 +248,7 @@ fn ward(
     let mut version = vec![0u32; n];
     let mut alive = vec![true; n];
     let mut heap = BinaryHeap::new();
-    // A pair's cost, and whether it was computed (not found in the memo).
+    // A pair's cost, from the memo when known.
     let cost = |sums: &PieceSums,
                 energy: &[f64],
                 keys: &[MemberKey],
@@ -238,10 +256,10 @@ fn ward(
                 a: usize,
                 b: usize| {
         if let Some(&c) = known.costs.get(&(keys[a], keys[b])) {
-            return (c, false);
+            return c;
         }
         let union = residual(sums.row(a), Some(sums.row(b)), frames);
-        ((union - energy[a] - energy[b]).max(0.0), true)
+        (union - energy[a] - energy[b]).max(0.0)
     };
     let push_pairs = |heap: &mut BinaryHeap<_>,
                       pairs: Vec<(usize, usize)>,
@@ -255,17 +273,9 @@ fn ward(
         let costs = parallel_map(pairs.len(), threads, |i| {
             cost(sums, energy, keys, known, pairs[i].0, pairs[i].1)
         });
-        for (&(a, b), (c, new)) in pairs.iter().zip(costs) {
-            if let (Memo::Record(m), true) = (&mut *memo, new) {
-                m.costs.insert((keys[a], keys[b]), c);
-            }
-            heap.push(Reverse((
-                rank(across, c.to_bits()),
-                a as u32,
-                b as u32,
-                version[a],
-                version[b],
-            )));
+        for (&(a, b), c) in pairs.iter().zip(costs) {
+            memo.note_cost((keys[a], keys[b]), c);
+            heap.push(entry(across, c.to_bits(), a, b, version));
         }
     };
     let pairs_of = |adj: &[Vec<(u32, u32)>], alive: &[bool]| -> Vec<(usize, usize)> {
@@ -295,7 +305,7 @@ fn ward(
     }
     for q in &queues {
         if let Some(&(bits, a, b)) = q.front() {
-            heap.push(Reverse((rank(false, bits), a, b, 0, 0)));
+            heap.push(entry(false, bits, a as usize, b as usize, &version));
         }
     }
     let mut inside = 0;
@@ -328,16 +338,7 @@ fn ward(
         let weights = [sums.row(a)[0], sums.row(b)[0]];
         sums.absorb(a, b);
         keys[a] = keys[a].wrapping_add(keys[b]);
-        energy[a] = match memo.get().residuals.get(&keys[a]) {
-            Some(&e) => e,
-            None => {
-                let e = residual(sums.row(a), None, frames);
-                if let Memo::Record(m) = &mut memo {
-                    m.residuals.insert(keys[a], e);
-                }
-                e
-            }
-        };
+        energy[a] = memo.residual(keys[a], || residual(sums.row(a), None, frames));
         alive[b] = false;
         version[a] += 1;
         if !is_across {
@@ -372,35 +373,39 @@ fn ward(
             let q = &mut queues[g[a] as usize];
             q.pop_front();
             if let Some(&(bits, x, y)) = q.front() {
-                let v = (version[x as usize], version[y as usize]);
-                heap.push(Reverse((rank(false, bits), x, y, v.0, v.1)));
+                heap.push(entry(false, bits, x as usize, y as usize, &version));
             }
             continue;
         }
         let flag = group.is_some();
         for &(m, _) in &adj[a] {
             let m = m as usize;
-            let (c, new) = cost(sums, &energy, &keys, memo.get(), a, m);
-            if let (Memo::Record(memo), true) = (&mut memo, new) {
-                memo.costs.insert((keys[a], keys[m]), c);
-            }
-            let (lo, hi) = (a.min(m), a.max(m));
-            heap.push(Reverse((
-                rank(flag, c.to_bits()),
-                lo as u32,
-                hi as u32,
-                version[lo],
-                version[hi],
-            )));
+            let c = cost(sums, &energy, &keys, memo.get(), a, m);
+            memo.note_cost((keys[a], keys[m]), c);
+            heap.push(entry(flag, c.to_bits(), a, m, &version));
         }
     }
     (steps, inside)
 }
 
-/// A heap entry's rank: merges across groups after every merge inside, then by cost (the bits
-/// of a non-negative f64 order as the values do, and leave the top bit free).
-fn rank(across: bool, cost_bits: u64) -> u64 {
-    ((across as u64) << 63) | cost_bits
+/// A heap entry for the pair (a, b): its rank (merges across groups after every merge inside,
+/// then by cost: the bits of a non-negative f64 order as the values do, and leave the top bit
+/// free), the lower id, the higher, and their versions.
+fn entry(
+    across: bool,
+    cost_bits: u64,
+    a: usize,
+    b: usize,
+    version: &[u32],
+) -> Reverse<(u64, u32, u32, u32, u32)> {
+    let (lo, hi) = (a.min(b), a.max(b));
+    Reverse((
+        ((across as u64) << 63) | cost_bits,
+        lo as u32,
+        hi as u32,
+        version[lo],
+        version[hi],
+    ))
 }
 
 /// Strictly increasing f32 heights for the joins (the running maximum of the costs, nudged up

@@ -230,18 +230,23 @@ fn split_order(
             (cost / residual).min(1.0)
         }
     };
+    // The joins below a join (its children that are not pieces).
+    let below = |j: usize| {
+        children[j]
+            .into_iter()
+            .filter_map(|n| n.checked_sub(pieces))
+    };
     let mut is_child = vec![false; inside];
-    for n in children.iter().flatten() {
-        if *n >= pieces {
-            is_child[n - pieces] = true;
-        }
+    for j in 0..inside {
+        below(j).for_each(|c| is_child[c] = true);
     }
-    // Top down from the base segments; ties by the later join first. First the rigid splits.
-    // Then by the misfit a split removes, weighted by the share of the union's it removes.
+    // Top down from the base segments; ties by the later join first. First the rigid splits,
+    // then by the misfit a split removes, weighted by the share of the union's it removes.
     let finer = |j: usize| explained(j) * joins[j].cost.max(0.0);
+    let keyed = |j: usize, score: f64| (score.to_bits(), j);
     let mut frontier: BinaryHeap<(u64, usize)> = (0..inside)
         .filter(|&j| !is_child[j])
-        .map(|j| (explained(j).to_bits(), j))
+        .map(|j| keyed(j, explained(j)))
         .collect();
     let mut splits = Vec::with_capacity(inside);
     while let Some(&(score, j)) = frontier.peek() {
@@ -250,24 +255,16 @@ fn split_order(
         }
         frontier.pop();
         splits.push(j);
-        for n in children[j] {
-            if n >= pieces {
-                frontier.push((explained(n - pieces).to_bits(), n - pieces));
-            }
-        }
+        frontier.extend(below(j).map(|c| keyed(c, explained(c))));
     }
     let rigid = splits.len();
     let mut frontier: BinaryHeap<(u64, usize)> = frontier
         .into_iter()
-        .map(|(_, j)| (finer(j).to_bits(), j))
+        .map(|(_, j)| keyed(j, finer(j)))
         .collect();
     while let Some((_, j)) = frontier.pop() {
         splits.push(j);
-        for n in children[j] {
-            if n >= pieces {
-                frontier.push((finer(n - pieces).to_bits(), n - pieces));
-            }
-        }
+        frontier.extend(below(j).map(|c| keyed(c, finer(c))));
     }
     let mut out: Vec<Join> = splits.iter().rev().map(|&j| joins[j]).collect();
     out.extend_from_slice(&joins[inside..]);

@@ -64,6 +64,24 @@ pub fn read_labels(path: &Path) -> Vec<i64> {
     rigidseg::io::output::read_npy_ints(path).expect("labels readable")
 }
 
+/// `rigidseg relabel STATE --segments N -o OUT -q`, checked to succeed: OUT's (face, vertex) labels.
+pub fn relabel_segments(state: &Path, segments: usize, out: &Path) -> (Vec<i64>, Vec<i64>) {
+    let r = rigidseg(&[
+        "relabel",
+        state.to_str().unwrap(),
+        "--segments",
+        &segments.to_string(),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    (
+        read_labels(&out.join("face_labels.npy")),
+        read_labels(&out.join("vertex_labels.npy")),
+    )
+}
+
 /// Runs a failing command and checks the one-line error and that OUTDIR holds nothing.
 pub fn assert_fails_cleanly(args: &[&str], out: &Path, expect: &[&str]) {
     let r = rigidseg(args);
