@@ -363,6 +363,27 @@ fn piece_corners(
     all
 }
 
+/// Rows from per-frame sums (`sums[piece][frame]`; the static moments from the first frame).
+#[cfg(test)]
+pub(crate) fn rows_from_sums(sums: &[Vec<crate::method::rigid::RigidSums>]) -> PieceSums {
+    let frames = sums.first().map_or(0, |s| s.len());
+    let mut data = Vec::with_capacity(sums.len() * (STATIC + frames * PER_FRAME));
+    for piece in sums {
+        let s = &piece[0];
+        data.extend([s.weight, s.sum_p.x, s.sum_p.y, s.sum_p.z, s.sum_pp]);
+        for s in piece {
+            data.extend(s.sum_q.to_array());
+            data.push(s.sum_qq);
+            data.extend(s.sum_pq.to_cols_array());
+        }
+    }
+    PieceSums {
+        count: sums.len(),
+        frames,
+        data,
+    }
+}
+
 /// `f(0..n)` on up to `threads` scoped threads, results in index order.
 pub fn parallel_map<T: Send>(n: usize, threads: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
     let threads = threads.clamp(1, n.max(1));

@@ -141,6 +141,100 @@ fn dissolve_round(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32]) -> usiz
     next as usize
 }
 
+/// Makes every segment connected. Moving pieces one at a time (blend pieces to the best segment
+/// around the blend, boundary pieces to a neighbour's motion) can leave a piece or two cut off
+/// from the rest of their segment, and such an island would be a segment of its own, a part a
+/// few triangles wide. Each island (all but the largest, by area, of a segment's connected
+/// pieces) joins the adjacent segment whose motion fits it best.
+pub fn connect_segments(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32]) {
+    let frames = sums.frames;
+    let n = sums.row_len();
+    let pieces = label.len();
+    // An island's neighbour may itself be an island: a few rounds settle chains of them.
+    for _ in 0..4 {
+        let mut component = vec![u32::MAX; pieces];
+        let mut areas: Vec<f64> = Vec::new();
+        let mut first: Vec<usize> = Vec::new();
+        let mut stack = Vec::new();
+        for start in 0..pieces {
+            if component[start] != u32::MAX {
+                continue;
+            }
+            let c = areas.len() as u32;
+            let (mut area, l) = (0.0, label[start]);
+            component[start] = c;
+            stack.push(start);
+            while let Some(p) = stack.pop() {
+                area += sums.row(p)[0];
+                for &q in &adj[p] {
+                    let q = q as usize;
+                    if label[q] == l && component[q] == u32::MAX {
+                        component[q] = c;
+                        stack.push(q);
+                    }
+                }
+            }
+            areas.push(area);
+            first.push(start);
+        }
+        let count = label.iter().max().map_or(0, |&m| m as usize + 1);
+        // The component each segment keeps: its largest, the lowest first piece on ties.
+        let mut kept = vec![u32::MAX; count];
+        for (c, &start) in first.iter().enumerate() {
+            let k = &mut kept[label[start] as usize];
+            if *k == u32::MAX || areas[c] > areas[*k as usize] {
+                *k = c as u32;
+            }
+        }
+        let islands: Vec<usize> = (0..first.len())
+            .filter(|&c| kept[label[first[c]] as usize] != c as u32)
+            .collect();
+        if islands.is_empty() {
+            return;
+        }
+        let mut rows = vec![0.0; count * n];
+        let mut island_rows = vec![0.0; first.len() * n];
+        for p in 0..pieces {
+            let (l, c) = (label[p] as usize, component[p] as usize);
+            for (d, s) in rows[l * n..][..n].iter_mut().zip(sums.row(p)) {
+                *d += s;
+            }
+            for (d, s) in island_rows[c * n..][..n].iter_mut().zip(sums.row(p)) {
+                *d += s;
+            }
+        }
+        let fit_of = |s: usize| -> Vec<RigidFit> {
+            (0..frames)
+                .map(|f| frame_sums(&rows[s * n..(s + 1) * n], f).fit())
+                .collect()
+        };
+        let mut target = vec![u32::MAX; first.len()];
+        for &c in &islands {
+            // Segments touching the island through their kept component.
+            let mut around: Vec<u32> = (0..pieces)
+                .filter(|&p| component[p] == c as u32)
+                .flat_map(|p| adj[p].iter().map(|&q| q as usize))
+                .filter(|&q| kept[label[q] as usize] == component[q])
+                .map(|q| label[q])
+                .collect();
+            around.sort_unstable();
+            around.dedup();
+            let row = &island_rows[c * n..(c + 1) * n];
+            target[c] = around
+                .into_iter()
+                .map(|x| (total_misfit(row, frames, &fit_of(x as usize)), x))
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+                .map_or(u32::MAX, |(_, x)| x);
+        }
+        for p in 0..pieces {
+            let t = target[component[p] as usize];
+            if t != u32::MAX {
+                label[p] = t;
+            }
+        }
+    }
+}
+
 /// Boundary pieces move to the adjacent segment whose motion fits them best (`rounds` Lloyd
 /// steps restricted to neighbours, so segments stay where they were).
 pub fn settle_boundaries(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32], rounds: usize) {
@@ -183,5 +277,49 @@ pub fn settle_boundaries(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32], 
         if !moved {
             break;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::method::piece_sums::rows_from_sums;
+
+    #[test]
+    fn an_island_joins_the_neighbour_it_moves_with() {
+        // Seven pieces in a chain, labels 0 0 1 1 0 2 2: piece 4 is cut off from segment 0.
+        // Pieces 5 and 6 (segment 2) and piece 4 move 1 along x in frame 1; the rest stand.
+        let sums: Vec<Vec<RigidSums>> = (0..7)
+            .map(|i| {
+                let shift = if i >= 4 { DVec3::X } else { DVec3::ZERO };
+                [DVec3::ZERO, shift]
+                    .iter()
+                    .map(|&t| {
+                        let mut s = RigidSums::default();
+                        for k in 0..3 {
+                            let p = DVec3::new(i as f64, k as f64, (k * k) as f64);
+                            s.add_point(1.0, p, p + t);
+                        }
+                        s
+                    })
+                    .collect()
+            })
+            .collect();
+        let rows = rows_from_sums(&sums);
+        let adj: Vec<Vec<u32>> = (0..7u32)
+            .map(|i| {
+                [i.wrapping_sub(1), i + 1]
+                    .into_iter()
+                    .filter(|&j| j < 7)
+                    .collect()
+            })
+            .collect();
+        let mut label = vec![0, 0, 1, 1, 0, 2, 2];
+        connect_segments(&rows, &adj, &mut label);
+        assert_eq!(label, vec![0, 0, 1, 1, 2, 2, 2]);
+        // Connected segments are left as they are.
+        let mut label = vec![0, 0, 1, 1, 1, 2, 2];
+        connect_segments(&rows, &adj, &mut label);
+        assert_eq!(label, vec![0, 0, 1, 1, 1, 2, 2]);
     }
 }

@@ -3,20 +3,20 @@
 //! tree is the merge order (so the hierarchy, relabel and levels work on it unchanged).
 
 use crate::mesh::Mesh;
+use crate::method::finer_levels::split_order;
 use crate::method::frame_sample::FrameSample;
 use crate::method::piece_sums::{piece_sums, rest_for_fit, PieceSums};
 use crate::method::pieces::capped_pieces;
 use crate::method::reassign::fitted_labels_at;
-use crate::method::refine::{dissolve_blends, settle_boundaries};
+use crate::method::refine::{connect_segments, dissolve_blends, settle_boundaries};
 
 /// Rounds of boundary settling after the blend zones are split (it converges in 2–3).
 const SETTLE_ROUNDS: usize = 3;
 use crate::method::rigid_merge::{agglomerate, heights, CostMemo, Join};
 use crate::method::segmentation::Segmentation;
-use crate::method::stopping::{automatic_count, NOISE_PER_FRAME};
+use crate::method::stopping::automatic_count;
 use crate::method::topology::DualGraph;
 use crate::method::tree::TreeArc;
-use std::collections::BinaryHeap;
 
 /// What the rigidity method found besides the segmentation.
 #[derive(Debug, Clone)]
@@ -76,6 +76,7 @@ pub fn rigid_segmentation(
     let adjacency = piece_adjacency(pieces.count, &links);
     dissolve_blends(&pristine, &adjacency, &mut group);
     settle_boundaries(&pristine, &adjacency, &mut group, SETTLE_ROUNDS);
+    connect_segments(&pristine, &adjacency, &mut group);
     let piece_rows = pristine.clone();
     let mut sums = pristine;
     let (joins, ward_applied) = agglomerate(&mut sums, &links, Some(&group), &mut memo, threads);
@@ -83,8 +84,9 @@ pub fn rigid_segmentation(
         joins,
         ward_applied,
         &piece_rows,
-        &arc_faces,
-        &pieces.of_face,
+        (&arc_faces, &pieces.of_face),
+        (mesh, vertex_groups),
+        threads,
     );
     let ward_applied = ward_applied - rigid_splits;
     let threshold = joins[..ward_applied]
@@ -186,133 +188,4 @@ fn piece_adjacency(count: usize, links: &[(u32, u32, u32)]) -> Vec<Vec<u32>> {
         l.dedup();
     }
     adj
-}
-
-/// A base segment whose best split removes at least this share of its misfit is two rigid
-/// bodies, not one part with a skin blend across it: it is split (see [`split_order`]).
-const RIGID_SPLIT: f64 = 0.95;
-
-/// The joins inside the base segments reordered for the levels finer than the base, which undo
-/// them from the last: top down, splitting first every base segment whose split explains at
-/// least [`RIGID_SPLIT`] of its misfit (the share ΔE / E(A ∪ B); those splits are rigid and
-/// stay split at the automatic count), then, at each step, the segment with the largest
-/// ΔE × ΔE / E(A ∪ B): the misfit the split removes, weighted by the share of the union's misfit
-/// it removes. A split across a joint removes nearly all of it; slicing a skin blend, where every
-/// slice still bends, far less, so joints come before blend slices (the reverse of the merge
-/// order put the costliest merges, often blends, first). Merges below the noise floor explain
-/// nothing. Returns the joins and how many of the leading splits are rigid.
-fn split_order(
-    joins: Vec<Join>,
-    inside: usize,
-    rows: &PieceSums,
-    arc_faces: &[[u32; 2]],
-    of_face: &[u32],
-) -> (Vec<Join>, usize) {
-    let pieces = rows.count;
-    // The two segments every inside join merged, as nodes: pieces, then joins by index.
-    let mut uf = crate::method::unionfind::UnionFind::new(pieces);
-    let mut node_of_root: Vec<usize> = (0..pieces).collect();
-    let mut children = Vec::with_capacity(inside);
-    for (j, join) in joins[..inside].iter().enumerate() {
-        let [fa, fb] = arc_faces[join.arc as usize];
-        let (pa, pb) = (of_face[fa as usize], of_face[fb as usize]);
-        let (ra, rb) = (uf.find(pa), uf.find(pb));
-        children.push([node_of_root[ra as usize], node_of_root[rb as usize]]);
-        uf.union(pa, pb);
-        node_of_root[uf.find(pa) as usize] = pieces + j;
-    }
-    let noise = NOISE_PER_FRAME * rows.frames.max(1) as f64;
-    let explained = |j: usize| -> f64 {
-        let Join { cost, residual, .. } = joins[j];
-        if cost <= noise || residual <= 0.0 {
-            0.0
-        } else {
-            (cost / residual).min(1.0)
-        }
-    };
-    // The joins below a join (its children that are not pieces).
-    let below = |j: usize| {
-        children[j]
-            .into_iter()
-            .filter_map(|n| n.checked_sub(pieces))
-    };
-    let mut is_child = vec![false; inside];
-    for j in 0..inside {
-        below(j).for_each(|c| is_child[c] = true);
-    }
-    // Top down from the base segments; ties by the later join first. First the rigid splits,
-    // then by the misfit a split removes, weighted by the share of the union's it removes.
-    let finer = |j: usize| explained(j) * joins[j].cost.max(0.0);
-    let keyed = |j: usize, score: f64| (score.to_bits(), j);
-    let mut frontier: BinaryHeap<(u64, usize)> = (0..inside)
-        .filter(|&j| !is_child[j])
-        .map(|j| keyed(j, explained(j)))
-        .collect();
-    let mut splits = Vec::with_capacity(inside);
-    while let Some(&(score, j)) = frontier.peek() {
-        if f64::from_bits(score) < RIGID_SPLIT {
-            break;
-        }
-        frontier.pop();
-        splits.push(j);
-        frontier.extend(below(j).map(|c| keyed(c, explained(c))));
-    }
-    let rigid = splits.len();
-    let mut frontier: BinaryHeap<(u64, usize)> = frontier
-        .into_iter()
-        .map(|(_, j)| keyed(j, finer(j)))
-        .collect();
-    while let Some((_, j)) = frontier.pop() {
-        splits.push(j);
-        frontier.extend(below(j).map(|c| keyed(c, finer(c))));
-    }
-    let mut out: Vec<Join> = splits.iter().rev().map(|&j| joins[j]).collect();
-    out.extend_from_slice(&joins[inside..]);
-    (out, rigid)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn join(arc: u32, cost: f64, residual: f64) -> Join {
-        Join {
-            arc,
-            cost,
-            weights: [0.5, 0.5],
-            residual,
-        }
-    }
-
-    #[test]
-    fn finer_levels_split_joints_before_blends_and_rigid_pairs_stay_split() {
-        // Four pieces in a row, 0-1-2-3 (a face each, arcs 0: 0|1, 1: 2|3, 2: 1|2). The merge
-        // order joined 2+3 first; their split explains 96% of their misfit (a joint), 0+1's
-        // only 10% (a blend), so finer levels undo 2+3 before 0+1.
-        let rows = PieceSums {
-            count: 4,
-            frames: 2,
-            data: vec![0.0; 4 * (5 + 2 * 13)],
-        };
-        let arc_faces = [[0, 1], [2, 3], [1, 2]];
-        let of_face = [0, 1, 2, 3];
-        let joins = vec![join(1, 0.5, 0.52), join(0, 1.0, 10.0), join(2, 3.0, 13.52)];
-        let (order, rigid) = split_order(joins.clone(), 3, &rows, &arc_faces, &of_face);
-        let arcs: Vec<u32> = order.iter().map(|j| j.arc).collect();
-        assert_eq!((arcs, rigid), (vec![0, 1, 2], 0));
-        // When the base segment itself is two rigid bodies, it stays split, and so does each
-        // rigid pair below it; the blend does not.
-        let joins = vec![join(1, 0.5, 0.52), join(0, 1.0, 10.0), join(2, 13.0, 13.52)];
-        let (order, rigid) = split_order(joins, 3, &rows, &arc_faces, &of_face);
-        let arcs: Vec<u32> = order.iter().map(|j| j.arc).collect();
-        assert_eq!((arcs, rigid), (vec![0, 1, 2], 2));
-        // Merges below the noise floor never count as splits of their own.
-        let joins = vec![
-            join(1, 1e-14, 1.01e-14),
-            join(0, 1.0, 10.0),
-            join(2, 13.0, 13.52),
-        ];
-        let (_, rigid) = split_order(joins, 3, &rows, &arc_faces, &of_face);
-        assert_eq!(rigid, 1);
-    }
 }

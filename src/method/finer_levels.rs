@@ -1,0 +1,471 @@
+//! The levels finer than the base: which of the joins inside the base segments to undo first.
+//! Relabel undoes joins from the last, so the order of the inside joins decides what a user gets
+//! from `relabel --segments N` above the automatic count, and which splits the automatic count
+//! itself keeps (the rigid ones).
+
+use crate::mesh::Mesh;
+use crate::method::piece_sums::{parallel_map, residual, PieceSums};
+use crate::method::refine::frame_sums;
+use crate::method::rigid_merge::Join;
+use crate::method::stopping::NOISE_PER_FRAME;
+use crate::method::unionfind::UnionFind;
+use glam::DQuat;
+use std::collections::BinaryHeap;
+
+/// A base segment whose best split removes at least this share of its misfit is two rigid
+/// bodies, not one part with a skin blend across it: it is split (see [`split_order`]).
+pub const RIGID_SPLIT: f64 = 0.95;
+
+/// The joins inside the base segments reordered for the levels finer than the base, which undo
+/// them from the last: top down, splitting first every base segment whose split explains at
+/// least [`RIGID_SPLIT`] of its misfit (the share ΔE / E(A ∪ B); those splits are rigid and
+/// stay split at the automatic count), then, at each step, the segment whose split scores
+/// highest on share × θ² × √ΔE, θ² being how far the two halves turn relative to each other
+/// (the mean squared angle between their fitted rotations). The angle is what makes a joint a
+/// joint at any size: a finger turns as far against the hand as a knee does against the thigh,
+/// while neighbouring slices of a skin blend each turn a fraction of it. The share discounts
+/// halves that are not rigid themselves (a sheared sliver's rotation means little), and √ΔE
+/// how much surface the split actually moves. Merges below the noise floor explain nothing.
+/// Returns the joins and how many of the leading splits are rigid.
+pub fn split_order(
+    joins: Vec<Join>,
+    inside: usize,
+    rows: &PieceSums,
+    (arc_faces, of_face): (&[[u32; 2]], &[u32]),
+    (mesh, vertex_groups): (&Mesh, Option<&[u32]>),
+    threads: usize,
+) -> (Vec<Join>, usize) {
+    let mut joins = joins;
+    let pieces = rows.count;
+    let tree = (arc_faces, of_face);
+    let (children, owns) = absorb_slivers(&mut joins[..inside], rows, tree, (mesh, vertex_groups));
+    let noise = NOISE_PER_FRAME * rows.frames.max(1) as f64;
+    let explained = |j: usize| -> f64 {
+        let Join { cost, residual, .. } = joins[j];
+        let [a, b] = children[j];
+        if cost <= noise || residual <= 0.0 || !(owns[a] && owns[b]) {
+            0.0
+        } else {
+            (cost / residual).min(1.0)
+        }
+    };
+    let turns = node_turns(rows, &children, threads);
+    let frames = rows.frames;
+    let turn = |n: usize| &turns[n * frames..(n + 1) * frames];
+    // The joins below a join (its children that are not pieces).
+    let below = |j: usize| {
+        children[j]
+            .into_iter()
+            .filter_map(|n| n.checked_sub(pieces))
+    };
+    let mut is_child = vec![false; inside];
+    for j in 0..inside {
+        below(j).for_each(|c| is_child[c] = true);
+    }
+    // Top down from the base segments; ties by the later join first. First the rigid splits,
+    // then by the misfit a split removes, weighted by the share of the union's it removes.
+    let finer = |j: usize| {
+        let [a, b] = children[j];
+        explained(j) * mean_squared_angle(turn(a), turn(b)) * joins[j].cost.max(0.0).sqrt()
+    };
+    let keyed = |j: usize, score: f64| (score.to_bits(), j);
+    let mut frontier: BinaryHeap<(u64, usize)> = (0..inside)
+        .filter(|&j| !is_child[j])
+        .map(|j| keyed(j, explained(j)))
+        .collect();
+    let mut splits = Vec::with_capacity(inside);
+    while let Some(&(score, j)) = frontier.peek() {
+        if f64::from_bits(score) < RIGID_SPLIT {
+            break;
+        }
+        frontier.pop();
+        splits.push(j);
+        frontier.extend(below(j).map(|c| keyed(c, explained(c))));
+    }
+    let rigid = splits.len();
+    let mut frontier: BinaryHeap<(u64, usize)> = frontier
+        .into_iter()
+        .map(|(_, j)| keyed(j, finer(j)))
+        .collect();
+    while let Some((_, j)) = frontier.pop() {
+        splits.push(j);
+        frontier.extend(below(j).map(|c| keyed(c, finer(c))));
+    }
+    let mut out: Vec<Join> = splits.iter().rev().map(|&j| joins[j]).collect();
+    out.extend_from_slice(&joins[inside..]);
+    (out, rigid)
+}
+
+/// The two segments every join merged, as nodes: pieces, then joins by index.
+fn join_children(
+    joins: &[Join],
+    (arc_faces, of_face): (&[[u32; 2]], &[u32]),
+    pieces: usize,
+) -> Vec<[usize; 2]> {
+    let mut uf = UnionFind::new(pieces);
+    let mut node_of_root: Vec<usize> = (0..pieces).collect();
+    let mut children = Vec::with_capacity(joins.len());
+    for (j, join) in joins.iter().enumerate() {
+        let [fa, fb] = arc_faces[join.arc as usize];
+        let (pa, pb) = (of_face[fa as usize], of_face[fb as usize]);
+        let (ra, rb) = (uf.find(pa), uf.find(pb));
+        children.push([node_of_root[ra as usize], node_of_root[rb as usize]]);
+        uf.union(pa, pb);
+        node_of_root[uf.find(pa) as usize] = pieces + j;
+    }
+    children
+}
+
+/// Reorders `joins` (the inside ones) so that a sliver, a side without a vertex of its own
+/// ([`owns_a_vertex`]), joins the other side as soon as it is whole, merging with whatever part
+/// of that side its arc then touches: the same arcs, so the same segments at the base, but a
+/// coarse mesh's stray triangles sit deep in the tree instead of in front of the joints (the
+/// Fox's neck otherwise sheds a triangle per level). Costs, residuals and weights are
+/// recomputed for the new order. Returns the join tree's children and which nodes own a vertex.
+fn absorb_slivers(
+    joins: &mut [Join],
+    rows: &PieceSums,
+    tree: (&[[u32; 2]], &[u32]),
+    (mesh, vertex_groups): (&Mesh, Option<&[u32]>),
+) -> (Vec<[usize; 2]>, Vec<bool>) {
+    let pieces = rows.count;
+    let children = join_children(joins, tree, pieces);
+    let owns = owns_a_vertex(mesh, vertex_groups, tree, joins, &children);
+    // Join j stays at 2j + 2; a sliver's join goes right after the join that completed the
+    // sliver (2c + 3), or first of all for a sliver that is one piece.
+    let mut key: Vec<(usize, usize)> = (0..joins.len()).map(|j| (2 * j + 2, j)).collect();
+    for (j, &[a, b]) in children.iter().enumerate() {
+        if owns[a] != owns[b] {
+            let sliver = if owns[a] { b } else { a };
+            key[j].0 = sliver.checked_sub(pieces).map_or(1, |c| 2 * c + 3);
+        }
+    }
+    key.sort_unstable();
+    if key.iter().enumerate().all(|(i, k)| k.1 == i) {
+        return (children, owns);
+    }
+    let order: Vec<Join> = key.iter().map(|k| joins[k.1]).collect();
+    joins.copy_from_slice(&order);
+    recost(joins, rows, tree);
+    let children = join_children(joins, tree, pieces);
+    let owns = owns_a_vertex(mesh, vertex_groups, tree, joins, &children);
+    (children, owns)
+}
+
+/// Each join's ΔE, union residual and side weights, replayed in order from the pieces' rows.
+fn recost(joins: &mut [Join], rows: &PieceSums, (arc_faces, of_face): (&[[u32; 2]], &[u32])) {
+    let frames = rows.frames;
+    let mut sums = rows.clone();
+    let mut uf = UnionFind::new(rows.count);
+    let mut root_row: Vec<usize> = (0..rows.count).collect();
+    let mut energy: Vec<f64> = (0..rows.count)
+        .map(|i| residual(rows.row(i), None, frames))
+        .collect();
+    for join in joins.iter_mut() {
+        let [fa, fb] = arc_faces[join.arc as usize];
+        let (ra, rb) = (uf.find(of_face[fa as usize]), uf.find(of_face[fb as usize]));
+        let (a, b) = (root_row[ra as usize], root_row[rb as usize]);
+        let (lo, hi) = (a.min(b), a.max(b));
+        join.weights = [sums.row(lo)[0], sums.row(hi)[0]];
+        sums.absorb(lo, hi);
+        let union = residual(sums.row(lo), None, frames);
+        join.cost = (union - energy[lo] - energy[hi]).max(0.0);
+        join.residual = union;
+        energy[lo] = union;
+        uf.union(ra, rb);
+        root_row[uf.find(ra) as usize] = lo;
+    }
+}
+
+/// Whether each node (pieces, then the inside joins' unions) owns a vertex of its own: one whose
+/// faces all lie in it (welded copies, `vertex_groups`, count as one vertex). A side without one
+/// is a sliver between segments; its vertices go to its neighbours, so as a split it would
+/// spend a segment on nothing a user sees.
+fn owns_a_vertex(
+    mesh: &Mesh,
+    vertex_groups: Option<&[u32]>,
+    (arc_faces, of_face): (&[[u32; 2]], &[u32]),
+    joins: &[Join],
+    children: &[[usize; 2]],
+) -> Vec<bool> {
+    let pieces = pieces_of(of_face);
+    let forest = JoinForest::new(joins, (arc_faces, of_face), pieces);
+    let vertex = |v: u32| vertex_groups.map_or(v, |g| g[v as usize]) as usize;
+    // Per vertex: the first piece seen around it, and the join that brought all of its pieces
+    // together (NONE while only one piece is seen, NEVER when they never meet inside a part).
+    const NONE: u32 = u32::MAX;
+    const NEVER: u32 = u32::MAX - 1;
+    let mut first = vec![NONE; mesh.vertex_count()];
+    let mut whole = vec![NONE; mesh.vertex_count()];
+    for (f, &p) in of_face.iter().enumerate() {
+        let (s, e) = (
+            mesh.face_starts[f] as usize,
+            mesh.face_starts[f + 1] as usize,
+        );
+        for &v in &mesh.face_vertices[s..e] {
+            let v = vertex(v);
+            if first[v] == NONE {
+                first[v] = p;
+            } else if first[v] != p && whole[v] != NEVER {
+                whole[v] = match forest.meet(first[v], p) {
+                    None => NEVER,
+                    Some(j) if whole[v] == NONE => j,
+                    Some(j) => whole[v].max(j),
+                };
+            }
+        }
+    }
+    let mut owns = vec![false; pieces + children.len()];
+    for (&p, &j) in first.iter().zip(&whole) {
+        match j {
+            NONE if p != NONE => owns[p as usize] = true,
+            NONE | NEVER => {}
+            j => owns[pieces + j as usize] = true,
+        }
+    }
+    for (j, &[a, b]) in children.iter().enumerate() {
+        owns[pieces + j] |= owns[a] || owns[b];
+    }
+    owns
+}
+
+fn pieces_of(of_face: &[u32]) -> usize {
+    of_face.iter().max().map_or(0, |&m| m as usize + 1)
+}
+
+/// The joins as a union-by-rank forest of pieces, each link stamped with its join: two pieces
+/// meet at the largest stamp on the path between them, found in O(log pieces).
+struct JoinForest {
+    parent: Vec<u32>,
+    stamp: Vec<u32>,
+}
+
+impl JoinForest {
+    fn new(joins: &[Join], (arc_faces, of_face): (&[[u32; 2]], &[u32]), pieces: usize) -> Self {
+        let mut parent: Vec<u32> = (0..pieces as u32).collect();
+        let mut stamp = vec![u32::MAX; pieces];
+        let mut rank = vec![0u8; pieces];
+        let root = |parent: &[u32], mut x: u32| {
+            while parent[x as usize] != x {
+                x = parent[x as usize];
+            }
+            x
+        };
+        for (j, join) in joins.iter().enumerate() {
+            let [fa, fb] = arc_faces[join.arc as usize];
+            let (a, b) = (
+                root(&parent, of_face[fa as usize]),
+                root(&parent, of_face[fb as usize]),
+            );
+            let (low, high) = if rank[a as usize] < rank[b as usize] {
+                (a, b)
+            } else {
+                (b, a)
+            };
+            parent[low as usize] = high;
+            stamp[low as usize] = j as u32;
+            if rank[a as usize] == rank[b as usize] {
+                rank[high as usize] += 1;
+            }
+        }
+        JoinForest { parent, stamp }
+    }
+
+    /// The join at which pieces `x` and `y` came together, if they did.
+    fn meet(&self, mut x: u32, mut y: u32) -> Option<u32> {
+        let mut at = 0;
+        while x != y {
+            let (sx, sy) = (self.stamp[x as usize], self.stamp[y as usize]);
+            if sx == u32::MAX && sy == u32::MAX {
+                return None;
+            }
+            // Stamps grow towards the roots: step up from the earlier link.
+            if sx < sy {
+                at = at.max(sx);
+                x = self.parent[x as usize];
+            } else {
+                at = at.max(sy);
+                y = self.parent[y as usize];
+            }
+        }
+        Some(at)
+    }
+}
+
+/// The fitted rotation of every node (pieces, then the inside joins' unions, whose moments are
+/// their children's added) in every sampled frame, frames per node.
+fn node_turns(rows: &PieceSums, children: &[[usize; 2]], threads: usize) -> Vec<DQuat> {
+    let (pieces, n) = (rows.count, rows.row_len());
+    let mut unions = vec![0.0; children.len() * n];
+    for (j, &[a, b]) in children.iter().enumerate() {
+        let (done, rest) = unions.split_at_mut(j * n);
+        let row = |x: usize| match x.checked_sub(pieces) {
+            None => rows.row(x),
+            Some(k) => &done[k * n..(k + 1) * n],
+        };
+        for ((u, x), y) in rest[..n].iter_mut().zip(row(a)).zip(row(b)) {
+            *u = x + y;
+        }
+    }
+    let frames = rows.frames;
+    let per_node = parallel_map(pieces + children.len(), threads, |i| {
+        let row = match i.checked_sub(pieces) {
+            None => rows.row(i),
+            Some(k) => &unions[k * n..(k + 1) * n],
+        };
+        (0..frames)
+            .map(|f| frame_sums(row, f).fit().rotation)
+            .collect::<Vec<_>>()
+    });
+    per_node.concat()
+}
+
+/// Mean over frames of the squared angle (radians) between two rotation sequences.
+fn mean_squared_angle(a: &[DQuat], b: &[DQuat]) -> f64 {
+    let total: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| {
+            let theta = 2.0 * x.dot(*y).abs().min(1.0).acos();
+            theta * theta
+        })
+        .sum();
+    total / a.len().max(1) as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::method::piece_sums::rows_from_sums;
+    use crate::method::rigid::RigidSums;
+    use glam::DVec3;
+
+    fn join(arc: u32, cost: f64, residual: f64) -> Join {
+        Join {
+            arc,
+            cost,
+            weights: [0.5, 0.5],
+            residual,
+        }
+    }
+
+    /// `squares` unit squares in a row, each a fan of 4 triangles (bottom, right, top, left)
+    /// around its centre, so a piece that is a whole square owns its centre.
+    fn fans(squares: usize) -> Mesh {
+        let mut positions = Vec::new();
+        for x in 0..=squares {
+            for y in 0..2 {
+                positions.extend([x as f32, y as f32, 0.0]);
+            }
+        }
+        for i in 0..squares {
+            positions.extend([i as f32 + 0.5, 0.5, 0.0]);
+        }
+        let corner = |x: usize, y: usize| (2 * x + y) as u32;
+        let polygons: Vec<Vec<u32>> = (0..squares)
+            .flat_map(|i| {
+                let c = (2 * (squares + 1) + i) as u32;
+                let (l, r) = (i, i + 1);
+                [
+                    vec![corner(l, 0), corner(r, 0), c],
+                    vec![corner(r, 0), corner(r, 1), c],
+                    vec![corner(r, 1), corner(l, 1), c],
+                    vec![corner(l, 1), corner(l, 0), c],
+                ]
+            })
+            .collect();
+        Mesh::from_polygons(positions, &polygons).unwrap()
+    }
+
+    /// Moments of one piece per square of `mesh`, square i turning about z by `turn[i][f]` in
+    /// frame f.
+    fn turning_rows(mesh: &Mesh, turn: &[[f64; 2]]) -> PieceSums {
+        let point = |v: usize| {
+            let p = &mesh.positions[3 * v..3 * v + 3];
+            DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)
+        };
+        let sums: Vec<Vec<RigidSums>> = turn
+            .iter()
+            .enumerate()
+            .map(|(i, angles)| {
+                let inside = |p: &DVec3| p.x >= i as f64 && p.x <= i as f64 + 1.0;
+                let points: Vec<DVec3> =
+                    (0..mesh.vertex_count()).map(point).filter(inside).collect();
+                angles
+                    .iter()
+                    .map(|&a| {
+                        let mut s = RigidSums::default();
+                        for &p in &points {
+                            s.add_point(1.0, p, glam::DQuat::from_rotation_z(a) * p);
+                        }
+                        s
+                    })
+                    .collect()
+            })
+            .collect();
+        rows_from_sums(&sums)
+    }
+
+    #[test]
+    fn finer_levels_split_joints_before_blends_and_rigid_pairs_stay_split() {
+        // Four squares in a row, a piece each (arcs 0: 0|1, 1: 2|3, 2: 1|2). The merge order
+        // joined 2+3 first; their split explains 96% of their misfit and they turn 0.7 rad apart
+        // (a joint), 0+1's only 10% and 0.05 rad (a blend), so finer levels undo 2+3 first.
+        let mesh = fans(4);
+        let rows = turning_rows(&mesh, &[[0.0, 0.0], [0.0, 0.05], [0.0, 0.1], [0.0, 0.8]]);
+        let arc_faces = [[1, 7], [9, 15], [5, 11]];
+        let of_face: Vec<u32> = (0..16).map(|f| f / 4).collect();
+        let tree = (&arc_faces[..], &of_face[..]);
+        let order = |joins: Vec<Join>, rows: &PieceSums| {
+            let (order, rigid) = split_order(joins, 3, rows, tree, (&mesh, None), 2);
+            (order.iter().map(|j| j.arc).collect::<Vec<u32>>(), rigid)
+        };
+        let joins = vec![join(1, 0.5, 0.52), join(0, 1.0, 10.0), join(2, 3.0, 13.52)];
+        assert_eq!(order(joins, &rows), (vec![0, 1, 2], 0));
+        // With the same shares and costs, the halves that turn further apart split first.
+        let even = vec![join(1, 0.5, 1.0), join(0, 0.5, 1.0), join(2, 3.0, 6.0)];
+        assert_eq!(order(even.clone(), &rows), (vec![0, 1, 2], 0));
+        let swapped = turning_rows(&mesh, &[[0.0, 0.0], [0.0, 0.7], [0.0, 0.75], [0.0, 0.8]]);
+        assert_eq!(order(even, &swapped), (vec![1, 0, 2], 0));
+        // When the base segment itself is two rigid bodies, it stays split, and so does each
+        // rigid pair below it; the blend does not.
+        let joins = vec![join(1, 0.5, 0.52), join(0, 1.0, 10.0), join(2, 13.0, 13.52)];
+        assert_eq!(order(joins, &rows), (vec![0, 1, 2], 2));
+        // Merges below the noise floor never count as splits of their own.
+        let joins = vec![
+            join(1, 1e-14, 1.01e-14),
+            join(0, 1.0, 10.0),
+            join(2, 13.0, 13.52),
+        ];
+        assert_eq!(order(joins, &rows).1, 1);
+    }
+
+    #[test]
+    fn a_sliver_joins_its_neighbour_as_soon_as_it_is_whole() {
+        // Three fans; pieces: square 0, square 1, the left triangle of square 2 (a sliver: its
+        // corners all touch other pieces), and the rest of square 2 (owns its right corners).
+        let mesh = fans(3);
+        let of_face: Vec<u32> = (0..12)
+            .map(|f| [0, 0, 0, 0, 1, 1, 1, 1, 3, 3, 3, 2][f])
+            .collect();
+        // Arcs: 0: square 0 | square 1; 1: square 1 | the sliver; 2: the sliver | the rest.
+        let arc_faces = [[1, 7], [5, 11], [11, 8]];
+        let tree = (&arc_faces[..], &of_face[..]);
+        let mut joins = vec![join(0, 1.0, 1.0), join(1, 1.0, 1.0), join(2, 1.0, 1.0)];
+        let children = join_children(&joins, tree, 4);
+        let owns = owns_a_vertex(&mesh, None, tree, &joins, &children);
+        assert_eq!(owns, vec![true, true, false, true, true, true, true]);
+        // The sliver's join moves first, onto square 1; the costs are replayed (all rigid: 0).
+        let rows = turning_rows(&mesh, &[[0.0, 0.0]; 4]);
+        let (children, owns) = absorb_slivers(&mut joins, &rows, tree, (&mesh, None));
+        assert_eq!(
+            joins.iter().map(|j| j.arc).collect::<Vec<_>>(),
+            vec![1, 0, 2]
+        );
+        assert_eq!(children[0], [1, 2]);
+        assert!(joins.iter().all(|j| j.cost.abs() < 1e-12));
+        // Square 0 now splits from square 1 with the sliver: the split a level above it sees.
+        assert_eq!(children[1], [0, 4]);
+        assert!(owns[0] && owns[4]);
+    }
+}
