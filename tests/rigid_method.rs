@@ -280,3 +280,49 @@ fn relabel_and_eval_fit_border_vertices_at_every_level_as_segment_does() {
     let e: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     assert!((e["ari"].as_f64().unwrap() - by_fit).abs() < 1e-9, "{e}");
 }
+
+#[test]
+fn a_game_quadruped_made_in_blender_splits_at_its_joints_at_its_bone_count() {
+    // 22 bones, ears, tail and feet a few triangles across, smooth heat weights. At the bone
+    // count the finer levels split joints (parts that turn against each other), not slices of
+    // the wide blends across the body: ARI 0.926, coverage 0.956, purity 0.969 (the levels in
+    // merge order gave 0.737 / 0.943 / 0.881; Dem Bones given 22 bones 0.886 / 0.966 / 0.946 on
+    // all 14 poses).
+    let fixture = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/quadruped");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let at = dir.path().join("at22");
+    let path = |name: &str| fixture.join(name).to_str().unwrap().to_string();
+    let r = common::rigidseg(&[
+        "segment",
+        &path("poses.pc2"),
+        "--mesh",
+        &path("rest.obj"),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    common::relabel_segments(&out, 22, &at);
+    let r = common::rigidseg(&[
+        "eval",
+        at.to_str().unwrap(),
+        "--truth",
+        &path("gt_vertex_labels.txt"),
+        "--on",
+        "vertex",
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let e: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let (ari, coverage, purity) = (
+        e["ari"].as_f64().unwrap(),
+        e["coverage"]["mean"].as_f64().unwrap(),
+        e["purity"]["mean"].as_f64().unwrap(),
+    );
+    assert!(
+        ari > 0.9 && coverage > 0.94 && purity > 0.94,
+        "ARI {ari:.3}, coverage {coverage:.3}, purity {purity:.3}"
+    );
+    assert_eq!(e["segments"]["predicted"], 22, "{e}");
+}

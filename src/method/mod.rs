@@ -11,6 +11,7 @@ pub mod frame_sample;
 pub mod kernel;
 pub mod labels;
 pub mod motion;
+pub mod ownership;
 pub mod piece_sums;
 pub mod pieces;
 pub mod reassign;
