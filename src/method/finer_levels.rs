@@ -7,11 +7,11 @@ use crate::mesh::Mesh;
 use crate::method::ownership::owns_a_vertex;
 use crate::method::piece_sums::{parallel_map, residual, PieceSums};
 use crate::method::refine::frame_sums;
-use crate::method::rigid_merge::Join;
+use crate::method::rigid_merge::{piece_key, Join, MemberKey};
 use crate::method::stopping::NOISE_PER_FRAME;
 use crate::method::unionfind::UnionFind;
 use glam::DQuat;
-use std::collections::BinaryHeap;
+use std::collections::{BinaryHeap, HashMap};
 
 /// A base segment whose best split removes at least this share of its misfit is two rigid
 /// bodies, not one part with a skin blend across it: it is split (see [`split_order`]).
@@ -145,36 +145,84 @@ fn absorb_slivers(
     if key.iter().enumerate().all(|(i, k)| k.1 == i) {
         return (children, owns);
     }
+    let before = joins.to_vec();
     let order: Vec<Join> = key.iter().map(|k| joins[k.1]).collect();
     joins.copy_from_slice(&order);
-    recost(joins, rows, tree);
+    recost(joins, &before, rows, tree);
     let children = join_children(joins, tree, pieces);
     let owns = owns_a_vertex(mesh, vertex_groups, tree, joins, &children);
     (children, owns)
 }
 
-/// Each join's ΔE, union residual and side weights, replayed in order from the pieces' rows.
-fn recost(joins: &mut [Join], rows: &PieceSums, (arc_faces, of_face): (&[[u32; 2]], &[u32])) {
+/// Each join's ΔE, union residual and side weights in the new order `joins`, replayed from the
+/// pieces' rows. A join that merges the same two sets as one of `before` (the old order) keeps
+/// its numbers; only the joins the moves changed are fitted again.
+fn recost(
+    joins: &mut [Join],
+    before: &[Join],
+    rows: &PieceSums,
+    (arc_faces, of_face): (&[[u32; 2]], &[u32]),
+) {
+    // The sets each join merges, by membership keys.
+    let replay =
+        |joins: &[Join], each: &mut dyn FnMut(usize, MemberKey, MemberKey, usize, usize)| {
+            let mut uf = UnionFind::new(rows.count);
+            let mut key: Vec<MemberKey> = (0..rows.count).map(piece_key).collect();
+            for (j, join) in joins.iter().enumerate() {
+                let [fa, fb] = arc_faces[join.arc as usize];
+                let (ra, rb) = (
+                    uf.find(of_face[fa as usize]) as usize,
+                    uf.find(of_face[fb as usize]) as usize,
+                );
+                each(j, key[ra], key[rb], ra, rb);
+                uf.union(ra as u32, rb as u32);
+                let root = uf.find(ra as u32) as usize;
+                key[root] = key[ra].wrapping_add(key[rb]);
+            }
+        };
+    let pair = |a: MemberKey, b: MemberKey| (a.min(b), a.max(b));
+    let mut known: HashMap<(MemberKey, MemberKey), usize> = HashMap::with_capacity(before.len());
+    replay(before, &mut |j, ka, kb, _, _| {
+        known.insert(pair(ka, kb), j);
+    });
     let frames = rows.frames;
     let mut sums = rows.clone();
+    // Per set root: its row in `sums`, and its residual once known.
+    let mut row_of: Vec<usize> = (0..rows.count).collect();
+    let mut energy: Vec<Option<f64>> = vec![None; rows.count];
+    let mut merged: Vec<(usize, usize, Option<usize>)> = Vec::with_capacity(joins.len());
+    replay(joins, &mut |_, ka, kb, ra, rb| {
+        merged.push((ra, rb, known.get(&pair(ka, kb)).copied()));
+    });
     let mut uf = UnionFind::new(rows.count);
-    let mut root_row: Vec<usize> = (0..rows.count).collect();
-    let mut energy: Vec<f64> = (0..rows.count)
-        .map(|i| residual(rows.row(i), None, frames))
-        .collect();
-    for join in joins.iter_mut() {
-        let [fa, fb] = arc_faces[join.arc as usize];
-        let (ra, rb) = (uf.find(of_face[fa as usize]), uf.find(of_face[fb as usize]));
-        let (a, b) = (root_row[ra as usize], root_row[rb as usize]);
+    for (join, &(ra, rb, same)) in joins.iter_mut().zip(&merged) {
+        let (ra, rb) = (uf.find(ra as u32) as usize, uf.find(rb as u32) as usize);
+        let (a, b) = (row_of[ra], row_of[rb]);
         let (lo, hi) = (a.min(b), a.max(b));
-        join.weights = [sums.row(lo)[0], sums.row(hi)[0]];
+        let mut own = |root: usize, row: usize, sums: &PieceSums| {
+            *energy[root].get_or_insert_with(|| residual(sums.row(row), None, frames))
+        };
+        let union = match same {
+            Some(i) => {
+                let arc = join.arc;
+                *join = before[i];
+                join.arc = arc;
+                join.residual
+            }
+            None => {
+                let (ea, eb) = (own(ra, a, &sums), own(rb, b, &sums));
+                join.weights = [sums.row(lo)[0], sums.row(hi)[0]];
+                let union = residual(sums.row(lo), Some(sums.row(hi)), frames);
+                join.cost = (union - ea - eb).max(0.0);
+                join.residual = union;
+                union
+            }
+        };
         sums.absorb(lo, hi);
-        let union = residual(sums.row(lo), None, frames);
-        join.cost = (union - energy[lo] - energy[hi]).max(0.0);
-        join.residual = union;
-        energy[lo] = union;
-        uf.union(ra, rb);
-        root_row[uf.find(ra) as usize] = lo;
+        uf.union(ra as u32, rb as u32);
+        let root = uf.find(ra as u32) as usize;
+        row_of[root] = lo;
+        energy[root] = Some(union);
     }
 }
 
@@ -200,7 +248,7 @@ fn node_turns(rows: &PieceSums, children: &[[usize; 2]], threads: usize) -> Vec<
             Some(k) => &unions[k * n..(k + 1) * n],
         };
         (0..frames)
-            .map(|f| frame_sums(row, f).fit().rotation)
+            .map(|f| frame_sums(row, f).rotation())
             .collect::<Vec<_>>()
     });
     per_node.concat()
@@ -341,7 +389,7 @@ mod tests {
         let children = join_children(&joins, tree, 4);
         let owns = owns_a_vertex(&mesh, None, tree, &joins, &children);
         assert_eq!(owns, vec![true, true, false, true, true, true, true]);
-        // The sliver's join moves first, onto square 1; the costs are replayed (all rigid: 0).
+        // The sliver's join moves first, onto square 1.
         let rows = turning_rows(&mesh, &[[0.0, 0.0]; 4]);
         let (children, owns) = absorb_slivers(&mut joins, &rows, tree, (&mesh, None));
         assert_eq!(
@@ -349,7 +397,13 @@ mod tests {
             vec![1, 0, 2]
         );
         assert_eq!(children[0], [1, 2]);
-        assert!(joins.iter().all(|j| j.cost.abs() < 1e-12));
+        // The two joins the move changed are fitted again (all rigid: 0); the last merges the
+        // same two sets as before and keeps its numbers.
+        let costs: Vec<f64> = joins.iter().map(|j| j.cost).collect();
+        assert!(
+            costs[0].abs() < 1e-12 && costs[1].abs() < 1e-12 && costs[2] == 1.0,
+            "{costs:?}"
+        );
         // Square 0 now splits from square 1 with the sliver: the split a level above it sees.
         assert_eq!(children[1], [0, 4]);
         assert!(owns[0] && owns[4]);

@@ -135,10 +135,16 @@ impl RigidSums {
 /// Least-squares residual spread_p + spread_q − 2 λmax(N(cov)), λmax by Newton on the quartic.
 pub fn residual_from_moments(spread_p: f64, spread_q: f64, cov: &DMat3) -> f64 {
     let n = horn_matrix(cov);
+    let g = 0.5 * (spread_p + spread_q);
+    (2.0 * (g - largest_root(&n, cov, g))).max(0.0)
+}
+
+/// λmax of Horn's matrix `n` of `cov`, by Newton on its characteristic quartic from the upper
+/// bound `g` = (spread_p + spread_q) / 2.
+fn largest_root(n: &[[f64; 4]; 4], cov: &DMat3, g: f64) -> f64 {
     let c2 = -2.0 * cov.to_cols_array().iter().map(|x| x * x).sum::<f64>();
     let c1 = -8.0 * cov.determinant();
-    let c0 = det4(&n);
-    let g = 0.5 * (spread_p + spread_q);
+    let c0 = det4(n);
     let mut lambda = g;
     for _ in 0..60 {
         let l2 = lambda * lambda;
@@ -153,7 +159,56 @@ pub fn residual_from_moments(spread_p: f64, spread_q: f64, cov: &DMat3) -> f64 {
             break;
         }
     }
-    (2.0 * (g - lambda)).max(0.0)
+    lambda
+}
+
+impl RigidSums {
+    /// The best rotation alone, by QCP (Liu, Agrafiotis & Theobald 2010): λmax by the Newton
+    /// step of [`residual`](Self::residual), the quaternion a column of the adjugate of N − λI
+    /// (the largest). Where every column vanishes (λmax repeated: a set without extent, or one
+    /// that fits two rotations equally), the Jacobi eigensolve of [`fit`](Self::fit). Several
+    /// times faster than `fit`; the two agree to rounding.
+    pub fn rotation(&self) -> DQuat {
+        if self.weight <= 0.0 {
+            return DQuat::IDENTITY;
+        }
+        let mean_q = self.sum_q / self.weight;
+        let spread_p = (self.sum_pp - self.sum_p.dot(self.sum_p) / self.weight).max(0.0);
+        let spread_q = (self.sum_qq - self.sum_q.dot(mean_q)).max(0.0);
+        let cov = self.sum_pq - outer(self.sum_p, mean_q);
+        let n = horn_matrix(&cov);
+        let lambda = largest_root(&n, &cov, 0.5 * (spread_p + spread_q));
+        let mut m = n;
+        for (i, row) in m.iter_mut().enumerate() {
+            row[i] -= lambda;
+        }
+        // Column k of adj(M): the cofactors C_ik (M is symmetric).
+        // The three indices other than `skip`.
+        let others =
+            |skip: usize| -> [usize; 3] { std::array::from_fn(|i| i + (i >= skip) as usize) };
+        let minor = |skip_row: usize, skip_col: usize| {
+            let (r, c) = (others(skip_row), others(skip_col));
+            let e = |i: usize, j: usize| m[r[i]][c[j]];
+            e(0, 0) * (e(1, 1) * e(2, 2) - e(1, 2) * e(2, 1))
+                - e(0, 1) * (e(1, 0) * e(2, 2) - e(1, 2) * e(2, 0))
+                + e(0, 2) * (e(1, 0) * e(2, 1) - e(1, 1) * e(2, 0))
+        };
+        let sign = |i: usize, k: usize| if (i + k).is_multiple_of(2) { 1.0 } else { -1.0 };
+        let (mut best, mut norm) = ([0.0; 4], 0.0);
+        for k in 0..4 {
+            let col: [f64; 4] = std::array::from_fn(|i| sign(i, k) * minor(i, k));
+            let l = col.iter().map(|x| x * x).sum::<f64>();
+            if l > norm {
+                (best, norm) = (col, l);
+            }
+        }
+        let scale = n.iter().flatten().map(|x| x * x).sum::<f64>();
+        // (A NaN norm falls back too.)
+        if norm.partial_cmp(&(1e-24 * scale * scale * scale)) != Some(std::cmp::Ordering::Greater) {
+            return self.fit().rotation;
+        }
+        DQuat::from_xyzw(best[1], best[2], best[3], best[0]).normalize()
+    }
 }
 
 /// Determinant of a 4×4 matrix by complementary 2×2 minors.
@@ -275,6 +330,41 @@ mod tests {
             ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
         (0..n).map(|_| DVec3::new(next(), next(), next())).collect()
+    }
+
+    #[test]
+    fn the_fast_rotation_is_the_fit_s() {
+        // Noisy, non-rigid and degenerate sets: QCP's adjugate and Horn's eigensolve agree.
+        let p = cloud(40, 7);
+        let noise = cloud(40, 8);
+        for (k, (axis, angle)) in [
+            (DVec3::Z, 0.2),
+            (DVec3::new(1.0, -1.0, 2.0), 2.5),
+            (DVec3::X, 3.1),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let r = DQuat::from_axis_angle(axis.normalize(), angle);
+            let mut sums = RigidSums::default();
+            for (i, (&a, &e)) in p.iter().zip(&noise).enumerate() {
+                let stretch = 1.0 + 0.3 * (k as f64) * (i % 3) as f64;
+                sums.add_point(1.0 + i as f64 * 0.01, a, r * (a * stretch) + 0.1 * e);
+            }
+            let (fast, fit) = (sums.rotation(), sums.fit().rotation);
+            assert!(fast.dot(fit).abs() > 1.0 - 1e-10, "{fast} {fit}");
+        }
+        // One point, or all on a line: no unique rotation; the fallback answers as `fit` does.
+        let mut one = RigidSums::default();
+        one.add_point(1.0, DVec3::X, DVec3::Y);
+        assert_eq!(one.rotation(), one.fit().rotation);
+        let mut line = RigidSums::default();
+        for t in 0..5 {
+            line.add_point(1.0, DVec3::X * t as f64, DVec3::Y * t as f64);
+        }
+        let turned = line.rotation() * DVec3::X;
+        assert!((turned - DVec3::Y).length() < 1e-9, "{turned}");
+        assert_eq!(RigidSums::default().rotation(), DQuat::IDENTITY);
     }
 
     #[test]
