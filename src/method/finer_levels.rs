@@ -4,14 +4,16 @@
 //! itself keeps (the rigid ones).
 
 use crate::mesh::Mesh;
+#[cfg(test)]
 use crate::method::ownership::owns_a_vertex;
+use crate::method::ownership::{pieces_of, VertexPieces};
 use crate::method::piece_sums::{parallel_map, residual, PieceSums};
 use crate::method::refine::frame_sums;
-use crate::method::rigid_merge::{piece_key, Join, MemberKey};
+use crate::method::rigid_merge::Join;
 use crate::method::stopping::NOISE_PER_FRAME;
 use crate::method::unionfind::UnionFind;
 use glam::DQuat;
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::BinaryHeap;
 
 /// A base segment whose best split removes at least this share of its misfit is two rigid
 /// bodies, not one part with a skin blend across it: it is split (see [`split_order`]).
@@ -27,74 +29,175 @@ pub const RIGID_SPLIT: f64 = 0.95;
 /// while neighbouring slices of a skin blend each turn a fraction of it. The share discounts
 /// halves that are not rigid themselves (a sheared sliver's rotation means little), and √ΔE
 /// how much surface the split actually moves. Merges below the noise floor explain nothing.
-/// Returns the joins and how many of the leading splits are rigid.
+/// Returns the joins and how many of the leading splits are rigid: [`inside_tree`], then
+/// [`InsideTree::order`].
 pub fn split_order(
     joins: Vec<Join>,
     inside: usize,
     rows: &PieceSums,
-    (arc_faces, of_face): (&[[u32; 2]], &[u32]),
-    (mesh, vertex_groups): (&Mesh, Option<&[u32]>),
+    tree: (&[[u32; 2]], &[u32]),
+    mesh: (&Mesh, Option<&[u32]>),
     threads: usize,
 ) -> (Vec<Join>, usize) {
-    let mut joins = joins;
+    let around = VertexPieces::new(mesh.0, mesh.1, tree.1);
+    let (mut out, rigid) =
+        inside_tree(&joins[..inside], rows, tree, &around, threads).order(rows, threads);
+    out.extend_from_slice(&joins[inside..]);
+    (out, rigid)
+}
+
+/// The joins inside the base segments, slivers moved ([`absorb_slivers`]) and the rigid splits
+/// found: all the base needs. The order of the finer levels comes after ([`InsideTree::order`]),
+/// so it can be computed while the base's vertices are labelled.
+pub struct InsideTree {
+    joins: Vec<Join>,
+    children: Vec<[usize; 2]>,
+    owns: Vec<bool>,
+    /// The inside nodes' moments (their pieces' rows added), a row per join.
+    unions: Vec<f64>,
+    /// The rigid splits, top down, then the frontier they leave.
+    splits: Vec<usize>,
+    frontier: Vec<usize>,
+    noise: f64,
+}
+
+/// The inside joins `joins` of pieces with moments `rows` as an [`InsideTree`].
+pub fn inside_tree(
+    joins: &[Join],
+    rows: &PieceSums,
+    tree: (&[[u32; 2]], &[u32]),
+    around: &VertexPieces,
+    threads: usize,
+) -> InsideTree {
+    let mut joins = joins.to_vec();
+    let inside = joins.len();
     let pieces = rows.count;
-    let tree = (arc_faces, of_face);
-    let (children, owns) = absorb_slivers(&mut joins[..inside], rows, tree, (mesh, vertex_groups));
-    let noise = NOISE_PER_FRAME * rows.frames.max(1) as f64;
-    let explained = |j: usize| -> f64 {
-        let Join { cost, residual, .. } = joins[j];
-        let [a, b] = children[j];
-        if cost <= noise || residual <= 0.0 || !(owns[a] && owns[b]) {
-            0.0
-        } else {
-            (cost / residual).min(1.0)
+    let (children, owns, changed) = absorb_slivers(&mut joins, tree, around);
+    let unions = node_rows(rows, &children);
+    if let Some(changed) = &changed {
+        // The residuals of the nodes of every join the moves changed, and those joins' numbers.
+        let mut need = vec![false; pieces + inside];
+        for (j, &[a, b]) in children.iter().enumerate() {
+            if changed[j] {
+                for n in [a, b, pieces + j] {
+                    need[n] = true;
+                }
+            }
         }
+        let energy = parallel_map(pieces + inside, threads, |n| {
+            if need[n] {
+                residual(node_row(rows, &unions, n), None, rows.frames)
+            } else {
+                0.0
+            }
+        });
+        let mut weight: Vec<f64> = (0..pieces).map(|p| rows.row(p)[0]).collect();
+        for j in 0..inside {
+            let [a, b] = children[j];
+            weight.push(weight[a] + weight[b]);
+            if changed[j] {
+                let union = energy[pieces + j];
+                joins[j].weights = [weight[a], weight[b]];
+                joins[j].cost = (union - energy[a] - energy[b]).max(0.0);
+                joins[j].residual = union;
+            }
+        }
+    }
+    let mut t = InsideTree {
+        joins,
+        children,
+        owns,
+        unions,
+        splits: Vec::with_capacity(inside),
+        frontier: Vec::new(),
+        noise: NOISE_PER_FRAME * rows.frames.max(1) as f64,
     };
-    let turns = node_turns(rows, &children, threads);
-    let frames = rows.frames;
-    let turn = |n: usize| &turns[n * frames..(n + 1) * frames];
-    // The joins below a join (its children that are not pieces).
-    let below = |j: usize| {
-        children[j]
-            .into_iter()
-            .filter_map(|n| n.checked_sub(pieces))
-    };
+    // Top down from the base segments (ties by the later join first), the rigid splits.
     let mut is_child = vec![false; inside];
     for j in 0..inside {
-        below(j).for_each(|c| is_child[c] = true);
+        t.below(j).for_each(|c| is_child[c] = true);
     }
-    // Top down from the base segments; ties by the later join first. First the rigid splits,
-    // then by the misfit a split removes, weighted by the share of the union's it removes.
-    let finer = |j: usize| {
-        let [a, b] = children[j];
-        explained(j) * mean_squared_angle(turn(a), turn(b)) * joins[j].cost.max(0.0).sqrt()
-    };
-    let keyed = |j: usize, score: f64| (score.to_bits(), j);
+    let keyed = |j: usize, t: &InsideTree| (t.explained(j).to_bits(), j);
     let mut frontier: BinaryHeap<(u64, usize)> = (0..inside)
         .filter(|&j| !is_child[j])
-        .map(|j| keyed(j, explained(j)))
+        .map(|j| keyed(j, &t))
         .collect();
-    let mut splits = Vec::with_capacity(inside);
     while let Some(&(score, j)) = frontier.peek() {
         if f64::from_bits(score) < RIGID_SPLIT {
             break;
         }
         frontier.pop();
-        splits.push(j);
-        frontier.extend(below(j).map(|c| keyed(c, explained(c))));
+        t.splits.push(j);
+        let below: Vec<usize> = t.below(j).collect();
+        frontier.extend(below.into_iter().map(|c| keyed(c, &t)));
     }
-    let rigid = splits.len();
-    let mut frontier: BinaryHeap<(u64, usize)> = frontier
-        .into_iter()
-        .map(|(_, j)| keyed(j, finer(j)))
-        .collect();
-    while let Some((_, j)) = frontier.pop() {
-        splits.push(j);
-        frontier.extend(below(j).map(|c| keyed(c, finer(c))));
+    t.frontier = frontier.into_iter().map(|(_, j)| j).collect();
+    t
+}
+
+impl InsideTree {
+    /// The joins below join `j` (its children that are not pieces).
+    fn below(&self, j: usize) -> impl Iterator<Item = usize> + '_ {
+        let pieces = self.owns.len() - self.joins.len();
+        self.children[j]
+            .into_iter()
+            .filter_map(move |n| n.checked_sub(pieces))
     }
-    let mut out: Vec<Join> = splits.iter().rev().map(|&j| joins[j]).collect();
-    out.extend_from_slice(&joins[inside..]);
-    (out, rigid)
+
+    /// The share of its union's misfit join `j`'s split removes (0 for noise and slivers).
+    fn explained(&self, j: usize) -> f64 {
+        let Join { cost, residual, .. } = self.joins[j];
+        let [a, b] = self.children[j];
+        if cost <= self.noise || residual <= 0.0 || !(self.owns[a] && self.owns[b]) {
+            0.0
+        } else {
+            (cost / residual).min(1.0)
+        }
+    }
+
+    /// The inside joins the base keeps (all but the rigid splits).
+    pub fn base_joins(&self) -> impl Iterator<Item = &Join> + '_ {
+        let mut split = vec![false; self.joins.len()];
+        for &j in &self.splits {
+            split[j] = true;
+        }
+        self.joins
+            .iter()
+            .zip(split)
+            .filter_map(|(join, split)| (!split).then_some(join))
+    }
+
+    /// The inside joins in the order the levels undo them from the last (the base's own joins,
+    /// finest split first, then the rigid splits), and how many rigid splits there are.
+    pub fn order(self, rows: &PieceSums, threads: usize) -> (Vec<Join>, usize) {
+        let pieces = rows.count;
+        let mut need = vec![false; pieces + self.joins.len()];
+        for &[a, b] in &self.children {
+            if self.owns[a] && self.owns[b] {
+                need[a] = true;
+                need[b] = true;
+            }
+        }
+        let turns = node_turns(rows, &self.unions, &need, threads);
+        let frames = turn_frames(rows.frames).len();
+        let turn = |n: usize| &turns[n * frames..(n + 1) * frames];
+        let finer = |j: usize| {
+            let [a, b] = self.children[j];
+            let score = self.explained(j)
+                * mean_squared_angle(turn(a), turn(b))
+                * self.joins[j].cost.max(0.0).sqrt();
+            (score.to_bits(), j)
+        };
+        let mut frontier: BinaryHeap<(u64, usize)> =
+            self.frontier.iter().map(|&j| finer(j)).collect();
+        let mut splits = self.splits.clone();
+        let rigid = splits.len();
+        while let Some((_, j)) = frontier.pop() {
+            splits.push(j);
+            frontier.extend(self.below(j).map(finer));
+        }
+        (splits.iter().rev().map(|&j| self.joins[j]).collect(), rigid)
+    }
 }
 
 /// The two segments every join merged, as nodes: pieces, then joins by index.
@@ -121,17 +224,17 @@ fn join_children(
 /// ([`owns_a_vertex`]), joins the other side as soon as it is whole, merging with whatever part
 /// of that side its arc then touches: the same arcs, so the same segments at the base, but a
 /// coarse mesh's stray triangles sit deep in the tree instead of in front of the joints (the
-/// Fox's neck otherwise sheds a triangle per level). Costs, residuals and weights are
-/// recomputed for the new order. Returns the join tree's children and which nodes own a vertex.
+/// Fox's neck otherwise sheds a triangle per level). Returns the join tree's children, which
+/// nodes own a vertex, and, if any join moved, which joins now merge other sets than before
+/// (their costs are stale).
 fn absorb_slivers(
     joins: &mut [Join],
-    rows: &PieceSums,
     tree: (&[[u32; 2]], &[u32]),
-    (mesh, vertex_groups): (&Mesh, Option<&[u32]>),
-) -> (Vec<[usize; 2]>, Vec<bool>) {
-    let pieces = rows.count;
+    around: &VertexPieces,
+) -> (Vec<[usize; 2]>, Vec<bool>, Option<Vec<bool>>) {
+    let pieces = pieces_of(tree.1);
     let children = join_children(joins, tree, pieces);
-    let owns = owns_a_vertex(mesh, vertex_groups, tree, joins, &children);
+    let owns = around.owners(tree, joins, &children);
     // Join j stays at 2j + 2; a sliver's join goes right after the join that completed the
     // sliver (2c + 3), or first of all for a sliver that is one piece.
     let mut key: Vec<(usize, usize)> = (0..joins.len()).map(|j| (2 * j + 2, j)).collect();
@@ -143,92 +246,41 @@ fn absorb_slivers(
     }
     key.sort_unstable();
     if key.iter().enumerate().all(|(i, k)| k.1 == i) {
-        return (children, owns);
+        return (children, owns, None);
     }
-    let before = joins.to_vec();
     let order: Vec<Join> = key.iter().map(|k| joins[k.1]).collect();
     joins.copy_from_slice(&order);
-    recost(joins, &before, rows, tree);
-    let children = join_children(joins, tree, pieces);
-    let owns = owns_a_vertex(mesh, vertex_groups, tree, joins, &children);
-    (children, owns)
+    let moved_children = join_children(joins, tree, pieces);
+    let owns = around.owners(tree, joins, &moved_children);
+    // A join is unchanged when it merges the same two sets as before: compared by membership
+    // sums of random piece keys.
+    let members = |children: &[[usize; 2]]| {
+        let mut sum: Vec<u64> = (0..pieces as u64).map(mix).collect();
+        for &[a, b] in children {
+            sum.push(sum[a].wrapping_add(sum[b]));
+        }
+        sum
+    };
+    let (old, new) = (members(&children), members(&moved_children));
+    let sides = |sum: &[u64], [a, b]: [usize; 2]| (sum[a].min(sum[b]), sum[a].max(sum[b]));
+    let changed = key
+        .iter()
+        .enumerate()
+        .map(|(k, &(_, j))| sides(&new, moved_children[k]) != sides(&old, children[j]))
+        .collect();
+    (moved_children, owns, Some(changed))
 }
 
-/// Each join's ΔE, union residual and side weights in the new order `joins`, replayed from the
-/// pieces' rows. A join that merges the same two sets as one of `before` (the old order) keeps
-/// its numbers; only the joins the moves changed are fitted again.
-fn recost(
-    joins: &mut [Join],
-    before: &[Join],
-    rows: &PieceSums,
-    (arc_faces, of_face): (&[[u32; 2]], &[u32]),
-) {
-    // The sets each join merges, by membership keys.
-    let replay =
-        |joins: &[Join], each: &mut dyn FnMut(usize, MemberKey, MemberKey, usize, usize)| {
-            let mut uf = UnionFind::new(rows.count);
-            let mut key: Vec<MemberKey> = (0..rows.count).map(piece_key).collect();
-            for (j, join) in joins.iter().enumerate() {
-                let [fa, fb] = arc_faces[join.arc as usize];
-                let (ra, rb) = (
-                    uf.find(of_face[fa as usize]) as usize,
-                    uf.find(of_face[fb as usize]) as usize,
-                );
-                each(j, key[ra], key[rb], ra, rb);
-                uf.union(ra as u32, rb as u32);
-                let root = uf.find(ra as u32) as usize;
-                key[root] = key[ra].wrapping_add(key[rb]);
-            }
-        };
-    let pair = |a: MemberKey, b: MemberKey| (a.min(b), a.max(b));
-    let mut known: HashMap<(MemberKey, MemberKey), usize> = HashMap::with_capacity(before.len());
-    replay(before, &mut |j, ka, kb, _, _| {
-        known.insert(pair(ka, kb), j);
-    });
-    let frames = rows.frames;
-    let mut sums = rows.clone();
-    // Per set root: its row in `sums`, and its residual once known.
-    let mut row_of: Vec<usize> = (0..rows.count).collect();
-    let mut energy: Vec<Option<f64>> = vec![None; rows.count];
-    let mut merged: Vec<(usize, usize, Option<usize>)> = Vec::with_capacity(joins.len());
-    replay(joins, &mut |_, ka, kb, ra, rb| {
-        merged.push((ra, rb, known.get(&pair(ka, kb)).copied()));
-    });
-    let mut uf = UnionFind::new(rows.count);
-    for (join, &(ra, rb, same)) in joins.iter_mut().zip(&merged) {
-        let (ra, rb) = (uf.find(ra as u32) as usize, uf.find(rb as u32) as usize);
-        let (a, b) = (row_of[ra], row_of[rb]);
-        let (lo, hi) = (a.min(b), a.max(b));
-        let mut own = |root: usize, row: usize, sums: &PieceSums| {
-            *energy[root].get_or_insert_with(|| residual(sums.row(row), None, frames))
-        };
-        let union = match same {
-            Some(i) => {
-                let arc = join.arc;
-                *join = before[i];
-                join.arc = arc;
-                join.residual
-            }
-            None => {
-                let (ea, eb) = (own(ra, a, &sums), own(rb, b, &sums));
-                join.weights = [sums.row(lo)[0], sums.row(hi)[0]];
-                let union = residual(sums.row(lo), Some(sums.row(hi)), frames);
-                join.cost = (union - ea - eb).max(0.0);
-                join.residual = union;
-                union
-            }
-        };
-        sums.absorb(lo, hi);
-        uf.union(ra as u32, rb as u32);
-        let root = uf.find(ra as u32) as usize;
-        row_of[root] = lo;
-        energy[root] = Some(union);
-    }
+/// SplitMix64's finaliser: a random-looking key per piece.
+fn mix(x: u64) -> u64 {
+    let mut z = x.wrapping_add(1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }
 
-/// The fitted rotation of every node (pieces, then the inside joins' unions, whose moments are
-/// their children's added) in every sampled frame, frames per node.
-fn node_turns(rows: &PieceSums, children: &[[usize; 2]], threads: usize) -> Vec<DQuat> {
+/// The inside nodes' moments, a row per join: its two children's rows added.
+fn node_rows(rows: &PieceSums, children: &[[usize; 2]]) -> Vec<f64> {
     let (pieces, n) = (rows.count, rows.row_len());
     let mut unions = vec![0.0; children.len() * n];
     for (j, &[a, b]) in children.iter().enumerate() {
@@ -241,18 +293,51 @@ fn node_turns(rows: &PieceSums, children: &[[usize; 2]], threads: usize) -> Vec<
             *u = x + y;
         }
     }
-    let frames = rows.frames;
-    let per_node = parallel_map(pieces + children.len(), threads, |i| {
-        let row = match i.checked_sub(pieces) {
-            None => rows.row(i),
-            Some(k) => &unions[k * n..(k + 1) * n],
-        };
-        (0..frames)
-            .map(|f| frame_sums(row, f).rotation())
+    unions
+}
+
+/// Node `i`'s moments: a piece's row, or a join's union.
+fn node_row<'a>(rows: &'a PieceSums, unions: &'a [f64], i: usize) -> &'a [f64] {
+    let n = rows.row_len();
+    match i.checked_sub(rows.count) {
+        None => rows.row(i),
+        Some(k) => &unions[k * n..(k + 1) * n],
+    }
+}
+
+/// Every node's fitted rotation in the frames of [`turn_frames`] where `need` asks (identity
+/// elsewhere), frames per node.
+fn node_turns(rows: &PieceSums, unions: &[f64], need: &[bool], threads: usize) -> Vec<DQuat> {
+    let kept = turn_frames(rows.frames);
+    let per_node = parallel_map(need.len(), threads, |i| {
+        let row = node_row(rows, unions, i);
+        kept.iter()
+            .map(|&f| {
+                if need[i] {
+                    frame_sums(row, f).rotation()
+                } else {
+                    DQuat::IDENTITY
+                }
+            })
             .collect::<Vec<_>>()
     });
     per_node.concat()
 }
+
+/// The sampled frames the turns are measured on: all of them up to [`TURN_FRAMES`], else that
+/// many spread evenly (a 32-frame sample costs half the rotations, and the ranking of splits
+/// barely moves: cheburashka's 17 frames at 16 give 0.446/0.800/0.808 at 11 against
+/// 0.442/0.738/0.807 with all, the other sets the same).
+fn turn_frames(frames: usize) -> Vec<usize> {
+    if frames <= TURN_FRAMES {
+        (0..frames).collect()
+    } else {
+        (0..TURN_FRAMES).map(|i| i * frames / TURN_FRAMES).collect()
+    }
+}
+
+/// At most this many frames for the turns ([`turn_frames`]).
+const TURN_FRAMES: usize = 16;
 
 /// Mean over frames of the squared angle (radians) between two rotation sequences.
 fn mean_squared_angle(a: &[DQuat], b: &[DQuat]) -> f64 {
@@ -385,27 +470,32 @@ mod tests {
         // Arcs: 0: square 0 | square 1; 1: square 1 | the sliver; 2: the sliver | the rest.
         let arc_faces = [[1, 7], [5, 11], [11, 8]];
         let tree = (&arc_faces[..], &of_face[..]);
-        let mut joins = vec![join(0, 1.0, 1.0), join(1, 1.0, 1.0), join(2, 1.0, 1.0)];
+        let given = vec![join(0, 1.0, 1.0), join(1, 1.0, 1.0), join(2, 1.0, 1.0)];
+        let mut joins = given.clone();
         let children = join_children(&joins, tree, 4);
         let owns = owns_a_vertex(&mesh, None, tree, &joins, &children);
         assert_eq!(owns, vec![true, true, false, true, true, true, true]);
         // The sliver's join moves first, onto square 1.
-        let rows = turning_rows(&mesh, &[[0.0, 0.0]; 4]);
-        let (children, owns) = absorb_slivers(&mut joins, &rows, tree, (&mesh, None));
+        let around = VertexPieces::new(&mesh, None, tree.1);
+        let (children, owns, changed) = absorb_slivers(&mut joins, tree, &around);
+        // Both joins under the last now merge other sets; the last merges the same two.
+        assert_eq!(changed, Some(vec![true, true, false]));
         assert_eq!(
             joins.iter().map(|j| j.arc).collect::<Vec<_>>(),
             vec![1, 0, 2]
         );
         assert_eq!(children[0], [1, 2]);
-        // The two joins the move changed are fitted again (all rigid: 0); the last merges the
-        // same two sets as before and keeps its numbers.
-        let costs: Vec<f64> = joins.iter().map(|j| j.cost).collect();
-        assert!(
-            costs[0].abs() < 1e-12 && costs[1].abs() < 1e-12 && costs[2] == 1.0,
-            "{costs:?}"
-        );
         // Square 0 now splits from square 1 with the sliver: the split a level above it sees.
         assert_eq!(children[1], [0, 4]);
         assert!(owns[0] && owns[4]);
+        // The split order refits the changed joins from the moments (all rigid here: 0); the
+        // last keeps its numbers.
+        let rows = turning_rows(&mesh, &[[0.0, 0.0]; 4]);
+        let (order, _) = split_order(given, 3, &rows, tree, (&mesh, None), 2);
+        let costs: Vec<f64> = order.iter().map(|j| j.cost).collect();
+        assert!(
+            costs[..2].iter().all(|c| c.abs() < 1e-12) && costs[2] == 1.0,
+            "{order:?}"
+        );
     }
 }

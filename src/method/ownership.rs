@@ -5,59 +5,134 @@
 use crate::mesh::Mesh;
 use crate::method::rigid_merge::Join;
 
-/// Whether each node (pieces, then the inside joins' unions) owns a vertex of its own: one whose
-/// faces all lie in it (welded copies, `vertex_groups`, count as one vertex). A side without one
-/// is a sliver between segments; its vertices go to its neighbours, so as a split it would
-/// spend a segment on nothing a user sees.
+/// The pieces around every vertex (welded copies, `vertex_groups`, count as one vertex): which
+/// pieces own a vertex inside them, and the distinct pieces around each vertex between pieces.
+pub struct VertexPieces {
+    inside: Vec<bool>,
+    /// Per border vertex, its pieces: `around[starts[i]..starts[i + 1]]`.
+    starts: Vec<u32>,
+    around: Vec<u32>,
+}
+
+impl VertexPieces {
+    pub fn new(mesh: &Mesh, vertex_groups: Option<&[u32]>, of_face: &[u32]) -> Self {
+        let vertex = |v: u32| vertex_groups.map_or(v, |g| g[v as usize]) as usize;
+        const NONE: u32 = u32::MAX;
+        const SHARED: u32 = u32::MAX - 1;
+        let corners = |f: usize| {
+            let (s, e) = (
+                mesh.face_starts[f] as usize,
+                mesh.face_starts[f + 1] as usize,
+            );
+            mesh.face_vertices[s..e].iter().map(|&v| vertex(v))
+        };
+        let mut piece = vec![NONE; mesh.vertex_count()];
+        for (f, &p) in of_face.iter().enumerate() {
+            for v in corners(f) {
+                if piece[v] == NONE {
+                    piece[v] = p;
+                } else if piece[v] != p {
+                    piece[v] = SHARED;
+                }
+            }
+        }
+        let mut inside = vec![false; pieces_of(of_face)];
+        // Border vertices numbered in vertex order; corners counted, then filled.
+        let mut slot = vec![NONE; mesh.vertex_count()];
+        let mut starts = vec![0u32];
+        for (v, &p) in piece.iter().enumerate() {
+            if p == SHARED {
+                slot[v] = (starts.len() - 1) as u32;
+                starts.push(0);
+            } else if p != NONE {
+                inside[p as usize] = true;
+            }
+        }
+        for f in 0..of_face.len() {
+            for v in corners(f) {
+                if slot[v] != NONE {
+                    starts[slot[v] as usize + 1] += 1;
+                }
+            }
+        }
+        for i in 1..starts.len() {
+            starts[i] += starts[i - 1];
+        }
+        let mut fill = starts.clone();
+        let mut around = vec![0u32; *starts.last().unwrap_or(&0) as usize];
+        for (f, &p) in of_face.iter().enumerate() {
+            for v in corners(f) {
+                if let Some(&i) = slot.get(v).filter(|&&i| i != NONE) {
+                    around[fill[i as usize] as usize] = p;
+                    fill[i as usize] += 1;
+                }
+            }
+        }
+        // Distinct pieces per vertex, packed.
+        let mut packed_starts = vec![0u32];
+        let mut packed = Vec::with_capacity(around.len());
+        for w in starts.windows(2) {
+            let list = &mut around[w[0] as usize..w[1] as usize];
+            list.sort_unstable();
+            let from = packed.len();
+            for &p in list.iter() {
+                if packed.len() == from || packed.last() != Some(&p) {
+                    packed.push(p);
+                }
+            }
+            packed_starts.push(packed.len() as u32);
+        }
+        VertexPieces {
+            inside,
+            starts: packed_starts,
+            around: packed,
+        }
+    }
+
+    /// Whether each node (pieces, then the joins' unions; `children` from the joins) owns a
+    /// vertex of its own: one whose faces all lie in it. A side without one is a sliver between
+    /// segments; its vertices go to its neighbours, so as a split it would spend a segment on
+    /// nothing a user sees.
+    pub fn owners(
+        &self,
+        tree: (&[[u32; 2]], &[u32]),
+        joins: &[Join],
+        children: &[[usize; 2]],
+    ) -> Vec<bool> {
+        let pieces = self.inside.len();
+        let forest = JoinForest::new(joins, tree, pieces);
+        let mut owns = self.inside.clone();
+        owns.resize(pieces + children.len(), false);
+        for w in self.starts.windows(2) {
+            let list = &self.around[w[0] as usize..w[1] as usize];
+            // The join that brought all of the vertex's pieces together, if one did.
+            let whole = list[1..]
+                .iter()
+                .try_fold(0, |at, &p| forest.meet(list[0], p).map(|j| at.max(j)));
+            if let Some(j) = whole {
+                owns[pieces + j as usize] = true;
+            }
+        }
+        for (j, &[a, b]) in children.iter().enumerate() {
+            owns[pieces + j] |= owns[a] || owns[b];
+        }
+        owns
+    }
+}
+
+/// [`VertexPieces::owners`] in one call.
 pub fn owns_a_vertex(
     mesh: &Mesh,
     vertex_groups: Option<&[u32]>,
-    (arc_faces, of_face): (&[[u32; 2]], &[u32]),
+    tree: (&[[u32; 2]], &[u32]),
     joins: &[Join],
     children: &[[usize; 2]],
 ) -> Vec<bool> {
-    let pieces = pieces_of(of_face);
-    let forest = JoinForest::new(joins, (arc_faces, of_face), pieces);
-    let vertex = |v: u32| vertex_groups.map_or(v, |g| g[v as usize]) as usize;
-    // Per vertex: the first piece seen around it, and the join that brought all of its pieces
-    // together (NONE while only one piece is seen, NEVER when they never meet inside a part).
-    const NONE: u32 = u32::MAX;
-    const NEVER: u32 = u32::MAX - 1;
-    let mut first = vec![NONE; mesh.vertex_count()];
-    let mut whole = vec![NONE; mesh.vertex_count()];
-    for (f, &p) in of_face.iter().enumerate() {
-        let (s, e) = (
-            mesh.face_starts[f] as usize,
-            mesh.face_starts[f + 1] as usize,
-        );
-        for &v in &mesh.face_vertices[s..e] {
-            let v = vertex(v);
-            if first[v] == NONE {
-                first[v] = p;
-            } else if first[v] != p && whole[v] != NEVER {
-                whole[v] = match forest.meet(first[v], p) {
-                    None => NEVER,
-                    Some(j) if whole[v] == NONE => j,
-                    Some(j) => whole[v].max(j),
-                };
-            }
-        }
-    }
-    let mut owns = vec![false; pieces + children.len()];
-    for (&p, &j) in first.iter().zip(&whole) {
-        match j {
-            NONE if p != NONE => owns[p as usize] = true,
-            NONE | NEVER => {}
-            j => owns[pieces + j as usize] = true,
-        }
-    }
-    for (j, &[a, b]) in children.iter().enumerate() {
-        owns[pieces + j] |= owns[a] || owns[b];
-    }
-    owns
+    VertexPieces::new(mesh, vertex_groups, tree.1).owners(tree, joins, children)
 }
 
-fn pieces_of(of_face: &[u32]) -> usize {
+/// The piece count of a piece-of-face map (pieces are numbered 0..).
+pub fn pieces_of(of_face: &[u32]) -> usize {
     of_face.iter().max().map_or(0, |&m| m as usize + 1)
 }
 

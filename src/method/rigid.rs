@@ -164,8 +164,8 @@ fn largest_root(n: &[[f64; 4]; 4], cov: &DMat3, g: f64) -> f64 {
 
 impl RigidSums {
     /// The best rotation alone, by QCP (Liu, Agrafiotis & Theobald 2010): λmax by the Newton
-    /// step of [`residual`](Self::residual), the quaternion a column of the adjugate of N − λI
-    /// (the largest). Where every column vanishes (λmax repeated: a set without extent, or one
+    /// step of [`residual`](Self::residual), the quaternion a column of the adjugate of N − λI.
+    /// Where every column vanishes (λmax repeated: a set without extent, or one
     /// that fits two rotations equally), the Jacobi eigensolve of [`fit`](Self::fit). Several
     /// times faster than `fit`; the two agree to rounding.
     pub fn rotation(&self) -> DQuat {
@@ -194,19 +194,18 @@ impl RigidSums {
                 + e(0, 2) * (e(1, 0) * e(2, 1) - e(1, 1) * e(2, 0))
         };
         let sign = |i: usize, k: usize| if (i + k).is_multiple_of(2) { 1.0 } else { -1.0 };
-        let (mut best, mut norm) = ([0.0; 4], 0.0);
-        for k in 0..4 {
-            let col: [f64; 4] = std::array::from_fn(|i| sign(i, k) * minor(i, k));
-            let l = col.iter().map(|x| x * x).sum::<f64>();
-            if l > norm {
-                (best, norm) = (col, l);
-            }
-        }
+        // The first column well above rounding (QCP's test); none such only when λmax is
+        // repeated (about as often as a degenerate set), then the eigensolve.
         let scale = n.iter().flatten().map(|x| x * x).sum::<f64>();
-        // (A NaN norm falls back too.)
-        if norm.partial_cmp(&(1e-24 * scale * scale * scale)) != Some(std::cmp::Ordering::Greater) {
+        let floor = 1e-12 * scale * scale * scale;
+        let column = (0..4).find_map(|k| {
+            let col: [f64; 4] = std::array::from_fn(|i| sign(i, k) * minor(i, k));
+            let norm = col.iter().map(|x| x * x).sum::<f64>();
+            (norm > floor).then_some(col)
+        });
+        let Some(best) = column else {
             return self.fit().rotation;
-        }
+        };
         DQuat::from_xyzw(best[1], best[2], best[3], best[0]).normalize()
     }
 }

@@ -3,8 +3,9 @@
 //! tree is the merge order (so the hierarchy, relabel and levels work on it unchanged).
 
 use crate::mesh::Mesh;
-use crate::method::finer_levels::split_order;
+use crate::method::finer_levels::inside_tree;
 use crate::method::frame_sample::FrameSample;
+use crate::method::ownership::VertexPieces;
 use crate::method::piece_sums::{piece_sums, rest_for_fit, PieceSums};
 use crate::method::pieces::capped_pieces;
 use crate::method::reassign::fitted_labels_at;
@@ -17,6 +18,7 @@ use crate::method::segmentation::Segmentation;
 use crate::method::stopping::automatic_count;
 use crate::method::topology::DualGraph;
 use crate::method::tree::TreeArc;
+use crate::method::unionfind::UnionFind;
 
 /// What the rigidity method found besides the segmentation.
 #[derive(Debug, Clone)]
@@ -68,7 +70,16 @@ pub fn rigid_segmentation(
     let pristine = sums.clone();
     // The first merge's costs, which the second merge meets again inside the parts.
     let mut memo = CostMemo::default();
-    let (first, _) = agglomerate(&mut sums, &links, None, &mut memo, threads);
+    // The pieces around every vertex (for the finer levels) on the side: the merge is mostly
+    // one thread.
+    let (first, around) = std::thread::scope(|scope| {
+        let around = scope.spawn(|| VertexPieces::new(mesh, vertex_groups, &pieces.of_face));
+        let (first, _) = agglomerate(&mut sums, &links, None, &mut memo, threads);
+        let around = around
+            .join()
+            .unwrap_or_else(|e| std::panic::resume_unwind(e));
+        (first, around)
+    });
     let (stop, _, _) = automatic_count(&first, sample.len());
     // The parts at the automatic count, blend zones split among their neighbours; then the
     // merge again, inside those parts first, so that they are a level of the hierarchy.
@@ -79,20 +90,58 @@ pub fn rigid_segmentation(
     connect_segments(&pristine, &adjacency, &mut group);
     let piece_rows = pristine.clone();
     let mut sums = pristine;
-    let (joins, ward_applied) = agglomerate(&mut sums, &links, Some(&group), &mut memo, threads);
-    let (joins, rigid_splits) = split_order(
-        joins,
-        ward_applied,
+    let (mut joins, ward_applied) =
+        agglomerate(&mut sums, &links, Some(&group), &mut memo, threads);
+    let outer = joins.split_off(ward_applied);
+    let inside = inside_tree(
+        &joins,
         &piece_rows,
         (&arc_faces, &pieces.of_face),
-        (mesh, vertex_groups),
+        &around,
         threads,
     );
+    // The base: the pieces and the inside joins but the rigid splits. Its vertices are labelled
+    // while the finer levels are ordered (the merge above is mostly one thread).
+    let mut uf = UnionFind::new(faces);
+    for &arc in &pieces.joins {
+        let [a, b] = arc_faces[arc as usize];
+        uf.union(a, b);
+    }
+    let mut threshold = 0.0f64;
+    for join in inside.base_joins() {
+        let [a, b] = arc_faces[join.arc as usize];
+        uf.union(a, b);
+        threshold = threshold.max(join.cost);
+    }
+    let base_labels = uf.labels();
+    // The base segments' moments: their pieces' rows added (pieces lie inside base segments;
+    // were one not to, the moments are computed afresh).
+    let mut label_of_piece = vec![u32::MAX; pieces.count];
+    let mut nested = true;
+    for (f, &l) in base_labels.iter().enumerate() {
+        let p = &mut label_of_piece[pieces.of_face[f] as usize];
+        nested &= *p == u32::MAX || *p == l;
+        *p = l;
+    }
+    let base_sums = nested.then(|| group_sums(&piece_rows, &label_of_piece));
+    let rows = &piece_rows;
+    let ((mut joins, rigid_splits), vertex_labels) = std::thread::scope(|scope| {
+        let order = scope.spawn(move || inside.order(rows, threads));
+        let labels = fitted_labels_at(
+            mesh,
+            sample,
+            &base_labels,
+            vertex_groups,
+            base_sums.as_ref(),
+            threads,
+        );
+        let order = order
+            .join()
+            .unwrap_or_else(|e| std::panic::resume_unwind(e));
+        (order, labels)
+    });
+    joins.extend(outer);
     let ward_applied = ward_applied - rigid_splits;
-    let threshold = joins[..ward_applied]
-        .iter()
-        .map(|j| j.cost)
-        .fold(0.0, f64::max);
     let rule = "last doubling of merge costs; blend zones split; rigid bodies split";
     let costs = pieces
         .joins
@@ -118,24 +167,7 @@ pub fn rigid_segmentation(
         tree[applied - 1].weight as f64
     };
     let segmentation = Segmentation::from_tree(faces, graph.components, tree, t1, Some(0.0));
-    // The base segments' moments: their pieces' rows added (pieces lie inside base segments;
-    // were one not to, the moments are computed afresh).
-    let mut label_of_piece = vec![u32::MAX; pieces.count];
-    let mut nested = true;
-    for (f, &l) in segmentation.face_labels.iter().enumerate() {
-        let p = &mut label_of_piece[pieces.of_face[f] as usize];
-        nested &= *p == u32::MAX || *p == l;
-        *p = l;
-    }
-    let base_sums = nested.then(|| group_sums(&piece_rows, &label_of_piece));
-    let vertex_labels = fitted_labels_at(
-        mesh,
-        sample,
-        &segmentation.face_labels,
-        vertex_groups,
-        base_sums.as_ref(),
-        threads,
-    );
+    debug_assert_eq!(segmentation.face_labels, base_labels);
     RigidRun {
         segmentation,
         vertex_labels,
@@ -150,7 +182,7 @@ pub fn rigid_segmentation(
 
 /// The group of every piece after `joins`, numbered 0.. by lowest piece.
 fn piece_groups(count: usize, joins: &[Join], arc_faces: &[[u32; 2]], of_face: &[u32]) -> Vec<u32> {
-    let mut uf = crate::method::unionfind::UnionFind::new(count);
+    let mut uf = UnionFind::new(count);
     for j in joins {
         let [a, b] = arc_faces[j.arc as usize];
         uf.union(of_face[a as usize], of_face[b as usize]);
