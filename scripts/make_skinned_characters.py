@@ -26,17 +26,15 @@ OUT = "."
 # characters: bones = (name, head, tail, parent, r_head, r_tail, segments, kind)
 # kind picks the pose ranges (degrees) used by the animation.
 
-def mirror(bones, side_names=("L", "R")):
+def mirror(bones):
     out = []
     for b in bones:
+        out.append(b)
         name, h, t, p, rh, rt, n, kind = b
         if ".L" in name:
-            out.append(b)
             m = lambda v: (-v[0], v[1], v[2])
             out.append((name.replace(".L", ".R"), m(h), m(t),
                         p.replace(".L", ".R") if p else p, rh, rt, n, kind))
-        else:
-            out.append(b)
     return out
 
 

@@ -2,49 +2,32 @@
 //! Relabel undoes joins from the last, so the order of the inside joins decides what a user gets
 //! from `relabel --segments N` above the automatic count, and which splits the automatic count
 //! itself keeps (the rigid ones).
+//!
+//! The order is top down, splitting first every base segment whose split explains at
+//! least [`RIGID_SPLIT`] of its misfit (the share ΔE / E(A ∪ B); those splits are rigid and
+//! stay split at the automatic count), then, at each step, the segment whose split scores
+//! highest on share × θ² × √ΔE, θ² being how far the two halves turn relative to each other
+//! (the mean squared angle between their fitted rotations). The angle is what makes a joint a
+//! joint at any size: a finger turns as far against the hand as a knee does against the thigh,
+//! while neighbouring slices of a skin blend each turn a fraction of it. The share discounts
+//! halves that are not rigid themselves (a sheared sliver's rotation means little), and √ΔE
+//! how much surface the split actually moves. Merges below the noise floor explain nothing.
+//!
+//! [`inside_tree`] moves the slivers and finds the rigid splits, all the base needs;
+//! [`InsideTree::order`] ranks the rest, so it can run while the base's vertices are labelled.
 
-use crate::mesh::Mesh;
-#[cfg(test)]
-use crate::method::ownership::owns_a_vertex;
 use crate::method::ownership::{pieces_of, VertexPieces};
 use crate::method::piece_sums::{parallel_map, residual, PieceSums};
 use crate::method::refine::frame_sums;
-use crate::method::rigid_merge::Join;
+use crate::method::rigid_merge::{piece_key, Join, MemberKey};
 use crate::method::stopping::NOISE_PER_FRAME;
 use crate::method::unionfind::UnionFind;
 use glam::DQuat;
 use std::collections::BinaryHeap;
 
 /// A base segment whose best split removes at least this share of its misfit is two rigid
-/// bodies, not one part with a skin blend across it: it is split (see [`split_order`]).
+/// bodies, not one part with a skin blend across it: it is split (see the module's notes).
 pub const RIGID_SPLIT: f64 = 0.95;
-
-/// The joins inside the base segments reordered for the levels finer than the base, which undo
-/// them from the last: top down, splitting first every base segment whose split explains at
-/// least [`RIGID_SPLIT`] of its misfit (the share ΔE / E(A ∪ B); those splits are rigid and
-/// stay split at the automatic count), then, at each step, the segment whose split scores
-/// highest on share × θ² × √ΔE, θ² being how far the two halves turn relative to each other
-/// (the mean squared angle between their fitted rotations). The angle is what makes a joint a
-/// joint at any size: a finger turns as far against the hand as a knee does against the thigh,
-/// while neighbouring slices of a skin blend each turn a fraction of it. The share discounts
-/// halves that are not rigid themselves (a sheared sliver's rotation means little), and √ΔE
-/// how much surface the split actually moves. Merges below the noise floor explain nothing.
-/// Returns the joins and how many of the leading splits are rigid: [`inside_tree`], then
-/// [`InsideTree::order`].
-pub fn split_order(
-    joins: Vec<Join>,
-    inside: usize,
-    rows: &PieceSums,
-    tree: (&[[u32; 2]], &[u32]),
-    mesh: (&Mesh, Option<&[u32]>),
-    threads: usize,
-) -> (Vec<Join>, usize) {
-    let around = VertexPieces::new(mesh.0, mesh.1, tree.1);
-    let (mut out, rigid) =
-        inside_tree(&joins[..inside], rows, tree, &around, threads).order(rows, threads);
-    out.extend_from_slice(&joins[inside..]);
-    (out, rigid)
-}
 
 /// The joins inside the base segments, slivers moved ([`absorb_slivers`]) and the rigid splits
 /// found: all the base needs. The order of the finer levels comes after ([`InsideTree::order`]),
@@ -221,7 +204,7 @@ fn join_children(
 }
 
 /// Reorders `joins` (the inside ones) so that a sliver, a side without a vertex of its own
-/// ([`owns_a_vertex`]), joins the other side as soon as it is whole, merging with whatever part
+/// ([`VertexPieces::owners`]), joins the other side as soon as it is whole, merging with whatever part
 /// of that side its arc then touches: the same arcs, so the same segments at the base, but a
 /// coarse mesh's stray triangles sit deep in the tree instead of in front of the joints (the
 /// Fox's neck otherwise sheds a triangle per level). Returns the join tree's children, which
@@ -255,28 +238,20 @@ fn absorb_slivers(
     // A join is unchanged when it merges the same two sets as before: compared by membership
     // sums of random piece keys.
     let members = |children: &[[usize; 2]]| {
-        let mut sum: Vec<u64> = (0..pieces as u64).map(mix).collect();
+        let mut sum: Vec<MemberKey> = (0..pieces).map(piece_key).collect();
         for &[a, b] in children {
             sum.push(sum[a].wrapping_add(sum[b]));
         }
         sum
     };
     let (old, new) = (members(&children), members(&moved_children));
-    let sides = |sum: &[u64], [a, b]: [usize; 2]| (sum[a].min(sum[b]), sum[a].max(sum[b]));
+    let sides = |sum: &[MemberKey], [a, b]: [usize; 2]| (sum[a].min(sum[b]), sum[a].max(sum[b]));
     let changed = key
         .iter()
         .enumerate()
         .map(|(k, &(_, j))| sides(&new, moved_children[k]) != sides(&old, children[j]))
         .collect();
     (moved_children, owns, Some(changed))
-}
-
-/// SplitMix64's finaliser: a random-looking key per piece.
-fn mix(x: u64) -> u64 {
-    let mut z = x.wrapping_add(1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
 }
 
 /// The inside nodes' moments, a row per join: its two children's rows added.
@@ -310,15 +285,12 @@ fn node_row<'a>(rows: &'a PieceSums, unions: &'a [f64], i: usize) -> &'a [f64] {
 fn node_turns(rows: &PieceSums, unions: &[f64], need: &[bool], threads: usize) -> Vec<DQuat> {
     let kept = turn_frames(rows.frames);
     let per_node = parallel_map(need.len(), threads, |i| {
+        if !need[i] {
+            return vec![DQuat::IDENTITY; kept.len()];
+        }
         let row = node_row(rows, unions, i);
         kept.iter()
-            .map(|&f| {
-                if need[i] {
-                    frame_sums(row, f).rotation()
-                } else {
-                    DQuat::IDENTITY
-                }
-            })
+            .map(|&f| frame_sums(row, f).rotation())
             .collect::<Vec<_>>()
     });
     per_node.concat()
@@ -355,7 +327,24 @@ fn mean_squared_angle(a: &[DQuat], b: &[DQuat]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mesh::Mesh;
     use crate::method::piece_sums::rows_from_sums;
+
+    /// The inside joins (the first `inside` of `joins`) in the levels' order, then the rest.
+    fn split_order(
+        joins: Vec<Join>,
+        inside: usize,
+        rows: &PieceSums,
+        tree: (&[[u32; 2]], &[u32]),
+        mesh: (&Mesh, Option<&[u32]>),
+        threads: usize,
+    ) -> (Vec<Join>, usize) {
+        let around = VertexPieces::new(mesh.0, mesh.1, tree.1);
+        let (mut out, rigid) =
+            inside_tree(&joins[..inside], rows, tree, &around, threads).order(rows, threads);
+        out.extend_from_slice(&joins[inside..]);
+        (out, rigid)
+    }
     use crate::method::rigid::RigidSums;
     use glam::DVec3;
 
@@ -473,10 +462,10 @@ mod tests {
         let given = vec![join(0, 1.0, 1.0), join(1, 1.0, 1.0), join(2, 1.0, 1.0)];
         let mut joins = given.clone();
         let children = join_children(&joins, tree, 4);
-        let owns = owns_a_vertex(&mesh, None, tree, &joins, &children);
+        let around = VertexPieces::new(&mesh, None, tree.1);
+        let owns = around.owners(tree, &joins, &children);
         assert_eq!(owns, vec![true, true, false, true, true, true, true]);
         // The sliver's join moves first, onto square 1.
-        let around = VertexPieces::new(&mesh, None, tree.1);
         let (children, owns, changed) = absorb_slivers(&mut joins, tree, &around);
         // Both joins under the last now merge other sets; the last merges the same two.
         assert_eq!(changed, Some(vec![true, true, false]));

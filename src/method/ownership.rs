@@ -62,9 +62,10 @@ impl VertexPieces {
         let mut around = vec![0u32; *starts.last().unwrap_or(&0) as usize];
         for (f, &p) in of_face.iter().enumerate() {
             for v in corners(f) {
-                if let Some(&i) = slot.get(v).filter(|&&i| i != NONE) {
-                    around[fill[i as usize] as usize] = p;
-                    fill[i as usize] += 1;
+                let i = slot[v] as usize;
+                if slot[v] != NONE {
+                    around[fill[i] as usize] = p;
+                    fill[i] += 1;
                 }
             }
         }
@@ -118,17 +119,6 @@ impl VertexPieces {
         }
         owns
     }
-}
-
-/// [`VertexPieces::owners`] in one call.
-pub fn owns_a_vertex(
-    mesh: &Mesh,
-    vertex_groups: Option<&[u32]>,
-    tree: (&[[u32; 2]], &[u32]),
-    joins: &[Join],
-    children: &[[usize; 2]],
-) -> Vec<bool> {
-    VertexPieces::new(mesh, vertex_groups, tree.1).owners(tree, joins, children)
 }
 
 /// The piece count of a piece-of-face map (pieces are numbered 0..).

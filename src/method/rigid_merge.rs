@@ -60,9 +60,9 @@ pub fn agglomerate(
 
 /// A segment's identity by membership: the wrapping sum of its pieces' random keys (128 bits, so
 /// two different sets of pieces share a key with odds of about 2⁻¹²⁸ per comparison).
-type MemberKey = u128;
+pub(crate) type MemberKey = u128;
 
-fn piece_key(piece: usize) -> MemberKey {
+pub(crate) fn piece_key(piece: usize) -> MemberKey {
     let mix = |mut z: u64| {
         z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
