@@ -9,6 +9,10 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r scripts/requirements.txt
 export RIGIDSEG_PYTHON="$PWD/.venv/bin/python"
+# CI builds once: incremental state only helps rebuilds and adds hundreds of MB to target/.
+export CARGO_INCREMENTAL=0
+# A full disk shows up as a linker bus error; say how much room there was.
+df -h . | awk 'NR == 2 {print "disk: " $4 " free in " $6}'
 
 cargo fmt --all -- --check
 cargo clippy --all-targets --quiet -- -D warnings
