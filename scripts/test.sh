@@ -9,8 +9,10 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r scripts/requirements.txt
 export RIGIDSEG_PYTHON="$PWD/.venv/bin/python"
-# CI builds once: incremental state only helps rebuilds and adds hundreds of MB to target/.
+# CI builds once, on a disk of unknown size: no incremental state (it only helps rebuilds) and
+# no debug info (panics still name file and line). target/ takes 0.27 GB instead of 2.6 GB.
 export CARGO_INCREMENTAL=0
+export CARGO_PROFILE_DEV_DEBUG=0
 # A full disk shows up as a linker bus error; say how much room there was.
 df -h . | awk 'NR == 2 {print "disk: " $4 " free in " $6}'
 
@@ -22,6 +24,7 @@ cargo test --quiet 2>&1 | tee "$log"
 passed=$(grep -Eo '[0-9]+ passed' "$log" | awk '{s += $1} END {print s + 0}')
 failed=$(grep -Eo '[0-9]+ failed' "$log" | awk '{s += $1} END {print s + 0}')
 echo "rust: $passed passed, $failed failed"
+df -h . | awk 'NR == 2 {print "disk: " $4 " free after the Rust tests"}'
 
 # Farm engines end to end: openjd run, a single-node Slurm (installed by apt-get when missing), OpenCue via pyoutline.
 bash scripts/farm/engines_test.sh
