@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
-"""Two procedural skinned characters as ground-truth sets (Blender as a Python module).
+"""Procedural skinned characters as ground-truth sets (Blender as a Python module): a low-poly
+quadruped, a film-resolution biped with fingers, and a spider at two resolutions.
 
     PY=python-with-bpy   # pip install bpy==4.5.4 (Python 3.11); not used by CI
-    $PY scripts/make_skinned_characters.py OUTDIR [quad-lowpoly] [biped-film]
+    $PY scripts/make_skinned_characters.py OUTDIR [quad-lowpoly] [biped-film] [spider-mid] [spider-lowpoly]
 
 Per character: an armature from a bone table; a body from the Skin modifier over a vertex/edge
 skeleton that follows the bones (per-vertex radii), Subdivision Surface, applied and triangulated;
@@ -83,6 +84,27 @@ def biped():
         ("foot.L", (0.12, 0.02, 0.09), (0.125, -0.15, 0.03), "shin.L", 0.045, 0.035, 4, "foot"),
     ]
     return dict(name="biped-film", bones=mirror(B), subsurf=3, hinge_sign={"shin": -1, "forearm": 1})
+
+
+def spider(name="spider-mid", subsurf=2, decimate=None):
+    # facing -Y, Z up, body 0.2 above the ground; eight legs of three links each, 27 bones
+    B = [
+        ("abdomen", (0, 0.30, 0.22), (0, 0.62, 0.26), None, 0.13, 0.06, 2, "spine"),
+        ("thorax", (0, 0.30, 0.22), (0, 0.05, 0.22), "abdomen", 0.10, 0.08, 2, "spine"),
+        ("head", (0, 0.05, 0.22), (0, -0.08, 0.21), "thorax", 0.07, 0.04, 2, "head"),
+    ]
+    for i, y in enumerate([0.08, 0.16, 0.24, 0.31]):
+        leg, fwd = f"leg{i}", (1.5 - i) * 0.12
+        knee, ankle, tip = (0.22, y - fwd, 0.34), (0.40, y - 1.6 * fwd, 0.22), (0.50, y - 2 * fwd, 0.01)
+        B += [
+            (f"{leg}a.L", (0.06, y, 0.22), knee, "thorax", 0.025, 0.02, 1, "upper"),
+            (f"{leg}b.L", knee, ankle, f"{leg}a.L", 0.02, 0.016, 1, "lower"),
+            (f"{leg}c.L", ankle, tip, f"{leg}b.L", 0.016, 0.008, 1, "foot"),
+        ]
+    ch = dict(name=name, bones=mirror(B), subsurf=subsurf, hinge_sign={"lower": 1})
+    if decimate:
+        ch["decimate"] = decimate
+    return ch
 
 
 # pose ranges per kind: (x, y, z) half-ranges in degrees, and a bias on x for hinge joints
@@ -346,9 +368,11 @@ def make(ch, nposes=14, seed=1):
 
 if __name__ == "__main__":
     if len(sys.argv) < 2:
-        sys.exit("usage: make_skinned_characters.py OUTDIR [quad-lowpoly] [biped-film]")
+        sys.exit("usage: make_skinned_characters.py OUTDIR [quad-lowpoly] [biped-film] "
+                 "[spider-mid] [spider-lowpoly]")
     OUT = sys.argv[1]
-    which = sys.argv[2:] or ["quad-lowpoly", "biped-film"]
-    for ch in (quadruped(), biped()):
+    seeds = {"quad-lowpoly": 7, "biped-film": 11, "spider-mid": 5, "spider-lowpoly": 5}
+    which = sys.argv[2:] or list(seeds)
+    for ch in (quadruped(), biped(), spider(), spider("spider-lowpoly", subsurf=1, decimate=0.5)):
         if ch["name"] in which:
-            make(ch, seed=7 if ch["name"] == "quad-lowpoly" else 11)
+            make(ch, seed=seeds[ch["name"]])
