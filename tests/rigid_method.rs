@@ -304,25 +304,37 @@ fn a_game_quadruped_made_in_blender_splits_at_its_joints_at_its_bone_count() {
     ]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     common::relabel_segments(&out, 22, &at);
-    let r = common::rigidseg(&[
-        "eval",
-        at.to_str().unwrap(),
-        "--truth",
-        &path("gt_vertex_labels.txt"),
-        "--on",
-        "vertex",
-        "--json",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let e: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
-    let (ari, coverage, purity) = (
-        e["ari"].as_f64().unwrap(),
-        e["coverage"]["mean"].as_f64().unwrap(),
-        e["purity"]["mean"].as_f64().unwrap(),
-    );
+    let eval = |dir: &std::path::Path| {
+        let r = common::rigidseg(&[
+            "eval",
+            dir.to_str().unwrap(),
+            "--truth",
+            &path("gt_vertex_labels.txt"),
+            "--on",
+            "vertex",
+            "--json",
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let e: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+        let scores = (
+            e["ari"].as_f64().unwrap(),
+            e["coverage"]["mean"].as_f64().unwrap(),
+            e["purity"]["mean"].as_f64().unwrap(),
+        );
+        (scores, e["segments"]["predicted"].as_u64().unwrap())
+    };
+    let ((ari, coverage, purity), segments) = eval(&at);
     assert!(
         ari > 0.9 && coverage > 0.94 && purity > 0.94,
         "ARI {ari:.3}, coverage {coverage:.3}, purity {purity:.3}"
     );
-    assert_eq!(e["segments"]["predicted"], 22, "{e}");
+    assert_eq!(segments, 22);
+    // At the automatic count the hind feet and one fore foot, rigid parts inside the shins and
+    // a forearm that turn far against them, stay apart (joint splits): 16 segments,
+    // 0.678 / 0.953 / 0.852 (13 segments and 0.625 / 0.953 / 0.712 without them).
+    let ((ari, coverage, purity), segments) = eval(&out);
+    assert!(
+        segments >= 15 && ari > 0.65 && coverage > 0.94 && purity > 0.8,
+        "{segments} segments, ARI {ari:.3}, coverage {coverage:.3}, purity {purity:.3}"
+    );
 }

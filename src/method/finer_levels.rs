@@ -13,7 +13,15 @@
 //! halves that are not rigid themselves (a sheared sliver's rotation means little), and √ΔE
 //! how much surface the split actually moves. Merges below the noise floor explain nothing.
 //!
-//! [`inside_tree`] moves the slivers and finds the rigid splits, all the base needs;
+//! A split also stays split at the base when the segment is not rigid ([`RIGID_MISFIT`]) but
+//! one side is, the split explains at least [`JOINT_SPLIT`] of the misfit and the sides turn
+//! apart by [`JOINT_TURN`]: a foot inside its shin, a finger on its hand. Ward's costs are
+//! areas times misfits, so such small parts merge before the automatic count is read; their
+//! misfit relative to their own size, and their turn, do not depend on their size. A soft
+//! body (the Sumner cat: every part strays 11–35 % of its radius from one rigid motion) has
+//! no rigid side to split off, so its count stays where the merge costs put it.
+//!
+//! [`inside_tree`] moves the slivers and finds the rigid and joint splits, all the base needs;
 //! [`InsideTree::order`] ranks the rest, so it can run while the base's vertices are labelled.
 
 use crate::method::ownership::{pieces_of, VertexPieces};
@@ -28,6 +36,21 @@ use std::collections::BinaryHeap;
 /// A base segment whose best split removes at least this share of its misfit is two rigid
 /// bodies, not one part with a skin blend across it: it is split (see the module's notes).
 pub const RIGID_SPLIT: f64 = 0.95;
+
+/// A set whose relative misfit ([`relative_misfit`]) is at most this moves as one rigid body:
+/// its vertices stray from one rigid motion by about 5 % of its radius (RMS), what a skin
+/// blend at one end leaves. Soft tissue strays further (the Sumner cat's parts 11–35 %).
+pub const RIGID_MISFIT: f64 = 3e-3;
+
+/// A segment that is not rigid ([`RIGID_MISFIT`]) is split where one side is rigid, the split
+/// removes at least this share of its misfit and the sides turn against each other by at least
+/// [`JOINT_TURN`]: a part hidden inside another, such as a finger on its hand or a foot on its
+/// shin, which Ward's area-weighted costs merge before the count is read.
+pub const JOINT_SPLIT: f64 = 0.5;
+
+/// The mean squared angle (rad²) between the sides' rotations a joint split needs: about 18°
+/// RMS over the sampled frames.
+pub const JOINT_TURN: f64 = 0.1;
 
 /// The joins inside the base segments, slivers moved ([`absorb_slivers`]) and the rigid splits
 /// found: all the base needs. The order of the finer levels comes after ([`InsideTree::order`]),
@@ -105,17 +128,30 @@ pub fn inside_tree(
         .filter(|&j| !is_child[j])
         .map(|j| keyed(j, &t))
         .collect();
-    while let Some(&(score, j)) = frontier.peek() {
-        if f64::from_bits(score) < RIGID_SPLIT {
-            break;
+    let mut kept = Vec::new();
+    while let Some((_, j)) = frontier.pop() {
+        if t.splits_at_base(j, rows) {
+            t.splits.push(j);
+            let below: Vec<usize> = t.below(j).collect();
+            frontier.extend(below.into_iter().map(|c| keyed(c, &t)));
+        } else {
+            kept.push(j);
         }
-        frontier.pop();
-        t.splits.push(j);
-        let below: Vec<usize> = t.below(j).collect();
-        frontier.extend(below.into_iter().map(|c| keyed(c, &t)));
     }
-    t.frontier = frontier.into_iter().map(|(_, j)| j).collect();
+    t.frontier = kept;
     t
+}
+
+/// Residual over spread: the misfit of one rigid motion per frame relative to the set's own
+/// size (Σ w |p − p̄|² at rest), per frame. Dimensionless, and the same at any resolution.
+pub fn relative_misfit(row: &[f64], residual: f64, frames: usize) -> f64 {
+    let (w, p, pp) = (row[0], [row[1], row[2], row[3]], row[4]);
+    let spread = pp - (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]) / w.max(f64::MIN_POSITIVE);
+    if spread <= 0.0 {
+        0.0
+    } else {
+        residual / (frames.max(1) as f64 * spread)
+    }
 }
 
 impl InsideTree {
@@ -136,6 +172,42 @@ impl InsideTree {
         } else {
             (cost / residual).min(1.0)
         }
+    }
+
+    /// Whether join `j`'s split stays split at the base: two rigid bodies ([`RIGID_SPLIT`]), or
+    /// a rigid part inside a segment that is not ([`JOINT_SPLIT`]).
+    fn splits_at_base(&self, j: usize, rows: &PieceSums) -> bool {
+        let share = self.explained(j);
+        if share >= RIGID_SPLIT {
+            return true;
+        }
+        if share < JOINT_SPLIT {
+            return false;
+        }
+        let pieces = rows.count;
+        let misfit = |n: usize| {
+            let row = node_row(rows, &self.unions, n);
+            let residual = match n.checked_sub(pieces) {
+                Some(k) => self.joins[k].residual,
+                None => residual(row, None, rows.frames),
+            };
+            relative_misfit(row, residual, rows.frames)
+        };
+        let [a, b] = self.children[j];
+        if misfit(pieces + j) <= RIGID_MISFIT || misfit(a).min(misfit(b)) > RIGID_MISFIT {
+            return false;
+        }
+        // A rigid core leaves a skin blend beside it that also fits well; the blend turns a
+        // fraction of the joint, a part hidden inside another the whole of it.
+        let frames = turn_frames(rows.frames);
+        let turns = |n: usize| {
+            let row = node_row(rows, &self.unions, n);
+            frames
+                .iter()
+                .map(|&f| frame_sums(row, f).rotation())
+                .collect::<Vec<_>>()
+        };
+        mean_squared_angle(&turns(a), &turns(b)) >= JOINT_TURN
     }
 
     /// The inside joins the base keeps (all but the rigid splits).
@@ -446,6 +518,50 @@ mod tests {
             join(2, 13.0, 13.52),
         ];
         assert_eq!(order(joins, &rows).1, 1);
+    }
+
+    #[test]
+    fn a_rigid_part_that_turns_far_inside_a_soft_segment_stays_split() {
+        // Four squares, merged 0+1, then +2, then +3. Squares 0-2 bend a little (a soft
+        // segment); square 3, rigid, turns 0.8 rad against them: a foot inside its shin. The
+        // top split explains 70% of the segment's misfit, so it is no rigid pair, but it is a
+        // joint and stays split at the base; the split below it (share 30%) does not.
+        let mesh = fans(4);
+        let arc_faces = [[1, 7], [5, 11], [9, 15]];
+        let of_face: Vec<u32> = (0..16).map(|f| f / 4).collect();
+        let tree = (&arc_faces[..], &of_face[..]);
+        let joins = vec![join(0, 0.3, 1.0), join(1, 0.3, 1.0), join(2, 0.7, 1.0)];
+        let rigid =
+            |rows: &PieceSums| split_order(joins.clone(), 3, rows, tree, (&mesh, None), 2).1;
+        let foot = turning_rows(&mesh, &[[0.0, 0.0], [0.0, 0.05], [0.0, 0.1], [0.0, 0.8]]);
+        assert_eq!(rigid(&foot), 1);
+        // The same shares where square 3 turns as little as a skin blend: no joint.
+        let blend = turning_rows(&mesh, &[[0.0, 0.0], [0.0, 0.05], [0.0, 0.1], [0.0, 0.3]]);
+        assert_eq!(rigid(&blend), 0);
+        // A segment that is rigid as a whole (its misfit tiny against its size) is not split.
+        let still = vec![
+            join(0, 3e-4, 1e-3),
+            join(1, 3e-4, 1e-3),
+            join(2, 7e-4, 1e-3),
+        ];
+        assert_eq!(split_order(still, 3, &foot, tree, (&mesh, None), 2).1, 0);
+    }
+
+    #[test]
+    fn relative_misfit_is_residual_over_spread_per_frame() {
+        // Two unit points at x = ±1: spread 2; a residual of 0.4 over 2 frames is 0.1.
+        let mut s = RigidSums::default();
+        s.add_point(1.0, DVec3::X, DVec3::X);
+        s.add_point(1.0, -DVec3::X, -DVec3::X);
+        let rows = rows_from_sums(&[vec![s, s]]);
+        assert!((relative_misfit(rows.row(0), 0.4, 2) - 0.1).abs() < 1e-12);
+        // A set with no extent (one point) has no relative misfit.
+        let mut one = RigidSums::default();
+        one.add_point(1.0, DVec3::Y, DVec3::Y);
+        assert_eq!(
+            relative_misfit(rows_from_sums(&[vec![one]]).row(0), 1.0, 1),
+            0.0
+        );
     }
 
     #[test]

@@ -142,7 +142,8 @@ pub fn rigid_segmentation(
     });
     joins.extend(outer);
     let ward_applied = ward_applied - rigid_splits;
-    let rule = "last doubling of merge costs; blend zones split; rigid bodies split";
+    let rule =
+        "last doubling of merge costs; blend zones split; rigid bodies and hidden joints split";
     let costs = pieces
         .joins
         .iter()
