@@ -199,15 +199,9 @@ impl InsideTree {
         }
         // A rigid core leaves a skin blend beside it that also fits well; the blend turns a
         // fraction of the joint, a part hidden inside another the whole of it.
-        let frames = turn_frames(rows.frames);
-        let turns = |n: usize| {
-            let row = node_row(rows, &self.unions, n);
-            frames
-                .iter()
-                .map(|&f| frame_sums(row, f).rotation())
-                .collect::<Vec<_>>()
-        };
-        mean_squared_angle(&turns(a), &turns(b)) >= JOINT_TURN
+        let kept = turn_frames(rows.frames);
+        let turn = |n: usize| node_turn(node_row(rows, &self.unions, n), &kept);
+        mean_squared_angle(&turn(a), &turn(b)) >= JOINT_TURN
     }
 
     /// The inside joins the base keeps (all but the rigid splits).
@@ -360,12 +354,16 @@ fn node_turns(rows: &PieceSums, unions: &[f64], need: &[bool], threads: usize) -
         if !need[i] {
             return vec![DQuat::IDENTITY; kept.len()];
         }
-        let row = node_row(rows, unions, i);
-        kept.iter()
-            .map(|&f| frame_sums(row, f).rotation())
-            .collect::<Vec<_>>()
+        node_turn(node_row(rows, unions, i), &kept)
     });
     per_node.concat()
+}
+
+/// A node's fitted rotation in each of the frames `kept` ([`turn_frames`]).
+fn node_turn(row: &[f64], kept: &[usize]) -> Vec<DQuat> {
+    kept.iter()
+        .map(|&f| frame_sums(row, f).rotation())
+        .collect()
 }
 
 /// The sampled frames the turns are measured on: all of them up to [`TURN_FRAMES`], else that
