@@ -17,6 +17,7 @@ pub mod pieces;
 pub mod reassign;
 pub mod refine;
 pub mod rigid;
+pub mod rigid_lanes;
 pub mod rigid_merge;
 pub mod rigid_segment;
 pub mod robust_labels;

@@ -8,8 +8,8 @@
 
 use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
-use crate::method::rigid::residual_from_moments;
-use glam::{DMat3, DVec3};
+use crate::method::rigid_lanes::{residuals, NARROW, WIDE};
+use glam::DVec3;
 
 /// Frame-independent moments: weight, Σp (3), Σ|p|².
 pub const STATIC: usize = 5;
@@ -49,31 +49,82 @@ impl PieceSums {
 
 /// The residual summed over frames of the union of rows (`b` may be None: one row alone).
 pub fn residual(a: &[f64], b: Option<&[f64]>, frames: usize) -> f64 {
-    // The union's moments, a frame at a time.
-    fn union<const N: usize>(a: &[f64], b: Option<&[f64]>, at: usize) -> [f64; N] {
-        match b {
-            Some(b) => std::array::from_fn(|i| a[at + i] + b[at + i]),
-            None => std::array::from_fn(|i| a[at + i]),
-        }
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { residual_avx2(a, b, frames) };
     }
+    residual_lanes(a, b, frames)
+}
+
+/// [`residual_lanes`] compiled for AVX2: the same operations, so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn residual_avx2(a: &[f64], b: Option<&[f64]>, frames: usize) -> f64 {
+    residual_lanes(a, b, frames)
+}
+
+/// Batches of [`WIDE`] frames, then of [`NARROW`] (the last one padded with copies of its last
+/// frame, not counted), summed in frame order.
+#[inline(always)]
+fn residual_lanes(a: &[f64], b: Option<&[f64]>, frames: usize) -> f64 {
     let [w, px, py, pz, pp] = union::<STATIC>(a, b, 0);
     if w <= 0.0 {
         return 0.0;
     }
-    let sp = DVec3::new(px, py, pz);
-    let spread_p = (pp - sp.length_squared() / w).max(0.0);
+    let sp = [px, py, pz];
+    let spread_p = (pp - (px * px + py * py + pz * pz) / w).max(0.0);
     let mut total = 0.0;
-    for f in 0..frames {
-        let m = union::<PER_FRAME>(a, b, STATIC + f * PER_FRAME);
-        let sq = DVec3::new(m[0], m[1], m[2]);
-        let mean_q = sq / w;
-        let spread_q = (m[3] - sq.dot(mean_q)).max(0.0);
-        let spq =
-            DMat3::from_cols_array(&[m[4], m[5], m[6], m[7], m[8], m[9], m[10], m[11], m[12]]);
-        let cov = spq - DMat3::from_cols(sp * mean_q.x, sp * mean_q.y, sp * mean_q.z);
-        total += residual_from_moments(spread_p, spread_q, &cov);
+    let mut first = 0;
+    while first < frames {
+        let at = (first, frames);
+        first += if frames - first >= WIDE {
+            add_frames::<WIDE>(a, b, at, (w, sp, spread_p), &mut total)
+        } else {
+            add_frames::<NARROW>(a, b, at, (w, sp, spread_p), &mut total)
+        };
     }
     total
+}
+
+/// The union's moments at `at`, `N` of them.
+#[inline(always)]
+fn union<const N: usize>(a: &[f64], b: Option<&[f64]>, at: usize) -> [f64; N] {
+    match b {
+        Some(b) => std::array::from_fn(|i| a[at + i] + b[at + i]),
+        None => std::array::from_fn(|i| a[at + i]),
+    }
+}
+
+/// Adds the residuals of frames first.. (`L` of them, fewer at the end: `(first, frames)`) to
+/// `total` in frame order; returns how many. `rest`: the union's weight, Σp and rest spread.
+#[inline(always)]
+fn add_frames<const L: usize>(
+    a: &[f64],
+    b: Option<&[f64]>,
+    (first, frames): (usize, usize),
+    (w, sp, spread_p): (f64, [f64; 3], f64),
+    total: &mut f64,
+) -> usize {
+    let count = L.min(frames - first);
+    let mut spread_q = [0.0; L];
+    let mut cov = [[0.0; L]; 9];
+    for l in 0..L {
+        let f = first + l.min(count - 1);
+        let m = union::<PER_FRAME>(a, b, STATIC + f * PER_FRAME);
+        let mean_q = [m[0] / w, m[1] / w, m[2] / w];
+        spread_q[l] = (m[3] - (m[0] * mean_q[0] + m[1] * mean_q[1] + m[2] * mean_q[2])).max(0.0);
+        // About the union's centroid: S_ij − Σp_i · mean q_j.
+        for j in 0..3 {
+            for i in 0..3 {
+                cov[3 * j + i][l] = m[4 + 3 * j + i] - sp[i] * mean_q[j];
+            }
+        }
+    }
+    for &x in &residuals(spread_p, spread_q, &cov)[..count] {
+        *total += x;
+    }
+    count
 }
 
 /// Centre and scale: (bounding-box centre, 1 / diagonal) of xyz-interleaved points.

@@ -2,6 +2,7 @@
 //! unit quaternions), from sums that simply add when two sets merge: the residual of a union costs
 //! O(1) per frame, not O(points). A proper rotation always (no reflection, no scale).
 
+use crate::method::rigid_lanes;
 use glam::{DMat3, DQuat, DVec3};
 use std::ops::{Add, AddAssign};
 
@@ -134,32 +135,13 @@ impl RigidSums {
 
 /// Least-squares residual spread_p + spread_q − 2 λmax(N(cov)), λmax by Newton on the quartic.
 pub fn residual_from_moments(spread_p: f64, spread_q: f64, cov: &DMat3) -> f64 {
-    let n = horn_matrix(cov);
-    let g = 0.5 * (spread_p + spread_q);
-    (2.0 * (g - largest_root(&n, cov, g))).max(0.0)
+    let [r] = rigid_lanes::residuals(spread_p, [spread_q], &lanes_of(cov));
+    r
 }
 
-/// λmax of Horn's matrix `n` of `cov`, by Newton on its characteristic quartic from the upper
-/// bound `g` = (spread_p + spread_q) / 2.
-fn largest_root(n: &[[f64; 4]; 4], cov: &DMat3, g: f64) -> f64 {
-    let c2 = -2.0 * cov.to_cols_array().iter().map(|x| x * x).sum::<f64>();
-    let c1 = -8.0 * cov.determinant();
-    let c0 = det4(n);
-    let mut lambda = g;
-    for _ in 0..60 {
-        let l2 = lambda * lambda;
-        let p = (l2 + c2) * l2 + c1 * lambda + c0;
-        let dp = 4.0 * l2 * lambda + 2.0 * c2 * lambda + c1;
-        if dp == 0.0 {
-            break;
-        }
-        let step = p / dp;
-        lambda -= step;
-        if step.abs() <= 1e-13 * lambda.abs() {
-            break;
-        }
-    }
-    lambda
+/// A covariance as one lane of [`rigid_lanes`].
+fn lanes_of(cov: &DMat3) -> [[f64; 1]; 9] {
+    cov.to_cols_array().map(|e| [e])
 }
 
 impl RigidSums {
@@ -177,7 +159,7 @@ impl RigidSums {
         let spread_q = (self.sum_qq - self.sum_q.dot(mean_q)).max(0.0);
         let cov = self.sum_pq - outer(self.sum_p, mean_q);
         let n = horn_matrix(&cov);
-        let lambda = largest_root(&n, &cov, 0.5 * (spread_p + spread_q));
+        let [lambda] = rigid_lanes::largest_roots(&lanes_of(&cov), [0.5 * (spread_p + spread_q)]);
         let mut m = n;
         for (i, row) in m.iter_mut().enumerate() {
             row[i] -= lambda;
@@ -211,14 +193,6 @@ impl RigidSums {
 }
 
 /// Determinant of a 4×4 matrix by complementary 2×2 minors.
-fn det4(m: &[[f64; 4]; 4]) -> f64 {
-    let s = |i: usize, j: usize| m[0][i] * m[1][j] - m[0][j] * m[1][i];
-    let c = |i: usize, j: usize| m[2][i] * m[3][j] - m[2][j] * m[3][i];
-    s(0, 1) * c(2, 3) - s(0, 2) * c(1, 3) + s(0, 3) * c(1, 2) + s(1, 2) * c(0, 3)
-        - s(1, 3) * c(0, 2)
-        + s(2, 3) * c(0, 1)
-}
-
 impl Add for RigidSums {
     type Output = RigidSums;
     fn add(mut self, o: RigidSums) -> RigidSums {
