@@ -13,13 +13,15 @@
 //! halves that are not rigid themselves (a sheared sliver's rotation means little), and √ΔE
 //! how much surface the split actually moves. Merges below the noise floor explain nothing.
 //!
-//! A split also stays split at the base when the segment is not rigid ([`RIGID_MISFIT`]) but
-//! one side is, the split explains at least [`JOINT_SPLIT`] of the misfit and the sides turn
-//! apart by [`JOINT_TURN`]: a foot inside its shin, a finger on its hand. Ward's costs are
-//! areas times misfits, so such small parts merge before the automatic count is read; their
-//! misfit relative to their own size, and their turn, do not depend on their size. A soft
-//! body (the Sumner cat: every part strays 11–35 % of its radius from one rigid motion) has
-//! no rigid side to split off, so its count stays where the merge costs put it.
+//! A split also stays split at the base when the segment is not rigid ([`RIGID_MISFIT`]), the
+//! sides turn apart by [`JOINT_TURN`], and one side is rigid while the split explains at least
+//! [`JOINT_SPLIT`] of the misfit, or one side is nearly rigid ([`NEAR_RIGID_MISFIT`]) while
+//! the split explains at least [`NEAR_RIGID_SPLIT`]: a foot inside its shin, a finger on its
+//! hand, a thigh above a bending knee (on a game mesh its skin blend is a large share of it).
+//! Ward's costs are areas times misfits, so such small parts merge before the automatic count
+//! is read; their misfit relative to their own size, and their turn, do not depend on their
+//! size. A soft body (the Sumner cat: its parts stray 11–35 % of their radius from one rigid
+//! motion) keeps the count the merge costs give, but for its tail tip (8 %, turning 1 rad²).
 //!
 //! [`inside_tree`] moves the slivers and finds the rigid and joint splits, all the base needs;
 //! [`InsideTree::order`] ranks the rest, so it can run while the base's vertices are labelled.
@@ -47,6 +49,16 @@ pub const RIGID_MISFIT: f64 = 3e-3;
 /// [`JOINT_TURN`]: a part hidden inside another, such as a finger on its hand or a foot on its
 /// shin, which Ward's area-weighted costs merge before the count is read.
 pub const JOINT_SPLIT: f64 = 0.5;
+
+/// A side at most this relative misfit (about 9.5 % of its radius, RMS) marks a joint when the
+/// split removes at least [`NEAR_RIGID_SPLIT`] of the segment's misfit: the more of it a split
+/// explains, the less rigid a side has to be. On the Sumner cat the tail tip (5.9e-3–7.6e-3 at
+/// ×1, ×4 and ×16) passes and the next candidate (1.05e-2 at ×16) does not: its count is the
+/// same at every resolution from 7.6e-3 to 1.05e-2, and this is the middle.
+pub const NEAR_RIGID_MISFIT: f64 = 9e-3;
+
+/// See [`NEAR_RIGID_MISFIT`].
+pub const NEAR_RIGID_SPLIT: f64 = 0.75;
 
 /// The mean squared angle (rad²) between the sides' rotations a joint split needs: about 18°
 /// RMS over the sampled frames.
@@ -175,7 +187,8 @@ impl InsideTree {
     }
 
     /// Whether join `j`'s split stays split at the base: two rigid bodies ([`RIGID_SPLIT`]), or
-    /// a rigid part inside a segment that is not ([`JOINT_SPLIT`]).
+    /// a rigid or nearly rigid part inside a segment that is not ([`JOINT_SPLIT`],
+    /// [`NEAR_RIGID_SPLIT`]).
     fn splits_at_base(&self, j: usize, rows: &PieceSums) -> bool {
         let share = self.explained(j);
         if share >= RIGID_SPLIT {
@@ -194,7 +207,12 @@ impl InsideTree {
             relative_misfit(row, residual, rows.frames)
         };
         let [a, b] = self.children[j];
-        if misfit(pieces + j) <= RIGID_MISFIT || misfit(a).min(misfit(b)) > RIGID_MISFIT {
+        let side = if share >= NEAR_RIGID_SPLIT {
+            NEAR_RIGID_MISFIT
+        } else {
+            RIGID_MISFIT
+        };
+        if misfit(pieces + j) <= RIGID_MISFIT || misfit(a).min(misfit(b)) > side {
             return false;
         }
         // A rigid core leaves a skin blend beside it that also fits well; the blend turns a
@@ -543,6 +561,43 @@ mod tests {
             join(2, 7e-4, 1e-3),
         ];
         assert_eq!(split_order(still, 3, &foot, tree, (&mesh, None), 2).1, 0);
+    }
+
+    #[test]
+    fn a_nearly_rigid_side_marks_a_joint_only_where_the_split_explains_most() {
+        // Four squares, merged 0+1 (a soft shin and foot), 2+3 (a thigh with a wide skin blend:
+        // nearly rigid), then the two halves, which turn 0.8 rad apart.
+        let mesh = fans(4);
+        let arc_faces = [[1, 7], [9, 15], [5, 11]];
+        let of_face: Vec<u32> = (0..16).map(|f| f / 4).collect();
+        let tree = (&arc_faces[..], &of_face[..]);
+        let rows = turning_rows(&mesh, &[[0.0, 0.8], [0.0, 0.8], [0.0, 0.0], [0.0, 0.0]]);
+        // The residual that gives a union of rows `of` the relative misfit `m`.
+        let residual_for = |of: &[usize], m: f64| {
+            let mut row = vec![0.0; rows.row_len()];
+            for &i in of {
+                row.iter_mut().zip(rows.row(i)).for_each(|(x, y)| *x += y);
+            }
+            m / relative_misfit(&row, 1.0, rows.frames)
+        };
+        let splits = |share: f64, thigh: f64| {
+            let top = residual_for(&[0, 1, 2, 3], 0.05);
+            let shin = residual_for(&[0, 1], 0.05);
+            let thigh = residual_for(&[2, 3], thigh);
+            let joins = vec![
+                join(0, 0.1 * shin, shin),
+                join(1, 0.1 * thigh, thigh),
+                join(2, share * top, top),
+            ];
+            split_order(joins, 3, &rows, tree, (&mesh, None), 2).1
+        };
+        // Between rigid and nearly rigid: a joint when the split explains at least 3/4.
+        assert!(RIGID_MISFIT < 5e-3 && 5e-3 < NEAR_RIGID_MISFIT);
+        assert_eq!(splits(0.8, 5e-3), 1);
+        assert_eq!(splits(0.6, 5e-3), 0);
+        // A rigid side needs only half; a side softer than nearly rigid never counts.
+        assert_eq!(splits(0.6, 2e-3), 1);
+        assert_eq!(splits(0.9, 2.0 * NEAR_RIGID_MISFIT), 0);
     }
 
     #[test]
