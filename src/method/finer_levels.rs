@@ -592,7 +592,7 @@ mod tests {
             split_order(joins, 3, &rows, tree, (&mesh, None), 2).1
         };
         // Between rigid and nearly rigid: a joint when the split explains at least 3/4.
-        assert!(RIGID_MISFIT < 5e-3 && 5e-3 < NEAR_RIGID_MISFIT);
+        const { assert!(RIGID_MISFIT < 5e-3 && 5e-3 < NEAR_RIGID_MISFIT) };
         assert_eq!(splits(0.8, 5e-3), 1);
         assert_eq!(splits(0.6, 5e-3), 0);
         // A rigid side needs only half; a side softer than nearly rigid never counts.
