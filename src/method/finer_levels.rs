@@ -18,6 +18,7 @@
 //! [`JOINT_SPLIT`] of the misfit, or one side is nearly rigid ([`NEAR_RIGID_MISFIT`]) while
 //! the split explains at least [`NEAR_RIGID_SPLIT`]: a foot inside its shin, a finger on its
 //! hand, a thigh above a bending knee (on a game mesh its skin blend is a large share of it).
+//! When both sides are rigid, half the turn will do ([`RIGID_PAIR_TURN`]).
 //! Ward's costs are areas times misfits, so such small parts merge before the automatic count
 //! is read; their misfit relative to their own size, and their turn, do not depend on their
 //! size. A soft body (the Sumner cat: its parts stray 11–35 % of their radius from one rigid
@@ -63,6 +64,13 @@ pub const NEAR_RIGID_SPLIT: f64 = 0.75;
 /// The mean squared angle (rad²) between the sides' rotations a joint split needs: about 18°
 /// RMS over the sampled frames.
 pub const JOINT_TURN: f64 = 0.1;
+
+/// The turn a joint split needs when both sides are rigid: half of [`JOINT_TURN`], about 13°
+/// RMS. A blend ring beside its rigid core is not rigid itself, so two rigid sides are two
+/// bodies and the angle need only say that they move apart (a game quadruped's ankles and
+/// wrists bend 15–17° RMS in some pose sets). Anything from 0.03 to 0.07 rad² gives the same
+/// counts on every set here.
+pub const RIGID_PAIR_TURN: f64 = JOINT_TURN / 2.0;
 
 /// The joins inside the base segments, slivers moved ([`absorb_slivers`]) and the rigid splits
 /// found: all the base needs. The order of the finer levels comes after ([`InsideTree::order`]),
@@ -219,7 +227,12 @@ impl InsideTree {
         // fraction of the joint, a part hidden inside another the whole of it.
         let kept = turn_frames(rows.frames);
         let turn = |n: usize| node_turn(node_row(rows, &self.unions, n), &kept);
-        mean_squared_angle(&turn(a), &turn(b)) >= JOINT_TURN
+        let needed = if misfit(a).max(misfit(b)) <= RIGID_MISFIT {
+            RIGID_PAIR_TURN
+        } else {
+            JOINT_TURN
+        };
+        mean_squared_angle(&turn(a), &turn(b)) >= needed
     }
 
     /// The inside joins the base keeps (all but the rigid splits).
@@ -563,15 +576,15 @@ mod tests {
         assert_eq!(split_order(still, 3, &foot, tree, (&mesh, None), 2).1, 0);
     }
 
-    #[test]
-    fn a_nearly_rigid_side_marks_a_joint_only_where_the_split_explains_most() {
-        // Four squares, merged 0+1 (a soft shin and foot), 2+3 (a thigh with a wide skin blend:
-        // nearly rigid), then the two halves, which turn 0.8 rad apart.
+    /// Four squares, merged 0+1 (a shin and foot), 2+3 (a thigh), then the two halves, which
+    /// turn `angle` apart in one of two frames; the halves' relative misfits `sides` and the top
+    /// split's share of the union's misfit (0.05) given. How many rigid splits the base keeps.
+    fn kept_splits(angle: f64, share: f64, sides: [f64; 2]) -> usize {
         let mesh = fans(4);
         let arc_faces = [[1, 7], [9, 15], [5, 11]];
         let of_face: Vec<u32> = (0..16).map(|f| f / 4).collect();
         let tree = (&arc_faces[..], &of_face[..]);
-        let rows = turning_rows(&mesh, &[[0.0, 0.8], [0.0, 0.8], [0.0, 0.0], [0.0, 0.0]]);
+        let rows = turning_rows(&mesh, &[[0.0, angle], [0.0, angle], [0.0; 2], [0.0; 2]]);
         // The residual that gives a union of rows `of` the relative misfit `m`.
         let residual_for = |of: &[usize], m: f64| {
             let mut row = vec![0.0; rows.row_len()];
@@ -580,24 +593,39 @@ mod tests {
             }
             m / relative_misfit(&row, 1.0, rows.frames)
         };
-        let splits = |share: f64, thigh: f64| {
-            let top = residual_for(&[0, 1, 2, 3], 0.05);
-            let shin = residual_for(&[0, 1], 0.05);
-            let thigh = residual_for(&[2, 3], thigh);
-            let joins = vec![
-                join(0, 0.1 * shin, shin),
-                join(1, 0.1 * thigh, thigh),
-                join(2, share * top, top),
-            ];
-            split_order(joins, 3, &rows, tree, (&mesh, None), 2).1
-        };
-        // Between rigid and nearly rigid: a joint when the split explains at least 3/4.
+        let top = residual_for(&[0, 1, 2, 3], 0.05);
+        let shin = residual_for(&[0, 1], sides[0]);
+        let thigh = residual_for(&[2, 3], sides[1]);
+        let joins = vec![
+            join(0, 0.1 * shin, shin),
+            join(1, 0.1 * thigh, thigh),
+            join(2, share * top, top),
+        ];
+        split_order(joins, 3, &rows, tree, (&mesh, None), 2).1
+    }
+
+    #[test]
+    fn a_nearly_rigid_side_marks_a_joint_only_where_the_split_explains_most() {
+        // A soft shin and foot (0.05) below a thigh whose wide skin blend leaves it nearly
+        // rigid (5e-3), turning 0.8 rad apart: a joint when the split explains at least 3/4.
         const { assert!(RIGID_MISFIT < 5e-3 && 5e-3 < NEAR_RIGID_MISFIT) };
-        assert_eq!(splits(0.8, 5e-3), 1);
-        assert_eq!(splits(0.6, 5e-3), 0);
+        assert_eq!(kept_splits(0.8, 0.8, [0.05, 5e-3]), 1);
+        assert_eq!(kept_splits(0.8, 0.6, [0.05, 5e-3]), 0);
         // A rigid side needs only half; a side softer than nearly rigid never counts.
-        assert_eq!(splits(0.6, 2e-3), 1);
-        assert_eq!(splits(0.9, 2.0 * NEAR_RIGID_MISFIT), 0);
+        assert_eq!(kept_splits(0.8, 0.6, [0.05, 2e-3]), 1);
+        assert_eq!(kept_splits(0.8, 0.9, [0.05, 2.0 * NEAR_RIGID_MISFIT]), 0);
+    }
+
+    #[test]
+    fn two_rigid_sides_need_half_the_turn() {
+        // 0.4 rad in one of two frames: θ² = 0.08, between the two limits.
+        const { assert!(RIGID_PAIR_TURN < 0.08 && 0.08 < JOINT_TURN) };
+        assert_eq!(kept_splits(0.4, 0.8, [1e-3, 2e-3]), 1);
+        // One side not rigid: the full turn is needed.
+        assert_eq!(kept_splits(0.4, 0.8, [1e-3, 5e-3]), 0);
+        assert_eq!(kept_splits(0.8, 0.8, [1e-3, 5e-3]), 1);
+        // Too little turn even for two rigid bodies (θ² = 0.02).
+        assert_eq!(kept_splits(0.2, 0.8, [1e-3, 2e-3]), 0);
     }
 
     #[test]
