@@ -18,7 +18,8 @@
 //! [`JOINT_SPLIT`] of the misfit, or one side is nearly rigid ([`NEAR_RIGID_MISFIT`]) while
 //! the split explains at least [`NEAR_RIGID_SPLIT`]: a foot inside its shin, a finger on its
 //! hand, a thigh above a bending knee (on a game mesh its skin blend is a large share of it).
-//! When both sides are rigid, half the turn will do ([`RIGID_PAIR_TURN`]).
+//! When both sides are rigid, half the turn will do ([`RIGID_PAIR_TURN`]); a side that is itself
+//! a joint with a rigid side counts as rigid (a thumb of two links beside its hand).
 //! Ward's costs are areas times misfits, so such small parts merge before the automatic count
 //! is read; their misfit relative to their own size, and their turn, do not depend on their
 //! size. A soft body (the Sumner cat: its parts stray 11–35 % of their radius from one rigid
@@ -195,32 +196,41 @@ impl InsideTree {
     }
 
     /// Whether join `j`'s split stays split at the base: two rigid bodies ([`RIGID_SPLIT`]), or
-    /// a rigid or nearly rigid part inside a segment that is not ([`JOINT_SPLIT`],
-    /// [`NEAR_RIGID_SPLIT`]).
+    /// a joint ([`InsideTree::is_joint`]).
     fn splits_at_base(&self, j: usize, rows: &PieceSums) -> bool {
+        self.explained(j) >= RIGID_SPLIT || self.is_joint(j, rows, true)
+    }
+
+    /// Whether join `j`'s split is a joint inside a segment that is not rigid
+    /// ([`RIGID_MISFIT`]): it explains at least [`JOINT_SPLIT`] of the misfit, the sides turn
+    /// apart by [`JOINT_TURN`] ([`RIGID_PAIR_TURN`] for two rigid sides) and one side is rigid.
+    /// At the segment's own split (`outer`) a side also counts when it is nearly rigid and the
+    /// split explains [`NEAR_RIGID_SPLIT`], or when it is itself such a joint with a rigid side:
+    /// a two-link thumb beside its hand and finger, neither half of which is rigid. One level
+    /// only: deeper, the Sumner cat's soft body starts to cascade (at ×1 a split explaining
+    /// 50.2 % of its segment's misfit passes through two levels).
+    fn is_joint(&self, j: usize, rows: &PieceSums, outer: bool) -> bool {
         let share = self.explained(j);
-        if share >= RIGID_SPLIT {
-            return true;
-        }
         if share < JOINT_SPLIT {
             return false;
         }
         let pieces = rows.count;
-        let misfit = |n: usize| {
-            let row = node_row(rows, &self.unions, n);
-            let residual = match n.checked_sub(pieces) {
-                Some(k) => self.joins[k].residual,
-                None => residual(row, None, rows.frames),
-            };
-            relative_misfit(row, residual, rows.frames)
-        };
+        let misfit = |n: usize| self.node_misfit(n, rows);
+        if misfit(pieces + j) <= RIGID_MISFIT {
+            return false;
+        }
         let [a, b] = self.children[j];
-        let side = if share >= NEAR_RIGID_SPLIT {
+        let side = if outer && share >= NEAR_RIGID_SPLIT {
             NEAR_RIGID_MISFIT
         } else {
             RIGID_MISFIT
         };
-        if misfit(pieces + j) <= RIGID_MISFIT || misfit(a).min(misfit(b)) > side {
+        let jointed = |n: usize| {
+            outer
+                && n.checked_sub(pieces)
+                    .is_some_and(|k| self.is_joint(k, rows, false))
+        };
+        if misfit(a).min(misfit(b)) > side && !jointed(a) && !jointed(b) {
             return false;
         }
         // A rigid core leaves a skin blend beside it that also fits well; the blend turns a
@@ -233,6 +243,16 @@ impl InsideTree {
             JOINT_TURN
         };
         mean_squared_angle(&turn(a), &turn(b)) >= needed
+    }
+
+    /// The relative misfit of node `n` (a piece, or the union of an inside join).
+    fn node_misfit(&self, n: usize, rows: &PieceSums) -> f64 {
+        let row = node_row(rows, &self.unions, n);
+        let residual = match n.checked_sub(rows.count) {
+            Some(k) => self.joins[k].residual,
+            None => residual(row, None, rows.frames),
+        };
+        relative_misfit(row, residual, rows.frames)
     }
 
     /// The inside joins the base keeps (all but the rigid splits).
@@ -532,7 +552,8 @@ mod tests {
         let joins = vec![join(1, 0.5, 0.52), join(0, 1.0, 10.0), join(2, 3.0, 13.52)];
         assert_eq!(order(joins, &rows), (vec![0, 1, 2], 0));
         // With the same shares and costs, the halves that turn further apart split first.
-        let even = vec![join(1, 0.5, 1.0), join(0, 0.5, 1.0), join(2, 3.0, 6.0)];
+        // (Shares under JOINT_SPLIT, so that no split is a joint at the base.)
+        let even = vec![join(1, 0.4, 1.0), join(0, 0.4, 1.0), join(2, 2.4, 6.0)];
         assert_eq!(order(even.clone(), &rows), (vec![0, 1, 2], 0));
         let swapped = turning_rows(&mesh, &[[0.0, 0.0], [0.0, 0.7], [0.0, 0.75], [0.0, 0.8]]);
         assert_eq!(order(even, &swapped), (vec![1, 0, 2], 0));
@@ -580,11 +601,17 @@ mod tests {
     /// turn `angle` apart in one of two frames; the halves' relative misfits `sides` and the top
     /// split's share of the union's misfit (0.05) given. How many rigid splits the base keeps.
     fn kept_splits(angle: f64, share: f64, sides: [f64; 2]) -> usize {
+        kept_splits_of([angle, angle, 0.0, 0.0], (share, [0.1, 0.1]), sides)
+    }
+
+    /// [`kept_splits`] with square i turning `turns[i]` in the second frame and the halves'
+    /// own splits explaining `shares.1` of their misfits.
+    fn kept_splits_of(turns: [f64; 4], shares: (f64, [f64; 2]), sides: [f64; 2]) -> usize {
         let mesh = fans(4);
         let arc_faces = [[1, 7], [9, 15], [5, 11]];
         let of_face: Vec<u32> = (0..16).map(|f| f / 4).collect();
         let tree = (&arc_faces[..], &of_face[..]);
-        let rows = turning_rows(&mesh, &[[0.0, angle], [0.0, angle], [0.0; 2], [0.0; 2]]);
+        let rows = turning_rows(&mesh, &turns.map(|t| [0.0, t]));
         // The residual that gives a union of rows `of` the relative misfit `m`.
         let residual_for = |of: &[usize], m: f64| {
             let mut row = vec![0.0; rows.row_len()];
@@ -597,11 +624,25 @@ mod tests {
         let shin = residual_for(&[0, 1], sides[0]);
         let thigh = residual_for(&[2, 3], sides[1]);
         let joins = vec![
-            join(0, 0.1 * shin, shin),
-            join(1, 0.1 * thigh, thigh),
-            join(2, share * top, top),
+            join(0, shares.1[0] * shin, shin),
+            join(1, shares.1[1] * thigh, thigh),
+            join(2, shares.0 * top, top),
         ];
         split_order(joins, 3, &rows, tree, (&mesh, None), 2).1
+    }
+
+    #[test]
+    fn a_side_that_is_itself_a_joint_counts_as_rigid() {
+        // A thumb of two links (squares 0 and 1, rigid each, bending 0.8 rad) beside the hand
+        // and finger (2 and 3, bending a little): neither half rigid (0.05), so the segment's
+        // split stands only because the thumb's own split is a joint.
+        let turns = [0.0, 0.8, 1.6, 1.7];
+        assert_eq!(kept_splits_of(turns, (0.6, [0.9, 0.1]), [0.05, 0.05]), 2);
+        // The thumb's split explaining too little is no joint, nor then the segment's.
+        assert_eq!(kept_splits_of(turns, (0.6, [0.3, 0.1]), [0.05, 0.05]), 0);
+        // Links that turn together: no joint in the thumb either.
+        let stiff = [0.0, 0.05, 1.6, 1.7];
+        assert_eq!(kept_splits_of(stiff, (0.6, [0.9, 0.1]), [0.05, 0.05]), 0);
     }
 
     #[test]
