@@ -220,6 +220,7 @@ impl InsideTree {
             return false;
         }
         let [a, b] = self.children[j];
+        let (misfit_a, misfit_b) = (misfit(a), misfit(b));
         let side = if outer && share >= NEAR_RIGID_SPLIT {
             NEAR_RIGID_MISFIT
         } else {
@@ -230,14 +231,14 @@ impl InsideTree {
                 && n.checked_sub(pieces)
                     .is_some_and(|k| self.is_joint(k, rows, false))
         };
-        if misfit(a).min(misfit(b)) > side && !jointed(a) && !jointed(b) {
+        if misfit_a.min(misfit_b) > side && !jointed(a) && !jointed(b) {
             return false;
         }
         // A rigid core leaves a skin blend beside it that also fits well; the blend turns a
         // fraction of the joint, a part hidden inside another the whole of it.
         let kept = turn_frames(rows.frames);
         let turn = |n: usize| node_turn(node_row(rows, &self.unions, n), &kept);
-        let needed = if misfit(a).max(misfit(b)) <= RIGID_MISFIT {
+        let needed = if misfit_a.max(misfit_b) <= RIGID_MISFIT {
             RIGID_PAIR_TURN
         } else {
             JOINT_TURN

@@ -192,7 +192,6 @@ impl RigidSums {
     }
 }
 
-/// Determinant of a 4×4 matrix by complementary 2×2 minors.
 impl Add for RigidSums {
     type Output = RigidSums;
     fn add(mut self, o: RigidSums) -> RigidSums {
@@ -214,7 +213,9 @@ impl AddAssign for RigidSums {
 
 /// Horn's symmetric 4×4 matrix of a cross-covariance S = Σ (p − p̄)(q − q̄)ᵀ; its largest
 /// eigenvalue is max over rotations of Σ (q − q̄)·R(p − p̄), its eigenvector the quaternion (w, x, y, z).
-fn horn_matrix(s: &DMat3) -> [[f64; 4]; 4] {
+// Always inlined: `rigid_lanes` calls it per lane inside AVX2 code (a call there costs 3×).
+#[inline(always)]
+pub(crate) fn horn_matrix(s: &DMat3) -> [[f64; 4]; 4] {
     // s.col(j)[i] = S_ij = Σ p_i q_j.
     let e = |i: usize, j: usize| s.col(j)[i];
     let (sxx, sxy, sxz) = (e(0, 0), e(0, 1), e(0, 2));

@@ -7,6 +7,9 @@
 //! the lane loops into vector instructions; the Newton steps of all lanes run side by side, where
 //! one solve alone is a chain of dependent divisions.
 
+use crate::method::rigid::horn_matrix;
+use glam::DMat3;
+
 /// Lanes per batch: eight f64 (two AVX2 registers, so two chains per unit); four for what is
 /// left of a set's frames.
 pub const WIDE: usize = 8;
@@ -16,49 +19,13 @@ pub const NARROW: usize = 4;
 /// `cov[k][l]` is element k (column-major: k = 3 j + i is S_ij = Σ p_i q_j) of lane l.
 #[inline(always)]
 pub fn largest_roots<const L: usize>(cov: &[[f64; L]; 9], g: [f64; L]) -> [f64; L] {
-    let [sxx, syx, szx, sxy, syy, szy, sxz, syz, szz] = cov;
     let (mut c2, mut c1, mut c0) = ([0.0; L], [0.0; L], [0.0; L]);
     for l in 0..L {
         // The characteristic quartic λ⁴ + c2 λ² + c1 λ + c0 of N (Theobald 2005).
-        let mut squares = 0.0;
-        for e in cov {
-            squares += e[l] * e[l];
-        }
-        c2[l] = -2.0 * squares;
-        // det S = col2 · (col0 × col1).
-        let cross = [
-            syx[l] * szy[l] - syy[l] * szx[l],
-            szx[l] * sxy[l] - szy[l] * sxx[l],
-            sxx[l] * syy[l] - sxy[l] * syx[l],
-        ];
-        c1[l] = -8.0 * (sxz[l] * cross[0] + syz[l] * cross[1] + szz[l] * cross[2]);
-        let n = [
-            [
-                sxx[l] + syy[l] + szz[l],
-                syz[l] - szy[l],
-                szx[l] - sxz[l],
-                sxy[l] - syx[l],
-            ],
-            [
-                syz[l] - szy[l],
-                sxx[l] - syy[l] - szz[l],
-                sxy[l] + syx[l],
-                szx[l] + sxz[l],
-            ],
-            [
-                szx[l] - sxz[l],
-                sxy[l] + syx[l],
-                -sxx[l] + syy[l] - szz[l],
-                syz[l] + szy[l],
-            ],
-            [
-                sxy[l] - syx[l],
-                szx[l] + sxz[l],
-                syz[l] + szy[l],
-                -sxx[l] - syy[l] + szz[l],
-            ],
-        ];
-        c0[l] = det4(&n);
+        let s = DMat3::from_cols_array(&std::array::from_fn(|k| cov[k][l]));
+        c2[l] = -2.0 * s.to_cols_array().iter().map(|x| x * x).sum::<f64>();
+        c1[l] = -8.0 * s.determinant();
+        c0[l] = det4(&horn_matrix(&s));
     }
     // Newton from above; a lane stops where a lone solve would (a vanishing derivative, or a
     // step within 1e-13 of λ) while the others go on.
@@ -97,6 +64,7 @@ pub fn residuals<const L: usize>(
     std::array::from_fn(|l| (2.0 * (g[l] - lambda[l])).max(0.0))
 }
 
+/// Determinant of a 4×4 matrix by complementary 2×2 minors.
 #[inline(always)]
 fn det4(m: &[[f64; 4]; 4]) -> f64 {
     let s = |i: usize, j: usize| m[0][i] * m[1][j] - m[0][j] * m[1][i];
@@ -111,7 +79,7 @@ mod tests {
     use super::*;
     use crate::method::piece_sums::{residual, rows_from_sums};
     use crate::method::rigid::{residual_from_moments, RigidSums};
-    use glam::{DMat3, DQuat, DVec3};
+    use glam::{DQuat, DVec3};
 
     /// Rigid sets moved by `frames` rotations and a little noise each, some exactly rigid (the
     /// residual's rounding-sized end), one without extent (a vanishing derivative).
