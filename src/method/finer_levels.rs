@@ -18,8 +18,10 @@
 //! [`JOINT_SPLIT`] of the misfit, or one side is nearly rigid ([`NEAR_RIGID_MISFIT`]) while
 //! the split explains at least [`NEAR_RIGID_SPLIT`]: a foot inside its shin, a finger on its
 //! hand, a thigh above a bending knee (on a game mesh its skin blend is a large share of it).
-//! When both sides are rigid, half the turn will do ([`RIGID_PAIR_TURN`]); a side that is itself
-//! a joint with a rigid side counts as rigid (a thumb of two links beside its hand).
+//! When both sides are rigid, half the turn will do ([`RIGID_PAIR_TURN`]), and so it will when the
+//! rigid side turns far more than it strays ([`TURN_OVER_STRAY`]). A side that is itself a joint
+//! with a rigid side counts as rigid (a thumb of two links beside its hand), and adds what its own
+//! split explains to the share when both sides are firmer than the whole (a head with two ears).
 //! Ward's costs are areas times misfits, so such small parts merge before the automatic count
 //! is read; their misfit relative to their own size, and their turn, do not depend on their
 //! size. A soft body (the Sumner cat: its parts stray 11–35 % of their radius from one rigid
@@ -72,6 +74,14 @@ pub const JOINT_TURN: f64 = 0.1;
 /// wrists bend 15–17° RMS in some pose sets). Anything from 0.03 to 0.07 rad² gives the same
 /// counts on every set here.
 pub const RIGID_PAIR_TURN: f64 = JOINT_TURN / 2.0;
+
+/// A rigid side turning against the other by at least this many times its own relative misfit
+/// also needs only [`RIGID_PAIR_TURN`]: the turn moves it 9 times as far (RMS) as it strays from
+/// one rigid motion, so the turn is the joint's and not the blend's. A game quadruped's hind feet
+/// bend 0.058–0.075 rad² against shins whose blend rings keep them above [`RIGID_MISFIT`], with
+/// ratios of 103–110; the Sumner cat's inner tail split, the nearest refusal, has 30–67. Anything
+/// from 75 to 100 gives the same counts on every set here (60 splits the cat ×4 once more).
+pub const TURN_OVER_STRAY: f64 = 81.0;
 
 /// The joins inside the base segments, slivers moved ([`absorb_slivers`]) and the rigid splits
 /// found: all the base needs. The order of the finer levels comes after ([`InsideTree::order`]),
@@ -203,47 +213,74 @@ impl InsideTree {
 
     /// Whether join `j`'s split is a joint inside a segment that is not rigid
     /// ([`RIGID_MISFIT`]): it explains at least [`JOINT_SPLIT`] of the misfit, the sides turn
-    /// apart by [`JOINT_TURN`] ([`RIGID_PAIR_TURN`] for two rigid sides) and one side is rigid.
+    /// apart by [`JOINT_TURN`] ([`RIGID_PAIR_TURN`] for two rigid sides, or for a rigid side
+    /// turning [`TURN_OVER_STRAY`] times its misfit) and one side is rigid.
     /// At the segment's own split (`outer`) a side also counts when it is nearly rigid and the
     /// split explains [`NEAR_RIGID_SPLIT`], or when it is itself such a joint with a rigid side:
-    /// a two-link thumb beside its hand and finger, neither half of which is rigid. One level
+    /// a two-link thumb beside its hand and finger, neither half of which is rigid; such a side
+    /// also adds its own split's share where the split alone explains too little. One level
     /// only: deeper, the Sumner cat's soft body starts to cascade (at ×1 a split explaining
     /// 50.2 % of its segment's misfit passes through two levels).
     fn is_joint(&self, j: usize, rows: &PieceSums, outer: bool) -> bool {
         let share = self.explained(j);
-        if share < JOINT_SPLIT {
-            return false;
-        }
         let pieces = rows.count;
+        let [a, b] = self.children[j];
         let misfit = |n: usize| self.node_misfit(n, rows);
+        let jointed = |n: usize| {
+            outer
+                && n.checked_sub(pieces)
+                    .is_some_and(|k| self.is_joint(k, rows, false))
+        };
+        let mut known = None;
+        if share < JOINT_SPLIT {
+            // A head with two ears: its top split takes off one ear and explains too little,
+            // but the side left is itself a joint; count what that side's split explains too.
+            // Only where both sides are firmer than the whole (relative to their own sizes),
+            // as two links are and slices of soft tissue are not.
+            if !outer || share <= 0.0 {
+                return false;
+            }
+            let (jointed_a, jointed_b) = (jointed(a), jointed(b));
+            let inner = |n: usize, on: bool| {
+                if on {
+                    self.joins[n - pieces].cost.max(0.0)
+                } else {
+                    0.0
+                }
+            };
+            let Join { cost, residual, .. } = self.joins[j];
+            let through = (cost + inner(a, jointed_a) + inner(b, jointed_b)) / residual;
+            if through < JOINT_SPLIT || misfit(a).max(misfit(b)) >= misfit(pieces + j) {
+                return false;
+            }
+            known = Some(jointed_a || jointed_b);
+        }
         if misfit(pieces + j) <= RIGID_MISFIT {
             return false;
         }
-        let [a, b] = self.children[j];
         let (misfit_a, misfit_b) = (misfit(a), misfit(b));
         let side = if outer && share >= NEAR_RIGID_SPLIT {
             NEAR_RIGID_MISFIT
         } else {
             RIGID_MISFIT
         };
-        let jointed = |n: usize| {
-            outer
-                && n.checked_sub(pieces)
-                    .is_some_and(|k| self.is_joint(k, rows, false))
-        };
-        if misfit_a.min(misfit_b) > side && !jointed(a) && !jointed(b) {
+        if misfit_a.min(misfit_b) > side && !known.unwrap_or_else(|| jointed(a) || jointed(b)) {
             return false;
         }
         // A rigid core leaves a skin blend beside it that also fits well; the blend turns a
         // fraction of the joint, a part hidden inside another the whole of it.
         let kept = turn_frames(rows.frames);
         let turn = |n: usize| node_turn(node_row(rows, &self.unions, n), &kept);
-        let needed = if misfit_a.max(misfit_b) <= RIGID_MISFIT {
+        let turned = mean_squared_angle(&turn(a), &turn(b));
+        let cleanest = misfit_a.min(misfit_b);
+        let needed = if misfit_a.max(misfit_b) <= RIGID_MISFIT
+            || (cleanest <= RIGID_MISFIT && turned >= TURN_OVER_STRAY * cleanest)
+        {
             RIGID_PAIR_TURN
         } else {
             JOINT_TURN
         };
-        mean_squared_angle(&turn(a), &turn(b)) >= needed
+        turned >= needed
     }
 
     /// The relative misfit of node `n` (a piece, or the union of an inside join).
@@ -647,6 +684,20 @@ mod tests {
     }
 
     #[test]
+    fn a_jointed_side_adds_what_its_own_split_explains() {
+        // A head with an ear (squares 0 and 1, turning 0.8 rad apart) beside a second ear: the
+        // top split explains 0.45 alone, and with the first ear's split more than half.
+        let turns = [0.0, 0.8, 1.6, 1.7];
+        assert_eq!(kept_splits_of(turns, (0.45, [0.9, 0.1]), [0.045, 0.045]), 2);
+        // Without the jointed side there is nothing to add.
+        assert_eq!(kept_splits_of(turns, (0.45, [0.3, 0.1]), [0.045, 0.045]), 0);
+        // Sides softer than the whole (relative to their own sizes) are slices of soft tissue.
+        assert_eq!(kept_splits_of(turns, (0.45, [0.9, 0.1]), [0.045, 0.055]), 0);
+        // Too little even with the inner split.
+        assert_eq!(kept_splits_of(turns, (0.3, [0.9, 0.1]), [0.045, 0.045]), 0);
+    }
+
+    #[test]
     fn a_nearly_rigid_side_marks_a_joint_only_where_the_split_explains_most() {
         // A soft shin and foot (0.05) below a thigh whose wide skin blend leaves it nearly
         // rigid (5e-3), turning 0.8 rad apart: a joint when the split explains at least 3/4.
@@ -664,10 +715,21 @@ mod tests {
         const { assert!(RIGID_PAIR_TURN < 0.08 && 0.08 < JOINT_TURN) };
         assert_eq!(kept_splits(0.4, 0.8, [1e-3, 2e-3]), 1);
         // One side not rigid: the full turn is needed.
-        assert_eq!(kept_splits(0.4, 0.8, [1e-3, 5e-3]), 0);
-        assert_eq!(kept_splits(0.8, 0.8, [1e-3, 5e-3]), 1);
+        assert_eq!(kept_splits(0.4, 0.8, [2e-3, 5e-3]), 0);
+        assert_eq!(kept_splits(0.8, 0.8, [2e-3, 5e-3]), 1);
         // Too little turn even for two rigid bodies (θ² = 0.02).
         assert_eq!(kept_splits(0.2, 0.8, [1e-3, 2e-3]), 0);
+    }
+
+    #[test]
+    fn a_rigid_side_turning_far_beyond_its_stray_needs_half_the_turn() {
+        // θ² = 0.08 against a soft side (5e-3): enough when the rigid side strays little
+        // (0.08 / 5e-4 = 160 times its misfit), not when it strays more (0.08 / 2e-3 = 40).
+        const { assert!(0.08 / 2e-3 < TURN_OVER_STRAY && TURN_OVER_STRAY < 0.08 / 5e-4) };
+        assert_eq!(kept_splits(0.4, 0.8, [5e-4, 5e-3]), 1);
+        assert_eq!(kept_splits(0.4, 0.8, [2e-3, 5e-3]), 0);
+        // However clean the side, less than the rigid pair's turn is no joint (θ² = 0.02).
+        assert_eq!(kept_splits(0.2, 0.8, [1e-5, 5e-3]), 0);
     }
 
     #[test]
