@@ -20,8 +20,11 @@
 //! hand, a thigh above a bending knee (on a game mesh its skin blend is a large share of it).
 //! When both sides are rigid, half the turn will do ([`RIGID_PAIR_TURN`]), and so it will when the
 //! rigid side turns far more than it strays ([`TURN_OVER_STRAY`]). A side that is itself a joint
-//! with a rigid side counts as rigid (a thumb of two links beside its hand), and adds what its own
-//! split explains to the share when both sides are firmer than the whole (a head with two ears).
+//! with a rigid side counts as rigid (a thumb of two links beside its hand). Where a split explains
+//! less than [`JOINT_SPLIT`] but both sides are firmer than the whole (relative misfits below the
+//! union's, as two links are and slices of soft tissue are not), a rigid side turning far beyond
+//! its stray needs no share at all (an ear on a soft head), and a jointed side adds what its own
+//! split explains (a head with two ears, a hand of several links).
 //! Ward's costs are areas times misfits, so such small parts merge before the automatic count
 //! is read; their misfit relative to their own size, and their turn, do not depend on their
 //! size. A soft body (the Sumner cat: its parts stray 11–35 % of their radius from one rigid
@@ -81,6 +84,8 @@ pub const RIGID_PAIR_TURN: f64 = JOINT_TURN / 2.0;
 /// bend 0.058–0.075 rad² against shins whose blend rings keep them above [`RIGID_MISFIT`], with
 /// ratios of 103–110; the Sumner cat's inner tail split, the nearest refusal, has 30–67. Anything
 /// from 75 to 100 gives the same counts on every set here (60 splits the cat ×4 once more).
+/// Such a side needs no share of the misfit either where both sides are firmer than the whole
+/// (an ear on a soft head explains a third of the head's misfit).
 pub const TURN_OVER_STRAY: f64 = 81.0;
 
 /// The joins inside the base segments, slivers moved ([`absorb_slivers`]) and the rigid splits
@@ -214,11 +219,13 @@ impl InsideTree {
     /// Whether join `j`'s split is a joint inside a segment that is not rigid
     /// ([`RIGID_MISFIT`]): it explains at least [`JOINT_SPLIT`] of the misfit, the sides turn
     /// apart by [`JOINT_TURN`] ([`RIGID_PAIR_TURN`] for two rigid sides, or for a rigid side
-    /// turning [`TURN_OVER_STRAY`] times its misfit) and one side is rigid.
+    /// turning [`TURN_OVER_STRAY`] times its misfit) and one side is rigid. Below that share,
+    /// where both sides are firmer than the whole, such a far-turning rigid side is enough.
     /// At the segment's own split (`outer`) a side also counts when it is nearly rigid and the
     /// split explains [`NEAR_RIGID_SPLIT`], or when it is itself such a joint with a rigid side:
     /// a two-link thumb beside its hand and finger, neither half of which is rigid; such a side
-    /// also adds its own split's share where the split alone explains too little. One level
+    /// also adds its own split's share where the split alone explains too little (both sides
+    /// firmer than the whole again). One level
     /// only: deeper, the Sumner cat's soft body starts to cascade (at ×1 a split explaining
     /// 50.2 % of its segment's misfit passes through two levels).
     fn is_joint(&self, j: usize, rows: &PieceSums, outer: bool) -> bool {
@@ -232,12 +239,30 @@ impl InsideTree {
                     .is_some_and(|k| self.is_joint(k, rows, false))
         };
         let mut known = None;
+        let turned = || {
+            let kept = turn_frames(rows.frames);
+            let turn = |n: usize| node_turn(node_row(rows, &self.unions, n), &kept);
+            mean_squared_angle(&turn(a), &turn(b))
+        };
         if share < JOINT_SPLIT {
+            // Below half, only where both sides are firmer than the whole (relative to their
+            // own sizes), as two links are and slices of soft tissue or a blend ring are not.
+            let union = misfit(pieces + j);
+            if share <= 0.0 || union <= RIGID_MISFIT || misfit(a).max(misfit(b)) >= union {
+                return false;
+            }
+            // An ear on a soft head explains little of the head's misfit, yet it is rigid and
+            // turns far beyond its stray: no share is needed then.
+            let cleanest = misfit(a).min(misfit(b));
+            if cleanest <= RIGID_MISFIT {
+                let turned = turned();
+                if turned >= RIGID_PAIR_TURN && turned >= TURN_OVER_STRAY * cleanest {
+                    return true;
+                }
+            }
             // A head with two ears: its top split takes off one ear and explains too little,
             // but the side left is itself a joint; count what that side's split explains too.
-            // Only where both sides are firmer than the whole (relative to their own sizes),
-            // as two links are and slices of soft tissue are not.
-            if !outer || share <= 0.0 {
+            if !outer {
                 return false;
             }
             let (jointed_a, jointed_b) = (jointed(a), jointed(b));
@@ -250,7 +275,7 @@ impl InsideTree {
             };
             let Join { cost, residual, .. } = self.joins[j];
             let through = (cost + inner(a, jointed_a) + inner(b, jointed_b)) / residual;
-            if through < JOINT_SPLIT || misfit(a).max(misfit(b)) >= misfit(pieces + j) {
+            if through < JOINT_SPLIT {
                 return false;
             }
             known = Some(jointed_a || jointed_b);
@@ -269,9 +294,7 @@ impl InsideTree {
         }
         // A rigid core leaves a skin blend beside it that also fits well; the blend turns a
         // fraction of the joint, a part hidden inside another the whole of it.
-        let kept = turn_frames(rows.frames);
-        let turn = |n: usize| node_turn(node_row(rows, &self.unions, n), &kept);
-        let turned = mean_squared_angle(&turn(a), &turn(b));
+        let turned = turned();
         let cleanest = misfit_a.min(misfit_b);
         let needed = if misfit_a.max(misfit_b) <= RIGID_MISFIT
             || (cleanest <= RIGID_MISFIT && turned >= TURN_OVER_STRAY * cleanest)
@@ -676,9 +699,10 @@ mod tests {
         // split stands only because the thumb's own split is a joint.
         let turns = [0.0, 0.8, 1.6, 1.7];
         assert_eq!(kept_splits_of(turns, (0.6, [0.9, 0.1]), [0.05, 0.05]), 2);
-        // The thumb's split explaining too little is no joint, nor then the segment's.
-        assert_eq!(kept_splits_of(turns, (0.6, [0.3, 0.1]), [0.05, 0.05]), 0);
-        // Links that turn together: no joint in the thumb either.
+        // Its links are exact rigid bodies turning far beyond their stray, so the thumb's split
+        // is a joint even where it explains only 0.3 of the thumb's misfit.
+        assert_eq!(kept_splits_of(turns, (0.6, [0.3, 0.1]), [0.05, 0.05]), 2);
+        // Links that turn together: no joint in the thumb, nor then the segment's.
         let stiff = [0.0, 0.05, 1.6, 1.7];
         assert_eq!(kept_splits_of(stiff, (0.6, [0.9, 0.1]), [0.05, 0.05]), 0);
     }
@@ -689,8 +713,9 @@ mod tests {
         // top split explains 0.45 alone, and with the first ear's split more than half.
         let turns = [0.0, 0.8, 1.6, 1.7];
         assert_eq!(kept_splits_of(turns, (0.45, [0.9, 0.1]), [0.045, 0.045]), 2);
-        // Without the jointed side there is nothing to add.
-        assert_eq!(kept_splits_of(turns, (0.45, [0.3, 0.1]), [0.045, 0.045]), 0);
+        // Without the jointed side (the first ear turning with the head) nothing is added.
+        let stiff = [0.0, 0.05, 1.6, 1.7];
+        assert_eq!(kept_splits_of(stiff, (0.45, [0.9, 0.1]), [0.045, 0.045]), 0);
         // Sides softer than the whole (relative to their own sizes) are slices of soft tissue.
         assert_eq!(kept_splits_of(turns, (0.45, [0.9, 0.1]), [0.045, 0.055]), 0);
         // Too little even with the inner split.
@@ -730,6 +755,17 @@ mod tests {
         assert_eq!(kept_splits(0.4, 0.8, [2e-3, 5e-3]), 0);
         // However clean the side, less than the rigid pair's turn is no joint (θ² = 0.02).
         assert_eq!(kept_splits(0.2, 0.8, [1e-5, 5e-3]), 0);
+    }
+
+    #[test]
+    fn a_clean_rigid_side_needs_no_share_where_both_sides_are_firmer() {
+        // An ear on a soft head: the split explains 0.3 of the misfit (0.05), the ear strays
+        // 5e-4 and turns θ² = 0.32 apart, the head 0.02: firmer than the whole, so a joint.
+        assert_eq!(kept_splits(0.8, 0.3, [5e-4, 0.02]), 1);
+        // A side softer than the whole is a slice or a blend ring.
+        assert_eq!(kept_splits(0.8, 0.3, [5e-4, 0.06]), 0);
+        // The turn must be far beyond the stray (0.08 < 81 × 2e-3).
+        assert_eq!(kept_splits(0.4, 0.3, [2e-3, 0.02]), 0);
     }
 
     #[test]
