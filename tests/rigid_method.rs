@@ -329,15 +329,15 @@ fn a_game_quadruped_made_in_blender_splits_at_its_joints_at_its_bone_count() {
         "ARI {ari:.3}, coverage {coverage:.3}, purity {purity:.3}"
     );
     assert_eq!(segments, 22);
-    // At the automatic count the hind feet and one fore foot, rigid parts inside the shins and
-    // a forearm that turn far against them, stay apart (joint splits), and so do the other
-    // forearm and the middle tail link, only nearly rigid (a game mesh's blends are wide) but
-    // explaining most of their segments' misfit: 18 segments,
-    // 0.707 / 0.964 / 0.917 (16 and 0.678 / 0.953 / 0.852 with rigid sides only; 13 and
-    // 0.625 / 0.953 / 0.712 without joint splits).
+    // At the automatic count the feet, rigid parts inside the shins and forearms that turn far
+    // against them, stay apart (joint splits), and so do the ears, rigid on a head that blends
+    // into the neck (a joint below half the misfit, both sides firmer than the whole): 21
+    // segments, 0.936 / 0.976 / 0.969 (18 and 0.707 / 0.964 / 0.917 before the ears; 16 and
+    // 0.678 / 0.953 / 0.852 with rigid sides only; 13 and 0.625 / 0.953 / 0.712 without joint
+    // splits).
     let ((ari, coverage, purity), segments) = eval(&out);
     assert!(
-        segments >= 17 && ari > 0.69 && coverage > 0.955 && purity > 0.9,
+        segments >= 20 && ari > 0.9 && coverage > 0.96 && purity > 0.95,
         "{segments} segments, ARI {ari:.3}, coverage {coverage:.3}, purity {purity:.3}"
     );
 }
