@@ -88,6 +88,14 @@ pub const RIGID_PAIR_TURN: f64 = JOINT_TURN / 2.0;
 /// (an ear on a soft head explains a third of the head's misfit).
 pub const TURN_OVER_STRAY: f64 = 81.0;
 
+/// Below [`JOINT_SPLIT`], a rigid side turning beyond its stray counts only where the whole's
+/// relative misfit is at least this many times the side's. A low-poly spider's leg link has a
+/// 16-vertex strip at one end, rigid (2.4e-3 and 2.9e-3 for the sides) and turning 0.39 rad²
+/// against the rest by its ill-determined rotation, inside a whole that is nearly rigid itself
+/// (3.3e-3: 1.4 times); the ears that need the rule sit on heads 3.2–9.7 times softer than they
+/// are. Anything from 1.5 to 7 gives the same counts on every set here.
+pub const SOFTER_WHOLE: f64 = 3.0;
+
 /// The joins inside the base segments, slivers moved ([`absorb_slivers`]) and the rigid splits
 /// found: all the base needs. The order of the finer levels comes after ([`InsideTree::order`]),
 /// so it can be computed while the base's vertices are labelled.
@@ -252,9 +260,11 @@ impl InsideTree {
                 return false;
             }
             // An ear on a soft head explains little of the head's misfit, yet it is rigid and
-            // turns far beyond its stray: no share is needed then.
+            // turns far beyond its stray: no share is needed then, if the whole is clearly
+            // softer than the rigid side (a sliver's ill-determined turn inside a nearly rigid
+            // whole is no joint).
             let cleanest = misfit(a).min(misfit(b));
-            if cleanest <= RIGID_MISFIT {
+            if cleanest <= RIGID_MISFIT && union >= SOFTER_WHOLE * cleanest {
                 let turned = turned();
                 if turned >= RIGID_PAIR_TURN && turned >= TURN_OVER_STRAY * cleanest {
                     return true;
@@ -668,6 +678,16 @@ mod tests {
     /// [`kept_splits`] with square i turning `turns[i]` in the second frame and the halves'
     /// own splits explaining `shares.1` of their misfits.
     fn kept_splits_of(turns: [f64; 4], shares: (f64, [f64; 2]), sides: [f64; 2]) -> usize {
+        kept_splits_in(0.05, turns, shares, sides)
+    }
+
+    /// [`kept_splits_of`] with the union's relative misfit `union`.
+    fn kept_splits_in(
+        union: f64,
+        turns: [f64; 4],
+        shares: (f64, [f64; 2]),
+        sides: [f64; 2],
+    ) -> usize {
         let mesh = fans(4);
         let arc_faces = [[1, 7], [9, 15], [5, 11]];
         let of_face: Vec<u32> = (0..16).map(|f| f / 4).collect();
@@ -681,7 +701,7 @@ mod tests {
             }
             m / relative_misfit(&row, 1.0, rows.frames)
         };
-        let top = residual_for(&[0, 1, 2, 3], 0.05);
+        let top = residual_for(&[0, 1, 2, 3], union);
         let shin = residual_for(&[0, 1], sides[0]);
         let thigh = residual_for(&[2, 3], sides[1]);
         let joins = vec![
@@ -766,6 +786,16 @@ mod tests {
         assert_eq!(kept_splits(0.8, 0.3, [5e-4, 0.06]), 0);
         // The turn must be far beyond the stray (0.08 < 81 × 2e-3).
         assert_eq!(kept_splits(0.4, 0.3, [2e-3, 0.02]), 0);
+        // A whole hardly softer than its rigid side (4e-3 against 2e-3 and 3e-3): no joint.
+        let turns = [0.8, 0.8, 0.0, 0.0];
+        assert_eq!(
+            kept_splits_in(4e-3, turns, (0.3, [0.1, 0.1]), [2e-3, 3e-3]),
+            0
+        );
+        assert_eq!(
+            kept_splits_in(7e-3, turns, (0.3, [0.1, 0.1]), [2e-3, 3e-3]),
+            1
+        );
     }
 
     #[test]
