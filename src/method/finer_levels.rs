@@ -352,11 +352,25 @@ impl InsideTree {
         let turns = node_turns(rows, &self.unions, &need, threads);
         let frames = turn_frames(rows.frames).len();
         let turn = |n: usize| &turns[n * frames..(n + 1) * frames];
+        let misfits = parallel_map(need.len(), threads, |n| {
+            if need[n] || n >= pieces {
+                self.node_misfit(n, rows)
+            } else {
+                0.0
+            }
+        });
         let finer = |j: usize| {
             let [a, b] = self.children[j];
+            // A side softer than the whole (relative to its own size) is a slice of soft tissue
+            // or a blend ring rather than a link: such a split ranks lower by the square of how
+            // much softer its softer side is.
+            let softer = misfits[a].max(misfits[b]).max(f64::MIN_POSITIVE);
+            let firmness = (misfits[pieces + j] / softer).min(1.0);
             let score = self.explained(j)
                 * mean_squared_angle(turn(a), turn(b))
-                * self.joins[j].cost.max(0.0).sqrt();
+                * self.joins[j].cost.max(0.0).sqrt()
+                * firmness
+                * firmness;
             (score.to_bits(), j)
         };
         let mut frontier: BinaryHeap<(u64, usize)> =
@@ -639,6 +653,46 @@ mod tests {
             join(2, 13.0, 13.52),
         ];
         assert_eq!(order(joins, &rows).1, 1);
+    }
+
+    #[test]
+    fn finer_levels_rank_a_split_with_a_side_softer_than_the_whole_lower() {
+        // Five squares: L = 0+1+2 (0|1, then |2) and R = 3+4 under the top. Once the top is
+        // split, L's split (0+1 | 2) and R's (3 | 4) compete with the same turn (too little for
+        // a joint at the base); L's explains more and moves more, so it comes first unless its
+        // side 0+1 strays more than L itself, relative to their sizes: a slice, not a link.
+        let mesh = fans(5);
+        let arc_faces = [[1, 7], [5, 11], [13, 19], [9, 15]];
+        let of_face: Vec<u32> = (0..20).map(|f| f / 4).collect();
+        let tree = (&arc_faces[..], &of_face[..]);
+        let rows = turning_rows(
+            &mesh,
+            &[[0.0, 0.0], [0.0, 0.0], [0.0, 0.2], [0.0, 0.4], [0.0, 0.6]],
+        );
+        let residual_for = |of: &[usize], m: f64| {
+            let mut row = vec![0.0; rows.row_len()];
+            for &i in of {
+                row.iter_mut().zip(rows.row(i)).for_each(|(x, y)| *x += y);
+            }
+            m / relative_misfit(&row, 1.0, rows.frames)
+        };
+        let second = |slice: f64| {
+            let pair = residual_for(&[0, 1], slice);
+            let left = residual_for(&[0, 1, 2], 0.02);
+            let right = residual_for(&[3, 4], 0.02);
+            let top = residual_for(&[0, 1, 2, 3, 4], 0.05);
+            let joins = vec![
+                join(0, 0.1 * pair, pair),
+                join(1, 0.4 * left, left),
+                join(2, 0.3 * right, right),
+                join(3, 0.3 * top, top),
+            ];
+            let (order, rigid) = split_order(joins, 4, &rows, tree, (&mesh, None), 2);
+            assert_eq!((order[3].arc, rigid), (3, 0));
+            order[2].arc
+        };
+        assert_eq!(second(0.01), 1);
+        assert_eq!(second(0.08), 2);
     }
 
     #[test]
