@@ -11,7 +11,9 @@
 //! joint at any size: a finger turns as far against the hand as a knee does against the thigh,
 //! while neighbouring slices of a skin blend each turn a fraction of it. The share discounts
 //! halves that are not rigid themselves (a sheared sliver's rotation means little), and √ΔE
-//! how much surface the split actually moves. Merges below the noise floor explain nothing.
+//! how much surface the split actually moves. A split whose softer side strays more, relative
+//! to its size, than the whole scores less by the square of the ratio (a slice of soft tissue
+//! or a blend ring, not a link). Merges below the noise floor explain nothing.
 //!
 //! A split also stays split at the base when the segment is not rigid ([`RIGID_MISFIT`]), the
 //! sides turn apart by [`JOINT_TURN`], and one side is rigid while the split explains at least
