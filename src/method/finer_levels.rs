@@ -241,36 +241,44 @@ impl InsideTree {
     fn is_joint(&self, j: usize, rows: &PieceSums, outer: bool) -> bool {
         let share = self.explained(j);
         let pieces = rows.count;
-        let [a, b] = self.children[j];
         let misfit = |n: usize| self.node_misfit(n, rows);
+        if share <= 0.0 {
+            return false;
+        }
+        let union = misfit(pieces + j);
+        if union <= RIGID_MISFIT {
+            return false;
+        }
+        let [a, b] = self.children[j];
+        let (misfit_a, misfit_b) = (misfit(a), misfit(b));
+        let (cleanest, softest) = (misfit_a.min(misfit_b), misfit_a.max(misfit_b));
         let jointed = |n: usize| {
             outer
                 && n.checked_sub(pieces)
                     .is_some_and(|k| self.is_joint(k, rows, false))
         };
-        let mut known = None;
         let turned = || {
             let kept = turn_frames(rows.frames);
             let turn = |n: usize| node_turn(node_row(rows, &self.unions, n), &kept);
             mean_squared_angle(&turn(a), &turn(b))
         };
+        // A rigid side whose turn moves it far beyond its own stray.
+        let far_turning = |turned: f64| {
+            cleanest <= RIGID_MISFIT && turned >= RIGID_PAIR_TURN.max(TURN_OVER_STRAY * cleanest)
+        };
+        let mut known = None;
         if share < JOINT_SPLIT {
             // Below half, only where both sides are firmer than the whole (relative to their
             // own sizes), as two links are and slices of soft tissue or a blend ring are not.
-            let union = misfit(pieces + j);
-            if share <= 0.0 || union <= RIGID_MISFIT || misfit(a).max(misfit(b)) >= union {
+            if softest >= union {
                 return false;
             }
             // An ear on a soft head explains little of the head's misfit, yet it is rigid and
             // turns far beyond its stray: no share is needed then, if the whole is clearly
             // softer than the rigid side (a sliver's ill-determined turn inside a nearly rigid
             // whole is no joint).
-            let cleanest = misfit(a).min(misfit(b));
-            if cleanest <= RIGID_MISFIT && union >= SOFTER_WHOLE * cleanest {
-                let turned = turned();
-                if turned >= RIGID_PAIR_TURN && turned >= TURN_OVER_STRAY * cleanest {
-                    return true;
-                }
+            if union >= SOFTER_WHOLE * cleanest && far_turning(turned()) {
+                return true;
             }
             // A head with two ears: its top split takes off one ear and explains too little,
             // but the side left is itself a joint; count what that side's split explains too.
@@ -292,25 +300,18 @@ impl InsideTree {
             }
             known = Some(jointed_a || jointed_b);
         }
-        if misfit(pieces + j) <= RIGID_MISFIT {
-            return false;
-        }
-        let (misfit_a, misfit_b) = (misfit(a), misfit(b));
         let side = if outer && share >= NEAR_RIGID_SPLIT {
             NEAR_RIGID_MISFIT
         } else {
             RIGID_MISFIT
         };
-        if misfit_a.min(misfit_b) > side && !known.unwrap_or_else(|| jointed(a) || jointed(b)) {
+        if cleanest > side && !known.unwrap_or_else(|| jointed(a) || jointed(b)) {
             return false;
         }
         // A rigid core leaves a skin blend beside it that also fits well; the blend turns a
         // fraction of the joint, a part hidden inside another the whole of it.
         let turned = turned();
-        let cleanest = misfit_a.min(misfit_b);
-        let needed = if misfit_a.max(misfit_b) <= RIGID_MISFIT
-            || (cleanest <= RIGID_MISFIT && turned >= TURN_OVER_STRAY * cleanest)
-        {
+        let needed = if softest <= RIGID_MISFIT || far_turning(turned) {
             RIGID_PAIR_TURN
         } else {
             JOINT_TURN
