@@ -32,12 +32,15 @@
 //! size. A soft body (the Sumner cat: its parts stray 11–35 % of their radius from one rigid
 //! motion) keeps the count the merge costs give, but for its tail tip (8 %, turning 1 rad²).
 //!
+//! A split that leaves a rigid link's skin blend as a segment of its own is undone
+//! ([`InsideTree::undo_blend_splits`]).
+//!
 //! [`inside_tree`] moves the slivers and finds the rigid and joint splits, all the base needs;
 //! [`InsideTree::order`] ranks the rest, so it can run while the base's vertices are labelled.
 
 use crate::method::ownership::{pieces_of, VertexPieces};
 use crate::method::piece_sums::{parallel_map, residual, PieceSums};
-use crate::method::refine::frame_sums;
+use crate::method::refine::{blend_zones, frame_sums};
 use crate::method::rigid_merge::{piece_key, Join, MemberKey};
 use crate::method::stopping::NOISE_PER_FRAME;
 use crate::method::unionfind::UnionFind;
@@ -187,6 +190,76 @@ pub fn inside_tree(
     t.frontier = kept;
     t
 }
+
+impl InsideTree {
+    /// Undoes every split of a rigid link ([`RIGID_MISFIT`]) from a side that is left a blend
+    /// zone ([`blend_zones`]) as a base segment of its own: the skin blend between the link and
+    /// its parent (a hip's ring beside the thigh, a knuckle's ring), turning half the joint's
+    /// turn and fitting well enough to pass a joint's tests. The ring goes back with the link,
+    /// as [`crate::method::refine`] treats the blend zones of the first merge. (A soft part
+    /// beside a soft one, such as a game head between its neck and an ear, is not such a ring.)
+    /// `adjacency` lists every piece's neighbouring pieces.
+    pub fn undo_blend_splits(
+        &mut self,
+        rows: &PieceSums,
+        (arc_faces, of_face): (&[[u32; 2]], &[u32]),
+        adjacency: &[Vec<u32>],
+    ) {
+        let pieces = rows.count;
+        // A split undone can make its other side's neighbour a blend zone in turn.
+        for _ in 0..UNDO_ROUNDS {
+            let mut split = vec![false; self.joins.len()];
+            for &j in &self.splits {
+                split[j] = true;
+            }
+            let mut uf = UnionFind::new(pieces);
+            for (j, join) in self.joins.iter().enumerate() {
+                if !split[j] {
+                    let [a, b] = arc_faces[join.arc as usize];
+                    uf.union(of_face[a as usize], of_face[b as usize]);
+                }
+            }
+            let label = uf.labels();
+            let blend = blend_zones(rows, adjacency, &label).blend;
+            // A side that is a whole base segment (a piece, or a join not split) and a blend zone.
+            let blend_side = |n: usize| {
+                let mut piece = n;
+                while piece >= pieces {
+                    if split[piece - pieces] {
+                        return false;
+                    }
+                    piece = self.children[piece - pieces][0];
+                }
+                blend[label[piece] as usize]
+            };
+            // A blend zone split off a rigid link.
+            let undo: Vec<usize> = (self.splits.iter().copied())
+                .filter(|&j| {
+                    let [a, b] = self.children[j];
+                    let beside = |ring: usize, link: usize| {
+                        blend_side(ring) && self.node_misfit(link, rows) <= RIGID_MISFIT
+                    };
+                    beside(a, b) || beside(b, a)
+                })
+                .collect();
+            if undo.is_empty() {
+                return;
+            }
+            // An undone split's kept children come back through it in the finer order.
+            let mut below = vec![false; self.joins.len()];
+            for &j in &undo {
+                split[j] = false;
+                self.below(j).for_each(|c| below[c] = true);
+            }
+            self.splits.retain(|&j| split[j]);
+            self.frontier.retain(|&j| !below[j]);
+            self.frontier.extend(undo);
+        }
+    }
+}
+
+/// At most this many rounds of [`InsideTree::undo_blend_splits`].
+const UNDO_ROUNDS: usize = 8;
 
 /// Residual over spread: the misfit of one rigid motion per frame relative to the set's own
 /// size (Σ w |p − p̄|² at rest), per frame. Dimensionless, and the same at any resolution.
@@ -380,9 +453,13 @@ impl InsideTree {
             self.frontier.iter().map(|&j| finer(j)).collect();
         let mut splits = self.splits.clone();
         let rigid = splits.len();
+        let mut done = vec![false; self.joins.len()];
+        for &j in &splits {
+            done[j] = true;
+        }
         while let Some((_, j)) = frontier.pop() {
             splits.push(j);
-            frontier.extend(self.below(j).map(finer));
+            frontier.extend(self.below(j).filter(|&c| !done[c]).map(finer));
         }
         (splits.iter().rev().map(|&j| self.joins[j]).collect(), rigid)
     }
@@ -621,6 +698,77 @@ mod tests {
             })
             .collect();
         rows_from_sums(&sums)
+    }
+
+    /// Three pieces in a row along x (a pelvis 0..1, a ring 1..2 and a thigh 2..3, points on a
+    /// grid), the pelvis still and the thigh turning about z at x = 1.5 by `angles` per frame;
+    /// the ring's points blend the two motions (`blend`: a linear skin weight from 0 to 1
+    /// along x) or turn rigidly by a third of the angle. The thigh and ring are one segment at
+    /// the first merge, so the ring's split is a joint split: the rigid splits before and after
+    /// [`InsideTree::undo_blend_splits`].
+    fn ring_splits(blend: bool) -> (usize, usize) {
+        let mesh = fans(3);
+        let arc_faces = [[1, 7], [5, 11]];
+        let of_face: Vec<u32> = (0..12).map(|f| f / 4).collect();
+        let tree = (&arc_faces[..], &of_face[..]);
+        let angles = [0.0, 0.9, -0.7, 1.2, -1.0, 0.5];
+        let joint = DVec3::new(1.5, 0.5, 0.0);
+        let turn = |a: f64, p: DVec3| glam::DQuat::from_rotation_z(a) * (p - joint) + joint;
+        let sums: Vec<Vec<RigidSums>> = (0..3)
+            .map(|i| {
+                let points: Vec<DVec3> = (0..25)
+                    .map(|k| {
+                        DVec3::new(
+                            i as f64 + (k % 5) as f64 / 4.0,
+                            (k / 5) as f64 / 4.0,
+                            0.1 * (k % 3) as f64,
+                        )
+                    })
+                    .collect();
+                angles
+                    .iter()
+                    .map(|&a| {
+                        let mut s = RigidSums::default();
+                        for &p in &points {
+                            let q = match i {
+                                0 => p,
+                                2 => turn(a, p),
+                                _ if blend => p.lerp(turn(a, p), p.x - 1.0),
+                                _ => turn(a / 3.0, p),
+                            };
+                            s.add_point(1.0, p, q);
+                        }
+                        s
+                    })
+                    .collect()
+            })
+            .collect();
+        let rows = rows_from_sums(&sums);
+        let energy = |row: &[f64]| residual(row, None, rows.frames);
+        let union: Vec<f64> = rows
+            .row(1)
+            .iter()
+            .zip(rows.row(2))
+            .map(|(a, b)| a + b)
+            .collect();
+        let whole = energy(&union);
+        let cost = whole - energy(rows.row(1)) - energy(rows.row(2));
+        let joins = vec![join(1, cost, whole)];
+        let around = VertexPieces::new(&mesh, None, tree.1);
+        let mut inside = inside_tree(&joins, &rows, tree, &around, 2);
+        let before = inside.splits.len();
+        let adjacency = vec![vec![1], vec![0, 2], vec![1]];
+        inside.undo_blend_splits(&rows, tree, &adjacency);
+        (before, inside.order(&rows, 2).1)
+    }
+
+    #[test]
+    fn a_split_that_leaves_a_blend_ring_as_a_part_is_undone() {
+        // The ring's split passes as a joint (a rigid thigh turning far against it), but the
+        // ring's motion is the blend of its two neighbours': it goes back with the thigh.
+        assert_eq!(ring_splits(true), (1, 0));
+        // A ring that turns rigidly on its own is a link between them, and stays split.
+        assert_eq!(ring_splits(false), (1, 1));
     }
 
     #[test]

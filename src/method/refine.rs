@@ -66,9 +66,17 @@ pub fn dissolve_blends(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32]) ->
     count
 }
 
-/// One round: segments compare their own residual with the motion of neighbours at least
-/// as large as themselves (a blend zone is smaller than the parts it blends).
-fn dissolve_round(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32]) -> usize {
+/// Every segment's fitted motion per frame, its neighbours, and whether it is a blend zone.
+pub(crate) struct BlendZones {
+    fits: Vec<Vec<RigidFit>>,
+    neighbours: Vec<Vec<u32>>,
+    pub blend: Vec<bool>,
+}
+
+/// The blend zones among the segments of `label` (a segment per piece, 0..count): segments
+/// compare their own residual with the motion of neighbours at least as large as themselves
+/// (a blend zone is smaller than the parts it blends).
+pub(crate) fn blend_zones(sums: &PieceSums, adj: &[Vec<u32>], label: &[u32]) -> BlendZones {
     let frames = sums.frames;
     let count = label.iter().max().map_or(0, |&m| m as usize + 1);
     let n = sums.row_len();
@@ -81,9 +89,6 @@ fn dissolve_round(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32]) -> usiz
     let row = |s: usize| &rows[s * n..(s + 1) * n];
     let fits: Vec<Vec<RigidFit>> = (0..count)
         .map(|s| (0..frames).map(|f| frame_sums(row(s), f).fit()).collect())
-        .collect();
-    let own: Vec<f64> = (0..count)
-        .map(|s| total_misfit(row(s), frames, &fits[s]))
         .collect();
     let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); count];
     for (p, list) in adj.iter().enumerate() {
@@ -98,8 +103,9 @@ fn dissolve_round(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32]) -> usiz
         list.sort_unstable();
         list.dedup();
     }
-    let blend: Vec<bool> = (0..count)
+    let blend = (0..count)
         .map(|s| {
+            let own = total_misfit(row(s), frames, &fits[s]);
             let mut costs: Vec<f64> = neighbours[s]
                 .iter()
                 .filter(|&&x| row(x as usize)[0] >= row(s)[0])
@@ -110,9 +116,26 @@ fn dissolve_round(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32]) -> usiz
             costs.len() >= 2
                 && costs[0] > 0.0
                 && costs[1] <= BETWEEN * costs[0]
-                && own[s] >= BLEND_SHARE * costs[0]
+                && own >= BLEND_SHARE * costs[0]
         })
         .collect();
+    BlendZones {
+        fits,
+        neighbours,
+        blend,
+    }
+}
+
+/// One round: the pieces of every blend zone ([`blend_zones`]) go to the neighbour whose
+/// motion fits them best.
+fn dissolve_round(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32]) -> usize {
+    let frames = sums.frames;
+    let count = label.iter().max().map_or(0, |&m| m as usize + 1);
+    let BlendZones {
+        fits,
+        neighbours,
+        blend,
+    } = blend_zones(sums, adj, label);
     let old = label.to_vec();
     for (p, l) in label.iter_mut().enumerate() {
         let s = old[p] as usize;

@@ -93,13 +93,14 @@ pub fn rigid_segmentation(
     let (mut joins, ward_applied) =
         agglomerate(&mut sums, &links, Some(&group), &mut memo, threads);
     let outer = joins.split_off(ward_applied);
-    let inside = inside_tree(
+    let mut inside = inside_tree(
         &joins,
         &piece_rows,
         (&arc_faces, &pieces.of_face),
         &around,
         threads,
     );
+    inside.undo_blend_splits(&piece_rows, (&arc_faces, &pieces.of_face), &adjacency);
     // The base: the pieces and the inside joins but the rigid splits. Its vertices are labelled
     // while the finer levels are ordered (the merge above is mostly one thread).
     let mut uf = UnionFind::new(faces);
