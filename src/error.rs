@@ -7,6 +7,8 @@ use std::path::Path;
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Error {
     message: String,
+    /// Standard output's reader went away: nothing to report ([`Error::stdout_closed`]).
+    stdout_closed: bool,
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
@@ -16,14 +18,26 @@ impl Error {
     pub fn msg(message: impl Into<String>) -> Error {
         Error {
             message: message.into(),
+            stdout_closed: false,
         }
+    }
+
+    /// Standard output was closed by its reader (a pipe into `head`): the run stops, and the
+    /// CLI exits quietly with status 0, as `cat` and ripgrep do, having printed what was read.
+    pub fn stdout_closed() -> Error {
+        Error {
+            message: "standard output closed".to_string(),
+            stdout_closed: true,
+        }
+    }
+
+    pub fn is_stdout_closed(&self) -> bool {
+        self.stdout_closed
     }
 
     /// An error about one file: rendered as `path: problem`.
     pub fn file(path: impl AsRef<Path>, problem: impl fmt::Display) -> Error {
-        Error {
-            message: format!("{}: {}", path.as_ref().display(), problem),
-        }
+        Error::msg(format!("{}: {}", path.as_ref().display(), problem))
     }
 
     /// An I/O failure on `path`, phrased for a user.

@@ -9,6 +9,9 @@ fn main() {
     // Output locks (and directories created for an output that never came) go either way.
     rigidseg::io::output::release_all();
     if let Err(e) = result {
+        if e.is_stdout_closed() {
+            return;
+        }
         eprintln!("rigidseg: error: {e}");
         std::process::exit(1);
     }

@@ -197,3 +197,41 @@ fn flag_wording_says_the_real_problem() {
     let e = err_line(&["levels", s(&p[0])]);
     assert!(e.contains("not a directory"), "{e}");
 }
+
+#[test]
+fn a_reader_that_goes_away_ends_the_run_quietly_and_a_full_disk_is_one_line() {
+    // `rigidseg levels run | head -1`: the reader is gone before the first line is written
+    // (its end of the pipe closed before the run starts), so every write fails with EPIPE.
+    let dir = tempfile::tempdir().unwrap();
+    let p = poses(dir.path(), 2, 4);
+    let out = dir.path().join("out");
+    assert!(rigidseg(&segment_args(&p, &out)).status.success());
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let r = std::process::Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+        .args(["levels", s(&out)])
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        r.status.success() && err.is_empty(),
+        "{:?}: {err}",
+        r.status
+    );
+    // Standard output on a full disk is an error naming standard output, not a panic.
+    if let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") {
+        let r = std::process::Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+            .args(["levels", s(&out)])
+            .stdout(full)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(1), "{err}");
+        assert_eq!(
+            err.trim(),
+            "rigidseg: error: standard output: no space left on the device"
+        );
+    }
+}

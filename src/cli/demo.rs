@@ -59,18 +59,18 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     extra.commit()?;
     let s = &run.segmentation;
-    println!(
+    outln!(
         "rigidseg demo: a creature of {} rigid parts, {} faces, {} frames",
         anim.part_count(),
         s.face_count,
         run.stream.frames.len()
     );
-    println!("  {}", run.how_segmented());
-    println!(
+    outln!("  {}", run.how_segmented());
+    outln!(
         "  one segment per rigid part: every part's faces (outside joints) at least {:.1}% in one segment",
         100.0 * worst
     );
-    println!(
+    outln!(
         "  wrote {} (report.json, face_labels.npy, vertex_labels.npy, demo_mesh.obj)",
         args.output.display()
     );

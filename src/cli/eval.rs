@@ -44,13 +44,13 @@ pub fn run(args: Args) -> Result<()> {
     };
     let result = evaluate(&req)?;
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&result.to_json())
                 .map_err(|e| Error::msg(e.to_string()))?
         );
     } else {
-        println!("{}", result.summary());
+        outln!("{}", result.summary());
     }
     Ok(())
 }

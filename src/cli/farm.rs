@@ -108,7 +108,7 @@ pub fn run(args: Args) -> Result<()> {
             );
         }
     }
-    println!(
+    outln!(
         "rigidseg farm: {} chunks of up to {} frames over {}; wrote {}",
         spec.chunks().len(),
         spec.chunk,

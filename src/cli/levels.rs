@@ -53,7 +53,7 @@ pub fn run(args: Args) -> Result<()> {
             "faces": seg.face_count, "min_segments": lo, "max_segments": hi,
             "t1": seg.t1, "t2": seg.t2, "d1": seg.d1, "d2": seg.d2, "levels": rows,
         });
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&doc).map_err(|e| Error::msg(e.to_string()))?
         );
@@ -61,17 +61,17 @@ pub fn run(args: Args) -> Result<()> {
     }
     let rigid = state.method == crate::method::Method::Rigid;
     if rigid {
-        println!(
+        outln!(
             "{} faces (rigid method): the hierarchy offers {lo} to {hi} segments; merges up to ΔE = {:.3e} give the automatic {} segments",
             seg.face_count, seg.t1, seg.d2
         );
     } else {
-        println!(
+        outln!(
             "{} faces: the hierarchy offers {lo} to {hi} segments; t1 = {:.4} rad cuts to d1 = {}, t2 = {:.1} faces merges to d2 = {}",
             seg.face_count, seg.t1, seg.d1, seg.t2, seg.d2
         );
     }
-    println!(
+    outln!(
         "{:>9}  {:>12}  {:>6}  {:>9}  {:>9}  mark",
         "segments",
         if rigid { "join (ΔE)" } else { "join (rad)" },
@@ -90,7 +90,7 @@ pub fn run(args: Args) -> Result<()> {
                 p.name(),
             )
         });
-        println!(
+        outln!(
             "{:>9}  {w:>12}  {phase:>6}  {:>9}  {:>9}  {}",
             l.segments,
             l.smallest,
@@ -104,7 +104,7 @@ pub fn run(args: Args) -> Result<()> {
         } else {
             String::new()
         };
-        println!(
+        outln!(
             "({} more levels up to {hi}{d1}; --up-to N shows them)",
             hi - up_to
         );

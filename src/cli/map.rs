@@ -69,7 +69,7 @@ pub fn run(args: Args) -> Result<()> {
     )?;
     partial.write(&args.output)?;
     if !args.progress.quiet {
-        println!(
+        outln!(
             "rigidseg map: frames {}-{} ({} frames) of {}: {} arcs; wrote {}",
             partial.first_frame(),
             partial.last_frame(),

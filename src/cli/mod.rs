@@ -1,5 +1,13 @@
 //! The `rigidseg` command line: one module per subcommand, each an `Args` and a `run`.
 
+/// `println!` that returns an error instead of panicking when standard output fails
+/// ([`write_line`]); use it inside a function returning [`crate::Result`].
+macro_rules! outln {
+    ($($arg:tt)*) => {
+        $crate::cli::write_line(format_args!($($arg)*))?
+    };
+}
+
 pub mod alembic;
 pub mod demo;
 pub mod eval;
@@ -79,4 +87,19 @@ pub struct ProgressArgs {
     /// No progress output on stderr.
     #[arg(long, short = 'q')]
     pub quiet: bool,
+}
+
+/// Writes one line to standard output. A reader that went away (`rigidseg eval ... | head`)
+/// gives [`crate::Error::stdout_closed`], which ends the run quietly; any other failure (a full
+/// disk under a redirect) is an error naming standard output.
+pub(crate) fn write_line(line: std::fmt::Arguments) -> crate::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_fmt(line)
+        .and_then(|()| out.write_all(b"\n"))
+        .and_then(|()| out.flush())
+        .map_err(|e| match e.kind() {
+            std::io::ErrorKind::BrokenPipe => crate::Error::stdout_closed(),
+            _ => crate::Error::msg(format!("standard output: {}", crate::Error::reason(&e))),
+        })
 }

@@ -120,13 +120,13 @@ pub fn run(args: Args) -> Result<()> {
     };
     let report = run.write(&args.outdir, &lab.report, layer_bytes)?;
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&report["motion"]).unwrap_or_default()
         );
     } else if !args.progress.quiet {
         let m = &report["motion"];
-        println!(
+        outln!(
             "rigidseg: {} segments over {} frames: rigid-proxy error rms {:.3e}, max {:.3e} ({:.2} % of the mesh size, frame {}, segment {}); {} rigid, {} near-rigid, {} deforming; wrote {}",
             run.segments.len(),
             run.frames.len(),

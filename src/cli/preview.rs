@@ -74,7 +74,7 @@ pub fn run(args: Args) -> Result<()> {
     let bytes = png(&scene, &display_name(&args.outdir), &layout, args.segments);
     crate::io::output::write_atomic(&args.output, &bytes)?;
     if !args.quiet {
-        println!(
+        outln!(
             "rigidseg: {} segments, {} views; wrote {}",
             scene.segments,
             layout.views,

@@ -59,7 +59,7 @@ pub fn run(args: Args) -> Result<()> {
     if args.json {
         let mut report = reduced.run.report();
         report["coverage"] = reduced.coverage_json();
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&report).unwrap_or_default()
         );
@@ -70,7 +70,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     if !args.progress.quiet {
         let s = &reduced.run.segmentation;
-        println!(
+        outln!(
             "rigidseg reduce: {}: t1 = {:.4} rad cut {} segments, t2 = {:.1} faces merged to {}; wrote {}",
             reduced.notes[0],
             s.t1,

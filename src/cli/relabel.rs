@@ -120,10 +120,10 @@ pub fn run(args: Args) -> Result<()> {
     if args.json {
         let text =
             serde_json::to_string_pretty(&out.report).map_err(|e| Error::msg(e.to_string()))?;
-        println!("{text}");
+        outln!("{text}");
     } else if !args.quiet {
         let how = out.report["relabel"]["how"].as_str().unwrap_or_default();
-        println!(
+        outln!(
             "rigidseg: {} segments ({how}); wrote {}",
             out.report["segments"],
             newdir.display()

@@ -114,13 +114,13 @@ pub fn run(args: Args) -> Result<()> {
             } else {
                 serde_json::Value::Array(reports)
             };
-            println!(
+            outln!(
                 "{}",
                 serde_json::to_string_pretty(&value).unwrap_or_default()
             );
         } else if !args.progress.quiet {
             for r in results {
-                summarise(&r.run, &args.output.join(&r.subdir));
+                summarise(&r.run, &args.output.join(&r.subdir))?;
             }
         }
         return Ok(());
@@ -142,23 +142,24 @@ pub fn run(args: Args) -> Result<()> {
     previous.remove_stale(&args.output, &written)?;
     run.print_warnings();
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&run.report()).unwrap_or_default()
         );
     } else if !args.progress.quiet {
-        summarise(&run, &args.output);
+        summarise(&run, &args.output)?;
     }
     Ok(())
 }
 
-fn summarise(run: &pipeline::SegmentRun, outdir: &std::path::Path) {
+fn summarise(run: &pipeline::SegmentRun, outdir: &std::path::Path) -> crate::Result<()> {
     let s = &run.segmentation;
     let how = run.how_segmented();
-    println!(
+    outln!(
         "rigidseg: {} faces, {} frames: {how}; wrote {}",
         s.face_count,
         run.stream.frames.len(),
         outdir.display()
     );
+    Ok(())
 }

@@ -42,7 +42,7 @@ pub fn run(args: Args) -> Result<()> {
     let page = crate::view::html::page(&scene, &name, args.segments, &frames)?;
     crate::io::output::write_atomic(&args.output, page.as_bytes())?;
     if !args.quiet {
-        println!(
+        outln!(
             "rigidseg: viewer for {} faces ({:.1} MB); wrote {}",
             scene.mesh.face_count(),
             page.len() as f64 / 1e6,
