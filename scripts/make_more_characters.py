@@ -2,11 +2,13 @@
 """Held-out skinned characters, made after the default method's rules were fixed and used only
 to check them: a bird (wings of three links, two neck links), a low-poly octopus (six arms of
 four links, no mirror), a film-resolution hand (four fingers and a thumb of three links) and a
-snake (a head and nine body links). Same build, weights and poses as
+snake (a head and nine body links), and the biped as a game character (no finger bones,
+about 2,000 triangles). Same build, weights and poses as
 make_skinned_characters.py, whose bone table format they use.
 
     PY=python-with-bpy   # pip install bpy==4.5.4 (Python 3.11); not used by CI
-    $PY scripts/make_more_characters.py SEED OUTDIR [bird-mid] [octopus-lowpoly] [hand-film] [snake-mid]
+    $PY scripts/make_more_characters.py SEED OUTDIR [bird-mid] [octopus-lowpoly] [hand-film]
+        [snake-mid] [biped-lowpoly]
 """
 import math
 import os
@@ -84,12 +86,21 @@ def snake():
     return dict(name="snake-mid", bones=B, subsurf=2)
 
 
+def game_biped():
+    # the biped of make_skinned_characters.py as a game character: no finger bones (the hand is
+    # one bone), one subdivision, decimated to about 2,000 triangles
+    bones = [b for b in m.biped()["bones"] if not b[0].startswith(("finger", "thumb"))]
+    return dict(name="biped-lowpoly", bones=bones, subsurf=1, decimate=0.5,
+                hinge_sign={"shin": -1, "forearm": 1})
+
+
 if __name__ == "__main__":
     if len(sys.argv) < 3:
         sys.exit("usage: make_more_characters.py SEED OUTDIR [bird-mid] [octopus-lowpoly] "
-                 "[hand-film] [snake-mid]")
+                 "[hand-film] [snake-mid] [biped-lowpoly]")
     seed, m.OUT = int(sys.argv[1]), sys.argv[2]
-    which = sys.argv[3:] or ["bird-mid", "octopus-lowpoly", "hand-film", "snake-mid"]
-    for ch in (bird(), octopus(), hand(), snake()):
+    which = sys.argv[3:] or ["bird-mid", "octopus-lowpoly", "hand-film", "snake-mid",
+                             "biped-lowpoly"]
+    for ch in (bird(), octopus(), hand(), snake(), game_biped()):
         if ch["name"] in which:
             m.make(ch, seed=seed)

@@ -15,8 +15,11 @@ use glam::DVec3;
 const ROBUST_ROUNDS: usize = 3;
 /// At most this many vertices of a part (evenly by index) are used to fit its robust motion.
 const ROBUST_VERTICES: usize = 256;
-/// Relabelling rounds of [`robust_vertex_labels`].
-const RELABEL_ROUNDS: usize = 3;
+/// At most this many relabelling rounds of [`robust_vertex_labels`], which stops when no vertex
+/// moves: a border moves one ring a round, and a wide blend needs many (the held-out hand's
+/// finger bases, inside its palm's blob, 33; the cat ×16 settles in 6). The cap only guards
+/// against a vertex cycling between two labels.
+const RELABEL_ROUNDS: usize = 256;
 
 /// Each vertex's share of the rest area (a third of every incident triangle), summing to 1.
 fn vertex_shares(mesh: &Mesh) -> Vec<f64> {
@@ -294,6 +297,59 @@ mod tests {
         assert_eq!(of(1), [0, 2, 4]);
         assert_eq!(of(2), [1, 3, 4]);
         assert_eq!(of(4), [1, 2]);
+    }
+
+    #[test]
+    fn a_border_far_from_where_the_motion_changes_moves_all_the_way() {
+        // A strip of 41 × 3 vertices along x: from x = 20 on it turns about z (and a little
+        // about x) at x = 20, before that it stands still. The labels start with the border at
+        // x = 28, eight rings past where the motion changes; every one of them moves.
+        let (columns, rows) = (41u32, 3u32);
+        let at = |i: u32, j: u32| i * rows + j;
+        let mut rest = Vec::new();
+        for i in 0..columns {
+            for j in 0..rows {
+                rest.extend([i as f32, j as f32, 0.1 * ((i + j) % 2) as f32]);
+            }
+        }
+        let quads: Vec<Vec<u32>> = (0..columns - 1)
+            .flat_map(|i| {
+                (0..rows - 1)
+                    .map(move |j| vec![at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)])
+            })
+            .collect();
+        let mesh = Mesh::from_polygons(rest.clone(), &quads).unwrap();
+        let pivot = DVec3::new(20.0, 1.0, 0.0);
+        let positions: Vec<Vec<f32>> = [0.0, 0.5, -0.4, 0.8, -0.7]
+            .iter()
+            .map(|&a| {
+                let turn = glam::DQuat::from_rotation_z(a) * glam::DQuat::from_rotation_x(0.3 * a);
+                rest.chunks(3)
+                    .flat_map(|p| {
+                        let p = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+                        let q = if p.x >= 20.0 {
+                            turn * (p - pivot) + pivot
+                        } else {
+                            p
+                        };
+                        [q.x as f32, q.y as f32, q.z as f32]
+                    })
+                    .collect()
+            })
+            .collect();
+        let sample = FrameSample {
+            numbers: (0..positions.len()).map(|t| t as f64).collect(),
+            positions,
+        };
+        let column = |v: usize| v as u32 / rows;
+        let labels: Vec<i32> = (0..mesh.vertex_count())
+            .map(|v| i32::from(column(v) >= 28))
+            .collect();
+        let robust = robust_vertex_labels(&mesh, &sample, labels, 2);
+        let truth: Vec<i32> = (0..mesh.vertex_count())
+            .map(|v| i32::from(column(v) >= 20))
+            .collect();
+        assert_eq!(robust, truth);
     }
 
     #[test]
