@@ -332,7 +332,8 @@ fn a_game_quadruped_made_in_blender_splits_at_its_joints_at_its_bone_count() {
     // At the automatic count the feet, rigid parts inside the shins and forearms that turn far
     // against them, stay apart (joint splits), and so do the ears, rigid on a head that blends
     // into the neck (a joint below half the misfit, both sides firmer than the whole): 21
-    // segments, 0.936 / 0.976 / 0.969 (18 and 0.707 / 0.964 / 0.917 before the ears; 16 and
+    // segments, 0.928 / 0.981 / 0.969 (0.936 / 0.976 / 0.969 before the vertex labels were
+    // refitted; 18 and 0.707 / 0.964 / 0.917 before the ears; 16 and
     // 0.678 / 0.953 / 0.852 with rigid sides only; 13 and 0.625 / 0.953 / 0.712 without joint
     // splits).
     let ((ari, coverage, purity), segments) = eval(&out);

@@ -20,6 +20,14 @@ const ROBUST_VERTICES: usize = 256;
 /// finger bases, inside its palm's blob, 33; the cat ×16 settles in 6). The cap only guards
 /// against a vertex cycling between two labels.
 const RELABEL_ROUNDS: usize = 256;
+/// How many times [`robust_vertex_labels`] fits the motions to the labels and relabels. Each
+/// fit follows its part's own bone more closely once the vertices of the bones it blends with
+/// have left it (the game biped's clavicles, whose blend with the chest covers half their
+/// vertices; the Fox at 21 segments 0.816/0.958/0.917 → 0.836/0.974/0.932). Three and four
+/// meet the most targets against Dem Bones here (README, method step 9); from four on the
+/// cube drifts to Dem Bones' level (0.995 → 0.987), and the labels need not settle (8 and 16
+/// fits differ).
+const REFITS: usize = 3;
 
 /// Each vertex's share of the rest area (a third of every incident triangle), summing to 1.
 fn vertex_shares(mesh: &Mesh) -> Vec<f64> {
@@ -209,28 +217,57 @@ fn robust_motions(
 
 /// Vertex labels refitted with robust motions: from `labels` (the border vertices by fit),
 /// every vertex takes, among its own label and its neighbours', the segment whose robust
-/// motion leaves it the least error, until no vertex moves ([`RELABEL_ROUNDS`] at most).
-/// Under linear blend skinning a vertex's error under bone b grows as (1 − w_b)², so this is
-/// the argmax of its weights, the skinning's own idea of where it belongs.
+/// motion leaves it the least error, until no vertex moves ([`RELABEL_ROUNDS`] at most); then
+/// the motions are fitted again to the new labels and the vertices relabelled, [`REFITS`]
+/// times in all. Under linear blend skinning a vertex's error under bone b grows as
+/// (1 − w_b)², so this is the argmax of its weights, the skinning's own idea of where it
+/// belongs.
 pub fn robust_vertex_labels(
     mesh: &Mesh,
     sample: &FrameSample,
-    mut labels: Vec<i32>,
+    labels: Vec<i32>,
     threads: usize,
 ) -> Vec<i32> {
-    let vertices = mesh.vertex_count();
+    refitted_labels(mesh, sample, labels, REFITS, threads)
+}
+
+/// [`robust_vertex_labels`] with `refits` fits of the motions.
+fn refitted_labels(
+    mesh: &Mesh,
+    sample: &FrameSample,
+    mut labels: Vec<i32>,
+    refits: usize,
+    threads: usize,
+) -> Vec<i32> {
     if sample.is_empty() {
         return labels;
     }
     let count = labels.iter().max().map_or(0, |&m| m.max(-1) + 1) as usize;
     let traj = Trajectories::new(mesh, sample, threads);
     let share = vertex_shares(mesh);
-    let motions = robust_motions(&traj, &labels, &share, count, threads);
     let ring = one_ring(mesh);
+    for _ in 0..refits {
+        let motions = robust_motions(&traj, &labels, &share, count, threads);
+        if !relabel(&traj, &motions, &ring, &mut labels, threads) {
+            break;
+        }
+    }
+    labels
+}
+
+/// Relabels the vertices with a neighbour of another label by `motions` until none moves
+/// ([`RELABEL_ROUNDS`] at most); whether any did.
+fn relabel(
+    traj: &Trajectories,
+    motions: &[Vec<RigidFit>],
+    ring: &(Vec<u32>, Vec<u32>),
+    labels: &mut [i32],
+    threads: usize,
+) -> bool {
     let neighbours = |v: usize| &ring.1[ring.0[v] as usize..ring.0[v + 1] as usize];
     // First every vertex with a neighbour of another label, then those next to a vertex that
     // moved.
-    let mut todo: Vec<u32> = (0..vertices as u32)
+    let mut todo: Vec<u32> = (0..labels.len() as u32)
         .filter(|&v| {
             let own = labels[v as usize];
             own >= 0
@@ -239,10 +276,11 @@ pub fn robust_vertex_labels(
                     .any(|&u| labels[u as usize] != own)
         })
         .collect();
+    let mut any = false;
     for _ in 0..RELABEL_ROUNDS {
         // Rounds are synchronous (every vertex looks at the labels of the round before), so the
         // vertices are decided on the threads.
-        let old = &labels;
+        let old = &*labels;
         let decided = crate::method::piece_sums::parallel_map(todo.len(), threads, |i| {
             let v = todo[i] as usize;
             let own = old[v];
@@ -271,6 +309,7 @@ pub fn robust_vertex_labels(
         if moved.is_empty() {
             break;
         }
+        any = true;
         let mut next: Vec<u32> = moved
             .iter()
             .flat_map(|&v| neighbours(v as usize).iter().copied().chain([v]))
@@ -279,7 +318,7 @@ pub fn robust_vertex_labels(
         next.dedup();
         todo = next;
     }
-    labels
+    any
 }
 
 #[cfg(test)]
@@ -299,11 +338,12 @@ mod tests {
         assert_eq!(of(4), [1, 2]);
     }
 
-    #[test]
-    fn a_border_far_from_where_the_motion_changes_moves_all_the_way() {
-        // A strip of 41 × 3 vertices along x: from x = 20 on it turns about z (and a little
-        // about x) at x = 20, before that it stands still. The labels start with the border at
-        // x = 28, eight rings past where the motion changes; every one of them moves.
+    /// A strip of 41 × 3 vertices along x, still before x = 14 and turning about z (and a
+    /// little about x) at x = 20 from x = 26 on; between, with `blend`, the skin blends the two
+    /// motions with a weight running linearly from 0 to 1 (linear blend skinning), so the
+    /// argmax changes at x = 20 (without, the motion changes there). The labels start with the
+    /// border at `start`; the first column labelled 1 after `refits` fits of the motions.
+    fn strip_border(start: u32, blend: bool, refits: usize) -> u32 {
         let (columns, rows) = (41u32, 3u32);
         let at = |i: u32, j: u32| i * rows + j;
         let mut rest = Vec::new();
@@ -320,6 +360,7 @@ mod tests {
             .collect();
         let mesh = Mesh::from_polygons(rest.clone(), &quads).unwrap();
         let pivot = DVec3::new(20.0, 1.0, 0.0);
+        let (from, to) = if blend { (14.0, 26.0) } else { (20.0, 20.0) };
         let positions: Vec<Vec<f32>> = [0.0, 0.5, -0.4, 0.8, -0.7]
             .iter()
             .map(|&a| {
@@ -327,11 +368,12 @@ mod tests {
                 rest.chunks(3)
                     .flat_map(|p| {
                         let p = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-                        let q = if p.x >= 20.0 {
-                            turn * (p - pivot) + pivot
+                        let w = if to > from {
+                            ((p.x - from) / (to - from)).clamp(0.0, 1.0)
                         } else {
-                            p
+                            f64::from(u8::from(p.x >= from))
                         };
+                        let q = p.lerp(turn * (p - pivot) + pivot, w);
                         [q.x as f32, q.y as f32, q.z as f32]
                     })
                     .collect()
@@ -343,13 +385,34 @@ mod tests {
         };
         let column = |v: usize| v as u32 / rows;
         let labels: Vec<i32> = (0..mesh.vertex_count())
-            .map(|v| i32::from(column(v) >= 28))
+            .map(|v| i32::from(column(v) >= start))
             .collect();
-        let robust = robust_vertex_labels(&mesh, &sample, labels, 2);
-        let truth: Vec<i32> = (0..mesh.vertex_count())
-            .map(|v| i32::from(column(v) >= 20))
-            .collect();
-        assert_eq!(robust, truth);
+        let labels = refitted_labels(&mesh, &sample, labels, refits, 2);
+        // The first column labelled 1 (the labels stay one border across the strip).
+        (0..mesh.vertex_count())
+            .filter(|&v| labels[v] == 1)
+            .map(column)
+            .min()
+            .unwrap_or(columns)
+    }
+
+    #[test]
+    fn a_border_far_from_where_the_motion_changes_moves_all_the_way() {
+        // Without a blend the motion changes at x = 20; from x = 28, eight rings away, every
+        // ring moves (one a round).
+        assert_eq!(strip_border(28, false, REFITS), 20);
+    }
+
+    #[test]
+    fn refitted_motions_move_a_blend_border_to_the_argmax() {
+        // From x = 30 one fit stops at 23: the still side's motion is pulled by the blend
+        // vertices it holds. Fitted again without them, it stops at 21 (x = 20 is the tie).
+        let once = strip_border(30, true, 1);
+        let refitted = strip_border(30, true, REFITS);
+        assert!(
+            once.abs_diff(20) > refitted.abs_diff(20),
+            "{once} {refitted}"
+        );
     }
 
     #[test]
