@@ -305,6 +305,10 @@ fn bad_requests_fail_cleanly_and_write_nothing() {
             vec!["--views 0"],
         ),
         (
+            vec!["preview", s(&out), "-o", s(&png), "--up", "w"],
+            vec!["--up w", "x, y or z"],
+        ),
+        (
             vec!["preview", s(&out), "-o", s(&png), "--segments", "1"],
             vec!["--segments 1", "offers"],
         ),
@@ -347,4 +351,25 @@ fn bad_requests_fail_cleanly_and_write_nothing() {
         &pics,
         &["face_labels.npy", "1 faces"],
     );
+}
+
+#[test]
+fn preview_draws_the_axis_it_is_given_upright() {
+    // The demo creature is modelled Y-up: `--up y` is what the preview finds by itself, and
+    // `--up z` (for a Z-up export) draws it otherwise.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    ok(&["demo", "-o", s(&out), "-q"]);
+    let png = |name: &str, up: Option<&str>| {
+        let p = dir.path().join(name);
+        let mut args = vec!["preview", s(&out), "-o", s(&p), "--size", "600x240", "-q"];
+        if let Some(axis) = up {
+            args.extend(["--up", axis]);
+        }
+        ok(&args);
+        std::fs::read(&p).unwrap()
+    };
+    let found = png("found.png", None);
+    assert_eq!(found, png("y.png", Some("y")));
+    assert_ne!(found, png("z.png", Some("z")));
 }

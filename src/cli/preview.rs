@@ -16,6 +16,10 @@ pub struct Args {
     /// Image size, WIDTHxHEIGHT pixels (the caption takes a strip at the bottom).
     #[arg(long, default_value = "1600x600")]
     pub size: String,
+    /// The axis drawn upright: x, y or z (default: the mesh's principal axis nearest +Y; give
+    /// z for a Z-up export such as Blender's world coordinates).
+    #[arg(long)]
+    pub up: Option<String>,
     /// Show the hierarchy's level with this many segments instead of face_labels.npy.
     #[arg(long)]
     pub segments: Option<usize>,
@@ -68,7 +72,7 @@ pub fn png(
 
 pub fn run(args: Args) -> Result<()> {
     let (w, h) = Layout::parse_size(&args.size)?;
-    let layout = Layout::new(w, h, args.views)?;
+    let layout = Layout::new(w, h, args.views)?.with_up(args.up.as_deref())?;
     check_output(&args.output)?;
     let scene = crate::view::load_scene(&args.outdir, args.mesh.as_deref(), args.segments)?;
     let bytes = png(&scene, &display_name(&args.outdir), &layout, args.segments);

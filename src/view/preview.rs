@@ -20,6 +20,9 @@ pub struct Layout {
     pub width: usize,
     pub height: usize,
     pub views: usize,
+    /// The axis drawn upright, when the mesh's own convention is known (`--up z` for a
+    /// Blender or 3ds Max export left Z-up); `None` takes the principal axis nearest +Y.
+    pub up: Option<DVec3>,
 }
 
 impl Layout {
@@ -37,6 +40,7 @@ impl Layout {
             width,
             height,
             views,
+            up: None,
         };
         if width / views < 16 || layout.panel_height() < 16 {
             return Err(Error::msg(format!(
@@ -44,6 +48,20 @@ impl Layout {
             )));
         }
         Ok(layout)
+    }
+
+    /// `--up AXIS`: `x`, `y` or `z`, drawn upright.
+    pub fn with_up(self, axis: Option<&str>) -> Result<Layout> {
+        let up = match axis {
+            None => None,
+            Some("x") => Some(DVec3::X),
+            Some("y") => Some(DVec3::Y),
+            Some("z") => Some(DVec3::Z),
+            Some(other) => {
+                return Err(Error::msg(format!("--up {other}: give x, y or z")));
+            }
+        };
+        Ok(Layout { up, ..self })
     }
 
     /// Parses `WIDTHxHEIGHT`.
@@ -168,6 +186,11 @@ fn symmetric_eigen(mut a: [[f64; 3]; 3]) -> [(f64, DVec3); 3] {
 /// world +Y (turned to point up), front the remaining one of least spread, so the first view
 /// sees the broadest side.
 pub fn principal_axes(positions: &[f32]) -> (DVec3, DVec3) {
+    upright_axes(positions, None)
+}
+
+/// [`principal_axes`] with the up axis given (`Some`), or found (`None`).
+pub fn upright_axes(positions: &[f32], given: Option<DVec3>) -> (DVec3, DVec3) {
     let n = (positions.len() / 3).max(1) as f64;
     let points = (0..positions.len() as u32 / 3).map(|v| vertex(positions, v));
     let mean = points.clone().fold(DVec3::ZERO, |s, p| s + p) / n;
@@ -199,6 +222,7 @@ pub fn principal_axes(positions: &[f32]) -> (DVec3, DVec3) {
     } else {
         up
     };
+    let up = given.unwrap_or(up);
     // Front: of the other two coordinate axes, the one the mesh spreads least along.
     let k = (0..3).find(|&k| up[k] != 0.0).unwrap_or(1);
     let (a, b) = ((k + 1) % 3, (k + 2) % 3);
@@ -226,7 +250,7 @@ fn snap(v: DVec3) -> DVec3 {
 /// One camera per view, turning about the up axis in equal steps from the front axis, looking
 /// down by [`ELEVATION_DEGREES`]; one scale for all views, the mesh filling its panels.
 pub fn cameras(mesh: &Mesh, layout: &Layout) -> Vec<Camera> {
-    let (up_axis, front) = principal_axes(&mesh.positions);
+    let (up_axis, front) = upright_axes(&mesh.positions, layout.up);
     let side = up_axis.cross(front);
     let el = ELEVATION_DEGREES.to_radians();
     let mut cams: Vec<Camera> = (0..layout.views)
@@ -356,6 +380,7 @@ pub fn segment_preview(mesh: &Mesh, seg: &crate::method::segmentation::Segmentat
         width: 1600,
         height: 600,
         views: 3,
+        up: None,
     };
     let colours = super::segment_colours(mesh, &seg.face_labels, &seg.sizes);
     let text = format!("{} segments, {} faces (automatic)", seg.d2, seg.face_count);
@@ -392,5 +417,8 @@ mod tests {
             p.extend([x, y, z]);
         }
         assert_eq!(principal_axes(&p), (DVec3::Y, DVec3::Z));
+        // Told that z is up (a Z-up export), the front is the thinner of x and y.
+        assert_eq!(upright_axes(&p, Some(DVec3::Z)), (DVec3::Z, DVec3::Y));
+        assert_eq!(upright_axes(&p, Some(DVec3::X)), (DVec3::X, DVec3::Z));
     }
 }
