@@ -33,7 +33,9 @@
 //! motion) keeps the count the merge costs give, but for its tail tip (8 %, turning 1 rad²).
 //!
 //! A split that leaves a rigid link's skin blend as a segment of its own is undone
-//! ([`InsideTree::undo_blend_splits`]).
+//! ([`InsideTree::undo_blend_splits`]). Then the base follows the finer order down while its next
+//! split is a clean joint ([`InsideTree::split_clean_joints`]): on a game mesh a spine, tail or
+//! neck is skin blend from end to end, so no side is rigid, yet its links turn apart.
 //!
 //! [`inside_tree`] moves the slivers and finds the rigid and joint splits, all the base needs;
 //! [`InsideTree::order`] ranks the rest, so it can run while the base's vertices are labelled.
@@ -110,7 +112,8 @@ pub struct InsideTree {
     owns: Vec<bool>,
     /// The inside nodes' moments (their pieces' rows added), a row per join.
     unions: Vec<f64>,
-    /// The rigid splits, top down, then the frontier they leave.
+    /// The splits the base keeps (rigid bodies, joints, clean joints), top down, then the
+    /// frontier they leave.
     splits: Vec<usize>,
     frontier: Vec<usize>,
     noise: f64,
@@ -255,6 +258,71 @@ impl InsideTree {
             self.frontier.retain(|&j| !below[j]);
             self.frontier.extend(undo);
         }
+    }
+
+    /// Takes the finer levels' first splits into the base for as long as each is a clean joint
+    /// ([`InsideTree::is_clean_joint`]), stopping at the first that is not. The order is
+    /// [`InsideTree::order`]'s own (the same ranks from the same numbers), so the levels stay
+    /// nested and the count the same at any resolution: the Sumner cat's next split is the same
+    /// at ×1, ×4 and ×16 (explaining 82–86 % and turning 0.90–0.96 rad²), and the one after
+    /// it fails at every resolution. Only the few nodes looked at get their turns.
+    pub fn split_clean_joints(&mut self, rows: &PieceSums) {
+        let kept = turn_frames(rows.frames);
+        let mut clean = vec![false; self.joins.len()];
+        let rank = |j: usize, clean: &mut Vec<bool>| {
+            let [a, b] = self.children[j];
+            let (score, is_clean) = if self.explained(j) > 0.0 {
+                let misfit = [a, b, rows.count + j].map(|n| self.node_misfit(n, rows));
+                let turn = |n: usize| node_turn(node_row(rows, &self.unions, n), &kept);
+                let turned = mean_squared_angle(&turn(a), &turn(b));
+                (
+                    self.split_score(j, misfit, turned),
+                    self.is_clean_joint(j, misfit, turned),
+                )
+            } else {
+                (0.0, false)
+            };
+            clean[j] = is_clean;
+            (score.to_bits(), j)
+        };
+        let mut frontier: BinaryHeap<(u64, usize)> =
+            self.frontier.iter().map(|&j| rank(j, &mut clean)).collect();
+        let mut splits = Vec::new();
+        while let Some(&(_, j)) = frontier.peek() {
+            if !clean[j] {
+                break;
+            }
+            frontier.pop();
+            splits.push(j);
+            frontier.extend(self.below(j).map(|c| rank(c, &mut clean)));
+        }
+        self.splits.extend(splits);
+        self.frontier = frontier.into_iter().map(|(_, j)| j).collect();
+    }
+
+    /// A joint by the turn alone: the sides of join `j` turn apart by [`JOINT_TURN`] and are
+    /// both firmer than a whole that is not rigid (relative to their own sizes, as links are and
+    /// slices of soft tissue or blend rings are not), and either the split explains at least
+    /// [`JOINT_SPLIT`] of the whole's misfit or one side is rigid inside a whole
+    /// [`SOFTER_WHOLE`] times softer (an ear on a soft head explains little of the head's
+    /// misfit). `misfit` holds the relative misfits of the two sides and the whole.
+    fn is_clean_joint(&self, j: usize, misfit: [f64; 3], turned: f64) -> bool {
+        let [a, b, whole] = misfit;
+        let (cleanest, softest) = (a.min(b), a.max(b));
+        let explains = self.explained(j) >= JOINT_SPLIT
+            || (cleanest <= RIGID_MISFIT && whole >= SOFTER_WHOLE * cleanest);
+        explains && whole > RIGID_MISFIT && softest <= whole && turned >= JOINT_TURN
+    }
+
+    /// The finer levels' rank of join `j`'s split (see the module's notes) from the relative
+    /// misfits of its sides and whole and their turn apart.
+    fn split_score(&self, j: usize, misfit: [f64; 3], turned: f64) -> f64 {
+        let [a, b, whole] = misfit;
+        // A side softer than the whole (relative to its own size) is a slice of soft tissue
+        // or a blend ring rather than a link: such a split ranks lower by the square of how
+        // much softer its softer side is.
+        let firmness = (whole / a.max(b).max(f64::MIN_POSITIVE)).min(1.0);
+        self.explained(j) * turned * self.joins[j].cost.max(0.0).sqrt() * firmness * firmness
     }
 }
 
@@ -437,16 +505,8 @@ impl InsideTree {
         });
         let finer = |j: usize| {
             let [a, b] = self.children[j];
-            // A side softer than the whole (relative to its own size) is a slice of soft tissue
-            // or a blend ring rather than a link: such a split ranks lower by the square of how
-            // much softer its softer side is.
-            let softer = misfits[a].max(misfits[b]).max(f64::MIN_POSITIVE);
-            let firmness = (misfits[pieces + j] / softer).min(1.0);
-            let score = self.explained(j)
-                * mean_squared_angle(turn(a), turn(b))
-                * self.joins[j].cost.max(0.0).sqrt()
-                * firmness
-                * firmness;
+            let misfit = [misfits[a], misfits[b], misfits[pieces + j]];
+            let score = self.split_score(j, misfit, mean_squared_angle(turn(a), turn(b)));
             (score.to_bits(), j)
         };
         let mut frontier: BinaryHeap<(u64, usize)> =
@@ -844,6 +904,60 @@ mod tests {
         };
         assert_eq!(second(0.01), 1);
         assert_eq!(second(0.08), 2);
+    }
+
+    #[test]
+    fn a_joint_between_two_soft_links_is_followed_down() {
+        // Two links of two squares each (0+1 and 2+3) under one base segment, no joint at the
+        // base: neither side is (nearly) rigid, or the split explains too little and the turn
+        // is under 81 times the rigid side's stray. The base follows the split down when both
+        // links are firmer than the whole and turn apart.
+        let mesh = fans(4);
+        let arc_faces = [[1, 7], [9, 15], [5, 11]];
+        let of_face: Vec<u32> = (0..16).map(|f| f / 4).collect();
+        let tree = (&arc_faces[..], &of_face[..]);
+        // (rigid splits at the base, then with the clean joints) for the right link turning
+        // `far` rad against the left in the second frame, the links' and whole's relative
+        // misfits, and the top split's share.
+        let splits = |far: f64, links: [f64; 2], whole: f64, share: f64| {
+            let rows = turning_rows(
+                &mesh,
+                &[[0.0, 0.0], [0.0, 0.1], [0.0, far], [0.0, far + 0.1]],
+            );
+            let residual_for = |of: &[usize], m: f64| {
+                let mut row = vec![0.0; rows.row_len()];
+                for &i in of {
+                    row.iter_mut().zip(rows.row(i)).for_each(|(x, y)| *x += y);
+                }
+                m / relative_misfit(&row, 1.0, rows.frames)
+            };
+            let (l, r) = (
+                residual_for(&[0, 1], links[0]),
+                residual_for(&[2, 3], links[1]),
+            );
+            let top = residual_for(&[0, 1, 2, 3], whole);
+            let joins = vec![
+                join(0, 0.1 * l, l),
+                join(1, 0.1 * r, r),
+                join(2, share * top, top),
+            ];
+            let around = VertexPieces::new(&mesh, None, tree.1);
+            let mut inside = inside_tree(&joins, &rows, tree, &around, 2);
+            let at_base = inside.splits.len();
+            inside.split_clean_joints(&rows);
+            (at_base, inside.order(&rows, 2).1)
+        };
+        // The links turn 0.8 rad apart and the split explains 60 %: the base splits there,
+        // and not inside the links (their squares turn 0.1 rad apart).
+        assert_eq!(splits(0.9, [0.01, 0.01], 0.03, 0.6), (0, 1));
+        // A link softer than the whole is a slice of soft tissue, not a link.
+        assert_eq!(splits(0.9, [0.04, 0.01], 0.03, 0.6), (0, 0));
+        // Links turning 0.1 rad apart (0.005 rad²) are one part.
+        assert_eq!(splits(0.2, [0.01, 0.01], 0.03, 0.6), (0, 0));
+        // A rigid link turning 0.15 rad² (under 81 × 2.5e-3) needs no share inside a whole
+        // 12 times softer, as an ear on a soft head; not inside one 2.4 times softer.
+        assert_eq!(splits(0.55, [0.0025, 0.01], 0.03, 0.3), (0, 1));
+        assert_eq!(splits(0.55, [0.0025, 0.005], 0.006, 0.3), (0, 0));
     }
 
     #[test]

@@ -101,6 +101,7 @@ pub fn rigid_segmentation(
         threads,
     );
     inside.undo_blend_splits(&piece_rows, (&arc_faces, &pieces.of_face), &adjacency);
+    inside.split_clean_joints(&piece_rows);
     // The base: the pieces and the inside joins but the rigid splits. Its vertices are labelled
     // while the finer levels are ordered (the merge above is mostly one thread).
     let mut uf = UnionFind::new(faces);
@@ -144,7 +145,7 @@ pub fn rigid_segmentation(
     joins.extend(outer);
     let ward_applied = ward_applied - rigid_splits;
     let rule =
-        "last doubling of merge costs; blend zones split; rigid bodies and hidden joints split";
+        "last doubling of merge costs; blend zones split; rigid bodies and hidden joints split; clean joints followed down";
     let costs = pieces
         .joins
         .iter()
