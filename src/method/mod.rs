@@ -6,6 +6,7 @@
 //! welded for topology first ([`weld`]).
 
 pub mod accumulate;
+pub mod blend_weights;
 pub mod finer_levels;
 pub mod frame_sample;
 pub mod kernel;

@@ -3,8 +3,11 @@
 //! borders move to the neighbouring segment whose motion explains them best. A least-squares
 //! fit to all of a part's vertices is pulled towards the bones it blends with; the robust fit
 //! follows the part's own bone, so the border lands where the skin follows one bone more.
+//! Where three parts meet, border vertices take the label of their largest blend weight
+//! ([`crate::method::blend_weights`]) rather than of the least error.
 
 use crate::mesh::Mesh;
+use crate::method::blend_weights::{convex_weights, largest, MAX_CANDIDATES};
 use crate::method::frame_sample::FrameSample;
 use crate::method::piece_sums::{frame_box, point, tri_area};
 use crate::method::rigid::{RigidFit, RigidSums};
@@ -217,9 +220,10 @@ fn robust_motions(
 
 /// Vertex labels refitted with robust motions: from `labels` (the border vertices by fit),
 /// every vertex takes, among its own label and its neighbours', the segment whose robust
-/// motion leaves it the least error, until no vertex moves ([`RELABEL_ROUNDS`] at most); then
+/// motion leaves it the least error, until no vertex moves ([`RELABEL_ROUNDS`] at most), and
+/// where three labels meet, the one of its largest blend weight ([`relabel_by_blend`]); then
 /// the motions are fitted again to the new labels and the vertices relabelled, [`REFITS`]
-/// times in all. Under linear blend skinning a vertex's error under bone b grows as
+/// times in all, and the blend weights once more. Under linear blend skinning a vertex's error under bone b grows as
 /// (1 − w_b)², so this is the argmax of its weights, the skinning's own idea of where it
 /// belongs.
 pub fn robust_vertex_labels(
@@ -248,10 +252,15 @@ fn refitted_labels(
     let ring = one_ring(mesh);
     for _ in 0..refits {
         let motions = robust_motions(&traj, &labels, &share, count, threads);
-        if !relabel(&traj, &motions, &ring, &mut labels, threads) {
+        let moved = relabel(&traj, &motions, &ring, &mut labels, threads);
+        relabel_by_blend(&traj, &motions, &ring, &mut labels, threads);
+        if !moved {
             break;
         }
     }
+    // The blend weights once more, with the motions of the labels as they now are.
+    let motions = robust_motions(&traj, &labels, &share, count, threads);
+    relabel_by_blend(&traj, &motions, &ring, &mut labels, threads);
     labels
 }
 
@@ -267,15 +276,7 @@ fn relabel(
     let neighbours = |v: usize| &ring.1[ring.0[v] as usize..ring.0[v + 1] as usize];
     // First every vertex with a neighbour of another label, then those next to a vertex that
     // moved.
-    let mut todo: Vec<u32> = (0..labels.len() as u32)
-        .filter(|&v| {
-            let own = labels[v as usize];
-            own >= 0
-                && neighbours(v as usize)
-                    .iter()
-                    .any(|&u| labels[u as usize] != own)
-        })
-        .collect();
+    let mut todo = border_vertices(labels, neighbours);
     let mut any = false;
     for _ in 0..RELABEL_ROUNDS {
         // Rounds are synchronous (every vertex looks at the labels of the round before), so the
@@ -299,26 +300,130 @@ fn relabel(
             }
             best.map_or(own, |b| b.1)
         });
-        let mut moved = Vec::new();
-        for (&v, l) in todo.iter().zip(decided) {
-            if l != labels[v as usize] {
-                labels[v as usize] = l;
-                moved.push(v);
-            }
-        }
-        if moved.is_empty() {
+        let Some(next) = apply_moves(labels, &todo, decided, neighbours) else {
             break;
-        }
+        };
         any = true;
-        let mut next: Vec<u32> = moved
-            .iter()
-            .flat_map(|&v| neighbours(v as usize).iter().copied().chain([v]))
-            .collect();
-        next.sort_unstable();
-        next.dedup();
         todo = next;
     }
     any
+}
+
+/// Relabels the vertices on a border that have two other labels within two rings by their
+/// blend weights ([`convex_weights`] over the motions of their own label and the two others
+/// that fit them best alone): each takes the label, its own or one of its 1-ring's, with the
+/// largest weight, until none moves ([`RELABEL_ROUNDS`] at most). Where a
+/// third part's motion lies between two others (a spider's thorax between two leg bases, a
+/// palm between two fingers), the motion with the least error is the third part's, while the
+/// skin weights put the vertex on one of the two. With one other label nearby the weights
+/// agree with the least error, and [`relabel`] has decided.
+fn relabel_by_blend(
+    traj: &Trajectories,
+    motions: &[Vec<RigidFit>],
+    ring: &(Vec<u32>, Vec<u32>),
+    labels: &mut [i32],
+    threads: usize,
+) {
+    let neighbours = |v: usize| &ring.1[ring.0[v] as usize..ring.0[v + 1] as usize];
+    let mut todo = border_vertices(labels, neighbours);
+    for _ in 0..RELABEL_ROUNDS {
+        let old = &*labels;
+        let decided = crate::method::piece_sums::parallel_map(todo.len(), threads, |i| {
+            blend_label(traj, motions, old, todo[i] as usize, neighbours)
+        });
+        let Some(next) = apply_moves(labels, &todo, decided, neighbours) else {
+            break;
+        };
+        todo = next;
+    }
+}
+
+/// The label [`relabel_by_blend`] gives vertex `v` under the labels `old`.
+fn blend_label<'r>(
+    traj: &Trajectories,
+    motions: &[Vec<RigidFit>],
+    old: &[i32],
+    v: usize,
+    neighbours: impl Fn(usize) -> &'r [u32],
+) -> i32 {
+    let own = old[v];
+    if own < 0 {
+        return own;
+    }
+    let mut near: Vec<i32> = neighbours(v)
+        .iter()
+        .flat_map(|&u| std::iter::once(u).chain(neighbours(u as usize).iter().copied()))
+        .map(|u| old[u as usize])
+        .filter(|&l| l >= 0 && l != own)
+        .collect();
+    near.sort_unstable();
+    near.dedup();
+    if near.len() < 2 {
+        return own;
+    }
+    let mut others: Vec<(f64, i32)> = near
+        .into_iter()
+        .map(|l| (traj.error(v, &motions[l as usize]), l))
+        .collect();
+    others.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let candidates: Vec<i32> = std::iter::once(own)
+        .chain(others.iter().map(|&(_, l)| l))
+        .take(MAX_CANDIDATES)
+        .collect();
+    let p = traj.rest(v);
+    let predicted: Vec<Vec<DVec3>> = candidates
+        .iter()
+        .map(|&l| motions[l as usize].iter().map(|m| m.apply(p)).collect())
+        .collect();
+    let observed: Vec<DVec3> = (0..traj.frames.len()).map(|f| traj.at(f, v)).collect();
+    let mut weights = convex_weights(&predicted, &observed);
+    // Only its own label or a 1-ring's: the border moves a ring at a time.
+    for (w, &l) in weights.iter_mut().zip(&candidates).skip(1) {
+        if !neighbours(v).iter().any(|&u| old[u as usize] == l) {
+            *w = f64::NEG_INFINITY;
+        }
+    }
+    largest(&weights).map_or(own, |i| candidates[i])
+}
+
+/// The vertices with a label and a neighbour of another label.
+fn border_vertices<'r>(labels: &[i32], neighbours: impl Fn(usize) -> &'r [u32]) -> Vec<u32> {
+    (0..labels.len() as u32)
+        .filter(|&v| {
+            let own = labels[v as usize];
+            own >= 0
+                && neighbours(v as usize)
+                    .iter()
+                    .any(|&u| labels[u as usize] != own)
+        })
+        .collect()
+}
+
+/// Writes the labels `decided` for the vertices `todo`; the vertices to look at next (those
+/// that moved and their neighbours), or None if none moved.
+fn apply_moves<'r>(
+    labels: &mut [i32],
+    todo: &[u32],
+    decided: Vec<i32>,
+    neighbours: impl Fn(usize) -> &'r [u32],
+) -> Option<Vec<u32>> {
+    let mut moved = Vec::new();
+    for (&v, l) in todo.iter().zip(decided) {
+        if l != labels[v as usize] {
+            labels[v as usize] = l;
+            moved.push(v);
+        }
+    }
+    if moved.is_empty() {
+        return None;
+    }
+    let mut next: Vec<u32> = moved
+        .iter()
+        .flat_map(|&v| neighbours(v as usize).iter().copied().chain([v]))
+        .collect();
+    next.sort_unstable();
+    next.dedup();
+    Some(next)
 }
 
 #[cfg(test)]
@@ -413,6 +518,79 @@ mod tests {
             once.abs_diff(20) > refitted.abs_diff(20),
             "{once} {refitted}"
         );
+    }
+
+    #[test]
+    fn a_web_between_two_legs_goes_to_the_leg_its_skin_follows_most() {
+        // A 13 × 9 grid: a still body (x ≥ 6) and two legs (x ≤ 5) turning opposite ways, leg
+        // A below y = 4 and leg B above; the row y = 4 between them is skinned 0.55 A + 0.45 B
+        // (the argmax is A). Its motion nearly cancels out, so the still body's motion leaves
+        // it the least error, while the blend weights find the two legs.
+        let (columns, rows) = (13u32, 9u32);
+        let at = |i: u32, j: u32| i * rows + j;
+        let mut rest = Vec::new();
+        for i in 0..columns {
+            for j in 0..rows {
+                rest.extend([i as f32, j as f32, 0.1 * ((i + j) % 2) as f32]);
+            }
+        }
+        let quads: Vec<Vec<u32>> = (0..columns - 1)
+            .flat_map(|i| {
+                (0..rows - 1)
+                    .map(move |j| vec![at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)])
+            })
+            .collect();
+        let mesh = Mesh::from_polygons(rest.clone(), &quads).unwrap();
+        let leg = |a: f64, pivot: DVec3, p: DVec3| {
+            glam::DQuat::from_rotation_z(a) * glam::DQuat::from_rotation_x(0.2 * a) * (p - pivot)
+                + pivot
+        };
+        let (pivot_a, pivot_b) = (DVec3::new(6.0, 2.0, 0.0), DVec3::new(6.0, 6.0, 0.0));
+        let positions: Vec<Vec<f32>> = [0.0, 0.5, -0.4, 0.8, -0.7, 0.3]
+            .iter()
+            .map(|&a| {
+                rest.chunks(3)
+                    .flat_map(|p| {
+                        let p = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+                        let q = match (p.x <= 5.0, p.y) {
+                            (false, _) => p,
+                            (true, y) if y < 4.0 => leg(a, pivot_a, p),
+                            (true, y) if y > 4.0 => leg(-a, pivot_b, p),
+                            _ => 0.55 * leg(a, pivot_a, p) + 0.45 * leg(-a, pivot_b, p),
+                        };
+                        [q.x as f32, q.y as f32, q.z as f32]
+                    })
+                    .collect()
+            })
+            .collect();
+        let sample = FrameSample {
+            numbers: (0..positions.len()).map(|t| t as f64).collect(),
+            positions,
+        };
+        let web: Vec<usize> = (0..=4).map(|i| at(i, 4) as usize).collect();
+        let mut labels: Vec<i32> = (0..mesh.vertex_count())
+            .map(|v| {
+                let (i, j) = (v as u32 / rows, v as u32 % rows);
+                match (i <= 5, j) {
+                    (true, j) if j < 4 => 0,
+                    (true, j) if j > 4 => 1,
+                    _ => 2,
+                }
+            })
+            .collect();
+        let traj = Trajectories::new(&mesh, &sample, 2);
+        let share = vertex_shares(&mesh);
+        let ring = one_ring(&mesh);
+        let motions = robust_motions(&traj, &labels, &share, 3, 2);
+        relabel(&traj, &motions, &ring, &mut labels, 2);
+        let got: Vec<i32> = web.iter().map(|&v| labels[v]).collect();
+        assert!(
+            got.iter().all(|&l| l == 2),
+            "the least error: the body {got:?}"
+        );
+        relabel_by_blend(&traj, &motions, &ring, &mut labels, 2);
+        let got: Vec<i32> = web.iter().map(|&v| labels[v]).collect();
+        assert!(got.iter().all(|&l| l == 0), "{got:?}");
     }
 
     #[test]
