@@ -83,28 +83,45 @@ impl<'a> Trajectories<'a> {
         point(&self.frames[f], v as u32, self.frame_centres[f], self.scale)
     }
 
-    /// Mean over frames of |R p + t − q|² for vertex `v` under `motion`.
-    fn error(&self, v: usize, motion: &[RigidFit]) -> f64 {
-        let p = self.rest(v);
+    /// Vertex `v`'s rest position and positions over the frames, converted once for the
+    /// several motions it is tried against.
+    fn track(&self, v: usize) -> Track {
+        Track {
+            rest: self.rest(v),
+            frames: (0..self.frames.len()).map(|f| self.at(f, v)).collect(),
+        }
+    }
+}
+
+/// The weighted least-squares rigid motion per frame of the vertices `tracks` (weights
+/// alongside).
+fn fit(tracks: &[Track], weights: &[f64], frames: usize) -> Vec<RigidFit> {
+    (0..frames)
+        .map(|f| {
+            let mut s = RigidSums::default();
+            for (t, &w) in tracks.iter().zip(weights) {
+                s.add_point(w, t.rest, t.frames[f]);
+            }
+            s.fit()
+        })
+        .collect()
+}
+
+/// One vertex's rest position and its positions over the sampled frames.
+struct Track {
+    rest: DVec3,
+    frames: Vec<DVec3>,
+}
+
+impl Track {
+    /// Mean over frames of |R p + t − q|² under `motion`.
+    fn error(&self, motion: &[RigidFit]) -> f64 {
         let sum: f64 = motion
             .iter()
-            .enumerate()
-            .map(|(f, m)| (m.apply(p) - self.at(f, v)).length_squared())
+            .zip(&self.frames)
+            .map(|(m, &q)| (m.apply(self.rest) - q).length_squared())
             .sum();
         sum / motion.len().max(1) as f64
-    }
-
-    /// The weighted least-squares rigid motion per frame of `vertices` (weights alongside).
-    fn fit(&self, vertices: &[u32], weights: &[f64]) -> Vec<RigidFit> {
-        (0..self.frames.len())
-            .map(|f| {
-                let mut s = RigidSums::default();
-                for (&v, &w) in vertices.iter().zip(weights) {
-                    s.add_point(w, self.rest(v as usize), self.at(f, v as usize));
-                }
-                s.fit()
-            })
-            .collect()
     }
 }
 
@@ -195,14 +212,13 @@ fn robust_motions(
         // A fixed share of a dense part's vertices fits its motion as well as all of them.
         let stride = members[s].len().div_ceil(ROBUST_VERTICES).max(1);
         let vs: Vec<u32> = members[s].iter().step_by(stride).copied().collect();
-        let vs = &vs;
         let area: Vec<f64> = vs.iter().map(|&v| share[v as usize]).collect();
-        let mut motion = traj.fit(vs, &area);
+        // Each vertex's positions converted once for the fits and errors of every round.
+        let tracks: Vec<Track> = vs.iter().map(|&v| traj.track(v as usize)).collect();
+        let frames = traj.frames.len();
+        let mut motion = fit(&tracks, &area, frames);
         for _ in 0..ROBUST_ROUNDS {
-            let e: Vec<f64> = vs
-                .iter()
-                .map(|&v| traj.error(v as usize, &motion))
-                .collect();
+            let e: Vec<f64> = tracks.iter().map(|t| t.error(&motion)).collect();
             let scale = weighted_median(&e, &area);
             if scale <= 0.0 {
                 break;
@@ -212,7 +228,7 @@ fn robust_motions(
                 .zip(&e)
                 .map(|(a, e)| a / (1.0 + e / scale))
                 .collect();
-            motion = traj.fit(vs, &w);
+            motion = fit(&tracks, &w, frames);
         }
         motion
     })
@@ -288,12 +304,15 @@ fn relabel(
             if own < 0 {
                 return own;
             }
+            let track = traj.track(v);
             let mut best: Option<(f64, i32)> = None;
+            let mut tried: Vec<i32> = Vec::with_capacity(4);
             for l in std::iter::once(own).chain(neighbours(v).iter().map(|&u| old[u as usize])) {
-                if l < 0 || best.is_some_and(|b| b.1 == l) {
+                if l < 0 || tried.contains(&l) {
                     continue;
                 }
-                let e = traj.error(v, &motions[l as usize]);
+                tried.push(l);
+                let e = track.error(&motions[l as usize]);
                 if best.is_none_or(|b| e < b.0 || (e == b.0 && l == own)) {
                     best = Some((e, l));
                 }
@@ -361,22 +380,26 @@ fn blend_label<'r>(
     if near.len() < 2 {
         return own;
     }
+    let track = traj.track(v);
     let mut others: Vec<(f64, i32)> = near
         .into_iter()
-        .map(|l| (traj.error(v, &motions[l as usize]), l))
+        .map(|l| (track.error(&motions[l as usize]), l))
         .collect();
     others.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let candidates: Vec<i32> = std::iter::once(own)
         .chain(others.iter().map(|&(_, l)| l))
         .take(MAX_CANDIDATES)
         .collect();
-    let p = traj.rest(v);
     let predicted: Vec<Vec<DVec3>> = candidates
         .iter()
-        .map(|&l| motions[l as usize].iter().map(|m| m.apply(p)).collect())
+        .map(|&l| {
+            motions[l as usize]
+                .iter()
+                .map(|m| m.apply(track.rest))
+                .collect()
+        })
         .collect();
-    let observed: Vec<DVec3> = (0..traj.frames.len()).map(|f| traj.at(f, v)).collect();
-    let mut weights = convex_weights(&predicted, &observed);
+    let mut weights = convex_weights(&predicted, &track.frames);
     // Only its own label or a 1-ring's: the border moves a ring at a time.
     for (w, &l) in weights.iter_mut().zip(&candidates).skip(1) {
         if !neighbours(v).iter().any(|&u| old[u as usize] == l) {
