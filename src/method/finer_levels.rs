@@ -880,18 +880,11 @@ mod tests {
             &mesh,
             &[[0.0, 0.0], [0.0, 0.0], [0.0, 0.2], [0.0, 0.4], [0.0, 0.6]],
         );
-        let residual_for = |of: &[usize], m: f64| {
-            let mut row = vec![0.0; rows.row_len()];
-            for &i in of {
-                row.iter_mut().zip(rows.row(i)).for_each(|(x, y)| *x += y);
-            }
-            m / relative_misfit(&row, 1.0, rows.frames)
-        };
         let second = |slice: f64| {
-            let pair = residual_for(&[0, 1], slice);
-            let left = residual_for(&[0, 1, 2], 0.02);
-            let right = residual_for(&[3, 4], 0.02);
-            let top = residual_for(&[0, 1, 2, 3, 4], 0.05);
+            let pair = residual_for(&rows, &[0, 1], slice);
+            let left = residual_for(&rows, &[0, 1, 2], 0.02);
+            let right = residual_for(&rows, &[3, 4], 0.02);
+            let top = residual_for(&rows, &[0, 1, 2, 3, 4], 0.05);
             let joins = vec![
                 join(0, 0.1 * pair, pair),
                 join(1, 0.4 * left, left),
@@ -913,34 +906,14 @@ mod tests {
         // is under 81 times the rigid side's stray. The base follows the split down when both
         // links are firmer than the whole and turn apart.
         let mesh = fans(4);
-        let arc_faces = [[1, 7], [9, 15], [5, 11]];
         let of_face: Vec<u32> = (0..16).map(|f| f / 4).collect();
-        let tree = (&arc_faces[..], &of_face[..]);
+        let tree = (&TWO_LINK_ARCS[..], &of_face[..]);
         // (rigid splits at the base, then with the clean joints) for the right link turning
         // `far` rad against the left in the second frame, the links' and whole's relative
         // misfits, and the top split's share.
         let splits = |far: f64, links: [f64; 2], whole: f64, share: f64| {
-            let rows = turning_rows(
-                &mesh,
-                &[[0.0, 0.0], [0.0, 0.1], [0.0, far], [0.0, far + 0.1]],
-            );
-            let residual_for = |of: &[usize], m: f64| {
-                let mut row = vec![0.0; rows.row_len()];
-                for &i in of {
-                    row.iter_mut().zip(rows.row(i)).for_each(|(x, y)| *x += y);
-                }
-                m / relative_misfit(&row, 1.0, rows.frames)
-            };
-            let (l, r) = (
-                residual_for(&[0, 1], links[0]),
-                residual_for(&[2, 3], links[1]),
-            );
-            let top = residual_for(&[0, 1, 2, 3], whole);
-            let joins = vec![
-                join(0, 0.1 * l, l),
-                join(1, 0.1 * r, r),
-                join(2, share * top, top),
-            ];
+            let turns = [0.0, 0.1, far, far + 0.1];
+            let (rows, joins) = two_links(&mesh, whole, turns, (share, [0.1, 0.1]), links);
             let around = VertexPieces::new(&mesh, None, tree.1);
             let mut inside = inside_tree(&joins, &rows, tree, &around, 2);
             let at_base = inside.splits.len();
@@ -1008,27 +981,45 @@ mod tests {
         sides: [f64; 2],
     ) -> usize {
         let mesh = fans(4);
-        let arc_faces = [[1, 7], [9, 15], [5, 11]];
         let of_face: Vec<u32> = (0..16).map(|f| f / 4).collect();
-        let tree = (&arc_faces[..], &of_face[..]);
-        let rows = turning_rows(&mesh, &turns.map(|t| [0.0, t]));
-        // The residual that gives a union of rows `of` the relative misfit `m`.
-        let residual_for = |of: &[usize], m: f64| {
-            let mut row = vec![0.0; rows.row_len()];
-            for &i in of {
-                row.iter_mut().zip(rows.row(i)).for_each(|(x, y)| *x += y);
-            }
-            m / relative_misfit(&row, 1.0, rows.frames)
-        };
-        let top = residual_for(&[0, 1, 2, 3], union);
-        let shin = residual_for(&[0, 1], sides[0]);
-        let thigh = residual_for(&[2, 3], sides[1]);
+        let (rows, joins) = two_links(&mesh, union, turns, shares, sides);
+        let tree = (&TWO_LINK_ARCS[..], &of_face[..]);
+        split_order(joins, 3, &rows, tree, (&mesh, None), 2).1
+    }
+
+    /// Arcs 0: 0|1, 1: 2|3, 2: 1|2 between the four squares of [`fans`]`(4)`.
+    const TWO_LINK_ARCS: [[u32; 2]; 3] = [[1, 7], [9, 15], [5, 11]];
+
+    /// Two links of two squares each (0+1 and 2+3 of `mesh`, [`fans`]`(4)`) joined at the top
+    /// (arcs [`TWO_LINK_ARCS`]), square i turning `turns[i]` in the second frame: the rows,
+    /// and the joins whose unions have the relative misfits `sides` and `union`, the top's
+    /// split explaining `shares.0` and the links' `shares.1`.
+    fn two_links(
+        mesh: &Mesh,
+        union: f64,
+        turns: [f64; 4],
+        shares: (f64, [f64; 2]),
+        sides: [f64; 2],
+    ) -> (PieceSums, Vec<Join>) {
+        let rows = turning_rows(mesh, &turns.map(|t| [0.0, t]));
+        let top = residual_for(&rows, &[0, 1, 2, 3], union);
+        let shin = residual_for(&rows, &[0, 1], sides[0]);
+        let thigh = residual_for(&rows, &[2, 3], sides[1]);
         let joins = vec![
             join(0, shares.1[0] * shin, shin),
             join(1, shares.1[1] * thigh, thigh),
             join(2, shares.0 * top, top),
         ];
-        split_order(joins, 3, &rows, tree, (&mesh, None), 2).1
+        (rows, joins)
+    }
+
+    /// The residual that gives the union of `rows`' rows `of` the relative misfit `m`.
+    fn residual_for(rows: &PieceSums, of: &[usize], m: f64) -> f64 {
+        let mut row = vec![0.0; rows.row_len()];
+        for &i in of {
+            row.iter_mut().zip(rows.row(i)).for_each(|(x, y)| *x += y);
+        }
+        m / relative_misfit(&row, 1.0, rows.frames)
     }
 
     #[test]

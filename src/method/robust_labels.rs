@@ -289,40 +289,73 @@ fn relabel(
     labels: &mut [i32],
     threads: usize,
 ) -> bool {
+    relabel_rounds(ring, labels, threads, |old, v, neighbours| {
+        let own = old[v];
+        let track = traj.track(v);
+        let mut best: Option<(f64, i32)> = None;
+        let mut tried: Vec<i32> = Vec::with_capacity(4);
+        for l in std::iter::once(own).chain(neighbours.iter().map(|&u| old[u as usize])) {
+            if l < 0 || tried.contains(&l) {
+                continue;
+            }
+            tried.push(l);
+            let e = track.error(&motions[l as usize]);
+            if best.is_none_or(|b| e < b.0 || (e == b.0 && l == own)) {
+                best = Some((e, l));
+            }
+        }
+        best.map_or(own, |b| b.1)
+    })
+}
+
+/// Synchronous rounds of `decide` (the labels of the round before, a labelled vertex and its
+/// 1-ring → its label) over the vertices with a neighbour of another label, then over those
+/// next to a vertex that moved, until none moves ([`RELABEL_ROUNDS`] at most); whether any
+/// did. Each round looks only at the round before, so its vertices are decided on the threads.
+fn relabel_rounds(
+    ring: &(Vec<u32>, Vec<u32>),
+    labels: &mut [i32],
+    threads: usize,
+    decide: impl Fn(&[i32], usize, &[u32]) -> i32 + Sync,
+) -> bool {
     let neighbours = |v: usize| &ring.1[ring.0[v] as usize..ring.0[v + 1] as usize];
-    // First every vertex with a neighbour of another label, then those next to a vertex that
-    // moved.
-    let mut todo = border_vertices(labels, neighbours);
+    let mut todo: Vec<u32> = (0..labels.len() as u32)
+        .filter(|&v| {
+            let own = labels[v as usize];
+            own >= 0
+                && neighbours(v as usize)
+                    .iter()
+                    .any(|&u| labels[u as usize] != own)
+        })
+        .collect();
     let mut any = false;
     for _ in 0..RELABEL_ROUNDS {
-        // Rounds are synchronous (every vertex looks at the labels of the round before), so the
-        // vertices are decided on the threads.
         let old = &*labels;
         let decided = crate::method::piece_sums::parallel_map(todo.len(), threads, |i| {
             let v = todo[i] as usize;
-            let own = old[v];
-            if own < 0 {
-                return own;
+            if old[v] < 0 {
+                old[v]
+            } else {
+                decide(old, v, neighbours(v))
             }
-            let track = traj.track(v);
-            let mut best: Option<(f64, i32)> = None;
-            let mut tried: Vec<i32> = Vec::with_capacity(4);
-            for l in std::iter::once(own).chain(neighbours(v).iter().map(|&u| old[u as usize])) {
-                if l < 0 || tried.contains(&l) {
-                    continue;
-                }
-                tried.push(l);
-                let e = track.error(&motions[l as usize]);
-                if best.is_none_or(|b| e < b.0 || (e == b.0 && l == own)) {
-                    best = Some((e, l));
-                }
-            }
-            best.map_or(own, |b| b.1)
         });
-        let Some(next) = apply_moves(labels, &todo, decided, neighbours) else {
+        let mut moved = Vec::new();
+        for (&v, l) in todo.iter().zip(decided) {
+            if l != labels[v as usize] {
+                labels[v as usize] = l;
+                moved.push(v);
+            }
+        }
+        if moved.is_empty() {
             break;
-        };
+        }
         any = true;
+        let mut next: Vec<u32> = moved
+            .iter()
+            .flat_map(|&v| neighbours(v as usize).iter().copied().chain([v]))
+            .collect();
+        next.sort_unstable();
+        next.dedup();
         todo = next;
     }
     any
@@ -344,20 +377,12 @@ fn relabel_by_blend(
     threads: usize,
 ) {
     let neighbours = |v: usize| &ring.1[ring.0[v] as usize..ring.0[v + 1] as usize];
-    let mut todo = border_vertices(labels, neighbours);
-    for _ in 0..RELABEL_ROUNDS {
-        let old = &*labels;
-        let decided = crate::method::piece_sums::parallel_map(todo.len(), threads, |i| {
-            blend_label(traj, motions, old, todo[i] as usize, neighbours)
-        });
-        let Some(next) = apply_moves(labels, &todo, decided, neighbours) else {
-            break;
-        };
-        todo = next;
-    }
+    relabel_rounds(ring, labels, threads, |old, v, _| {
+        blend_label(traj, motions, old, v, neighbours)
+    });
 }
 
-/// The label [`relabel_by_blend`] gives vertex `v` under the labels `old`.
+/// The label [`relabel_by_blend`] gives the labelled vertex `v` under the labels `old`.
 fn blend_label<'r>(
     traj: &Trajectories,
     motions: &[Vec<RigidFit>],
@@ -366,9 +391,6 @@ fn blend_label<'r>(
     neighbours: impl Fn(usize) -> &'r [u32],
 ) -> i32 {
     let own = old[v];
-    if own < 0 {
-        return own;
-    }
     let mut near: Vec<i32> = neighbours(v)
         .iter()
         .flat_map(|&u| std::iter::once(u).chain(neighbours(u as usize).iter().copied()))
@@ -409,46 +431,6 @@ fn blend_label<'r>(
     largest(&weights).map_or(own, |i| candidates[i])
 }
 
-/// The vertices with a label and a neighbour of another label.
-fn border_vertices<'r>(labels: &[i32], neighbours: impl Fn(usize) -> &'r [u32]) -> Vec<u32> {
-    (0..labels.len() as u32)
-        .filter(|&v| {
-            let own = labels[v as usize];
-            own >= 0
-                && neighbours(v as usize)
-                    .iter()
-                    .any(|&u| labels[u as usize] != own)
-        })
-        .collect()
-}
-
-/// Writes the labels `decided` for the vertices `todo`; the vertices to look at next (those
-/// that moved and their neighbours), or None if none moved.
-fn apply_moves<'r>(
-    labels: &mut [i32],
-    todo: &[u32],
-    decided: Vec<i32>,
-    neighbours: impl Fn(usize) -> &'r [u32],
-) -> Option<Vec<u32>> {
-    let mut moved = Vec::new();
-    for (&v, l) in todo.iter().zip(decided) {
-        if l != labels[v as usize] {
-            labels[v as usize] = l;
-            moved.push(v);
-        }
-    }
-    if moved.is_empty() {
-        return None;
-    }
-    let mut next: Vec<u32> = moved
-        .iter()
-        .flat_map(|&v| neighbours(v as usize).iter().copied().chain([v]))
-        .collect();
-    next.sort_unstable();
-    next.dedup();
-    Some(next)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -466,13 +448,9 @@ mod tests {
         assert_eq!(of(4), [1, 2]);
     }
 
-    /// A strip of 41 × 3 vertices along x, still before x = 14 and turning about z (and a
-    /// little about x) at x = 20 from x = 26 on; between, with `blend`, the skin blends the two
-    /// motions with a weight running linearly from 0 to 1 (linear blend skinning), so the
-    /// argmax changes at x = 20 (without, the motion changes there). The labels start with the
-    /// border at `start`; the first column labelled 1 after `refits` fits of the motions.
-    fn strip_border(start: u32, blend: bool, refits: usize) -> u32 {
-        let (columns, rows) = (41u32, 3u32);
+    /// A grid of quads, `columns` × `rows` vertices one apart (vertex i · rows + j at x = i,
+    /// y = j, z alternating 0 and 0.1 so no fit is planar), and its rest positions.
+    fn grid(columns: u32, rows: u32) -> (Mesh, Vec<f32>) {
         let at = |i: u32, j: u32| i * rows + j;
         let mut rest = Vec::new();
         for i in 0..columns {
@@ -486,7 +464,17 @@ mod tests {
                     .map(move |j| vec![at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)])
             })
             .collect();
-        let mesh = Mesh::from_polygons(rest.clone(), &quads).unwrap();
+        (Mesh::from_polygons(rest.clone(), &quads).unwrap(), rest)
+    }
+
+    /// A strip of 41 × 3 vertices along x, still before x = 14 and turning about z (and a
+    /// little about x) at x = 20 from x = 26 on; between, with `blend`, the skin blends the two
+    /// motions with a weight running linearly from 0 to 1 (linear blend skinning), so the
+    /// argmax changes at x = 20 (without, the motion changes there). The labels start with the
+    /// border at `start`; the first column labelled 1 after `refits` fits of the motions.
+    fn strip_border(start: u32, blend: bool, refits: usize) -> u32 {
+        let (columns, rows) = (41u32, 3u32);
+        let (mesh, rest) = grid(columns, rows);
         let pivot = DVec3::new(20.0, 1.0, 0.0);
         let (from, to) = if blend { (14.0, 26.0) } else { (20.0, 20.0) };
         let positions: Vec<Vec<f32>> = [0.0, 0.5, -0.4, 0.8, -0.7]
@@ -551,19 +539,7 @@ mod tests {
         // it the least error, while the blend weights find the two legs.
         let (columns, rows) = (13u32, 9u32);
         let at = |i: u32, j: u32| i * rows + j;
-        let mut rest = Vec::new();
-        for i in 0..columns {
-            for j in 0..rows {
-                rest.extend([i as f32, j as f32, 0.1 * ((i + j) % 2) as f32]);
-            }
-        }
-        let quads: Vec<Vec<u32>> = (0..columns - 1)
-            .flat_map(|i| {
-                (0..rows - 1)
-                    .map(move |j| vec![at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)])
-            })
-            .collect();
-        let mesh = Mesh::from_polygons(rest.clone(), &quads).unwrap();
+        let (mesh, rest) = grid(columns, rows);
         let leg = |a: f64, pivot: DVec3, p: DVec3| {
             glam::DQuat::from_rotation_z(a) * glam::DQuat::from_rotation_x(0.2 * a) * (p - pivot)
                 + pivot
