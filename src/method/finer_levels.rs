@@ -37,6 +37,9 @@
 //! split is a clean joint ([`InsideTree::split_clean_joints`]): on a game mesh a spine, tail or
 //! neck is skin blend from end to end, so no side is rigid, yet its links turn apart.
 //!
+//! Below the base, the levels merge the base's splits back weakest first by the same rank (a
+//! knuckle's skin ring before the joint between two fingers' links).
+//!
 //! [`inside_tree`] moves the slivers and finds the rigid and joint splits, all the base needs;
 //! [`InsideTree::order`] ranks the rest, so it can run while the base's vertices are labelled.
 
@@ -483,7 +486,8 @@ impl InsideTree {
     }
 
     /// The inside joins in the order the levels undo them from the last (the base's own joins,
-    /// finest split first, then the rigid splits), and how many rigid splits there are.
+    /// finest split first, then the base's splits, weakest first), and how many base splits
+    /// there are.
     pub fn order(self, rows: &PieceSums, threads: usize) -> (Vec<Join>, usize) {
         let pieces = rows.count;
         let mut need = vec![false; pieces + self.joins.len()];
@@ -511,12 +515,28 @@ impl InsideTree {
         };
         let mut frontier: BinaryHeap<(u64, usize)> =
             self.frontier.iter().map(|&j| finer(j)).collect();
-        let mut splits = self.splits.clone();
-        let rigid = splits.len();
         let mut done = vec![false; self.joins.len()];
-        for &j in &splits {
+        for &j in &self.splits {
             done[j] = true;
         }
+        // The base's splits by the same rank, top down, so that the levels below the base
+        // merge its weakest split first: a knuckle's skin ring, not the joint between two
+        // fingers' links that a share-first order found last.
+        let mut is_child = vec![false; self.joins.len()];
+        for &j in &self.splits {
+            self.below(j).for_each(|c| is_child[c] = true);
+        }
+        let mut base: BinaryHeap<(u64, usize)> = (self.splits.iter().copied())
+            .filter(|&j| !is_child[j])
+            .map(finer)
+            .collect();
+        let mut splits = Vec::with_capacity(self.joins.len());
+        while let Some((_, j)) = base.pop() {
+            splits.push(j);
+            base.extend(self.below(j).filter(|&c| done[c]).map(finer));
+        }
+        let rigid = splits.len();
+        debug_assert_eq!(rigid, self.splits.len());
         while let Some((_, j)) = frontier.pop() {
             splits.push(j);
             frontier.extend(self.below(j).filter(|&c| !done[c]).map(finer));
@@ -931,6 +951,29 @@ mod tests {
         // 12 times softer, as an ear on a soft head; not inside one 2.4 times softer.
         assert_eq!(splits(0.55, [0.0025, 0.01], 0.03, 0.3), (0, 1));
         assert_eq!(splits(0.55, [0.0025, 0.005], 0.006, 0.3), (0, 0));
+    }
+
+    #[test]
+    fn below_the_base_the_weakest_split_merges_first() {
+        // Two links (0+1 and 2+3) under one base segment, every split explaining over 95 %
+        // of its misfit, so the base keeps all three. The left link's squares turn 0.3 rad
+        // apart, the right's 1.0: the right's split ranks higher although it explains less,
+        // so going below the base merges the left link first (its split is the first join).
+        let mesh = fans(4);
+        let of_face: Vec<u32> = (0..16).map(|f| f / 4).collect();
+        let tree = (&TWO_LINK_ARCS[..], &of_face[..]);
+        let first_merge = |left: f64, right: f64| {
+            let rows = turning_rows(
+                &mesh,
+                &[[0.0, 0.0], [0.0, left], [0.0, 1.5], [0.0, 1.5 + right]],
+            );
+            let joins = vec![join(0, 0.99, 1.0), join(1, 0.96, 1.0), join(2, 0.97, 1.0)];
+            let (order, rigid) = split_order(joins, 3, &rows, tree, (&mesh, None), 2);
+            assert_eq!((rigid, order[2].arc), (3, 2));
+            order[0].arc
+        };
+        assert_eq!(first_merge(0.3, 1.0), 0);
+        assert_eq!(first_merge(1.0, 0.3), 1);
     }
 
     #[test]
