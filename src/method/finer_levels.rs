@@ -38,7 +38,9 @@
 //! neck is skin blend from end to end, so no side is rigid, yet its links turn apart.
 //!
 //! Below the base, the levels merge the base's splits back weakest first by the same rank (a
-//! knuckle's skin ring before the joint between two fingers' links).
+//! knuckle's skin ring before the joint between two fingers' links). Above it, a split that
+//! would leave a rigid link's skin blend as a segment of its own (the base's rule again) goes
+//! to the end of the order, so the levels a user asks for are parts, not rings.
 //!
 //! [`inside_tree`] moves the slivers and finds the rigid and joint splits, all the base needs;
 //! [`InsideTree::order`] ranks the rest, so it can run while the base's vertices are labelled.
@@ -205,48 +207,16 @@ impl InsideTree {
     /// as [`crate::method::refine`] treats the blend zones of the first merge. (A soft part
     /// beside a soft one, such as a game head between its neck and an ear, is not such a ring.)
     /// `adjacency` lists every piece's neighbouring pieces.
-    pub fn undo_blend_splits(
-        &mut self,
-        rows: &PieceSums,
-        (arc_faces, of_face): (&[[u32; 2]], &[u32]),
-        adjacency: &[Vec<u32>],
-    ) {
-        let pieces = rows.count;
+    pub fn undo_blend_splits(&mut self, rows: &PieceSums, adjacency: &[Vec<u32>]) {
         // A split undone can make its other side's neighbour a blend zone in turn.
         for _ in 0..UNDO_ROUNDS {
             let mut split = vec![false; self.joins.len()];
             for &j in &self.splits {
                 split[j] = true;
             }
-            let mut uf = UnionFind::new(pieces);
-            for (j, join) in self.joins.iter().enumerate() {
-                if !split[j] {
-                    let [a, b] = arc_faces[join.arc as usize];
-                    uf.union(of_face[a as usize], of_face[b as usize]);
-                }
-            }
-            let label = uf.labels();
-            let blend = blend_zones(rows, adjacency, &label).blend;
-            // A side that is a whole base segment (a piece, or a join not split) and a blend zone.
-            let blend_side = |n: usize| {
-                let mut piece = n;
-                while piece >= pieces {
-                    if split[piece - pieces] {
-                        return false;
-                    }
-                    piece = self.children[piece - pieces][0];
-                }
-                blend[label[piece] as usize]
-            };
-            // A blend zone split off a rigid link.
+            let zones = self.blend_zones_at(&split, rows, adjacency);
             let undo: Vec<usize> = (self.splits.iter().copied())
-                .filter(|&j| {
-                    let [a, b] = self.children[j];
-                    let beside = |ring: usize, link: usize| {
-                        blend_side(ring) && self.node_misfit(link, rows) <= RIGID_MISFIT
-                    };
-                    beside(a, b) || beside(b, a)
-                })
+                .filter(|&j| self.leaves_blend_ring(j, &split, &zones, rows))
                 .collect();
             if undo.is_empty() {
                 return;
@@ -261,6 +231,62 @@ impl InsideTree {
             self.frontier.retain(|&j| !below[j]);
             self.frontier.extend(undo);
         }
+    }
+
+    /// The pieces' labels with the joins marked in `split` undone (the base's segments, or a
+    /// finer level's), and which of those segments are blend zones ([`blend_zones`]).
+    fn blend_zones_at(
+        &self,
+        split: &[bool],
+        rows: &PieceSums,
+        adjacency: &[Vec<u32>],
+    ) -> (Vec<u32>, Vec<bool>) {
+        let pieces = rows.count;
+        let mut uf = UnionFind::new(pieces);
+        for (j, &[a, b]) in self.children.iter().enumerate() {
+            if !split[j] {
+                uf.union(self.first_piece(a, pieces), self.first_piece(b, pieces));
+            }
+        }
+        let label = uf.labels();
+        let blend = blend_zones(rows, adjacency, &label).blend;
+        (label, blend)
+    }
+
+    /// Whether join `j`'s split leaves a blend zone split off a rigid link ([`RIGID_MISFIT`]):
+    /// a side that is a whole segment (a piece, or a join not in `split`) and a blend zone by
+    /// `zones` ([`InsideTree::blend_zones_at`] for the same `split`).
+    fn leaves_blend_ring(
+        &self,
+        j: usize,
+        split: &[bool],
+        (label, blend): &(Vec<u32>, Vec<bool>),
+        rows: &PieceSums,
+    ) -> bool {
+        let pieces = rows.count;
+        let blend_side = |n: usize| {
+            let mut piece = n;
+            while piece >= pieces {
+                if split[piece - pieces] {
+                    return false;
+                }
+                piece = self.children[piece - pieces][0];
+            }
+            blend[label[piece] as usize]
+        };
+        let [a, b] = self.children[j];
+        let beside = |ring: usize, link: usize| {
+            blend_side(ring) && self.node_misfit(link, rows) <= RIGID_MISFIT
+        };
+        beside(a, b) || beside(b, a)
+    }
+
+    /// A piece inside node `n` (a piece, or the union of an inside join).
+    fn first_piece(&self, mut n: usize, pieces: usize) -> u32 {
+        while n >= pieces {
+            n = self.children[n - pieces][0];
+        }
+        n as u32
     }
 
     /// Takes the finer levels' first splits into the base for as long as each is a clean joint
@@ -328,6 +354,11 @@ impl InsideTree {
         self.explained(j) * turned * self.joins[j].cost.max(0.0).sqrt() * firmness * firmness
     }
 }
+
+/// The finer levels checked for a blend ring ([`InsideTree::order`]): each check labels every
+/// piece, so a cap keeps the order's cost linear. 8, 24 and 64 give the same answers at the true
+/// counts on every set here.
+const BLEND_CHECKS: usize = 32;
 
 /// At most this many rounds of [`InsideTree::undo_blend_splits`].
 const UNDO_ROUNDS: usize = 8;
@@ -488,7 +519,12 @@ impl InsideTree {
     /// The inside joins in the order the levels undo them from the last (the base's own joins,
     /// finest split first, then the base's splits, weakest first), and how many base splits
     /// there are.
-    pub fn order(self, rows: &PieceSums, threads: usize) -> (Vec<Join>, usize) {
+    pub fn order(
+        self,
+        rows: &PieceSums,
+        adjacency: &[Vec<u32>],
+        threads: usize,
+    ) -> (Vec<Join>, usize) {
         let pieces = rows.count;
         let mut need = vec![false; pieces + self.joins.len()];
         for &[a, b] in &self.children {
@@ -537,7 +573,23 @@ impl InsideTree {
         }
         let rigid = splits.len();
         debug_assert_eq!(rigid, self.splits.len());
+        // The first finer levels do not leave a rigid link's skin blend as a segment of its own
+        // (the base's rule, `undo_blend_splits`): such a split goes to the end of the order.
+        let mut checks = 0;
+        let mut deferred = vec![false; self.joins.len()];
         while let Some((_, j)) = frontier.pop() {
+            if !deferred[j] && checks < BLEND_CHECKS {
+                checks += 1;
+                done[j] = true;
+                let zones = self.blend_zones_at(&done, rows, adjacency);
+                if self.leaves_blend_ring(j, &done, &zones, rows) {
+                    done[j] = false;
+                    deferred[j] = true;
+                    frontier.push((0, j));
+                    continue;
+                }
+            }
+            done[j] = true;
             splits.push(j);
             frontier.extend(self.below(j).filter(|&c| !done[c]).map(finer));
         }
@@ -706,13 +758,26 @@ mod tests {
         threads: usize,
     ) -> (Vec<Join>, usize) {
         let around = VertexPieces::new(mesh.0, mesh.1, tree.1);
-        let (mut out, rigid) =
-            inside_tree(&joins[..inside], rows, tree, &around, threads).order(rows, threads);
+        let (mut out, rigid) = inside_tree(&joins[..inside], rows, tree, &around, threads).order(
+            rows,
+            &row_adjacency(rows.count),
+            threads,
+        );
         out.extend_from_slice(&joins[inside..]);
         (out, rigid)
     }
     use crate::method::rigid::RigidSums;
     use glam::DVec3;
+
+    /// The neighbours of `count` pieces in a row (the squares of [`fans`]).
+    fn row_adjacency(count: usize) -> Vec<Vec<u32>> {
+        (0..count)
+            .map(|i| {
+                let beside = [i.checked_sub(1), Some(i + 1).filter(|&n| n < count)];
+                beside.into_iter().flatten().map(|n| n as u32).collect()
+            })
+            .collect()
+    }
 
     fn join(arc: u32, cost: f64, residual: f64) -> Join {
         Join {
@@ -791,55 +856,100 @@ mod tests {
         let arc_faces = [[1, 7], [5, 11]];
         let of_face: Vec<u32> = (0..12).map(|f| f / 4).collect();
         let tree = (&arc_faces[..], &of_face[..]);
-        let angles = [0.0, 0.9, -0.7, 1.2, -1.0, 0.5];
+        let rows = square_rows(3, |i, a, p| ring_motion(blend, i, a, p));
+        let joins = vec![union_join(&rows, 1, [1, 2])];
+        let around = VertexPieces::new(&mesh, None, tree.1);
+        let mut inside = inside_tree(&joins, &rows, tree, &around, 2);
+        let before = inside.splits.len();
+        let adjacency = row_adjacency(3);
+        inside.undo_blend_splits(&rows, &adjacency);
+        (before, inside.order(&rows, &adjacency, 2).1)
+    }
+
+    /// The frames' angles of the thigh in [`ring_splits`].
+    const RING_ANGLES: [f64; 6] = [0.0, 0.9, -0.7, 1.2, -1.0, 0.5];
+
+    /// Where point `p` of square `i` of [`ring_splits`] goes at the thigh's angle `a`.
+    fn ring_motion(blend: bool, i: usize, a: f64, p: DVec3) -> DVec3 {
         let joint = DVec3::new(1.5, 0.5, 0.0);
         let turn = |a: f64, p: DVec3| glam::DQuat::from_rotation_z(a) * (p - joint) + joint;
-        let sums: Vec<Vec<RigidSums>> = (0..3)
+        match i {
+            0 => p,
+            2 => turn(a, p),
+            _ if blend => p.lerp(turn(a, p), p.x - 1.0),
+            _ => turn(a / 3.0, p),
+        }
+    }
+
+    /// Moments of `count` unit squares in a row along x, 25 points each on a grid, point p of
+    /// square i going to `motion(i, a, p)` in the frame of angle a ([`RING_ANGLES`]).
+    fn square_rows(count: usize, motion: impl Fn(usize, f64, DVec3) -> DVec3) -> PieceSums {
+        let sums: Vec<Vec<RigidSums>> = (0..count)
             .map(|i| {
                 let points: Vec<DVec3> = (0..25)
                     .map(|k| {
-                        DVec3::new(
-                            i as f64 + (k % 5) as f64 / 4.0,
-                            (k / 5) as f64 / 4.0,
-                            0.1 * (k % 3) as f64,
-                        )
+                        let (x, y) = ((k % 5) as f64 / 4.0, (k / 5) as f64 / 4.0);
+                        DVec3::new(i as f64 + x, y, 0.1 * (k % 3) as f64)
                     })
                     .collect();
-                angles
-                    .iter()
+                (RING_ANGLES.iter())
                     .map(|&a| {
                         let mut s = RigidSums::default();
                         for &p in &points {
-                            let q = match i {
-                                0 => p,
-                                2 => turn(a, p),
-                                _ if blend => p.lerp(turn(a, p), p.x - 1.0),
-                                _ => turn(a / 3.0, p),
-                            };
-                            s.add_point(1.0, p, q);
+                            s.add_point(1.0, p, motion(i, a, p));
                         }
                         s
                     })
                     .collect()
             })
             .collect();
-        let rows = rows_from_sums(&sums);
+        rows_from_sums(&sums)
+    }
+
+    /// The join of pieces `[a, b]` of `rows` across `arc`, with its true cost and residual.
+    fn union_join(rows: &PieceSums, arc: u32, [a, b]: [usize; 2]) -> Join {
         let energy = |row: &[f64]| residual(row, None, rows.frames);
-        let union: Vec<f64> = rows
-            .row(1)
-            .iter()
-            .zip(rows.row(2))
-            .map(|(a, b)| a + b)
+        let union: Vec<f64> = (rows.row(a).iter().zip(rows.row(b)))
+            .map(|(x, y)| x + y)
             .collect();
         let whole = energy(&union);
-        let cost = whole - energy(rows.row(1)) - energy(rows.row(2));
-        let joins = vec![join(1, cost, whole)];
-        let around = VertexPieces::new(&mesh, None, tree.1);
-        let mut inside = inside_tree(&joins, &rows, tree, &around, 2);
-        let before = inside.splits.len();
-        let adjacency = vec![vec![1], vec![0, 2], vec![1]];
-        inside.undo_blend_splits(&rows, tree, &adjacency);
-        (before, inside.order(&rows, 2).1)
+        join(
+            arc,
+            whole - energy(rows.row(a)) - energy(rows.row(b)),
+            whole,
+        )
+    }
+
+    #[test]
+    fn a_finer_level_that_leaves_a_blend_ring_as_a_part_comes_last() {
+        // The pelvis, ring and thigh of `ring_splits` (squares 0-2), and beside them a segment
+        // of two squares (3 and 4) bending `bend` times the thigh's angle. With both splits
+        // finer levels, the ring's ranks first (it turns further) unless the ring is the blend
+        // of its neighbours' motions: then the pair's split is the first level, and the
+        // ring's split is the last join undone (the first in the order).
+        let mesh = fans(5);
+        let arc_faces: Vec<[u32; 2]> = (0..4).map(|k| [4 * k + 1, 4 * k + 7]).collect();
+        let of_face: Vec<u32> = (0..20).map(|f| f / 4).collect();
+        let tree = (&arc_faces[..], &of_face[..]);
+        let first_in_order = |blend: bool| {
+            let pair = DVec3::new(4.0, 0.5, 0.0);
+            let rows = square_rows(5, |i, a, p| match i {
+                0..=2 => ring_motion(blend, i, a, p),
+                3 => p,
+                _ => glam::DQuat::from_rotation_z(0.2 * a) * (p - pair) + pair,
+            });
+            let joins = vec![union_join(&rows, 1, [1, 2]), union_join(&rows, 3, [3, 4])];
+            let around = VertexPieces::new(&mesh, None, tree.1);
+            let mut inside = inside_tree(&joins, &rows, tree, &around, 2);
+            // Both as finer levels, as a base that kept them whole would leave them.
+            let kept: Vec<usize> = inside.splits.drain(..).collect();
+            inside.frontier.extend(kept);
+            let (order, rigid) = inside.order(&rows, &row_adjacency(5), 2);
+            assert_eq!(rigid, 0);
+            order[0].arc
+        };
+        assert_eq!(first_in_order(true), 1);
+        assert_eq!(first_in_order(false), 3);
     }
 
     #[test]
@@ -938,7 +1048,10 @@ mod tests {
             let mut inside = inside_tree(&joins, &rows, tree, &around, 2);
             let at_base = inside.splits.len();
             inside.split_clean_joints(&rows);
-            (at_base, inside.order(&rows, 2).1)
+            (
+                at_base,
+                inside.order(&rows, &row_adjacency(rows.count), 2).1,
+            )
         };
         // The links turn 0.8 rad apart and the split explains 60 %: the base splits there,
         // and not inside the links (their squares turn 0.1 rad apart).

@@ -100,7 +100,7 @@ pub fn rigid_segmentation(
         &around,
         threads,
     );
-    inside.undo_blend_splits(&piece_rows, (&arc_faces, &pieces.of_face), &adjacency);
+    inside.undo_blend_splits(&piece_rows, &adjacency);
     inside.split_clean_joints(&piece_rows);
     // The base: the pieces and the inside joins but the rigid splits. Its vertices are labelled
     // while the finer levels are ordered (the merge above is mostly one thread).
@@ -128,7 +128,8 @@ pub fn rigid_segmentation(
     let base_sums = nested.then(|| group_sums(&piece_rows, &label_of_piece));
     let rows = &piece_rows;
     let ((mut joins, rigid_splits), vertex_labels) = std::thread::scope(|scope| {
-        let order = scope.spawn(move || inside.order(rows, threads));
+        let adjacency = &adjacency;
+        let order = scope.spawn(move || inside.order(rows, adjacency, threads));
         let labels = fitted_labels_at(
             mesh,
             sample,
