@@ -355,10 +355,11 @@ impl InsideTree {
     }
 }
 
-/// The finer levels checked for a blend ring ([`InsideTree::order`]): each check labels every
-/// piece, so a cap keeps the order's cost linear. 8, 24 and 64 give the same answers at the true
-/// counts on every set here.
-const BLEND_CHECKS: usize = 32;
+/// The finer levels checked for a blend ring ([`InsideTree::order`]; only splits with a rigid
+/// side can leave one). Each check labels every piece and fits every segment, so the cap keeps
+/// the order's cost linear; 8, 24 and 64 give the same answers at the true counts on every set
+/// here.
+const BLEND_LEVELS: usize = 32;
 
 /// At most this many rounds of [`InsideTree::undo_blend_splits`].
 const UNDO_ROUNDS: usize = 8;
@@ -575,11 +576,11 @@ impl InsideTree {
         debug_assert_eq!(rigid, self.splits.len());
         // The first finer levels do not leave a rigid link's skin blend as a segment of its own
         // (the base's rule, `undo_blend_splits`): such a split goes to the end of the order.
-        let mut checks = 0;
         let mut deferred = vec![false; self.joins.len()];
         while let Some((_, j)) = frontier.pop() {
-            if !deferred[j] && checks < BLEND_CHECKS {
-                checks += 1;
+            let [a, b] = self.children[j];
+            let rigid_side = misfits[a].min(misfits[b]) <= RIGID_MISFIT;
+            if rigid_side && !deferred[j] && splits.len() - rigid < BLEND_LEVELS {
                 done[j] = true;
                 let zones = self.blend_zones_at(&done, rows, adjacency);
                 if self.leaves_blend_ring(j, &done, &zones, rows) {
