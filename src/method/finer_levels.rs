@@ -495,6 +495,27 @@ impl InsideTree {
         turned >= needed
     }
 
+    /// The base's splits (marked in `in_base`) top down by `rank`, so that the levels below the
+    /// base merge its weakest split first: a knuckle's skin ring, not the joint between two
+    /// fingers' links that a share-first order found last.
+    fn base_order(&self, in_base: &[bool], rank: impl Fn(usize) -> (u64, usize)) -> Vec<usize> {
+        let mut is_child = vec![false; self.joins.len()];
+        for &j in &self.splits {
+            self.below(j).for_each(|c| is_child[c] = true);
+        }
+        let mut heap: BinaryHeap<(u64, usize)> = (self.splits.iter().copied())
+            .filter(|&j| !is_child[j])
+            .map(&rank)
+            .collect();
+        let mut order = Vec::with_capacity(self.joins.len());
+        while let Some((_, j)) = heap.pop() {
+            order.push(j);
+            heap.extend(self.below(j).filter(|&c| in_base[c]).map(&rank));
+        }
+        debug_assert_eq!(order.len(), self.splits.len());
+        order
+    }
+
     /// The relative misfit of node `n` (a piece, or the union of an inside join).
     fn node_misfit(&self, n: usize, rows: &PieceSums) -> f64 {
         let row = node_row(rows, &self.unions, n);
@@ -556,24 +577,8 @@ impl InsideTree {
         for &j in &self.splits {
             done[j] = true;
         }
-        // The base's splits by the same rank, top down, so that the levels below the base
-        // merge its weakest split first: a knuckle's skin ring, not the joint between two
-        // fingers' links that a share-first order found last.
-        let mut is_child = vec![false; self.joins.len()];
-        for &j in &self.splits {
-            self.below(j).for_each(|c| is_child[c] = true);
-        }
-        let mut base: BinaryHeap<(u64, usize)> = (self.splits.iter().copied())
-            .filter(|&j| !is_child[j])
-            .map(finer)
-            .collect();
-        let mut splits = Vec::with_capacity(self.joins.len());
-        while let Some((_, j)) = base.pop() {
-            splits.push(j);
-            base.extend(self.below(j).filter(|&c| done[c]).map(finer));
-        }
+        let mut splits = self.base_order(&done, finer);
         let rigid = splits.len();
-        debug_assert_eq!(rigid, self.splits.len());
         // The first finer levels do not leave a rigid link's skin blend as a segment of its own
         // (the base's rule, `undo_blend_splits`): such a split goes to the end of the order.
         let mut deferred = vec![false; self.joins.len()];

@@ -125,6 +125,11 @@ impl Track {
     }
 }
 
+/// The 1-ring of vertex `v` in `ring` ([`one_ring`]).
+fn around(ring: &(Vec<u32>, Vec<u32>), v: usize) -> &[u32] {
+    &ring.1[ring.0[v] as usize..ring.0[v + 1] as usize]
+}
+
 /// The 1-ring of every vertex along polygon edges, compressed: (starts, neighbours), each
 /// vertex's neighbours ascending.
 fn one_ring(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {
@@ -318,7 +323,7 @@ fn relabel_rounds(
     threads: usize,
     decide: impl Fn(&[i32], usize, &[u32]) -> i32 + Sync,
 ) -> bool {
-    let neighbours = |v: usize| &ring.1[ring.0[v] as usize..ring.0[v + 1] as usize];
+    let neighbours = |v: usize| around(ring, v);
     let mut todo: Vec<u32> = (0..labels.len() as u32)
         .filter(|&v| {
             let own = labels[v as usize];
@@ -376,7 +381,7 @@ fn relabel_by_blend(
     labels: &mut [i32],
     threads: usize,
 ) {
-    let neighbours = |v: usize| &ring.1[ring.0[v] as usize..ring.0[v + 1] as usize];
+    let neighbours = |v: usize| around(ring, v);
     relabel_rounds(ring, labels, threads, |old, v, _| {
         blend_label(traj, motions, old, v, neighbours)
     });
