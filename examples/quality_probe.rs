@@ -51,7 +51,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         rigidseg::method::frame_sample::FRAME_BUDGET,
     )?;
     let t = std::time::Instant::now();
-    let run = rigid_segmentation(&mesh, &prepared.graph, &acc.weights(1e-4), &sample, None, 2);
+    let bridges = rigidseg::method::bridges::bridge_arcs(&mesh, &prepared.graph);
+    let run = rigid_segmentation(
+        &mesh,
+        &prepared.graph,
+        &acc.weights(1e-4),
+        &bridges,
+        &sample,
+        None,
+        2,
+    );
     eprintln!(
         "merge {:.3} s, pieces {}",
         t.elapsed().as_secs_f64(),

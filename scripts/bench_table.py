@@ -69,6 +69,14 @@ def subdivided(cat, levels):
     return poses(d, "cat")
 
 
+def cracked(pose_files):
+    """The poses with every face its own piece (scripts/crack_mesh.py)."""
+    d = os.path.join(OUT, "cracked-" + os.path.basename(os.path.dirname(pose_files[0])))
+    if not os.path.exists(os.path.join(d, os.path.basename(pose_files[0]))):
+        sh([PY, os.path.join(ROOT, "scripts", "crack_mesh.py"), "-o", d] + pose_files)
+    return [os.path.join(d, os.path.basename(p)) for p in pose_files]
+
+
 def blended(pose_files, frames, name):
     path = os.path.join(OUT, f"{name}-{frames}.pc2")
     if not os.path.exists(path):
@@ -143,6 +151,10 @@ def main():
         row("cat x4, 10 OBJ poses, 57,640 tris", [EXE, "segment", *x4, "-o", o("x4"), "-q", "--method", "paper"], o("x4"))
         pair("cat x16, 10 OBJ poses, 230,560 tris", lambda out: [EXE, "segment", *x16, "-o", out, "-q"], o("x16"),
              "rigid: cat x16, 10 OBJ poses", o("rx16"), "rigid < 1 s")
+        if not only or re.search(only, "rigid: cat x16 cracked"):
+            crx16 = cracked(x16)
+            row("rigid: cat x16 cracked, 10 OBJ poses (every face apart)",
+                [EXE, "segment", *crx16, "-o", o("crx16"), "-q"], o("crx16"))
         row("preview, 3 views 1600x600 (cat x16)", [EXE, "preview", o("x16"), "-o", o("x16-preview.png"), "-q"])
         row("view page (cat x16)", [EXE, "view", o("x16"), "-o", o("x16-view.html"), "-q"])
         for frames in (1000, 10000):

@@ -46,7 +46,12 @@ def one_set(folder, work, dembones_python):
         secs, _ = run([EXE, "segment", rest, *poses, "-o", out, "-q", *flags])
         rows[name] = dict(score(out, truth), seconds=secs)
         at = out + f"-at-{bones}"
-        secs2, _ = run([EXE, "relabel", out, "--segments", str(bones), "-o", at])
+        try:
+            secs2, _ = run([EXE, "relabel", out, "--segments", str(bones), "-o", at])
+        except subprocess.CalledProcessError as e:
+            # A mesh of more separate pieces than bones: the paper's method cannot go that low.
+            print(f"quality.py: {folder}: {name} at {bones}: {e.stderr.strip()}", file=sys.stderr)
+            continue
         rows[f"{name} at {bones}"] = dict(score(at, truth), seconds=secs + secs2)
     if dembones_python:
         labels = os.path.join(work, "dembones.txt")

@@ -5,6 +5,7 @@ use crate::io::output::{npy_i32, AtomicFiles};
 use crate::io::state::{State, StoredPieces, STATE_FILE};
 use crate::mesh::Mesh;
 use crate::method::accumulate::{Accumulator, ArcTable};
+use crate::method::bridges::bridge_arcs;
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
 use crate::method::rigid_segment::rigid_segmentation;
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
@@ -128,6 +129,11 @@ pub struct RigidFacts {
     /// for vertex labels by fit at any level.
     pub sample: FrameSample,
     pub stored_pieces: StoredPieces,
+    /// Links between pieces of the mesh that share no edge ([`bridge_arcs`]): tree arcs past
+    /// the dual graph's own are these, in order.
+    pub bridges: usize,
+    /// The mesh's pieces that share no edge (the dual graph's components, before the links).
+    pub separate_pieces: usize,
 }
 
 /// `groups` as the state keeps them: empty when every vertex is its own group.
@@ -265,7 +271,13 @@ pub fn segment_accumulated(
     );
     let weld = weld_report(prepared, acc, &cut);
     let label_seconds = start.elapsed().as_secs_f64();
-    let warnings = degenerate_warnings(&segmentation, &live_weights, stream.frames.len(), &weld);
+    let warnings = degenerate_warnings(
+        &segmentation,
+        &live_weights,
+        stream.frames.len(),
+        &weld,
+        None,
+    );
     Ok(SegmentRun {
         label_groups: stored_groups(groups),
         vertex_count: mesh.vertex_count(),
@@ -321,6 +333,13 @@ fn segment_rigid(
     let groups =
         (!prepared.graph.seams.pairs.is_empty()).then(|| label_groups(mesh, prepared, acc));
     let (live, live_weights) = live_arcs(&weights, &cut);
+    // Pieces that share no edge (eyes, spikes) are linked to their nearest piece, unless the
+    // user keeps seams apart (--no-weld).
+    let bridges = if prepared.welded {
+        bridge_arcs(mesh, &prepared.graph)
+    } else {
+        Vec::new()
+    };
     let mut rigid = if live.len() < weights.len() {
         // Seams that opened are real cuts: merge only along the arcs left.
         let graph = live_graph(mesh.face_count(), &prepared.graph, &live);
@@ -328,12 +347,17 @@ fn segment_rigid(
             mesh,
             &graph,
             &live_weights,
+            &bridges,
             sample,
             groups.as_deref(),
             opts.threads,
         );
+        let all = prepared.graph.arcs.len() as u32;
         for a in &mut run.segmentation.tree {
-            a.arc = live[a.arc as usize];
+            a.arc = match live.get(a.arc as usize) {
+                Some(&arc) => arc,
+                None => all + (a.arc - live.len() as u32),
+            };
         }
         run
     } else {
@@ -341,6 +365,7 @@ fn segment_rigid(
             mesh,
             &prepared.graph,
             &weights,
+            &bridges,
             sample,
             groups.as_deref(),
             opts.threads,
@@ -351,11 +376,13 @@ fn segment_rigid(
     let weld = weld_report(prepared, acc, &cut);
     let vertex_labels = std::mem::take(&mut rigid.vertex_labels);
     let label_seconds = start.elapsed().as_secs_f64();
+    let linked = (!bridges.is_empty()).then_some(prepared.graph.components);
     let warnings = degenerate_warnings(
         &rigid.segmentation,
         &live_weights,
         stream.frames.len(),
         &weld,
+        linked,
     );
     let stored_pieces = StoredPieces {
         of_face: std::mem::take(&mut rigid.piece_of_face),
@@ -389,6 +416,8 @@ fn segment_rigid(
             rule: rigid.rule,
             sample: sample.clone(),
             stored_pieces,
+            bridges: bridges.len(),
+            separate_pieces: prepared.graph.components,
         }),
     })
 }
@@ -473,12 +502,13 @@ fn spanning_forest_without(
 const CLEARLY_BENDS: f32 = 0.2;
 
 /// Warnings for results that are almost certainly not what the user wanted (`weights`: those of
-/// the arcs left after cuts).
+/// the arcs left after cuts; `linked`: the mesh's separate pieces when bridges joined them).
 fn degenerate_warnings(
     s: &Segmentation,
     weights: &[f32],
     frames: usize,
     weld: &WeldReport,
+    linked: Option<usize>,
 ) -> Vec<String> {
     let mut out = Vec::new();
     let hint = if weld.enabled {
@@ -486,7 +516,12 @@ fn degenerate_warnings(
     } else {
         "the mesh may be split along seams (welding is off: drop --no-weld)"
     };
-    if s.face_count > 1 && weights.is_empty() {
+    if let Some(pieces) = linked.filter(|&p| s.face_count >= 4 && 2 * p > s.face_count) {
+        out.push(format!(
+            "{pieces} pieces for {} faces share no edge even after welding: the parts come from joining nearby pieces by their motion (`rigid.bridges`), not from shared edges; if the export is cracked, weld it in the DCC for boundaries along edges (check `boundary_edges`)",
+            s.face_count
+        ));
+    } else if s.face_count > 1 && weights.is_empty() {
         out.push(format!(
             "the dual graph has no arcs: no two faces share an edge, so every face is its own segment; {hint}"
         ));
@@ -598,6 +633,8 @@ impl SegmentRun {
                 "threshold": r.threshold,
                 "rule": r.rule,
                 "pieces": r.pieces,
+                "separate_pieces": r.separate_pieces,
+                "bridges": r.bridges,
                 "frame_budget": FRAME_BUDGET,
                 "frames_sampled": r.sample.len(),
                 "sampled_frames": frame_list(&r.sample.numbers),
@@ -660,7 +697,7 @@ impl SegmentRun {
             face_starts: mesh.face_starts.clone(),
             face_vertices: mesh.face_vertices.clone(),
             positions: mesh.positions.clone(),
-            arc_count: self.arc_count,
+            arc_count: self.arc_count + self.rigid.as_ref().map_or(0, |r| r.bridges),
             dual_mean: self.live_weights().map(|w| w as f64).sum::<f64>()
                 / self.live_weights().count().max(1) as f64,
             segmentation: self.segmentation.clone(),

@@ -5,6 +5,7 @@ mod common;
 
 use rigidseg::pipeline::SegmentOptions;
 use rigidseg::synth::Articulated;
+use std::path::Path;
 
 /// Adjusted Rand index of two labelings (Hubert & Arabie).
 fn ari(a: &[u32], b: &[u32]) -> f64 {
@@ -341,4 +342,211 @@ fn a_game_quadruped_made_in_blender_splits_at_its_joints_at_its_bone_count() {
         segments >= 20 && ari > 0.9 && coverage > 0.96 && purity > 0.95,
         "{segments} segments, ARI {ari:.3}, coverage {coverage:.3}, purity {purity:.3}"
     );
+}
+
+/// The character with a small separate triangle ("a decal") riding on one face of every part,
+/// just off its surface and moving with it; the decals share no edge with anything.
+fn with_decals(
+    anim: &Articulated,
+    frames: usize,
+) -> (rigidseg::mesh::Mesh, Vec<Vec<f32>>, Vec<(usize, usize)>) {
+    let mesh = &anim.mesh;
+    let hosts: Vec<usize> = (0..anim.part_count() as u32)
+        .filter_map(|p| {
+            (0..mesh.face_count())
+                .filter(|&f| anim.face_part[f] == p && !anim.face_in_joint[f])
+                .nth(3)
+        })
+        .collect();
+    let mut polygons: Vec<Vec<u32>> = (0..mesh.face_count())
+        .map(|f| mesh.face(f).to_vec())
+        .collect();
+    let base = mesh.vertex_count() as u32;
+    let mut decals = Vec::new();
+    for (k, &host) in hosts.iter().enumerate() {
+        let corners = mesh.face(host).len() as u32;
+        let first = base + 3 * k as u32;
+        decals.push((polygons.len(), host));
+        polygons.push((first..first + corners.min(3)).collect());
+    }
+    // Each decal vertex: a host corner pulled 20 % toward the host's centre and lifted off its
+    // plane by a thousandth of the character's size, from the frame's own positions (rigid
+    // with the host face).
+    let place = |p: &[f32]| {
+        let mut out = p.to_vec();
+        for &host in &hosts {
+            let face = &mesh.face(host)[..3];
+            let at = |v: u32| glam::Vec3::from_slice(&p[3 * v as usize..3 * v as usize + 3]);
+            let (a, b, c) = (at(face[0]), at(face[1]), at(face[2]));
+            let centre = (a + b + c) / 3.0;
+            let normal = (b - a).cross(c - a).normalize_or_zero();
+            for q in [a, b, c] {
+                out.extend((q + 0.2 * (centre - q) + 0.001 * normal).to_array());
+            }
+        }
+        out
+    };
+    let with = rigidseg::mesh::Mesh::from_polygons(place(&mesh.positions), &polygons)
+        .expect("valid mesh with decals");
+    let frames = (0..frames).map(|t| place(&anim.frame(t))).collect();
+    (with, frames, decals)
+}
+
+#[test]
+fn pieces_that_share_no_edge_join_the_part_they_sit_on() {
+    let anim = character(4);
+    let (mesh, frames, decals) = with_decals(&anim, 16);
+    let run = common::segment_frames(&mesh, frames, &SegmentOptions::default());
+    let seg = &run.segmentation;
+    let parts = anim.part_count();
+    assert_eq!(seg.d2, parts, "one segment per part, decals inside them");
+    for &(decal, host) in &decals {
+        assert_eq!(
+            seg.face_labels[decal], seg.face_labels[host],
+            "decal face {decal} is labelled with the part it sits on"
+        );
+    }
+    let own = anim.mesh.vertex_count();
+    let labels: Vec<u32> = run.vertex_labels[..own].iter().map(|&l| l as u32).collect();
+    let score = ari(&labels, &anim.vertex_part);
+    assert!(score > 0.95, "ARI {score:.3}");
+    // The character's own tubes are closed and apart; the decals add no component.
+    let tubes = rigidseg::method::topology::dual_graph(&anim.mesh).components;
+    assert_eq!(rigidseg::hierarchy::count_range(seg).0, tubes);
+}
+
+#[test]
+fn pieces_that_share_no_edge_give_the_same_labels_by_farm_and_on_any_thread_count() {
+    let anim = character(4);
+    let (mesh, frames, _) = with_decals(&anim, 12);
+    let dir = tempfile::tempdir().expect("temp dir");
+    let obj = |positions: &[f32]| {
+        let mut s = String::new();
+        for p in positions.chunks(3) {
+            s += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+        }
+        for f in 0..mesh.face_count() {
+            let ids: Vec<String> = mesh.face(f).iter().map(|v| (v + 1).to_string()).collect();
+            s += &format!("f {}\n", ids.join(" "));
+        }
+        s
+    };
+    let rest = dir.path().join("rest.obj");
+    std::fs::write(&rest, obj(&mesh.positions)).expect("write rest");
+    let poses: Vec<String> = frames
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let p = dir.path().join(format!("pose-{i:03}.obj"));
+            std::fs::write(&p, obj(f)).expect("write pose");
+            p.to_string_lossy().into_owned()
+        })
+        .collect();
+    let path = |name: &str| dir.path().join(name).to_string_lossy().into_owned();
+    let rest = rest.to_string_lossy().into_owned();
+    let run = |args: &[&str]| {
+        let out = common::rigidseg(args);
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let mut segment = vec!["segment", &rest];
+    segment.extend(poses.iter().map(String::as_str));
+    let (one, all) = (path("one"), path("all"));
+    run(&[&segment[..], &["-o", &one, "-q", "--threads", "1"]].concat());
+    run(&[&segment[..], &["-o", &all, "-q"]].concat());
+    // `segment` reads the rest pose as frame 1; the chunks cover the same 13 frames.
+    for (frames, part) in [("1-6", path("a.rsp")), ("7-13", path("b.rsp"))] {
+        let mut map = vec![
+            "map", "--mesh", &rest, "--frames", frames, "-o", &part, "-q", &rest,
+        ];
+        map.extend(poses.iter().map(String::as_str));
+        run(&map);
+    }
+    let farm = path("farm");
+    run(&[
+        "reduce",
+        "--mesh",
+        &rest,
+        &path("a.rsp"),
+        &path("b.rsp"),
+        "-o",
+        &farm,
+        "-q",
+    ]);
+    let labels = |d: &str| std::fs::read(Path::new(d).join("face_labels.npy")).expect("labels");
+    assert_eq!(labels(&one), labels(&all), "threads");
+    assert_eq!(labels(&farm), labels(&one), "map/reduce");
+    let report: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(Path::new(&one).join("report.json")).expect("report"),
+    )
+    .expect("report is JSON");
+    assert!(
+        report["rigid"]["bridges"].as_u64().unwrap_or(0) >= 9,
+        "{}",
+        report["rigid"]
+    );
+    assert_eq!(report["rigid"]["separate_pieces"], 3 + 9);
+}
+
+/// The character as a cracked export: every face its own piece (its corners copied and pulled
+/// 1 % toward the face's centre), so no two faces share an edge or a vertex.
+fn cracked(anim: &Articulated, frames: usize) -> (rigidseg::mesh::Mesh, Vec<Vec<f32>>) {
+    let mesh = &anim.mesh;
+    let crack = |p: &[f32]| {
+        let mut out = Vec::new();
+        for f in 0..mesh.face_count() {
+            let at = |v: u32| glam::Vec3::from_slice(&p[3 * v as usize..3 * v as usize + 3]);
+            let corners: Vec<glam::Vec3> = mesh.face(f).iter().map(|&v| at(v)).collect();
+            let centre = corners.iter().sum::<glam::Vec3>() / corners.len() as f32;
+            for q in corners {
+                out.extend((q + 0.01 * (centre - q)).to_array());
+            }
+        }
+        out
+    };
+    let mut next = 0u32;
+    let polygons: Vec<Vec<u32>> = (0..mesh.face_count())
+        .map(|f| {
+            let n = mesh.face(f).len() as u32;
+            next += n;
+            (next - n..next).collect()
+        })
+        .collect();
+    let with = rigidseg::mesh::Mesh::from_polygons(crack(&mesh.positions), &polygons)
+        .expect("valid cracked mesh");
+    let frames = (0..frames).map(|t| crack(&anim.frame(t))).collect();
+    (with, frames)
+}
+
+#[test]
+fn a_cracked_export_still_gives_its_parts_and_says_why() {
+    let anim = character(4);
+    let (mesh, frames) = cracked(&anim, 16);
+    let run = common::segment_frames(&mesh, frames.clone(), &SegmentOptions::default());
+    let seg = &run.segmentation;
+    let parts = anim.part_count();
+    let score = ari(&seg.face_labels, &anim.face_part);
+    println!("{} segments for {parts} parts, face ARI {score:.3}", seg.d2);
+    assert!(
+        seg.d2 <= parts + 2 && score > 0.95,
+        "{} segments, ARI {score:.3}",
+        seg.d2
+    );
+    assert!(
+        run.warnings
+            .iter()
+            .any(|w| w.contains("share no edge even after welding")),
+        "{:?}",
+        run.warnings
+    );
+    // The paper's method has only shared edges: one segment per face.
+    let paper = SegmentOptions {
+        method: rigidseg::method::Method::Paper,
+        ..Default::default()
+    };
+    let run = common::segment_frames(&mesh, frames, &paper);
+    assert_eq!(run.segmentation.d2, mesh.face_count());
 }

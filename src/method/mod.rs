@@ -7,6 +7,7 @@
 
 pub mod accumulate;
 pub mod blend_weights;
+pub mod bridges;
 pub mod finer_levels;
 pub mod frame_sample;
 pub mod kernel;

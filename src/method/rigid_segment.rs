@@ -42,19 +42,34 @@ pub struct RigidRun {
 /// Segments `mesh` by rigidity over `sample`; `dihedral` (the arcs' dihedral ranges) only shapes
 /// the starting pieces of fine meshes. `vertex_groups` (welded copies, by lowest member) makes
 /// each group one vertex for the vertex labels, so an unwelded export gets the welded labels.
+/// `bridges` link pieces that share no edge ([`crate::method::bridges`]), as extra arcs.
 pub fn rigid_segmentation(
     mesh: &Mesh,
     graph: &DualGraph,
     dihedral: &[f32],
+    bridges: &[[u32; 2]],
     sample: &FrameSample,
     vertex_groups: Option<&[u32]>,
     threads: usize,
 ) -> RigidRun {
     let faces = mesh.face_count();
-    let arc_faces: Vec<[u32; 2]> = graph.arcs.iter().map(|a| a.faces).collect();
+    // Bridges are arcs past the graph's own.
+    let arc_faces: Vec<[u32; 2]> = graph
+        .arcs
+        .iter()
+        .map(|a| a.faces)
+        .chain(bridges.iter().copied())
+        .collect();
     let (rest, shares) = rest_for_fit(mesh, sample);
     let mesh: &Mesh = &rest;
-    let pieces = capped_pieces(&shares, &arc_faces, dihedral);
+    // A bridge bends as much as any arc can (2π), so pieces cross one only when nothing else
+    // is left to join and both sides are small (a cracked export's triangles, a spike).
+    let bends: Vec<f32> = dihedral
+        .iter()
+        .copied()
+        .chain(bridges.iter().map(|_| std::f32::consts::TAU))
+        .collect();
+    let pieces = capped_pieces(&shares, &arc_faces, &bends);
     let mut sums = piece_sums(mesh, &pieces.of_face, pieces.count, sample, threads);
     let links: Vec<(u32, u32, u32)> = arc_faces
         .iter()
@@ -170,7 +185,13 @@ pub fn rigid_segmentation(
     } else {
         tree[applied - 1].weight as f64
     };
-    let segmentation = Segmentation::from_tree(faces, graph.components, tree, t1, Some(0.0));
+    let segmentation = Segmentation::from_tree(
+        faces,
+        linked_components(faces, &arc_faces),
+        tree,
+        t1,
+        Some(0.0),
+    );
     debug_assert_eq!(segmentation.face_labels, base_labels);
     RigidRun {
         segmentation,
@@ -182,6 +203,15 @@ pub fn rigid_segmentation(
         threshold,
         rule,
     }
+}
+
+/// Connected components of the faces over `arc_faces` (the dual graph's arcs and bridges).
+fn linked_components(faces: usize, arc_faces: &[[u32; 2]]) -> usize {
+    let mut uf = UnionFind::new(faces);
+    arc_faces.iter().for_each(|&[a, b]| {
+        uf.union(a, b);
+    });
+    uf.set_count()
 }
 
 /// The group of every piece after `joins`, numbered 0.. by lowest piece.
