@@ -167,8 +167,9 @@ def main():
         # The extra pass of `motion` over the same frames (rigid fit of every segment per frame).
         row("motion, cat x16, 1,000 frames (PC2)", [EXE, "motion", state, pc2, "-q"], state, "motion")
         row("relabel --segments 30 (cat x16)", [EXE, "relabel", state, "--segments", "30", "-o", o("rl"), "-q"])
-        t2 = json.load(open(os.path.join(state, "report.json")))["t2"]
-        row("relabel --t2 auto/2 (cat x16)", [EXE, "relabel", state, "--t2", f"{t2 / 2:.3f}", "-o", o("rl2"), "-q"])
+        if os.path.exists(os.path.join(state, "report.json")):  # not when BENCH_ONLY skipped it
+            t2 = json.load(open(os.path.join(state, "report.json")))["t2"]
+            row("relabel --t2 auto/2 (cat x16)", [EXE, "relabel", state, "--t2", f"{t2 / 2:.3f}", "-o", o("rl2"), "-q"])
         parts = os.path.join(OUT, "parts-x16")
         shutil.rmtree(parts, ignore_errors=True)
         os.makedirs(parts)
