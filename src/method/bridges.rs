@@ -8,6 +8,10 @@ use crate::method::topology::DualGraph;
 use crate::method::unionfind::UnionFind;
 use std::collections::HashMap;
 
+/// A query reads at most this many corners, or faces besides the large ones (a pile of copies
+/// in one spot), so the time stays linear in the corners.
+const SCAN_LIMIT: usize = 4096;
+
 /// The corner grid's cells per `near`, along each axis.
 const FINE_CELLS: f32 = 32.0;
 
@@ -172,12 +176,15 @@ impl Grid {
         let p = position(i);
         let (x, y, z) = self.key(p);
         let mut hits = Vec::new();
+        let mut left = SCAN_LIMIT;
         for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
                     let Some(bucket) = self.buckets.get(&(x + dx, y + dy, z + dz)) else {
                         continue;
                     };
+                    let bucket = &bucket[..bucket.len().min(left)];
+                    left -= bucket.len();
                     for &j in bucket {
                         if !accept(j) {
                             continue;
@@ -306,17 +313,18 @@ impl FaceGrid {
         // A face's nearest point lies within one cell of a cell it is listed in.
         let lo = self
             .key(std::array::from_fn(|k| p[k] - radius))
-            .map(|c| c - 1);
+            .map(|c| c.saturating_sub(1));
         let hi = self
             .key(std::array::from_fn(|k| p[k] + radius))
-            .map(|c| c + 1);
+            .map(|c| c.saturating_add(1));
         let p = glam::Vec3::from_array(p);
         let mut candidates: Vec<u32> = Vec::new();
         for x in lo[0]..=hi[0] {
             for y in lo[1]..=hi[1] {
                 for z in lo[2]..=hi[2] {
                     if let Some(bucket) = self.buckets.get(&(x, y, z)) {
-                        candidates.extend(bucket);
+                        let room = SCAN_LIMIT.saturating_sub(candidates.len());
+                        candidates.extend(&bucket[..bucket.len().min(room)]);
                     }
                 }
             }
