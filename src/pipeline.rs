@@ -333,7 +333,7 @@ fn segment_rigid(
     let groups =
         (!prepared.graph.seams.pairs.is_empty()).then(|| label_groups(mesh, prepared, acc));
     let (live, live_weights) = live_arcs(&weights, &cut);
-    // Pieces that share no edge (eyes, spikes) are linked to their nearest piece, unless the
+    // Pieces that share no edge (eyes, spikes) are linked to the pieces near them, unless the
     // user keeps seams apart (--no-weld).
     let bridges = if prepared.welded {
         bridge_arcs(mesh, &prepared.graph)

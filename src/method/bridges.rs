@@ -43,14 +43,7 @@ pub fn bridge_arcs(mesh: &Mesh, graph: &DualGraph) -> Vec<[u32; 2]> {
         .collect();
     corners.sort_unstable();
     corners.dedup_by_key(|&mut (v, c, _)| (v, c));
-    let point = |v: u32| {
-        let i = 3 * v as usize;
-        [
-            mesh.positions[i],
-            mesh.positions[i + 1],
-            mesh.positions[i + 2],
-        ]
-    };
+    let point = |v: u32| vertex(mesh, v).to_array();
     let (lo, hi) = corners.iter().fold(
         ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
         |(mut lo, mut hi), &(v, _, _)| {
@@ -76,11 +69,12 @@ pub fn bridge_arcs(mesh: &Mesh, graph: &DualGraph) -> Vec<[u32; 2]> {
     let touching = Grid::new(lo, fine, corners.len(), position);
     let budget = ENTRIES_PER_FACE * faces as f64 + BASE_ENTRIES;
     let surfaces = FaceGrid::new(mesh, lo, near / FACE_CELLS, budget);
+    let tight = (fine / 4.0).powi(2);
     // Every corner's nearest face in each of the (at most PIECES_PER_CORNER) other components
     // this near, so the merge sees every pair of parts that meet (a cracked export's faces
     // around a vertex, a seam between two meshes, a sleeve over an arm): (squared distance,
-    // corner, face). A few per corner, so memory stays linear.
-    let nearest: Vec<(u32, u32, u32)> = (0..corners.len() as u32)
+    // the corner's face and that face, in order). A few per corner, so memory stays linear.
+    let mut links: Vec<(u32, [u32; 2])> = (0..corners.len() as u32)
         .flat_map(|i| {
             let c = component_of(i);
             let mut found = touching.within(i, position, |j| component_of(j) != c);
@@ -91,7 +85,6 @@ pub fn bridge_arcs(mesh: &Mesh, graph: &DualGraph) -> Vec<[u32; 2]> {
             // vertex is as close. Otherwise (a copy near the radius, or none) faces of larger
             // neighbours may lie further: look out to eight times the nearest copy, or to
             // `near` without one.
-            let tight = (fine / 4.0).powi(2);
             if found.is_empty() || found.iter().any(|&(d, _)| f32::from_bits(d) > tight) {
                 let radius = found
                     .iter()
@@ -100,16 +93,10 @@ pub fn bridge_arcs(mesh: &Mesh, graph: &DualGraph) -> Vec<[u32; 2]> {
                     .max(fine);
                 found.extend(surfaces.within(mesh, &component, position(i), c, radius));
             }
+            let own = corners[i as usize].2;
             closest_per_piece(found, |f| component[f as usize])
                 .into_iter()
-                .map(move |(d, f)| (d, i, f))
-        })
-        .collect();
-    let mut links: Vec<(u32, [u32; 2])> = nearest
-        .into_iter()
-        .map(|(dist, i, face)| {
-            let own = corners[i as usize].2;
-            (dist, [own.min(face), own.max(face)])
+                .map(move |(d, f)| (d, [own.min(f), own.max(f)]))
         })
         .collect();
     links.sort_unstable();
