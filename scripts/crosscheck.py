@@ -35,8 +35,10 @@ def dual_arcs(faces):
     arcs = []
     for key in sorted(sides):
         group = sides[key]
+        # More than 8 faces on an edge: each joined to the next, not to every other (as rigidseg).
+        crowded = len(group) > 8
         for i in range(len(group)):
-            for j in range(i + 1, len(group)):
+            for j in range(i + 1, min(i + 2, len(group)) if crowded else len(group)):
                 (f0, a0, b0), (f1, a1, b1) = group[i], group[j]
                 arcs.append((f0, f1, a0, b0, a0 == a1))
     return arcs

@@ -9,7 +9,7 @@ use crate::method::bridges::bridge_arcs;
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
 use crate::method::rigid_segment::rigid_segmentation;
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
-use crate::method::topology::{dual_graph_welded, DualGraph};
+use crate::method::topology::{dual_graph_welded, DualGraph, MAX_FACES_PER_EDGE};
 use crate::method::tree::{minimum_spanning_forest, TreeArc};
 use crate::method::unionfind::UnionFind;
 use crate::method::weld::{self, Weld};
@@ -95,6 +95,8 @@ pub struct SegmentRun {
     pub arc_count: usize,
     pub boundary_edges: usize,
     pub nonmanifold_edges: usize,
+    /// Edges with more faces than [`MAX_FACES_PER_EDGE`]: their faces are chained, not paired.
+    pub crowded_edges: usize,
     pub degenerate_faces: usize,
     pub stream: StreamReport,
     /// Per arc of the dual graph.
@@ -163,6 +165,8 @@ pub struct Prepared {
     pub graph: DualGraph,
     pub table: ArcTable,
     pub welded: bool,
+    /// The rest pose's bounding-box diagonal over its median polygon side (0 when unknown).
+    pub extent_in_sides: f64,
     pub seconds: f64,
 }
 
@@ -175,8 +179,14 @@ pub fn prepare(mesh: &Mesh) -> Prepared {
 /// the welded vertices and the arc table on the original ones.
 pub fn prepare_with(mesh: &Mesh, weld: bool) -> Prepared {
     let start = Instant::now();
+    let median = weld::median_side(&mesh.positions, &mesh.face_starts, &mesh.face_vertices);
     let w = if weld {
-        weld::find_coincident(&mesh.positions, &mesh.face_starts, &mesh.face_vertices)
+        weld::find_coincident_with(
+            &mesh.positions,
+            &mesh.face_starts,
+            &mesh.face_vertices,
+            median,
+        )
     } else {
         Weld::identity(mesh.vertex_count())
     };
@@ -186,6 +196,7 @@ pub fn prepare_with(mesh: &Mesh, weld: bool) -> Prepared {
         graph,
         table,
         welded: weld,
+        extent_in_sides: median.map_or(0.0, |m| weld::bbox_diagonal(&mesh.positions) / m as f64),
         seconds: start.elapsed().as_secs_f64(),
     }
 }
@@ -197,6 +208,10 @@ impl Prepared {
         weld::cut_arcs(self.graph.arcs.len(), &self.graph.seams.arcs, &acc.apart)
     }
 }
+
+/// A rest pose whose box diagonal is more than this many median edges long is warned about: a
+/// far piece makes the fits about the box centre lose precision (film meshes are at about 10⁴).
+const FAR_APART_SIDES: f64 = 1e5;
 
 /// Streams the frames of `source` and segments the mesh.
 pub fn segment(
@@ -277,6 +292,7 @@ pub fn segment_accumulated(
         stream.frames.len(),
         &weld,
         None,
+        prepared,
     );
     Ok(SegmentRun {
         label_groups: stored_groups(groups),
@@ -284,6 +300,7 @@ pub fn segment_accumulated(
         arc_count: prepared.graph.arcs.len(),
         boundary_edges: prepared.graph.boundary_edges,
         nonmanifold_edges: prepared.graph.nonmanifold_edges,
+        crowded_edges: prepared.graph.crowded_edges,
         degenerate_faces: acc.degenerate_faces(),
         seconds: vec![
             ("frames", stream.seconds),
@@ -383,6 +400,7 @@ fn segment_rigid(
         stream.frames.len(),
         &weld,
         linked,
+        prepared,
     );
     let stored_pieces = StoredPieces {
         of_face: std::mem::take(&mut rigid.piece_of_face),
@@ -394,6 +412,7 @@ fn segment_rigid(
         arc_count: prepared.graph.arcs.len(),
         boundary_edges: prepared.graph.boundary_edges,
         nonmanifold_edges: prepared.graph.nonmanifold_edges,
+        crowded_edges: prepared.graph.crowded_edges,
         degenerate_faces: acc.degenerate_faces(),
         seconds: vec![
             ("frames", stream.seconds),
@@ -509,8 +528,21 @@ fn degenerate_warnings(
     frames: usize,
     weld: &WeldReport,
     linked: Option<usize>,
+    prepared: &Prepared,
 ) -> Vec<String> {
     let mut out = Vec::new();
+    if prepared.extent_in_sides > FAR_APART_SIDES {
+        out.push(format!(
+            "the rest pose's bounding box is {:.0} times its median edge long: is a stray vertex or a piece far from the rest? Moments are taken about the box centre, so rigid fits far from it lose precision (from about 1,000 sizes of a part away); remove it or segment the pieces apart",
+            prepared.extent_in_sides
+        ));
+    }
+    let crowded_edges = prepared.graph.crowded_edges;
+    if crowded_edges > 0 {
+        out.push(format!(
+            "{crowded_edges} edges are shared by more than {MAX_FACES_PER_EDGE} faces each (stacked copies or a collapsed part?): each of their faces is joined to the next one on the edge, not to every other (check `crowded_edges`; remove duplicate faces in the DCC)"
+        ));
+    }
     let hint = if weld.enabled {
         "the mesh may be split into pieces that share no edges even after welding (check `boundary_edges`)"
     } else {
@@ -591,6 +623,7 @@ impl SegmentRun {
             "poses": frames,
             "boundary_edges": self.boundary_edges,
             "nonmanifold_edges": self.nonmanifold_edges,
+            "crowded_edges": self.crowded_edges,
             "degenerate_faces": self.degenerate_faces,
             "components": s.components,
             "t1": s.t1,

@@ -4,6 +4,8 @@ mod common;
 
 use common::*;
 use rigidseg::method::segmentation::T1Fit;
+use rigidseg::method::weld;
+use rigidseg::method::Method;
 use rigidseg::pipeline::{self, SegmentOptions};
 use rigidseg::synth::{part_agreement, Articulated, TubeChain};
 use rigidseg::Mesh;
@@ -293,6 +295,81 @@ fn nonmanifold_fins_and_degenerate_faces_are_counted_and_harmless() {
     labels.truncate(anim.mesh.face_count());
     assert_eq!(part_agreement(&anim, &labels), (1.0, true));
     assert!(run.boundary_edges > 0);
+}
+
+#[test]
+fn stacked_copies_of_a_face_are_chained_not_paired() {
+    // 5,000 copies of one face on its own vertices (a duplicated export): every pair of faces
+    // on those three edges would be 37.5 million arcs.
+    let anim = chain(3);
+    let copies = 5_000;
+    let mut polys: Vec<Vec<u32>> = (0..anim.mesh.face_count())
+        .map(|f| anim.mesh.face(f).to_vec())
+        .collect();
+    let stacked = anim.mesh.face(5).to_vec();
+    polys.extend(std::iter::repeat_n(stacked, copies));
+    let mesh = Mesh::from_polygons(anim.mesh.positions.clone(), &polys).unwrap();
+    for opts in [SegmentOptions::paper(), SegmentOptions::default()] {
+        let run = segment_frames(&mesh, frames(&anim, 12), &opts);
+        assert_eq!(run.crowded_edges, 3);
+        assert!(
+            run.arc_count <= 3 * mesh.face_count(),
+            "{} arcs for {} faces",
+            run.arc_count,
+            mesh.face_count()
+        );
+        assert!(
+            run.warnings
+                .iter()
+                .any(|w| w.contains("shared by more than")),
+            "{:?}",
+            run.warnings
+        );
+        if opts.method == Method::Rigid {
+            // The copies move with link 0: the parts are still the chain's.
+            let mut labels = run.segmentation.face_labels.clone();
+            labels.truncate(anim.mesh.face_count());
+            assert_eq!(part_agreement(&anim, &labels), (1.0, true));
+        }
+    }
+}
+
+#[test]
+fn a_piece_far_from_the_rest_is_warned_about() {
+    // The chain plus one still triangle (a stray prop), its sides the chain's median side, at
+    // `away` median sides from the chain's first vertex.
+    let anim = chain(3);
+    let m = &anim.mesh;
+    let side = weld::median_side(&m.positions, &m.face_starts, &m.face_vertices).unwrap();
+    let with_far_triangle = |away: f32| {
+        let mut positions = m.positions.clone();
+        let first = m.vertex_count() as u32;
+        let x = positions[0] + away * side;
+        positions.extend([x, 0.0, 0.0, x + side, 0.0, 0.0, x, side, 0.0]);
+        let mut polys: Vec<Vec<u32>> = (0..m.face_count()).map(|f| m.face(f).to_vec()).collect();
+        polys.push(vec![first, first + 1, first + 2]);
+        let mesh = Mesh::from_polygons(positions.clone(), &polys).unwrap();
+        let poses: Vec<Vec<f32>> = frames(&anim, 12)
+            .into_iter()
+            .map(|mut f| {
+                f.extend_from_slice(&positions[3 * first as usize..]);
+                f
+            })
+            .collect();
+        segment_frames(&mesh, poses, &SegmentOptions::default())
+    };
+    let far_warning = |run: &pipeline::SegmentRun| {
+        run.warnings
+            .iter()
+            .any(|w| w.contains("times its median edge long"))
+    };
+    let near = with_far_triangle(100.0);
+    assert!(!far_warning(&near), "{:?}", near.warnings);
+    let mut labels = near.segmentation.face_labels.clone();
+    labels.truncate(m.face_count());
+    assert_eq!(part_agreement(&anim, &labels), (1.0, true));
+    let far = with_far_triangle(1e6);
+    assert!(far_warning(&far), "{:?}", far.warnings);
 }
 
 #[test]

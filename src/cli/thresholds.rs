@@ -24,7 +24,8 @@ pub struct ThresholdArgs {
     #[arg(long, default_value_t = pipeline::DEFAULT_NOISE_FLOOR)]
     pub noise_floor: f32,
     /// Do not weld coincident vertices for topology (by default copies split along seams, within
-    /// 1e-6 × the bounding-box diagonal in the rest pose and every frame, count as one).
+    /// the smaller of 1e-6 × the bounding-box diagonal and 1/100 of the median edge, in the rest
+    /// pose and every frame, count as one).
     #[arg(long)]
     pub no_weld: bool,
 }

@@ -294,34 +294,43 @@ fn relabel(
     labels: &mut [i32],
     threads: usize,
 ) -> bool {
-    relabel_rounds(ring, labels, threads, |old, v, neighbours| {
-        let own = old[v];
-        let track = traj.track(v);
-        let mut best: Option<(f64, i32)> = None;
-        let mut tried: Vec<i32> = Vec::with_capacity(4);
-        for l in std::iter::once(own).chain(neighbours.iter().map(|&u| old[u as usize])) {
-            if l < 0 || tried.contains(&l) {
-                continue;
+    let no_context = |_: &[i32], _: &[u32]| ();
+    relabel_rounds(
+        ring,
+        labels,
+        threads,
+        no_context,
+        |_, old, v, neighbours| {
+            let own = old[v];
+            let track = traj.track(v);
+            let mut best: Option<(f64, i32)> = None;
+            let mut tried: Vec<i32> = Vec::with_capacity(4);
+            for l in std::iter::once(own).chain(neighbours.iter().map(|&u| old[u as usize])) {
+                if l < 0 || tried.contains(&l) {
+                    continue;
+                }
+                tried.push(l);
+                let e = track.error(&motions[l as usize]);
+                if best.is_none_or(|b| e < b.0 || (e == b.0 && l == own)) {
+                    best = Some((e, l));
+                }
             }
-            tried.push(l);
-            let e = track.error(&motions[l as usize]);
-            if best.is_none_or(|b| e < b.0 || (e == b.0 && l == own)) {
-                best = Some((e, l));
-            }
-        }
-        best.map_or(own, |b| b.1)
-    })
+            best.map_or(own, |b| b.1)
+        },
+    )
 }
 
-/// Synchronous rounds of `decide` (the labels of the round before, a labelled vertex and its
-/// 1-ring → its label) over the vertices with a neighbour of another label, then over those
-/// next to a vertex that moved, until none moves ([`RELABEL_ROUNDS`] at most); whether any
-/// did. Each round looks only at the round before, so its vertices are decided on the threads.
-fn relabel_rounds(
+/// Synchronous rounds of `decide` (what `context` makes of the round's labels and vertices, the
+/// labels of the round before, a labelled vertex and its 1-ring → its label) over the vertices
+/// with a neighbour of another label, then over those next to a vertex that moved, until none
+/// moves ([`RELABEL_ROUNDS`] at most); whether any did. Each round looks only at the round
+/// before, so its vertices are decided on the threads.
+fn relabel_rounds<C: Sync>(
     ring: &(Vec<u32>, Vec<u32>),
     labels: &mut [i32],
     threads: usize,
-    decide: impl Fn(&[i32], usize, &[u32]) -> i32 + Sync,
+    context: impl Fn(&[i32], &[u32]) -> C,
+    decide: impl Fn(&C, &[i32], usize, &[u32]) -> i32 + Sync,
 ) -> bool {
     let neighbours = |v: usize| around(ring, v);
     let mut todo: Vec<u32> = (0..labels.len() as u32)
@@ -336,12 +345,13 @@ fn relabel_rounds(
     let mut any = false;
     for _ in 0..RELABEL_ROUNDS {
         let old = &*labels;
+        let round = context(old, &todo);
         let decided = crate::method::piece_sums::parallel_map(todo.len(), threads, |i| {
             let v = todo[i] as usize;
             if old[v] < 0 {
                 old[v]
             } else {
-                decide(old, v, neighbours(v))
+                decide(&round, old, v, neighbours(v))
             }
         });
         let mut moved = Vec::new();
@@ -382,9 +392,61 @@ fn relabel_by_blend(
     threads: usize,
 ) {
     let neighbours = |v: usize| around(ring, v);
-    relabel_rounds(ring, labels, threads, |old, v, _| {
-        blend_label(traj, motions, old, v, neighbours)
+    let context = |old: &[i32], todo: &[u32]| RingLabels::new(ring, old, todo, threads);
+    relabel_rounds(ring, labels, threads, context, |near, old, v, _| {
+        blend_label(traj, motions, old, v, neighbours, near)
     });
+}
+
+/// The labels of every vertex next to one of a round's vertices and of its own 1-ring
+/// (distinct, ascending), found once a round: a pole's ring is read once, not once for every
+/// vertex around it (a fan of n triangles would cost n² otherwise).
+struct RingLabels {
+    vertices: Vec<u32>,
+    starts: Vec<u32>,
+    labels: Vec<i32>,
+}
+
+impl RingLabels {
+    fn new(ring: &(Vec<u32>, Vec<u32>), old: &[i32], todo: &[u32], threads: usize) -> RingLabels {
+        let mut vertices: Vec<u32> = todo
+            .iter()
+            .flat_map(|&v| around(ring, v as usize).iter().copied())
+            .collect();
+        vertices.sort_unstable();
+        vertices.dedup();
+        let each = crate::method::piece_sums::parallel_map(vertices.len(), threads, |i| {
+            let u = vertices[i];
+            let mut l: Vec<i32> = std::iter::once(u)
+                .chain(around(ring, u as usize).iter().copied())
+                .map(|w| old[w as usize])
+                .filter(|&l| l >= 0)
+                .collect();
+            l.sort_unstable();
+            l.dedup();
+            l
+        });
+        let mut starts = Vec::with_capacity(vertices.len() + 1);
+        starts.push(0);
+        let mut labels = Vec::new();
+        for l in each {
+            labels.extend(l);
+            starts.push(labels.len() as u32);
+        }
+        RingLabels {
+            vertices,
+            starts,
+            labels,
+        }
+    }
+
+    /// The labels of `u` and its 1-ring (`u` next to one of the round's vertices).
+    fn of(&self, u: u32) -> &[i32] {
+        match self.vertices.binary_search(&u) {
+            Ok(i) => &self.labels[self.starts[i] as usize..self.starts[i + 1] as usize],
+            Err(_) => &[],
+        }
+    }
 }
 
 /// The label [`relabel_by_blend`] gives the labelled vertex `v` under the labels `old`.
@@ -394,13 +456,14 @@ fn blend_label<'r>(
     old: &[i32],
     v: usize,
     neighbours: impl Fn(usize) -> &'r [u32],
+    rings: &RingLabels,
 ) -> i32 {
     let own = old[v];
+    // The labels within two rings of v.
     let mut near: Vec<i32> = neighbours(v)
         .iter()
-        .flat_map(|&u| std::iter::once(u).chain(neighbours(u as usize).iter().copied()))
-        .map(|u| old[u as usize])
-        .filter(|&l| l >= 0 && l != own)
+        .flat_map(|&u| rings.of(u).iter().copied())
+        .filter(|&l| l != own)
         .collect();
     near.sort_unstable();
     near.dedup();
@@ -451,6 +514,53 @@ mod tests {
         assert_eq!(of(1), [0, 2, 4]);
         assert_eq!(of(2), [1, 3, 4]);
         assert_eq!(of(4), [1, 2]);
+    }
+
+    #[test]
+    fn ring_labels_give_the_labels_within_two_rings_as_the_direct_walk_does() {
+        // A fan of 60 triangles around pole 0 (rim 1..=60, closed) plus a grid-like strip
+        // beyond the rim; labels in stripes, some unlabelled (-1), every vertex one round's.
+        let rim = 60u32;
+        let mut faces: Vec<Vec<u32>> = (0..rim)
+            .map(|i| vec![0, 1 + i, 1 + (i + 1) % rim])
+            .collect();
+        for i in 0..rim {
+            let (a, b) = (1 + i, 1 + (i + 1) % rim);
+            faces.push(vec![a, rim + 1 + i, rim + 1 + (i + 1) % rim, b]);
+        }
+        let n = 1 + 2 * rim as usize;
+        let mesh = Mesh::from_polygons(vec![0.0; 3 * n], &faces).unwrap();
+        let ring = one_ring(&mesh);
+        let labels: Vec<i32> = (0..n as i32)
+            .map(|v| if v % 7 == 3 { -1 } else { v % 5 })
+            .collect();
+        let todo: Vec<u32> = (0..n as u32).collect();
+        for threads in [1, 3] {
+            let rings = RingLabels::new(&ring, &labels, &todo, threads);
+            for v in 0..n {
+                let mut direct: Vec<i32> = around(&ring, v)
+                    .iter()
+                    .flat_map(|&u| {
+                        std::iter::once(u).chain(around(&ring, u as usize).iter().copied())
+                    })
+                    .map(|u| labels[u as usize])
+                    .filter(|&l| l >= 0)
+                    .collect();
+                direct.sort_unstable();
+                direct.dedup();
+                let mut via: Vec<i32> = around(&ring, v)
+                    .iter()
+                    .flat_map(|&u| rings.of(u).iter().copied())
+                    .collect();
+                via.sort_unstable();
+                via.dedup();
+                assert_eq!(via, direct, "vertex {v}, {threads} threads");
+            }
+        }
+        // A vertex no round vertex is next to has no entry.
+        let rings = RingLabels::new(&ring, &labels, &[0], 1);
+        assert!(rings.of(rim + 1).is_empty());
+        assert_eq!(rings.of(1), [0, 1, 2]);
     }
 
     /// A grid of quads, `columns` × `rows` vertices one apart (vertex i · rows + j at x = i,

@@ -19,12 +19,20 @@ pub struct DualArc {
     pub flip: bool,
 }
 
+/// Up to this many faces on one edge, every pair of them is an arc (the paper's dual graph).
+/// Beyond it the edge is no surface (stacked copies of a face, a collapsed part) and every pair
+/// would be an allocation quadratic in an untrusted count: each face is joined to the next one
+/// on the edge instead, which keeps them one component with one arc fewer than faces.
+pub const MAX_FACES_PER_EDGE: usize = 8;
+
 /// The dual graph and what building it counted.
 #[derive(Debug, Clone)]
 pub struct DualGraph {
     pub arcs: Vec<DualArc>,
     pub boundary_edges: usize,
     pub nonmanifold_edges: usize,
+    /// Edges with more than [`MAX_FACES_PER_EDGE`] faces, whose faces are chained, not paired.
+    pub crowded_edges: usize,
     /// Connected components of the dual graph (an isolated face is one).
     pub components: usize,
     /// What welding joined: the coincident pairs arcs rely on (checked every frame).
@@ -44,7 +52,8 @@ pub struct Seams {
 }
 
 /// Builds the dual graph. An edge shared by two faces gives one arc; a non-manifold edge (three
-/// or more faces) joins every pair of its faces; a boundary edge joins nothing. Arcs come in a
+/// to [`MAX_FACES_PER_EDGE`] faces) joins every pair of its faces, a more crowded one each face
+/// to the next (by face index); a boundary edge joins nothing. Arcs come in a
 /// deterministic order: by edge (lower vertex, higher vertex), then by face. No welding.
 pub fn dual_graph(mesh: &Mesh) -> DualGraph {
     dual_graph_welded(mesh, &Weld::identity(mesh.vertex_count()))
@@ -73,7 +82,7 @@ pub fn dual_graph_welded(mesh: &Mesh, weld: &Weld) -> DualGraph {
 
     let mut arcs = Vec::with_capacity(sides.len() / 2 + 1);
     let mut seam_corners: Vec<(u32, [Option<[u32; 2]>; 2])> = Vec::new();
-    let (mut boundary_edges, mut nonmanifold_edges) = (0, 0);
+    let (mut boundary_edges, mut nonmanifold_edges, mut crowded_edges) = (0, 0, 0);
     let mut start = 0;
     while start < sides.len() {
         let key = sides[start].0;
@@ -87,8 +96,15 @@ pub fn dual_graph_welded(mesh: &Mesh, weld: &Weld) -> DualGraph {
             2 => {}
             _ => nonmanifold_edges += 1,
         }
+        let crowded = group.len() > MAX_FACES_PER_EDGE;
+        crowded_edges += crowded as usize;
         for i in 0..group.len() {
-            for j in i + 1..group.len() {
+            let last = if crowded {
+                (i + 2).min(group.len())
+            } else {
+                group.len()
+            };
+            for j in i + 1..last {
                 let (s0, s1) = (group[i], group[j]);
                 if s0.1 == s1.1 {
                     continue; // a face that runs over the same edge twice
@@ -140,6 +156,7 @@ pub fn dual_graph_welded(mesh: &Mesh, weld: &Weld) -> DualGraph {
         arcs,
         boundary_edges,
         nonmanifold_edges,
+        crowded_edges,
         components: uf.set_count(),
         seams: Seams {
             pairs,
@@ -183,6 +200,32 @@ mod tests {
         assert_eq!(g.arcs.len(), 3);
         assert_eq!(g.nonmanifold_edges, 1);
         assert_eq!(g.components, 2);
+    }
+
+    #[test]
+    fn a_crowded_edge_chains_its_faces_instead_of_pairing_them() {
+        // 9 faces on edge 0-1 (one over the limit), then a face that runs 0-1 twice.
+        let n = MAX_FACES_PER_EDGE + 1;
+        let mut polys: Vec<Vec<u32>> = (0..n as u32).map(|i| vec![0, 1, 2 + i]).collect();
+        polys.push(vec![0, 1, 0, 1]);
+        let polys: Vec<&[u32]> = polys.iter().map(|p| p.as_slice()).collect();
+        let g = dual_graph(&mesh(&polys, n + 2));
+        assert_eq!(g.crowded_edges, 1);
+        assert_eq!(g.nonmanifold_edges, 1);
+        // n + 1 faces on the edge (the last one twice): a chain of n arcs, not (n+1)n/2 pairs.
+        assert_eq!(g.arcs.len(), n);
+        assert_eq!(g.components, 1);
+        // At the limit every pair is still an arc.
+        let polys: Vec<Vec<u32>> = (0..MAX_FACES_PER_EDGE as u32)
+            .map(|i| vec![0, 1, 2 + i])
+            .collect();
+        let polys: Vec<&[u32]> = polys.iter().map(|p| p.as_slice()).collect();
+        let g = dual_graph(&mesh(&polys, MAX_FACES_PER_EDGE + 2));
+        assert_eq!(g.crowded_edges, 0);
+        assert_eq!(
+            g.arcs.len(),
+            MAX_FACES_PER_EDGE * (MAX_FACES_PER_EDGE - 1) / 2
+        );
     }
 
     #[test]

@@ -6,12 +6,19 @@
 //! Tolerance: [`WELD_TOLERANCE`] × the rest pose's bounding-box diagonal. Caches store f32, whose
 //! spacing at the bounding box's scale is 2⁻²³ ≈ 1.2e-7 of it; split copies of one vertex that
 //! were skinned or baked separately differ by a few ulps, so 1e-6 (about 8 ulps at the
-//! diagonal) joins them, while true features of a mesh are orders of magnitude larger.
+//! diagonal) joins them, while true features of a mesh are orders of magnitude larger. It is
+//! never more than [`EDGE_SHARE`] of the median polygon side, so one stray vertex or prop far
+//! away (which stretches the box) cannot weld a character's distinct vertices together.
 
 use crate::method::unionfind::UnionFind;
 
 /// Coincidence tolerance relative to the rest pose's bounding-box diagonal.
 pub const WELD_TOLERANCE: f64 = 1e-6;
+
+/// The tolerance is at most this share of the median length of the polygon sides (zero-length
+/// sides left out): far below any feature, and above [`WELD_TOLERANCE`] × diagonal on any mesh
+/// whose median side is over 1e-4 of its diagonal (a hundred million faces and more).
+pub const EDGE_SHARE: f64 = 1e-2;
 
 /// Coincident groups of the rest pose.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,8 +60,19 @@ pub fn bbox_diagonal(positions: &[f32]) -> f64 {
 /// Groups vertices within `WELD_TOLERANCE` × diagonal of each other (transitively), never two
 /// corners of one face. Deterministic: a sorted grid of cells; exact copies join in linear time.
 pub fn find_coincident(positions: &[f32], face_starts: &[u32], face_vertices: &[u32]) -> Weld {
+    let median = median_side(positions, face_starts, face_vertices);
+    find_coincident_with(positions, face_starts, face_vertices, median)
+}
+
+/// [`find_coincident`] given the [`median_side`].
+pub fn find_coincident_with(
+    positions: &[f32],
+    face_starts: &[u32],
+    face_vertices: &[u32],
+    median_side: Option<f32>,
+) -> Weld {
     let n = positions.len() / 3;
-    let tol = (WELD_TOLERANCE * bbox_diagonal(positions)) as f32;
+    let tol = weld_tolerance(positions, median_side);
     // Cells of 16 tolerances: most vertices lie farther than a tolerance from every side of
     // their cell and need no neighbour cell.
     let cell = if tol > 0.0 { 16.0 * tol as f64 } else { 1.0 };
@@ -64,7 +82,8 @@ pub fn find_coincident(positions: &[f32], face_starts: &[u32], face_vertices: &[
             lo[k] = lo[k].min(p[k] as f64);
         }
     }
-    // Cell coordinates are below 1e5 per axis (the diagonal over 16 tolerances).
+    // Cell coordinates are below 1e11 per axis (the diagonal over 16 tolerances, each at least
+    // 1e-12 of it).
     let scaled = |v: usize, k: usize| (positions[3 * v + k] as f64 - lo[k]) / cell;
     let bits = |v: usize| std::array::from_fn::<u32, 3, _>(|k| positions[3 * v + k].to_bits());
     // By cell, then by exact position: identical copies are consecutive.
@@ -145,6 +164,38 @@ pub fn find_coincident(positions: &[f32], face_starts: &[u32], face_vertices: &[
         tolerance: tol,
         welded,
     }
+}
+
+/// [`WELD_TOLERANCE`] × the bounding-box diagonal, at most [`EDGE_SHARE`] of `median_side`
+/// (but at least 1e-12 × the diagonal).
+fn weld_tolerance(positions: &[f32], median_side: Option<f32>) -> f32 {
+    let by_box = WELD_TOLERANCE * bbox_diagonal(positions);
+    // Never below 1e-6 of the box's own tolerance, which keeps cell coordinates small integers.
+    match median_side {
+        Some(m) => by_box.min(EDGE_SHARE * m as f64).max(1e-6 * by_box) as f32,
+        None => by_box as f32,
+    }
+}
+
+/// The median length of the polygon sides, zero-length ones left out (None without any).
+pub fn median_side(positions: &[f32], face_starts: &[u32], face_vertices: &[u32]) -> Option<f32> {
+    let n = positions.len() / 3;
+    let mut sides: Vec<f32> = face_starts
+        .windows(2)
+        .flat_map(|w| {
+            let face = &face_vertices[w[0] as usize..w[1] as usize];
+            (0..face.len()).map(move |i| (face[i], face[(i + 1) % face.len()]))
+        })
+        .filter(|&(a, b)| (a as usize) < n && (b as usize) < n)
+        .map(|(a, b)| distance2(positions, a, b))
+        .filter(|&d| d > 0.0)
+        .collect();
+    if sides.is_empty() {
+        return None;
+    }
+    let middle = sides.len() / 2;
+    let (_, &mut median, _) = sides.select_nth_unstable_by(middle, f32::total_cmp);
+    Some(median.sqrt())
 }
 
 fn distance2(p: &[f32], a: u32, b: u32) -> f32 {
@@ -280,6 +331,46 @@ mod tests {
         let p = [0.0, 0.0, 0.0, 10.0, 0.0, 0.0, near, 0.0, 0.0, 0.0, far, 0.0];
         let w = find_coincident(&p, &[0, 3], &[0, 1, 3]);
         assert_eq!(w.rep, vec![0, 1, 0, 3]);
+    }
+
+    #[test]
+    fn a_stray_vertex_far_away_does_not_weld_the_mesh_together() {
+        // A row of 100 unit squares (as triangle pairs; vertex 2·i at x = i, y = 0 and 2·i + 1
+        // at y = 1), one split copy of vertex 0, and a triangle a million units away: by the
+        // box alone the tolerance would be 1 and every vertex of the row one group.
+        let mut p: Vec<f32> = (0..=100)
+            .flat_map(|i| [i as f32, 0.0, 0.0, i as f32, 1.0, 0.0])
+            .collect();
+        let mut fv: Vec<u32> = (0..100u32)
+            .flat_map(|i| [2 * i, 2 * i + 2, 2 * i + 1, 2 * i + 1, 2 * i + 2, 2 * i + 3])
+            .collect();
+        let copy = p.len() as u32 / 3;
+        p.extend([1e-7, 0.0, 0.0]);
+        let far = copy + 1;
+        p.extend([1e6, 0.0, 0.0, 1e6 + 1.0, 0.0, 0.0, 1e6, 1.0, 0.0]);
+        fv[0] = copy;
+        fv.extend([far, far + 1, far + 2]);
+        let starts: Vec<u32> = (0..=fv.len() as u32 / 3).map(|f| 3 * f).collect();
+        let w = find_coincident(&p, &starts, &fv);
+        assert!(w.tolerance <= 0.01 && w.tolerance > 1e-6, "{}", w.tolerance);
+        assert_eq!(w.welded, 1);
+        assert_eq!(w.rep[copy as usize], 0);
+    }
+
+    #[test]
+    fn sides_of_every_scale_keep_the_cells_countable() {
+        // Triangles from 1e-30 to 1e30 units (found by the Alembic fuzzer): the median side is
+        // tiny next to the box, and cell coordinates must still fit (debug builds check).
+        let mut p = Vec::new();
+        for e in -30..=30 {
+            let s = 10f32.powi(e);
+            p.extend([s, 0.0, 0.0, s * 1.5, 0.0, 0.0, s, s * 0.5, 0.0]);
+        }
+        let fv: Vec<u32> = (0..p.len() as u32 / 3).collect();
+        let starts: Vec<u32> = (0..=fv.len() as u32 / 3).map(|f| 3 * f).collect();
+        let w = find_coincident(&p, &starts, &fv);
+        assert!(w.tolerance >= 1e-12 * bbox_diagonal(&p) as f32 * 0.999);
+        assert!(w.tolerance <= (WELD_TOLERANCE * bbox_diagonal(&p)) as f32);
     }
 
     #[test]
