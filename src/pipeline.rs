@@ -196,7 +196,9 @@ pub fn prepare_with(mesh: &Mesh, weld: bool) -> Prepared {
         graph,
         table,
         welded: weld,
-        extent_in_sides: median.map_or(0.0, |m| weld::bbox_diagonal(&mesh.positions) / m as f64),
+        extent_in_sides: median.map_or(0.0, |m| {
+            weld::used_diagonal(&mesh.positions, &mesh.face_vertices) / m as f64
+        }),
         seconds: start.elapsed().as_secs_f64(),
     }
 }

@@ -373,6 +373,41 @@ fn a_piece_far_from_the_rest_is_warned_about() {
 }
 
 #[test]
+fn a_loose_vertex_far_away_changes_nothing() {
+    // A point no face uses (a locator left in the export), 10⁶ median sides away: boxes, the
+    // weld tolerance and the far-piece warning all follow the vertices faces use.
+    let anim = chain(3);
+    let m = &anim.mesh;
+    let side = weld::median_side(&m.positions, &m.face_starts, &m.face_vertices).unwrap();
+    let far = [m.positions[0] + 1e6 * side, 0.0, 0.0];
+    let mut positions = m.positions.clone();
+    positions.extend(far);
+    let polys: Vec<Vec<u32>> = (0..m.face_count()).map(|f| m.face(f).to_vec()).collect();
+    let mesh = Mesh::from_polygons(positions, &polys).unwrap();
+    let poses: Vec<Vec<f32>> = frames(&anim, 12)
+        .into_iter()
+        .map(|mut f| {
+            f.extend(far);
+            f
+        })
+        .collect();
+    let run = segment_frames(&mesh, poses.clone(), &SegmentOptions::default());
+    let alone = segment_frames(m, frames(&anim, 12), &SegmentOptions::default());
+    assert!(run.warnings.is_empty(), "{:?}", run.warnings);
+    assert_eq!(run.segmentation.face_labels, alone.segmentation.face_labels);
+    assert_eq!(
+        part_agreement(&anim, &run.segmentation.face_labels),
+        (1.0, true)
+    );
+    assert_eq!(run.weld.tolerance, alone.weld.tolerance);
+    assert_eq!(run.vertex_labels.last(), Some(&-1));
+    assert_eq!(
+        run.vertex_labels[..m.vertex_count()],
+        alone.vertex_labels[..]
+    );
+}
+
+#[test]
 fn a_face_with_zero_area_is_counted_as_degenerate() {
     // Two triangles hinged on an edge, plus a collapsed triangle on the hinge (all corners on a line).
     let pos = |angle: f32| -> Vec<f32> {

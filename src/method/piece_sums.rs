@@ -127,16 +127,43 @@ fn add_frames<const L: usize>(
     count
 }
 
-/// Centre and scale: (bounding-box centre, 1 / diagonal) of xyz-interleaved points.
-pub(crate) fn frame_box(points: &[f32]) -> (DVec3, f64) {
+/// The vertices some face uses, ascending, or None when every vertex is: a loose vertex (a
+/// locator, an unused point far away) would otherwise stretch the boxes that centre and scale
+/// the coordinates, and fits far from the centre lose precision.
+pub(crate) fn used_vertices(mesh: &Mesh) -> Option<Vec<u32>> {
+    let n = mesh.vertex_count();
+    let mut used = vec![false; n];
+    for &v in &mesh.face_vertices {
+        if let Some(u) = used.get_mut(v as usize) {
+            *u = true;
+        }
+    }
+    if used.iter().all(|&u| u) {
+        return None;
+    }
+    Some((0..n as u32).filter(|&v| used[v as usize]).collect())
+}
+
+/// Centre and scale: (bounding-box centre, 1 / diagonal) of xyz-interleaved points, of the
+/// `used` ones only when given ([`used_vertices`]).
+pub(crate) fn frame_box(points: &[f32], used: Option<&[u32]>) -> (DVec3, f64) {
     // In f32 (exact: widening keeps the order), so the loop vectorises; positions are finite.
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
-    for p in points.chunks_exact(3) {
+    let mut add = |p: &[f32]| {
         for k in 0..3 {
             lo[k] = lo[k].min(p[k]);
             hi[k] = hi[k].max(p[k]);
         }
+    };
+    match used {
+        Some(list) if !list.is_empty() => {
+            for &v in list {
+                let i = 3 * v as usize;
+                add(&points[i..i + 3]);
+            }
+        }
+        _ => points.chunks_exact(3).for_each(add),
     }
     let widen = |v: [f32; 3]| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
     let (lo, hi) = (widen(lo), widen(hi));
@@ -157,7 +184,7 @@ pub(crate) fn fan(mesh: &Mesh, f: usize) -> impl Iterator<Item = [u32; 3]> + '_ 
 
 /// Every triangle of the mesh (polygons as fans) with its piece and its share of the rest area.
 fn weighted_triangles(mesh: &Mesh, piece_of_face: &[u32]) -> Vec<(u32, [u32; 3], f64)> {
-    let (c, s) = frame_box(&mesh.positions);
+    let (c, s) = frame_box(&mesh.positions, used_vertices(mesh).as_deref());
     let mut tris: Vec<(u32, [u32; 3], f64)> = (0..mesh.face_count())
         .flat_map(|f| fan(mesh, f).map(move |t| (piece_of_face[f], t, 0.0)))
         .collect();
@@ -213,7 +240,8 @@ pub fn piece_sums(
     threads: usize,
 ) -> PieceSums {
     let frames = sample.len();
-    let (rc, rs) = frame_box(&mesh.positions);
+    let used = used_vertices(mesh);
+    let (rc, rs) = frame_box(&mesh.positions, used.as_deref());
     let rest = |v: u32| point(&mesh.positions, v, rc, rs);
     // Triangles by piece (in mesh order inside a piece), so that every row is summed in
     // registers and written once: adding into fresh zeroed pages costs a copy-on-write fault
@@ -248,7 +276,7 @@ pub fn piece_sums(
         let points = &sample.positions[k];
         // Centred on its own box, scaled like the rest pose (a frame's own scale would read
         // a stretched pose as a deformation).
-        let (qc, _) = frame_box(points);
+        let (qc, _) = frame_box(points, used.as_deref());
         // The piece's corners' positions, gathered once per corner (the triangles then read
         // them from here, not from all over the frame).
         let mut local = vec![DVec3::ZERO; most_corners];

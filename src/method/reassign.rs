@@ -8,7 +8,7 @@
 use crate::mesh::Mesh;
 use crate::method::frame_sample::FrameSample;
 use crate::method::labels::vertex_labels;
-use crate::method::piece_sums::{frame_box, piece_sums, point, PieceSums};
+use crate::method::piece_sums::{frame_box, piece_sums, point, used_vertices, PieceSums};
 use crate::method::refine::frame_sums;
 use crate::method::rigid::RigidFit;
 use crate::method::robust_labels::robust_vertex_labels;
@@ -122,11 +122,12 @@ pub fn fitted_vertex_labels(
         })
         .collect();
     // The same coordinates as the moments: rest and frames centred on their boxes, rest scale.
-    let (rc, rs) = frame_box(&mesh.positions);
+    let used = used_vertices(mesh);
+    let (rc, rs) = frame_box(&mesh.positions, used.as_deref());
     // Each frame's misfits on the threads, summed in frame order (the bits do not depend on them).
     let per_frame: Vec<Vec<f64>> = crate::method::piece_sums::parallel_map(frames, threads, |k| {
         let q = &sample.positions[k];
-        let (qc, _) = frame_box(q);
+        let (qc, _) = frame_box(q, used.as_deref());
         border
             .iter()
             .map(|&(v, s)| {

@@ -9,7 +9,7 @@
 use crate::mesh::Mesh;
 use crate::method::blend_weights::{convex_weights, largest, MAX_CANDIDATES};
 use crate::method::frame_sample::FrameSample;
-use crate::method::piece_sums::{frame_box, point, tri_area};
+use crate::method::piece_sums::{frame_box, point, tri_area, used_vertices};
 use crate::method::rigid::{RigidFit, RigidSums};
 use glam::DVec3;
 
@@ -34,7 +34,7 @@ const REFITS: usize = 3;
 
 /// Each vertex's share of the rest area (a third of every incident triangle), summing to 1.
 fn vertex_shares(mesh: &Mesh) -> Vec<f64> {
-    let (c, s) = frame_box(&mesh.positions);
+    let (c, s) = frame_box(&mesh.positions, used_vertices(mesh).as_deref());
     let mut share = vec![0.0; mesh.vertex_count()];
     for f in 0..mesh.face_count() {
         for t in crate::method::piece_sums::fan(mesh, f) {
@@ -63,13 +63,14 @@ struct Trajectories<'a> {
 
 impl<'a> Trajectories<'a> {
     fn new(mesh: &'a Mesh, sample: &'a FrameSample, threads: usize) -> Trajectories<'a> {
-        let (rest_centre, scale) = frame_box(&mesh.positions);
+        let used = used_vertices(mesh);
+        let (rest_centre, scale) = frame_box(&mesh.positions, used.as_deref());
         Trajectories {
             rest: &mesh.positions,
             frames: &sample.positions,
             rest_centre,
             frame_centres: crate::method::piece_sums::parallel_map(sample.len(), threads, |k| {
-                frame_box(&sample.positions[k]).0
+                frame_box(&sample.positions[k], used.as_deref()).0
             }),
             scale,
         }

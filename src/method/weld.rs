@@ -3,12 +3,13 @@
 //! that coincide in the rest pose are one vertex for the dual graph; each frame then checks that
 //! the copies an arc relies on still coincide, and an arc whose copies moved apart is cut.
 //!
-//! Tolerance: [`WELD_TOLERANCE`] × the rest pose's bounding-box diagonal. Caches store f32, whose
-//! spacing at the bounding box's scale is 2⁻²³ ≈ 1.2e-7 of it; split copies of one vertex that
-//! were skinned or baked separately differ by a few ulps, so 1e-6 (about 8 ulps at the
-//! diagonal) joins them, while true features of a mesh are orders of magnitude larger. It is
-//! never more than [`EDGE_SHARE`] of the median polygon side, so one stray vertex or prop far
-//! away (which stretches the box) cannot weld a character's distinct vertices together.
+//! Tolerance: [`WELD_TOLERANCE`] × the rest pose's bounding-box diagonal (of the vertices faces
+//! use: a loose point is no part of the surface). Caches store f32, whose spacing at the
+//! bounding box's scale is 2⁻²³ ≈ 1.2e-7 of it; split copies of one vertex that were skinned or
+//! baked separately differ by a few ulps, so 1e-6 (about 8 ulps at the diagonal) joins them,
+//! while true features of a mesh are orders of magnitude larger. It is never more than
+//! [`EDGE_SHARE`] of the median polygon side, so a prop far away (which stretches the box)
+//! cannot weld a character's distinct vertices together.
 
 use crate::method::unionfind::UnionFind;
 
@@ -57,6 +58,25 @@ pub fn bbox_diagonal(positions: &[f32]) -> f64 {
     (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
 }
 
+/// The bounding-box diagonal of the vertices faces use (0 for none): loose vertices (locators,
+/// unused points) are not part of the surface whose scale the tolerance follows.
+pub fn used_diagonal(positions: &[f32], face_vertices: &[u32]) -> f64 {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for &v in face_vertices {
+        let Some(p) = positions.get(3 * v as usize..3 * v as usize + 3) else {
+            continue;
+        };
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k] as f64);
+            hi[k] = hi[k].max(p[k] as f64);
+        }
+    }
+    if lo[0] > hi[0] {
+        return 0.0;
+    }
+    (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
+}
+
 /// Groups vertices within `WELD_TOLERANCE` × diagonal of each other (transitively), never two
 /// corners of one face. Deterministic: a sorted grid of cells; exact copies join in linear time.
 pub fn find_coincident(positions: &[f32], face_starts: &[u32], face_vertices: &[u32]) -> Weld {
@@ -72,7 +92,7 @@ pub fn find_coincident_with(
     median_side: Option<f32>,
 ) -> Weld {
     let n = positions.len() / 3;
-    let tol = weld_tolerance(positions, median_side);
+    let tol = weld_tolerance(positions, face_vertices, median_side);
     // Cells of 16 tolerances: most vertices lie farther than a tolerance from every side of
     // their cell and need no neighbour cell.
     let cell = if tol > 0.0 { 16.0 * tol as f64 } else { 1.0 };
@@ -166,14 +186,14 @@ pub fn find_coincident_with(
     }
 }
 
-/// [`WELD_TOLERANCE`] × the bounding-box diagonal, at most [`EDGE_SHARE`] of `median_side`
-/// (but at least 1e-12 × the diagonal).
-fn weld_tolerance(positions: &[f32], median_side: Option<f32>) -> f32 {
-    let by_box = WELD_TOLERANCE * bbox_diagonal(positions);
-    // Never below 1e-6 of the box's own tolerance, which keeps cell coordinates small integers.
+/// [`WELD_TOLERANCE`] × the [`used_diagonal`], at most [`EDGE_SHARE`] of `median_side`, and at
+/// least 1e-12 × the whole box's diagonal, which keeps cell coordinates small integers.
+fn weld_tolerance(positions: &[f32], face_vertices: &[u32], median_side: Option<f32>) -> f32 {
+    let by_box = WELD_TOLERANCE * used_diagonal(positions, face_vertices);
+    let floor = 1e-12 * bbox_diagonal(positions);
     match median_side {
-        Some(m) => by_box.min(EDGE_SHARE * m as f64).max(1e-6 * by_box) as f32,
-        None => by_box as f32,
+        Some(m) => by_box.min(EDGE_SHARE * m as f64).max(floor) as f32,
+        None => by_box.max(floor) as f32,
     }
 }
 
