@@ -565,6 +565,11 @@ fn degenerate_warnings(
             s.components, s.face_count
         ));
     }
+    if s.d2 == 1 && frames > 1 && !weights.is_empty() && weights.iter().all(|&w| w == 0.0) {
+        out.push(format!(
+            "nothing bends: no dihedral angle changes over the {frames} frames, so the whole mesh moves as one rigid part; if it should not, check that the frames read are the animation (`--frames`; a cache holding the rest pose repeated reads like this)"
+        ));
+    }
     let bends = weights.iter().fold(0.0f32, |m, &w| m.max(w));
     if s.d2 == 1 && s.face_count > 1 && frames > 1 && bends > CLEARLY_BENDS {
         out.push(format!(

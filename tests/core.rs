@@ -373,6 +373,65 @@ fn a_piece_far_from_the_rest_is_warned_about() {
 }
 
 #[test]
+fn the_same_motion_at_any_scale_gives_the_same_parts() {
+    // Dihedral terms are fifth powers of edge lengths: in f32 they vanish for edges below about
+    // 1e-8 and overflow above 1e7, and the paper's method gave one segment there.
+    let anim = chain(3);
+    let base = frames(&anim, 12);
+    let labels = |scale: f32, opts: &SegmentOptions| {
+        let times = |p: &[f32]| p.iter().map(|x| x * scale).collect::<Vec<f32>>();
+        let mut mesh = anim.mesh.clone();
+        mesh.positions = times(&mesh.positions);
+        let poses = base.iter().map(|f| times(f)).collect();
+        segment_frames(&mesh, poses, opts).segmentation.face_labels
+    };
+    for opts in [SegmentOptions::paper(), SegmentOptions::default()] {
+        let at_one = labels(1.0, &opts);
+        assert!(at_one.iter().any(|&l| l != at_one[0]), "{:?}", opts.method);
+        for scale in [2f32.powi(-60), 2f32.powi(40)] {
+            assert_eq!(labels(scale, &opts), at_one, "{scale}, {:?}", opts.method);
+        }
+        for scale in [1e-12f32, 1e12] {
+            assert!(
+                same_partition(&labels(scale, &opts), &at_one),
+                "{scale}, {:?}",
+                opts.method
+            );
+        }
+    }
+}
+
+#[test]
+fn a_still_animation_is_one_part_with_a_warning() {
+    // Every frame the rest pose, moved and turned as a whole: nothing bends.
+    let anim = chain(3);
+    let rest = &anim.mesh.positions;
+    let poses: Vec<Vec<f32>> = (0..6)
+        .map(|k| {
+            let (c, s) = (0.3 * k as f32).sin_cos();
+            rest.chunks_exact(3)
+                .flat_map(|p| [c * p[0] - s * p[1] + k as f32, s * p[0] + c * p[1], p[2]])
+                .collect()
+        })
+        .collect();
+    for opts in [SegmentOptions::paper(), SegmentOptions::default()] {
+        let run = segment_frames(&anim.mesh, poses.clone(), &opts);
+        assert_eq!(run.segmentation.d2, 1, "{:?}", opts.method);
+        assert!(
+            run.warnings.iter().any(|w| w.starts_with("nothing bends")),
+            "{:?}",
+            run.warnings
+        );
+    }
+    // The chain's own motion bends: no such warning.
+    let moving = segment_frames(&anim.mesh, frames(&anim, 6), &SegmentOptions::default());
+    assert!(!moving
+        .warnings
+        .iter()
+        .any(|w| w.starts_with("nothing bends")));
+}
+
+#[test]
 fn a_loose_vertex_far_away_changes_nothing() {
     // A point no face uses (a locator left in the export), 10⁶ median sides away: boxes, the
     // weld tolerance and the far-piece warning all follow the vertices faces use.

@@ -27,6 +27,8 @@ pub struct ArcTable {
     /// frame; see [`crate::method::weld`].
     pairs: Vec<[u32; 2]>,
     tolerance2: f32,
+    /// Frames are multiplied by this power of two before they are folded ([`frame_scale`]).
+    frame_scale: f32,
 }
 
 impl ArcTable {
@@ -43,6 +45,7 @@ impl ArcTable {
             records(graph)
         };
         let all_triangles = mesh.face_starts.windows(2).all(|w| w[1] - w[0] == 3);
+        let frame_scale = frame_scale(&mesh.positions, &mesh.face_vertices);
         ArcTable {
             records,
             face_starts: mesh.face_starts.clone(),
@@ -57,7 +60,11 @@ impl ArcTable {
                 .iter()
                 .map(|&[a, b]| [3 * a, 3 * b])
                 .collect(),
-            tolerance2: graph.seams.tolerance * graph.seams.tolerance,
+            tolerance2: {
+                let t = graph.seams.tolerance * frame_scale;
+                t * t
+            },
+            frame_scale,
         }
     }
 
@@ -91,6 +98,30 @@ impl ArcTable {
     pub fn vertex_count(&self) -> usize {
         self.vertex_count
     }
+
+    /// The power of two frames are scaled by before the angles are measured (1 for most meshes).
+    pub fn frame_scale(&self) -> f32 {
+        self.frame_scale
+    }
+}
+
+/// A power of two that brings the box diagonal of the faces' vertices near 1 when it lies
+/// outside [2⁻¹⁰, 2²⁰], else 1. The dihedral terms are products of five edge vectors, which
+/// overflow or vanish in f32 for edges beyond about 10⁷ or below 10⁻⁸ units; a power of two
+/// scales every product exactly, so the angles are those of a well-scaled copy, and a mesh in
+/// the usual range is not touched.
+pub fn frame_scale(positions: &[f32], face_vertices: &[u32]) -> f32 {
+    let d = crate::method::weld::used_diagonal(positions, face_vertices);
+    if d <= 0.0 || (2f64.powi(-10)..=2f64.powi(20)).contains(&d) {
+        return 1.0;
+    }
+    let k = (-d.log2().round()).clamp(-126.0, 126.0) as i32;
+    2f32.powi(k)
+}
+
+/// `points` times the table's frame scale (exact: a power of two).
+fn scaled(points: &[f32], table: &ArcTable) -> Vec<f32> {
+    points.iter().map(|x| x * table.frame_scale).collect()
 }
 
 fn records(graph: &DualGraph) -> Vec<[u32; 4]> {
@@ -138,8 +169,18 @@ impl Accumulator {
     /// Folds several frames at once: on the triangle path each arc's extremes are loaded and
     /// stored once per batch. The same result as adding the frames one by one, in any order.
     pub fn add_frames(&mut self, table: &ArcTable, frames: &[&[f32]]) {
+        if table.frame_scale != 1.0 {
+            let scaled: Vec<Vec<f32>> = frames.iter().map(|f| scaled(f, table)).collect();
+            let refs: Vec<&[f32]> = scaled.iter().map(Vec::as_slice).collect();
+            return self.add_scaled_frames(table, &refs);
+        }
+        self.add_scaled_frames(table, frames)
+    }
+
+    /// [`Accumulator::add_frames`] of frames already multiplied by the table's frame scale.
+    fn add_scaled_frames(&mut self, table: &ArcTable, frames: &[&[f32]]) {
         let Some(tri) = &table.tri else {
-            return frames.iter().for_each(|f| self.add_frame(table, f));
+            return frames.iter().for_each(|f| self.add_scaled_frame(table, f));
         };
         for f in frames {
             assert_eq!(
@@ -183,13 +224,21 @@ impl Accumulator {
 
     /// Folds one frame (xyz interleaved, one triple per vertex) into the extremes.
     pub fn add_frame(&mut self, table: &ArcTable, points: &[f32]) {
+        if table.frame_scale != 1.0 {
+            return self.add_scaled_frame(table, &scaled(points, table));
+        }
+        self.add_scaled_frame(table, points)
+    }
+
+    /// [`Accumulator::add_frame`] of a frame already multiplied by the table's frame scale.
+    fn add_scaled_frame(&mut self, table: &ArcTable, points: &[f32]) {
         assert_eq!(
             points.len(),
             3 * table.vertex_count,
             "frame size must match the mesh"
         );
         if table.tri.is_some() {
-            return self.add_frames(table, &[points]);
+            return self.add_scaled_frames(table, &[points]);
         }
         let p = |v: u32| -> Vec3 {
             let i = 3 * v as usize;
