@@ -522,6 +522,28 @@ fn cracked(anim: &Articulated, frames: usize) -> (rigidseg::mesh::Mesh, Vec<Vec<
 }
 
 #[test]
+fn a_cracked_export_gives_the_same_parts_at_any_scale() {
+    // Bridges and welding compare squared distances in f32: at 2⁻⁹⁰ they vanish and at 2⁷⁰
+    // they overflow, and no piece was linked. A power-of-two copy must give the same labels.
+    let anim = character(4);
+    let (mesh, frames) = cracked(&anim, 12);
+    let labels = |scale: f32| {
+        let times = |p: &[f32]| p.iter().map(|x| x * scale).collect::<Vec<f32>>();
+        let mut m = mesh.clone();
+        m.positions = times(&m.positions);
+        let poses = frames.iter().map(|f| times(f)).collect();
+        let run = common::segment_frames(&m, poses, &SegmentOptions::default());
+        let bridges = run.report()["rigid"]["bridges"].as_u64().unwrap_or(0);
+        (run.segmentation.face_labels, bridges)
+    };
+    let at_one = labels(1.0);
+    assert!(at_one.1 > 0);
+    for scale in [2f32.powi(-90), 2f32.powi(70)] {
+        assert!(labels(scale) == at_one, "{scale}");
+    }
+}
+
+#[test]
 fn a_cracked_export_still_gives_its_parts_and_says_why() {
     let anim = character(4);
     let (mesh, frames) = cracked(&anim, 16);

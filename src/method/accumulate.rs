@@ -6,6 +6,7 @@
 //! monotone stand-in for atan2. The two extremes are turned into radians once, at the end.
 
 use crate::mesh::Mesh;
+use crate::method::float_scale::{self, scaled};
 use crate::method::kernel::TriArcs;
 use crate::method::topology::DualGraph;
 use glam::Vec3;
@@ -27,7 +28,8 @@ pub struct ArcTable {
     /// frame; see [`crate::method::weld`].
     pairs: Vec<[u32; 2]>,
     tolerance2: f32,
-    /// Frames are multiplied by this power of two before they are folded ([`frame_scale`]).
+    /// Frames are multiplied by this power of two before they are folded
+    /// ([`float_scale::frame_scale`]).
     frame_scale: f32,
 }
 
@@ -45,7 +47,7 @@ impl ArcTable {
             records(graph)
         };
         let all_triangles = mesh.face_starts.windows(2).all(|w| w[1] - w[0] == 3);
-        let frame_scale = frame_scale(&mesh.positions, &mesh.face_vertices);
+        let frame_scale = float_scale::frame_scale(&mesh.positions, &mesh.face_vertices);
         ArcTable {
             records,
             face_starts: mesh.face_starts.clone(),
@@ -105,25 +107,6 @@ impl ArcTable {
     }
 }
 
-/// A power of two that brings the box diagonal of the faces' vertices near 1 when it lies
-/// outside [2⁻¹⁰, 2²⁰], else 1. The dihedral terms are products of five edge vectors, which
-/// overflow or vanish in f32 for edges beyond about 10⁷ or below 10⁻⁸ units; a power of two
-/// scales every product exactly, so the angles are those of a well-scaled copy, and a mesh in
-/// the usual range is not touched.
-pub fn frame_scale(positions: &[f32], face_vertices: &[u32]) -> f32 {
-    let d = crate::method::weld::used_diagonal(positions, face_vertices);
-    if d <= 0.0 || (2f64.powi(-10)..=2f64.powi(20)).contains(&d) {
-        return 1.0;
-    }
-    let k = (-d.log2().round()).clamp(-126.0, 126.0) as i32;
-    2f32.powi(k)
-}
-
-/// `points` times the table's frame scale (exact: a power of two).
-fn scaled(points: &[f32], table: &ArcTable) -> Vec<f32> {
-    points.iter().map(|x| x * table.frame_scale).collect()
-}
-
 fn records(graph: &DualGraph) -> Vec<[u32; 4]> {
     let record = |a: &crate::method::topology::DualArc| {
         [
@@ -170,7 +153,10 @@ impl Accumulator {
     /// stored once per batch. The same result as adding the frames one by one, in any order.
     pub fn add_frames(&mut self, table: &ArcTable, frames: &[&[f32]]) {
         if table.frame_scale != 1.0 {
-            let scaled: Vec<Vec<f32>> = frames.iter().map(|f| scaled(f, table)).collect();
+            let scaled: Vec<Vec<f32>> = frames
+                .iter()
+                .map(|f| scaled(f, table.frame_scale))
+                .collect();
             let refs: Vec<&[f32]> = scaled.iter().map(Vec::as_slice).collect();
             return self.add_scaled_frames(table, &refs);
         }
@@ -225,7 +211,7 @@ impl Accumulator {
     /// Folds one frame (xyz interleaved, one triple per vertex) into the extremes.
     pub fn add_frame(&mut self, table: &ArcTable, points: &[f32]) {
         if table.frame_scale != 1.0 {
-            return self.add_scaled_frame(table, &scaled(points, table));
+            return self.add_scaled_frame(table, &scaled(points, table.frame_scale));
         }
         self.add_scaled_frame(table, points)
     }

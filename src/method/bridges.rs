@@ -4,6 +4,7 @@
 //! merge decides by motion, as for any other pair of neighbours.
 
 use crate::mesh::Mesh;
+use crate::method::float_scale::{frame_scale, scaled};
 use crate::method::topology::DualGraph;
 use crate::method::unionfind::UnionFind;
 use std::collections::HashMap;
@@ -28,6 +29,20 @@ pub fn bridge_arcs(mesh: &Mesh, graph: &DualGraph) -> Vec<[u32; 2]> {
     if graph.components <= 1 {
         return Vec::new();
     }
+    let scale = frame_scale(&mesh.positions, &mesh.face_vertices);
+    if scale != 1.0 {
+        // Distances are compared squared in f32: on an exactly scaled copy.
+        let copy = Mesh {
+            positions: scaled(&mesh.positions, scale),
+            ..mesh.clone()
+        };
+        return bridges_of(&copy, graph);
+    }
+    bridges_of(mesh, graph)
+}
+
+/// [`bridge_arcs`] of a mesh of usual size.
+fn bridges_of(mesh: &Mesh, graph: &DualGraph) -> Vec<[u32; 2]> {
     let faces = mesh.face_count();
     let mut uf = UnionFind::new(faces);
     for a in &graph.arcs {

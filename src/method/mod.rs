@@ -3,12 +3,14 @@
 //! the t1 cut ([`tree`]), the t2 merge ([`segmentation`]) and the labels ([`labels`]); [`rigid`]
 //! fits a rigid motion to any set of faces or points from sums that add; [`motion`] fits every
 //! segment in a frame and [`skeleton`] makes the segments a joint tree. Seams are
-//! welded for topology first ([`weld`]).
+//! welded for topology first ([`weld`]); steps in f32 work on a copy scaled by a power of two
+//! when the mesh is far from unit size ([`float_scale`]).
 
 pub mod accumulate;
 pub mod blend_weights;
 pub mod bridges;
 pub mod finer_levels;
+pub mod float_scale;
 pub mod frame_sample;
 pub mod kernel;
 pub mod labels;

@@ -11,6 +11,8 @@
 //! [`EDGE_SHARE`] of the median polygon side, so a prop far away (which stretches the box)
 //! cannot weld a character's distinct vertices together.
 
+pub use crate::method::float_scale::used_diagonal;
+use crate::method::float_scale::{frame_scale, scaled};
 use crate::method::unionfind::UnionFind;
 
 /// Coincidence tolerance relative to the rest pose's bounding-box diagonal.
@@ -58,25 +60,6 @@ pub fn bbox_diagonal(positions: &[f32]) -> f64 {
     (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
 }
 
-/// The bounding-box diagonal of the vertices faces use (0 for none): loose vertices (locators,
-/// unused points) are not part of the surface whose scale the tolerance follows.
-pub fn used_diagonal(positions: &[f32], face_vertices: &[u32]) -> f64 {
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for &v in face_vertices {
-        let Some(p) = positions.get(3 * v as usize..3 * v as usize + 3) else {
-            continue;
-        };
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k] as f64);
-            hi[k] = hi[k].max(p[k] as f64);
-        }
-    }
-    if lo[0] > hi[0] {
-        return 0.0;
-    }
-    (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
-}
-
 /// Groups vertices within `WELD_TOLERANCE` × diagonal of each other (transitively), never two
 /// corners of one face. Deterministic: a sorted grid of cells; exact copies join in linear time.
 pub fn find_coincident(positions: &[f32], face_starts: &[u32], face_vertices: &[u32]) -> Weld {
@@ -86,6 +69,29 @@ pub fn find_coincident(positions: &[f32], face_starts: &[u32], face_vertices: &[
 
 /// [`find_coincident`] given the [`median_side`].
 pub fn find_coincident_with(
+    positions: &[f32],
+    face_starts: &[u32],
+    face_vertices: &[u32],
+    median_side: Option<f32>,
+) -> Weld {
+    let scale = frame_scale(positions, face_vertices);
+    if scale != 1.0 {
+        // Distances are compared squared in f32: on an exactly scaled copy, as it would weld.
+        let copy = scaled(positions, scale);
+        let mut w = coincident(
+            &copy,
+            face_starts,
+            face_vertices,
+            median_side.map(|m| m * scale),
+        );
+        w.tolerance /= scale;
+        return w;
+    }
+    coincident(positions, face_starts, face_vertices, median_side)
+}
+
+/// [`find_coincident_with`] of a mesh of usual size.
+fn coincident(
     positions: &[f32],
     face_starts: &[u32],
     face_vertices: &[u32],
@@ -200,22 +206,29 @@ fn weld_tolerance(positions: &[f32], face_vertices: &[u32], median_side: Option<
 /// The median length of the polygon sides, zero-length ones left out (None without any).
 pub fn median_side(positions: &[f32], face_starts: &[u32], face_vertices: &[u32]) -> Option<f32> {
     let n = positions.len() / 3;
-    let mut sides: Vec<f32> = face_starts
+    let mut sides: Vec<f64> = face_starts
         .windows(2)
         .flat_map(|w| {
             let face = &face_vertices[w[0] as usize..w[1] as usize];
             (0..face.len()).map(move |i| (face[i], face[(i + 1) % face.len()]))
         })
         .filter(|&(a, b)| (a as usize) < n && (b as usize) < n)
-        .map(|(a, b)| distance2(positions, a, b))
+        .map(|(a, b)| distance2_f64(positions, a, b))
         .filter(|&d| d > 0.0)
         .collect();
     if sides.is_empty() {
         return None;
     }
     let middle = sides.len() / 2;
-    let (_, &mut median, _) = sides.select_nth_unstable_by(middle, f32::total_cmp);
-    Some(median.sqrt())
+    let (_, &mut median, _) = sides.select_nth_unstable_by(middle, f64::total_cmp);
+    Some(median.sqrt() as f32)
+}
+
+/// Squared distance in f64: no overflow or underflow at any f32 scale.
+fn distance2_f64(p: &[f32], a: u32, b: u32) -> f64 {
+    let (a, b) = (3 * a as usize, 3 * b as usize);
+    let d = [0, 1, 2].map(|k| p[a + k] as f64 - p[b + k] as f64);
+    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 }
 
 fn distance2(p: &[f32], a: u32, b: u32) -> f32 {
