@@ -78,7 +78,8 @@ def main():
         name = os.path.basename(os.path.normpath(folder))
         with tempfile.TemporaryDirectory() as work:
             r = one_set(folder, work, args.dembones_python)
-        results[name] = r
+        # Keyed by the folder as given: sets of one character from several seeds share a name.
+        results[os.path.normpath(folder)] = r
         for method, m in r["rows"].items():
             print(f"| {name} | {r['faces']:,} | {r['bones']} | {method} | {m['ari']:.3f} | "
                   f"{m['coverage']:.3f} | {m['purity']:.3f} | {m['segments']} | {m['seconds']:.2f} |",
