@@ -295,6 +295,7 @@ pub fn segment_accumulated(
         &weld,
         None,
         prepared,
+        Method::Paper,
     );
     Ok(SegmentRun {
         label_groups: stored_groups(groups),
@@ -403,6 +404,7 @@ fn segment_rigid(
         &weld,
         linked,
         prepared,
+        Method::Rigid,
     );
     let stored_pieces = StoredPieces {
         of_face: std::mem::take(&mut rigid.piece_of_face),
@@ -531,6 +533,7 @@ fn degenerate_warnings(
     weld: &WeldReport,
     linked: Option<usize>,
     prepared: &Prepared,
+    method: Method,
 ) -> Vec<String> {
     let mut out = Vec::new();
     if prepared.extent_in_sides > FAR_APART_SIDES {
@@ -566,8 +569,14 @@ fn degenerate_warnings(
         ));
     }
     if s.d2 == 1 && frames > 1 && !weights.is_empty() && weights.iter().all(|&w| w == 0.0) {
+        // The rigid method found one part by its own fits too; the paper's measure is blind
+        // to motion that bends no edge (a twist along a strip, a stretch).
+        let what = match method {
+            Method::Rigid => "the whole mesh moves as one rigid part",
+            Method::Paper => "the mesh is one segment: every frame is a rigid copy of the rest, or the motion only twists or stretches faces, which dihedral angles do not see (the default method, `--method rigid`, does)",
+        };
         out.push(format!(
-            "nothing bends: no dihedral angle changes over the {frames} frames, so the whole mesh moves as one rigid part; if it should not, check that the frames read are the animation (`--frames`; a cache holding the rest pose repeated reads like this)"
+            "nothing bends: no dihedral angle changes over the {frames} frames, so {what}; if it should not, check that the frames read are the animation (`--frames`; a cache holding the rest pose repeated reads like this)"
         ));
     }
     let bends = weights.iter().fold(0.0f32, |m, &w| m.max(w));

@@ -432,6 +432,39 @@ fn a_still_animation_is_one_part_with_a_warning() {
 }
 
 #[test]
+fn a_twist_that_bends_no_edge_points_the_paper_method_at_the_rigid_one() {
+    // A strip of 40 quads along x whose rungs turn about x, more the farther along: each quad
+    // twists, but no dihedral angle at a rung changes, so the paper's weights are all 0.
+    let n = 41usize;
+    let strip = |twist: f32| -> Vec<f32> {
+        (0..n)
+            .flat_map(|i| {
+                let a = twist * i as f32 / n as f32;
+                let x = 0.05 * i as f32;
+                [x, 0.0, 0.0, x, a.cos(), a.sin()]
+            })
+            .collect()
+    };
+    let quads: Vec<Vec<u32>> = (0..n as u32 - 1)
+        .map(|i| vec![2 * i, 2 * i + 2, 2 * i + 3, 2 * i + 1])
+        .collect();
+    let mesh = Mesh::from_polygons(strip(0.0), &quads).unwrap();
+    let poses: Vec<Vec<f32>> = (0..4).map(|k| strip(0.8 * k as f32)).collect();
+    let paper = segment_frames(&mesh, poses.clone(), &SegmentOptions::paper());
+    assert_eq!(paper.segmentation.d2, 1);
+    assert!(
+        paper
+            .warnings
+            .iter()
+            .any(|w| w.starts_with("nothing bends") && w.contains("--method rigid")),
+        "{:?}",
+        paper.warnings
+    );
+    let rigid = segment_frames(&mesh, poses, &SegmentOptions::default());
+    assert!(rigid.segmentation.d2 > 1, "{}", rigid.segmentation.d2);
+}
+
+#[test]
 fn a_loose_vertex_far_away_changes_nothing() {
     // A point no face uses (a locator left in the export), 10⁶ median sides away: boxes, the
     // weld tolerance and the far-piece warning all follow the vertices faces use.
