@@ -310,7 +310,7 @@ pub fn fit(
         max: max.get(worst_segment).copied().unwrap_or(0.0),
         worst_frame: worst.get(worst_segment).copied().unwrap_or(0.0),
         worst_segment,
-        size: bbox_diagonal(&lab.mesh.positions),
+        size: crate::method::weld::bbox_diagonal(&lab.mesh.positions),
         frames,
         transforms,
         segments,
@@ -330,20 +330,6 @@ fn selected_numbers(source: &dyn FrameSource, selection: &FrameSelection) -> Vec
         .select(source.name(), source.frame_numbers())
         .map(|c| c.iter().map(|&i| source.frame_numbers()[i]).collect())
         .unwrap_or_default()
-}
-
-fn bbox_diagonal(positions: &[f32]) -> f64 {
-    let (mut lo, mut hi) = (glam::DVec3::INFINITY, glam::DVec3::NEG_INFINITY);
-    for p in positions.chunks_exact(3) {
-        let p = glam::DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-        lo = lo.min(p);
-        hi = hi.max(p);
-    }
-    if positions.is_empty() {
-        0.0
-    } else {
-        (hi - lo).length()
-    }
 }
 
 /// Bytes per frame per joint in a SkelAnimation: float3 translation + quatf rotation (scales

@@ -4,14 +4,10 @@
 //! a copy scaled by [`frame_scale`]: a power of two scales every product exactly, so the result
 //! is that of a well-scaled copy of the same mesh, and meshes of usual size are not touched.
 
-/// The bounding-box diagonal of the vertices faces use (0 for none): loose vertices (locators,
-/// unused points) are not part of the surface whose scale the steps follow.
-pub fn used_diagonal(positions: &[f32], face_vertices: &[u32]) -> f64 {
+/// The bounding-box diagonal of xyz triples (0 for none), in f64.
+pub fn box_diagonal<'a>(points: impl IntoIterator<Item = &'a [f32]>) -> f64 {
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for &v in face_vertices {
-        let Some(p) = positions.get(3 * v as usize..3 * v as usize + 3) else {
-            continue;
-        };
+    for p in points {
         for k in 0..3 {
             lo[k] = lo[k].min(p[k] as f64);
             hi[k] = hi[k].max(p[k] as f64);
@@ -21,6 +17,16 @@ pub fn used_diagonal(positions: &[f32], face_vertices: &[u32]) -> f64 {
         return 0.0;
     }
     (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
+}
+
+/// The bounding-box diagonal of the vertices faces use (0 for none): loose vertices (locators,
+/// unused points) are not part of the surface whose scale the steps follow.
+pub fn used_diagonal(positions: &[f32], face_vertices: &[u32]) -> f64 {
+    box_diagonal(
+        face_vertices
+            .iter()
+            .filter_map(|&v| positions.get(3 * v as usize..3 * v as usize + 3)),
+    )
 }
 
 /// A power of two that brings the [`used_diagonal`] near 1 when it lies outside [2⁻¹⁰, 2²⁰],

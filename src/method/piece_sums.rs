@@ -182,9 +182,13 @@ pub(crate) fn fan(mesh: &Mesh, f: usize) -> impl Iterator<Item = [u32; 3]> + '_ 
     (1..c.len().saturating_sub(1)).map(move |i| [c[0], c[i], c[i + 1]])
 }
 
-/// Every triangle of the mesh (polygons as fans) with its piece and its share of the rest area.
-fn weighted_triangles(mesh: &Mesh, piece_of_face: &[u32]) -> Vec<(u32, [u32; 3], f64)> {
-    let (c, s) = frame_box(&mesh.positions, used_vertices(mesh).as_deref());
+/// Every triangle of the mesh (polygons as fans) with its piece and its share of the rest area,
+/// measured in the rest coordinates `(c, s)` ([`frame_box`]).
+fn weighted_triangles(
+    mesh: &Mesh,
+    piece_of_face: &[u32],
+    (c, s): (DVec3, f64),
+) -> Vec<(u32, [u32; 3], f64)> {
     let mut tris: Vec<(u32, [u32; 3], f64)> = (0..mesh.face_count())
         .flat_map(|f| fan(mesh, f).map(move |t| (piece_of_face[f], t, 0.0)))
         .collect();
@@ -224,7 +228,8 @@ pub fn rest_for_fit<'a>(
 pub fn face_shares(mesh: &Mesh) -> Vec<f64> {
     let mut shares = vec![0.0; mesh.face_count()];
     let faces: Vec<u32> = (0..mesh.face_count() as u32).collect();
-    for (f, _, w) in weighted_triangles(mesh, &faces) {
+    let rest_box = frame_box(&mesh.positions, used_vertices(mesh).as_deref());
+    for (f, _, w) in weighted_triangles(mesh, &faces, rest_box) {
         shares[f as usize] += w;
     }
     shares
@@ -246,7 +251,7 @@ pub fn piece_sums(
     // Triangles by piece (in mesh order inside a piece), so that every row is summed in
     // registers and written once: adding into fresh zeroed pages costs a copy-on-write fault
     // per page, with a TLB flush on every other thread.
-    let unsorted = weighted_triangles(mesh, piece_of_face);
+    let unsorted = weighted_triangles(mesh, piece_of_face, (rc, rs));
     // A counting sort, stable: each piece's triangles keep the mesh order; piece i's are
     // tris[starts[i]..starts[i + 1]].
     let mut starts = vec![0usize; count + 1];

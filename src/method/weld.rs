@@ -12,7 +12,7 @@
 //! cannot weld a character's distinct vertices together.
 
 pub use crate::method::float_scale::used_diagonal;
-use crate::method::float_scale::{frame_scale, scaled};
+use crate::method::float_scale::{box_diagonal, frame_scale, scaled};
 use crate::method::unionfind::UnionFind;
 
 /// Coincidence tolerance relative to the rest pose's bounding-box diagonal.
@@ -47,17 +47,7 @@ impl Weld {
 
 /// Rest-pose diagonal of the bounding box (0 for no vertices).
 pub fn bbox_diagonal(positions: &[f32]) -> f64 {
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for p in positions.chunks_exact(3) {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k] as f64);
-            hi[k] = hi[k].max(p[k] as f64);
-        }
-    }
-    if lo[0] > hi[0] {
-        return 0.0;
-    }
-    (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt()
+    box_diagonal(positions.chunks_exact(3))
 }
 
 /// Groups vertices within `WELD_TOLERANCE` × diagonal of each other (transitively), never two
