@@ -1,0 +1,106 @@
+//! `scripts/adversarial.py` writes the pose sets README's Reliability figures come from: each
+//! kind gives what the figures say (small sizes here; the benchmarks run the large ones).
+
+mod common;
+mod usd_support;
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+
+fn adversarial(args: &[&str]) {
+    let out = Command::new(usd_support::python())
+        .arg(usd_support::crate_dir().join("scripts/adversarial.py"))
+        .args(args)
+        .output()
+        .expect("run adversarial.py");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn segment(set: &Path, run: &Path, extra: &[&str]) -> Value {
+    let mut poses: Vec<String> = std::fs::read_dir(set)
+        .expect("set")
+        .map(|e| e.expect("entry").path().to_string_lossy().into_owned())
+        .collect();
+    poses.sort();
+    let mut args: Vec<&str> = vec!["segment"];
+    args.extend(poses.iter().map(String::as_str));
+    let run_s = run.to_string_lossy().into_owned();
+    args.extend(["-q", "-o", &run_s]);
+    args.extend(extra);
+    let out = common::rigidseg(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&std::fs::read(run.join("report.json")).expect("report")).expect("JSON")
+}
+
+#[test]
+fn the_adversarial_sets_give_what_the_readme_says() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let at = |name: &str| dir.path().join(name);
+    let s = |p: std::path::PathBuf| p.to_string_lossy().into_owned();
+    adversarial(&["stacked", "200", &s(at("stacked"))]);
+    let stacked = segment(&at("stacked"), &at("r-stacked"), &[]);
+    assert_eq!(stacked["crowded_edges"], 3);
+    assert!(stacked["arcs"].as_u64().unwrap() <= 3 * stacked["faces"].as_u64().unwrap());
+    // The copies move with their face: the strip's own parts, as without them.
+    adversarial(&["stacked", "0", &s(at("plain"))]);
+    let plain = segment(&at("plain"), &at("r-plain"), &[]);
+    assert_eq!(plain["crowded_edges"], 0);
+    assert_eq!(
+        stacked["segments"], plain["segments"],
+        "{}",
+        stacked["warnings"]
+    );
+    adversarial(&["fan", "500", &s(at("fan"))]);
+    assert_eq!(segment(&at("fan"), &at("r-fan"), &[])["faces"], 500);
+    // A loose vertex far away and a scale of 1e12 leave the strip's parts and weld alone.
+    let poses: Vec<String> = (0..3)
+        .map(|k| s(at("stacked").join(format!("pose-{k:02}.obj"))))
+        .collect();
+    for (kind, arg) in [("loose", "1e6"), ("scale", "1e12")] {
+        let mut args = vec![kind, arg];
+        let out = s(at(kind));
+        args.push(&out);
+        args.extend(poses.iter().map(String::as_str));
+        adversarial(&args);
+        for method in ["rigid", "paper"] {
+            let base = segment(
+                &at("stacked"),
+                &at(&format!("b-{method}")),
+                &["--method", method],
+            );
+            let run = segment(
+                &at(kind),
+                &at(&format!("r-{kind}-{method}")),
+                &["--method", method],
+            );
+            assert_eq!(run["segments"], base["segments"], "{kind} {method}");
+            assert_eq!(
+                run["weld"]["welded_vertices"], base["weld"]["welded_vertices"],
+                "{kind}"
+            );
+            let faces = |r: &Path| std::fs::read(r.join("face_labels.npy")).expect("labels");
+            assert_eq!(
+                faces(&at(&format!("r-{kind}-{method}"))),
+                faces(&at(&format!("b-{method}")))
+            );
+        }
+    }
+    adversarial(&["far", "1e5", &s(at("far")), &poses[0], &poses[1], &poses[2]]);
+    let far = segment(&at("far"), &at("r-far"), &[]);
+    assert!(
+        far["warnings"]
+            .to_string()
+            .contains("times its median edge long"),
+        "{}",
+        far["warnings"]
+    );
+}
