@@ -90,10 +90,20 @@ fn residual_lanes(a: &[f64], b: Option<&[f64]>, frames: usize) -> f64 {
 /// The union's moments at `at`, `N` of them.
 #[inline(always)]
 fn union<const N: usize>(a: &[f64], b: Option<&[f64]>, at: usize) -> [f64; N] {
-    match b {
-        Some(b) => std::array::from_fn(|i| a[at + i] + b[at + i]),
-        None => std::array::from_fn(|i| a[at + i]),
+    // One bounds check per row, not one per moment (`from_fn` over indices was not inlined).
+    let row = |r: &[f64]| -> [f64; N] {
+        match r.get(at..at + N).and_then(|s| <[f64; N]>::try_from(s).ok()) {
+            Some(x) => x,
+            None => panic!("moment row shorter than {} at {at}", at + N),
+        }
+    };
+    let mut m = row(a);
+    if let Some(b) = b {
+        for (x, y) in m.iter_mut().zip(row(b)) {
+            *x += y;
+        }
     }
+    m
 }
 
 /// Adds the residuals of frames first.. (`L` of them, fewer at the end: `(first, frames)`) to

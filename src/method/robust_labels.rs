@@ -197,16 +197,25 @@ fn weighted_median(values: &[f64], weights: &[f64]) -> f64 {
         .unwrap_or(0.0)
 }
 
+/// Each segment's fitting vertices and the robust motion fitted to them, from the last call
+/// of [`robust_motions`]: between refits most parts keep their vertices (the spider: 57 of 112
+/// fits), and a motion depends only on them, so it is reused, bit for bit.
+#[derive(Default)]
+struct MotionCache(Vec<(Vec<u32>, Vec<RigidFit>)>);
+
 /// Every segment's rigid motion per frame, fitted to its vertices with the blend vertices
 /// down-weighted: area weights divided by 1 + e / s (e a vertex's error, s the segment's own
 /// area-weighted median error), refitted [`ROBUST_ROUNDS`] times. A fit to all of a part's
 /// vertices is pulled towards the bones it blends with; this recovers the part's own motion.
+/// `cache` holds the last call's motions: those of segments whose fitting vertices are the
+/// same are reused, and the new ones recorded.
 fn robust_motions(
     traj: &Trajectories,
     labels: &[i32],
     share: &[f64],
     count: usize,
     threads: usize,
+    cache: &mut MotionCache,
 ) -> Vec<Vec<RigidFit>> {
     let mut members: Vec<Vec<u32>> = vec![Vec::new(); count];
     for (v, &l) in labels.iter().enumerate() {
@@ -214,10 +223,20 @@ fn robust_motions(
             members[l as usize].push(v as u32);
         }
     }
-    crate::method::piece_sums::parallel_map(count, threads, |s| {
-        // A fixed share of a dense part's vertices fits its motion as well as all of them.
-        let stride = members[s].len().div_ceil(ROBUST_VERTICES).max(1);
-        let vs: Vec<u32> = members[s].iter().step_by(stride).copied().collect();
+    // A fixed share of a dense part's vertices fits its motion as well as all of them.
+    let fitting: Vec<Vec<u32>> = members
+        .iter()
+        .map(|m| {
+            let stride = m.len().div_ceil(ROBUST_VERTICES).max(1);
+            m.iter().step_by(stride).copied().collect()
+        })
+        .collect();
+    let known = &cache.0;
+    let motions = crate::method::piece_sums::parallel_map(count, threads, |s| {
+        let vs = &fitting[s];
+        if let Some((_, motion)) = known.get(s).filter(|(was, _)| was == vs) {
+            return motion.clone();
+        }
         let area: Vec<f64> = vs.iter().map(|&v| share[v as usize]).collect();
         // Each vertex's positions converted once for the fits and errors of every round.
         let tracks: Vec<Track> = vs.iter().map(|&v| traj.track(v as usize)).collect();
@@ -237,7 +256,13 @@ fn robust_motions(
             motion = fit(&tracks, &w, frames);
         }
         motion
-    })
+    });
+    cache.0 = fitting
+        .into_iter()
+        .zip(&motions)
+        .map(|(vs, m)| (vs, m.clone()))
+        .collect();
+    motions
 }
 
 /// Vertex labels refitted with robust motions: from `labels` (the border vertices by fit),
@@ -272,16 +297,22 @@ fn refitted_labels(
     let traj = Trajectories::new(mesh, sample, threads);
     let share = vertex_shares(mesh);
     let ring = one_ring(mesh);
+    let mut cache = MotionCache::default();
     for _ in 0..refits {
-        let motions = robust_motions(&traj, &labels, &share, count, threads);
+        let motions = robust_motions(&traj, &labels, &share, count, threads, &mut cache);
         let moved = relabel(&traj, &motions, &ring, &mut labels, threads);
-        relabel_by_blend(&traj, &motions, &ring, &mut labels, threads);
+        let blended = relabel_by_blend(&traj, &motions, &ring, &mut labels, threads);
+        if !moved && !blended {
+            // Settled: the motions below would be these, and the blend weights would move
+            // nothing again.
+            return labels;
+        }
         if !moved {
             break;
         }
     }
     // The blend weights once more, with the motions of the labels as they now are.
-    let motions = robust_motions(&traj, &labels, &share, count, threads);
+    let motions = robust_motions(&traj, &labels, &share, count, threads, &mut cache);
     relabel_by_blend(&traj, &motions, &ring, &mut labels, threads);
     labels
 }
@@ -384,19 +415,19 @@ fn relabel_rounds<C: Sync>(
 /// third part's motion lies between two others (a spider's thorax between two leg bases, a
 /// palm between two fingers), the motion with the least error is the third part's, while the
 /// skin weights put the vertex on one of the two. With one other label nearby the weights
-/// agree with the least error, and [`relabel`] has decided.
+/// agree with the least error, and [`relabel`] has decided. Whether any vertex moved.
 fn relabel_by_blend(
     traj: &Trajectories,
     motions: &[Vec<RigidFit>],
     ring: &(Vec<u32>, Vec<u32>),
     labels: &mut [i32],
     threads: usize,
-) {
+) -> bool {
     let neighbours = |v: usize| around(ring, v);
     let context = |old: &[i32], todo: &[u32]| RingLabels::new(ring, old, todo, threads);
     relabel_rounds(ring, labels, threads, context, |near, old, v, _| {
         blend_label(traj, motions, old, v, neighbours, near)
-    });
+    })
 }
 
 /// The labels of every vertex next to one of a round's vertices and of its own 1-ring
@@ -696,16 +727,24 @@ mod tests {
         let traj = Trajectories::new(&mesh, &sample, 2);
         let share = vertex_shares(&mesh);
         let ring = one_ring(&mesh);
-        let motions = robust_motions(&traj, &labels, &share, 3, 2);
+        let mut cache = MotionCache::default();
+        let motions = robust_motions(&traj, &labels, &share, 3, 2, &mut cache);
         relabel(&traj, &motions, &ring, &mut labels, 2);
         let got: Vec<i32> = web.iter().map(|&v| labels[v]).collect();
         assert!(
             got.iter().all(|&l| l == 2),
             "the least error: the body {got:?}"
         );
-        relabel_by_blend(&traj, &motions, &ring, &mut labels, 2);
+        assert!(relabel_by_blend(&traj, &motions, &ring, &mut labels, 2));
         let got: Vec<i32> = web.iter().map(|&v| labels[v]).collect();
         assert!(got.iter().all(|&l| l == 0), "{got:?}");
+        // The web moved from the body to leg A: their motions are fitted again, leg B's is
+        // reused, and all three are what a fit from nothing gives.
+        let cached = robust_motions(&traj, &labels, &share, 3, 2, &mut cache);
+        let fresh = robust_motions(&traj, &labels, &share, 3, 2, &mut MotionCache::default());
+        assert_eq!(cached, fresh);
+        assert_ne!(cached[0], motions[0]);
+        assert_eq!(cached[1], motions[1]);
     }
 
     #[test]
