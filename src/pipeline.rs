@@ -6,6 +6,7 @@ use crate::io::state::{State, StoredPieces, STATE_FILE};
 use crate::mesh::Mesh;
 use crate::method::accumulate::{Accumulator, ArcTable};
 use crate::method::bridges::bridge_arcs;
+use crate::method::float_scale::{far_vertex_count, FAR_FROM_THE_REST};
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
 use crate::method::rigid_segment::rigid_segmentation;
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
@@ -136,6 +137,8 @@ pub struct RigidFacts {
     pub bridges: usize,
     /// The mesh's pieces that share no edge (the dual graph's components, before the links).
     pub separate_pieces: usize,
+    /// Vertices far from the rest, left out of the boxes that centre and scale the fits.
+    pub far_vertices: usize,
 }
 
 /// `groups` as the state keeps them: empty when every vertex is its own group.
@@ -167,6 +170,9 @@ pub struct Prepared {
     pub welded: bool,
     /// The rest pose's bounding-box diagonal over its median polygon side (0 when unknown).
     pub extent_in_sides: f64,
+    /// Vertices far from the rest, which the boxes that scale the steps leave out
+    /// ([`far_vertex_count`]).
+    pub far_vertices: usize,
     pub seconds: f64,
 }
 
@@ -199,6 +205,7 @@ pub fn prepare_with(mesh: &Mesh, weld: bool) -> Prepared {
         extent_in_sides: median.map_or(0.0, |m| {
             weld::used_diagonal(&mesh.positions, &mesh.face_vertices) / m as f64
         }),
+        far_vertices: far_vertex_count(&mesh.positions, &mesh.face_vertices),
         seconds: start.elapsed().as_secs_f64(),
     }
 }
@@ -441,6 +448,7 @@ fn segment_rigid(
             stored_pieces,
             bridges: bridges.len(),
             separate_pieces: prepared.graph.components,
+            far_vertices: prepared.far_vertices,
         }),
     })
 }
@@ -536,7 +544,12 @@ fn degenerate_warnings(
     method: Method,
 ) -> Vec<String> {
     let mut out = Vec::new();
-    if prepared.extent_in_sides > FAR_APART_SIDES {
+    let far = prepared.far_vertices;
+    if method == Method::Rigid && far > 0 {
+        out.push(format!(
+            "{far} vertices of the rest pose lie more than {FAR_FROM_THE_REST} median radii from the others (a piece parked far away?): the rigid fits measure and centre the mesh without them, so the others segment as they would alone, while their own fits, far from the centre, may split them (check `rigid.far_vertices`; remove them or segment them apart)"
+        ));
+    } else if prepared.extent_in_sides > FAR_APART_SIDES {
         out.push(format!(
             "the rest pose's bounding box is {:.0} times its median edge long: is a stray vertex or a piece far from the rest? Moments are taken about the box centre, so rigid fits far from it lose precision (from about 1,000 sizes of a part away); remove it or segment the pieces apart",
             prepared.extent_in_sides
@@ -684,6 +697,7 @@ impl SegmentRun {
                 "pieces": r.pieces,
                 "separate_pieces": r.separate_pieces,
                 "bridges": r.bridges,
+                "far_vertices": r.far_vertices,
                 "frame_budget": FRAME_BUDGET,
                 "frames_sampled": r.sample.len(),
                 "sampled_frames": frame_list(&r.sample.numbers),

@@ -94,13 +94,48 @@ fn the_adversarial_sets_give_what_the_readme_says() {
             );
         }
     }
-    adversarial(&["far", "1e5", &s(at("far")), &poses[0], &poses[1], &poses[2]]);
+    // A small triangle parked 10⁵ units (5 × 10⁴ strip lengths) away: the strip's parts are
+    // those it has alone (before, the far box shrank the strip's merge costs to float noise and
+    // it came out as one part), the triangle is a part of its own, and the warning says so.
+    let plain_poses: Vec<String> = (0..3)
+        .map(|k| s(at("plain").join(format!("pose-{k:02}.obj"))))
+        .collect();
+    let mut args = vec!["far", "1e5"];
+    let far_set = s(at("far"));
+    args.push(&far_set);
+    args.extend(plain_poses.iter().map(String::as_str));
+    adversarial(&args);
     let far = segment(&at("far"), &at("r-far"), &[]);
+    assert_eq!(far["rigid"]["far_vertices"], 3);
     assert!(
-        far["warnings"]
-            .to_string()
-            .contains("times its median edge long"),
+        far["warnings"].to_string().contains("median radii"),
         "{}",
         far["warnings"]
     );
+    assert_eq!(
+        far["segments"].as_u64().unwrap(),
+        plain["segments"].as_u64().unwrap() + 1
+    );
+    let strip = common::read_labels(&at("r-plain").join("face_labels.npy"));
+    let with_far = common::read_labels(&at("r-far").join("face_labels.npy"));
+    assert_eq!(with_far.len(), strip.len() + 1);
+    assert_eq!(with_far[..strip.len()], strip[..]);
+    // 10⁹ units away, scaled by the whole box, the strip's edges would be 10⁻¹⁰ and their
+    // dihedral terms vanish in f32: the paper's method gives what it gives with the triangle
+    // 100 units away (its t2 counts the triangle's segment either way; before, 2 segments
+    // instead of 3), the default method the strip's own parts (before, 1).
+    for distance in ["1e2", "1e9"] {
+        let mut args = vec!["far", distance];
+        let set = s(at(&format!("far{distance}")));
+        args.push(&set);
+        args.extend(plain_poses.iter().map(String::as_str));
+        adversarial(&args);
+        for method in ["paper", "rigid"] {
+            let run = at(&format!("f-{distance}-{method}"));
+            segment(&at(&format!("far{distance}")), &run, &["--method", method]);
+        }
+    }
+    let labels = |run: &str| common::read_labels(&at(run).join("face_labels.npy"));
+    assert_eq!(labels("f-1e9-paper"), labels("f-1e2-paper"));
+    assert_eq!(labels("f-1e9-rigid")[..strip.len()], strip[..]);
 }

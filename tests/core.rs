@@ -335,7 +335,7 @@ fn stacked_copies_of_a_face_are_chained_not_paired() {
 }
 
 #[test]
-fn a_piece_far_from_the_rest_is_warned_about() {
+fn a_piece_parked_far_away_leaves_the_parts_alone_and_is_warned_about() {
     // The chain plus one still triangle (a stray prop), its sides the chain's median side, at
     // `away` median sides from the chain's first vertex.
     let anim = chain(3);
@@ -358,18 +358,23 @@ fn a_piece_far_from_the_rest_is_warned_about() {
             .collect();
         segment_frames(&mesh, poses, &SegmentOptions::default())
     };
-    let far_warning = |run: &pipeline::SegmentRun| {
-        run.warnings
-            .iter()
-            .any(|w| w.contains("times its median edge long"))
-    };
-    let near = with_far_triangle(100.0);
+    let far_warning =
+        |run: &pipeline::SegmentRun| run.warnings.iter().any(|w| w.contains("median radii"));
+    let near = with_far_triangle(10.0);
     assert!(!far_warning(&near), "{:?}", near.warnings);
+    // Parked far away, the triangle is left out of the boxes: the chain keeps its parts.
+    for away in [1e6, 1e9] {
+        let far = with_far_triangle(away);
+        assert!(far_warning(&far), "{:?}", far.warnings);
+        assert_eq!(far.rigid.as_ref().map(|r| r.far_vertices), Some(3));
+        let mut labels = far.segmentation.face_labels.clone();
+        labels.truncate(m.face_count());
+        assert_eq!(part_agreement(&anim, &labels), (1.0, true), "{away}");
+    }
+    let near = with_far_triangle(100.0);
     let mut labels = near.segmentation.face_labels.clone();
     labels.truncate(m.face_count());
     assert_eq!(part_agreement(&anim, &labels), (1.0, true));
-    let far = with_far_triangle(1e6);
-    assert!(far_warning(&far), "{:?}", far.warnings);
 }
 
 #[test]

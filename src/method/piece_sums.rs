@@ -137,9 +137,12 @@ fn add_frames<const L: usize>(
     count
 }
 
-/// The vertices some face uses, ascending, or None when every vertex is: a loose vertex (a
-/// locator, an unused point far away) would otherwise stretch the boxes that centre and scale
-/// the coordinates, and fits far from the centre lose precision.
+/// The vertices the boxes that centre and scale the coordinates are taken over, ascending, or
+/// None when every vertex is: those some face uses, less those far from the rest
+/// ([`crate::method::float_scale::far_from_the_rest`]). A loose vertex (a locator, an unused point) or a piece parked far
+/// away (a prop, hidden geometry) would otherwise stretch the boxes: the rest would shrink to
+/// a point in their units, its merge costs fall to float noise, and fits far from the centre
+/// lose precision.
 pub(crate) fn used_vertices(mesh: &Mesh) -> Option<Vec<u32>> {
     let n = mesh.vertex_count();
     let mut used = vec![false; n];
@@ -148,8 +151,13 @@ pub(crate) fn used_vertices(mesh: &Mesh) -> Option<Vec<u32>> {
             *u = true;
         }
     }
-    if used.iter().all(|&u| u) {
+    let list: Vec<u32> = (0..n as u32).filter(|&v| used[v as usize]).collect();
+    let far = crate::method::float_scale::far_from_the_rest(&mesh.positions, &list);
+    if far.is_empty() && list.len() == n {
         return None;
+    }
+    for &v in &far {
+        used[v as usize] = false;
     }
     Some((0..n as u32).filter(|&v| used[v as usize]).collect())
 }
