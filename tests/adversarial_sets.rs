@@ -108,7 +108,7 @@ fn the_adversarial_sets_give_what_the_readme_says() {
     let far = segment(&at("far"), &at("r-far"), &[]);
     assert_eq!(far["rigid"]["far_vertices"], 3);
     assert!(
-        far["warnings"].to_string().contains("median radii"),
+        far["warnings"].to_string().contains("empty gap"),
         "{}",
         far["warnings"]
     );

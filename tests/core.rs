@@ -359,7 +359,7 @@ fn a_piece_parked_far_away_leaves_the_parts_alone_and_is_warned_about() {
         segment_frames(&mesh, poses, &SegmentOptions::default())
     };
     let far_warning =
-        |run: &pipeline::SegmentRun| run.warnings.iter().any(|w| w.contains("median radii"));
+        |run: &pipeline::SegmentRun| run.warnings.iter().any(|w| w.contains("empty gap"));
     let near = with_far_triangle(10.0);
     assert!(!far_warning(&near), "{:?}", near.warnings);
     // Parked far away, the triangle is left out of the boxes: the chain keeps its parts.

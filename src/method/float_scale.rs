@@ -77,16 +77,19 @@ pub fn far_vertex_count(positions: &[f32], face_vertices: &[u32]) -> usize {
     far_from_the_rest(positions, &list).len()
 }
 
-/// Vertices are far from the rest beyond this many times the median distance of `vertices` from
-/// their median point. A body's box diagonal is a few such distances and its farthest vertex
-/// fewer (the Sumner cat 4.6 and 3.2, the lion 7.1 and 5.2; a sphere's box 3.5, a snake's 4),
-/// so only geometry parked far away is left out.
+/// A piece is far from the rest when an empty slab this many times wider than the rest's box
+/// diagonal separates them. Bodies are contiguous, however dense their eyes or sparse their
+/// tails, and a prop beside a character is a few of its sizes away; a piece parked far away
+/// (hidden geometry, a prop left at the origin while the character walked off) is thousands.
 pub const FAR_FROM_THE_REST: f64 = 64.0;
 
-/// Of `vertices` (ascending) of the xyz-interleaved `positions`, those farther from their
-/// coordinate-wise median point than [`FAR_FROM_THE_REST`] times the median distance to it,
-/// ascending; none while fewer than half the vertices would remain. A sample of at most 1,024
-/// vertices first rules out most meshes for the cost of their box.
+/// Of `vertices` (ascending) of the xyz-interleaved `positions`, those of pieces parked far
+/// from the rest, ascending: along some axis, the widest gap between consecutive coordinates
+/// is over [`FAR_FROM_THE_REST`] times the box diagonal of the side with more vertices, and the
+/// other side holds at most a quarter of them (two characters far apart are two halves, and
+/// neither is left out). Repeated for further far pieces. An even sample of 1,024 vertices
+/// rules out most meshes: where its box is over half the whole's and it shows no such gap
+/// (a sample's gaps are wider and its sides smaller than the whole's), there is none.
 pub fn far_from_the_rest(positions: &[f32], vertices: &[u32]) -> Vec<u32> {
     let at = |v: u32| {
         let i = 3 * v as usize;
@@ -96,45 +99,64 @@ pub fn far_from_the_rest(positions: &[f32], vertices: &[u32]) -> Vec<u32> {
             positions[i + 2] as f64,
         )
     };
-    let centre_and_radius = |set: &[u32]| -> Option<(DVec3, f64)> {
-        let median = |mut x: Vec<f64>| {
-            let mid = x.len() / 2;
-            *x.select_nth_unstable_by(mid, f64::total_cmp).1
-        };
-        let axis = |k: usize| median(set.iter().map(|&v| at(v)[k]).collect());
-        let centre = DVec3::new(axis(0), axis(1), axis(2));
-        let radius = median(set.iter().map(|&v| (at(v) - centre).length()).collect());
-        (radius > 0.0).then_some((centre, radius))
-    };
-    if vertices.len() < 2 {
+    if vertices.len() < 16 {
         return Vec::new();
-    }
-    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-    for &v in vertices {
-        lo = lo.min(at(v));
-        hi = hi.max(at(v));
     }
     let stride = vertices.len().div_ceil(1024);
     let sample: Vec<u32> = vertices.iter().step_by(stride).copied().collect();
-    // The sample's radius is within a small factor of the whole's: a box under a quarter of
-    // the limit has nothing far.
-    match centre_and_radius(&sample) {
-        Some((_, r)) if (hi - lo).length() <= 0.25 * FAR_FROM_THE_REST * r => return Vec::new(),
-        _ => {}
-    }
-    let Some((centre, radius)) = centre_and_radius(vertices) else {
-        return Vec::new();
-    };
-    let limit = FAR_FROM_THE_REST * radius;
-    let far: Vec<u32> = vertices
-        .iter()
-        .copied()
-        .filter(|&v| (at(v) - centre).length() > limit)
-        .collect();
-    if 2 * far.len() > vertices.len() {
+    if diagonal(&at, vertices) <= 2.0 * diagonal(&at, &sample)
+        && parked_piece(&at, &sample, 2).is_none()
+    {
         return Vec::new();
     }
+    let mut rest: Vec<u32> = vertices.to_vec();
+    let mut far: Vec<u32> = Vec::new();
+    for _round in 0..4 {
+        let Some(mut piece) = parked_piece(&at, &rest, 4) else {
+            break;
+        };
+        piece.sort_unstable();
+        rest.retain(|v| piece.binary_search(v).is_err());
+        far.extend(piece);
+    }
+    far.sort_unstable();
     far
+}
+
+/// The box diagonal of `set`.
+fn diagonal(at: &impl Fn(u32) -> DVec3, set: &[u32]) -> f64 {
+    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    for &v in set {
+        lo = lo.min(at(v));
+        hi = hi.max(at(v));
+    }
+    (hi - lo).max(DVec3::ZERO).length()
+}
+
+/// The vertices of `set` beyond its widest gap along an axis, when that gap is over
+/// [`FAR_FROM_THE_REST`] box diagonals of the side with more vertices and they are at most
+/// 1 / `share` of `set`.
+fn parked_piece(at: &impl Fn(u32) -> DVec3, set: &[u32], share: usize) -> Option<Vec<u32>> {
+    for k in 0..3 {
+        let mut order = set.to_vec();
+        order.sort_by(|&a, &b| at(a)[k].total_cmp(&at(b)[k]).then(a.cmp(&b)));
+        let Some((split, gap)) = (1..order.len())
+            .map(|i| (i, at(order[i])[k] - at(order[i - 1])[k]))
+            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+        else {
+            continue;
+        };
+        let (low, high) = order.split_at(split);
+        let (body, piece) = if low.len() >= high.len() {
+            (low, high)
+        } else {
+            (high, low)
+        };
+        if share * piece.len() <= set.len() && gap > FAR_FROM_THE_REST * diagonal(at, body) {
+            return Some(piece.to_vec());
+        }
+    }
+    None
 }
 
 #[cfg(test)]
@@ -178,6 +200,22 @@ mod tests {
         // Ten sizes away is part of the scene (a prop beside the character), not parked.
         let (p, all) = grid_and(&[[10.0, 0.0, 0.0]]);
         assert!(far_from_the_rest(&p, &all).is_empty());
+        // Dense eyes (3,000 points in a 0.01 square) on a sparse body: nothing is far (a
+        // median distance from a median point would put the body 50 radii out); three points
+        // parked far away beside them are found.
+        let eyes: Vec<[f32; 3]> = (0..3000)
+            .map(|i| {
+                [
+                    0.5 + (i % 50) as f32 * 2e-4,
+                    0.5 + (i / 50) as f32 * 2e-4,
+                    0.0,
+                ]
+            })
+            .collect();
+        let (p, all) = grid_and(&eyes);
+        assert!(far_from_the_rest(&p, &all).is_empty());
+        let (p, all) = grid_and(&[eyes.as_slice(), &far].concat());
+        assert_eq!(far_from_the_rest(&p, &all), vec![3400, 3401, 3402]);
         // Two equal halves far apart: neither is "the rest".
         let (mut p, _) = grid_and(&[]);
         let copy: Vec<f32> = p.chunks(3).flat_map(|q| [q[0] + 1e4, q[1], q[2]]).collect();
