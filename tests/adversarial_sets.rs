@@ -138,4 +138,33 @@ fn the_adversarial_sets_give_what_the_readme_says() {
     let labels = |run: &str| common::read_labels(&at(run).join("face_labels.npy"));
     assert_eq!(labels("f-1e9-paper"), labels("f-1e2-paper"));
     assert_eq!(labels("f-1e9-rigid")[..strip.len()], strip[..]);
+    // Cracked (every face its own piece, linked by nearness), a far triangle no longer
+    // stretches how near is near: the links and labels are the cracked strip's own (the cat
+    // so: 90,157 links and 11 segments; before, 131,223, 8 segments and 70 s instead of 0.7).
+    let crack = |from: &str, to: &str| {
+        let mut poses: Vec<String> = std::fs::read_dir(at(from))
+            .expect("set")
+            .map(|e| s(e.expect("entry").path()))
+            .collect();
+        poses.sort();
+        let out = Command::new(usd_support::python())
+            .arg(usd_support::crate_dir().join("scripts/crack_mesh.py"))
+            .arg("-o")
+            .arg(at(to))
+            .args(&poses)
+            .output()
+            .expect("run crack_mesh.py");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    crack("plain", "cracked");
+    crack("far", "cracked-far");
+    let alone = segment(&at("cracked"), &at("c-alone"), &[]);
+    let far = segment(&at("cracked-far"), &at("c-far"), &[]);
+    assert_eq!(far["rigid"]["bridges"], alone["rigid"]["bridges"]);
+    let strip = labels("c-alone");
+    assert_eq!(labels("c-far")[..strip.len()], strip[..]);
 }

@@ -4,7 +4,7 @@
 //! merge decides by motion, as for any other pair of neighbours.
 
 use crate::mesh::Mesh;
-use crate::method::float_scale::{frame_scale, scaled};
+use crate::method::float_scale::{far_from_the_rest, frame_scale, scaled};
 use crate::method::topology::DualGraph;
 use crate::method::unionfind::UnionFind;
 use std::collections::HashMap;
@@ -59,17 +59,25 @@ fn bridges_of(mesh: &Mesh, graph: &DualGraph) -> Vec<[u32; 2]> {
     corners.sort_unstable();
     corners.dedup_by_key(|&mut (v, c, _)| (v, c));
     let point = |v: u32| vertex(mesh, v).to_array();
-    let (lo, hi) = corners.iter().fold(
-        ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
-        |(mut lo, mut hi), &(v, _, _)| {
-            let p = point(v);
-            for k in 0..3 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-            (lo, hi)
-        },
-    );
+    // The box without pieces parked far away: they would stretch `near` over the whole
+    // character, and every corner would link to eight others.
+    let mut used: Vec<u32> = corners.iter().map(|c| c.0).collect();
+    used.dedup();
+    let far = far_from_the_rest(&mesh.positions, &used);
+    let (lo, hi) = corners
+        .iter()
+        .filter(|c| far.binary_search(&c.0).is_err())
+        .fold(
+            ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
+            |(mut lo, mut hi), &(v, _, _)| {
+                let p = point(v);
+                for k in 0..3 {
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k]);
+                }
+                (lo, hi)
+            },
+        );
     let diagonal = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f32>().sqrt();
     let near = diagonal * NEAR_SHARE;
     if !(near > 0.0 && near.is_finite()) {

@@ -200,8 +200,8 @@ mod tests {
         // Ten sizes away is part of the scene (a prop beside the character), not parked.
         let (p, all) = grid_and(&[[10.0, 0.0, 0.0]]);
         assert!(far_from_the_rest(&p, &all).is_empty());
-        // Dense eyes (3,000 points in a 0.01 square) on a sparse body: nothing is far (a
-        // median distance from a median point would put the body 50 radii out); three points
+        // Dense eyes (3,000 points in a 0.01 square) on a sparse body: nothing is far (from
+        // a median point, the body's corners are 150 median distances out); three points
         // parked far away beside them are found.
         let eyes: Vec<[f32; 3]> = (0..3000)
             .map(|i| {
