@@ -91,7 +91,7 @@ fn bridges_of(mesh: &Mesh, graph: &DualGraph) -> Vec<[u32; 2]> {
     let fine = near / FINE_CELLS;
     let touching = Grid::new(lo, fine, corners.len(), position);
     let budget = ENTRIES_PER_FACE * faces as f64 + BASE_ENTRIES;
-    let surfaces = FaceGrid::new(mesh, lo, near / FACE_CELLS, budget);
+    let surfaces = FaceGrid::new(mesh, &component, lo, near / FACE_CELLS, budget);
     let tight = (fine / 4.0).powi(2);
     // Every corner's nearest face in each of the (at most PIECES_PER_CORNER) other components
     // this near, so the merge sees every pair of parts that meet (a cracked export's faces
@@ -230,16 +230,25 @@ struct FaceGrid {
     cell: f32,
     buckets: HashMap<(i64, i64, i64), Vec<u32>>,
     large: Vec<u32>,
+    /// Per region of [`REGION_CELLS`]³ cells, the one component its listed faces belong to,
+    /// or [`MIXED`]: a query inside one connected body reads a few regions, not 7³ buckets.
+    regions: HashMap<(i64, i64, i64), u32>,
 }
+
+/// Cells per region of [`FaceGrid::regions`] along each axis.
+const REGION_CELLS: i64 = 4;
+/// A region whose faces belong to more than one component.
+const MIXED: u32 = u32::MAX;
 
 impl FaceGrid {
     /// At most `budget` entries (see [`ENTRIES_PER_FACE`]).
-    fn new(mesh: &Mesh, lo: [f32; 3], cell: f32, budget: f64) -> FaceGrid {
+    fn new(mesh: &Mesh, component: &[u32], lo: [f32; 3], cell: f32, budget: f64) -> FaceGrid {
         let mut grid = FaceGrid {
             lo,
             cell,
             buckets: HashMap::new(),
             large: Vec::new(),
+            regions: HashMap::new(),
         };
         let faces = mesh.face_count();
         let mut by_samples: Vec<(u64, u32)> = (0..faces)
@@ -264,9 +273,39 @@ impl FaceGrid {
             cells.dedup();
             for &key in &cells {
                 grid.buckets.entry(key).or_default().push(f);
+                let region = (
+                    key.0.div_euclid(REGION_CELLS),
+                    key.1.div_euclid(REGION_CELLS),
+                    key.2.div_euclid(REGION_CELLS),
+                );
+                let c = component[f as usize];
+                let entry = grid.regions.entry(region).or_insert(c);
+                if *entry != c {
+                    *entry = MIXED;
+                }
             }
         }
         grid
+    }
+
+    /// Whether every face the cells `lo..=hi` list, and every large face, is of component
+    /// `own` (then a query there finds nothing). False when the range spans many regions.
+    fn only(&self, component: &[u32], own: u32, lo: [i64; 3], hi: [i64; 3]) -> bool {
+        let (rlo, rhi) = (
+            lo.map(|c| c.div_euclid(REGION_CELLS)),
+            hi.map(|c| c.div_euclid(REGION_CELLS)),
+        );
+        if (0..3).any(|k| rhi[k].saturating_sub(rlo[k]) > 3) {
+            return false;
+        }
+        if self.large.iter().any(|&f| component[f as usize] != own) {
+            return false;
+        }
+        (rlo[0]..=rhi[0]).all(|x| {
+            (rlo[1]..=rhi[1]).all(|y| {
+                (rlo[2]..=rhi[2]).all(|z| self.regions.get(&(x, y, z)).is_none_or(|&c| c == own))
+            })
+        })
     }
 
     /// Points [`FaceGrid::surface_cells`] samples on face `f`: a lattice per fan triangle with
@@ -327,6 +366,9 @@ impl FaceGrid {
         let hi = self
             .key(std::array::from_fn(|k| p[k] + radius))
             .map(|c| c.saturating_add(1));
+        if self.only(component, own, lo, hi) {
+            return Vec::new();
+        }
         let p = glam::Vec3::from_array(p);
         let mut candidates: Vec<u32> = Vec::new();
         for x in lo[0]..=hi[0] {
@@ -462,6 +504,71 @@ mod tests {
     }
 
     #[test]
+    fn a_query_inside_one_body_finds_what_every_face_would() {
+        // A 12 × 12 sheet of squares (component 0, its faces joined) and a small square just
+        // above one corner of it (component 1). From points across the sheet, at radii from a
+        // cell to several, the grid's answer (which skips regions holding only the body) is
+        // the faces of the other component within the radius, as a check of every face finds.
+        let (mut positions, mut polygons) = (Vec::new(), Vec::new());
+        for i in 0..12 {
+            for j in 0..12 {
+                let base = (positions.len() / 3) as u32;
+                for (a, b) in [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)] {
+                    positions.extend([i as f32 + a, j as f32 + b, 0.0]);
+                }
+                polygons.push(vec![base, base + 1, base + 2]);
+                polygons.push(vec![base, base + 2, base + 3]);
+            }
+        }
+        let piece = polygons.len() as u32;
+        let base = (positions.len() / 3) as u32;
+        for (a, b) in [(0.0, 0.0), (0.3, 0.0), (0.3, 0.3), (0.0, 0.3)] {
+            positions.extend([10.5 + a, 10.5 + b, 0.2]);
+        }
+        polygons.push(vec![base, base + 1, base + 2]);
+        polygons.push(vec![base, base + 2, base + 3]);
+        let m = Mesh::from_polygons(positions, &polygons).expect("valid squares");
+        let component: Vec<u32> = (0..m.face_count() as u32)
+            .map(|f| u32::from(f >= piece))
+            .collect();
+        let grid = FaceGrid::new(&m, &component, [0.0; 3], 0.25, 1e9);
+        let mut skipped = 0;
+        for x in 0..24 {
+            for y in 0..24 {
+                let p = [x as f32 * 0.5 + 0.1, y as f32 * 0.5 + 0.1, 0.0];
+                for radius in [0.25f32, 0.6, 1.5] {
+                    let mut got: Vec<u32> = grid
+                        .within(&m, &component, p, 0, radius)
+                        .iter()
+                        .map(|h| h.1)
+                        .collect();
+                    got.sort_unstable();
+                    let want: Vec<u32> = (0..m.face_count())
+                        .filter(|&f| component[f] != 0)
+                        .filter(|&f| {
+                            face_distance_squared(&m, f, glam::Vec3::from_array(p))
+                                <= radius * radius
+                        })
+                        .map(|f| f as u32)
+                        .collect();
+                    assert_eq!(got, want, "at {p:?}, radius {radius}");
+                    let lo = grid
+                        .key(std::array::from_fn(|k| p[k] - radius))
+                        .map(|c| c - 1);
+                    let hi = grid
+                        .key(std::array::from_fn(|k| p[k] + radius))
+                        .map(|c| c + 1);
+                    skipped += usize::from(grid.only(&component, 0, lo, hi));
+                }
+            }
+        }
+        assert!(
+            skipped > 1000,
+            "most queries skip the buckets ({skipped} of 1,728)"
+        );
+    }
+
+    #[test]
     fn huge_overlapping_faces_keep_the_face_grid_bounded() {
         // 600 separate triangles, each across the whole box on a slant: about 17,000 lattice
         // cells each, far over a budget of 20,000.
@@ -472,7 +579,8 @@ mod tests {
             polygons.push(vec![3 * i, 3 * i + 1, 3 * i + 2]);
         }
         let m = Mesh::from_polygons(positions, &polygons).expect("valid triangles");
-        let grid = FaceGrid::new(&m, [0.0; 3], 3f32.sqrt() / 128.0, 20_000.0);
+        let component: Vec<u32> = (0..600).collect();
+        let grid = FaceGrid::new(&m, &component, [0.0; 3], 3f32.sqrt() / 128.0, 20_000.0);
         let entries: usize = grid.buckets.values().map(Vec::len).sum();
         assert!((1..=20_000).contains(&entries), "{entries} entries");
         assert_eq!(grid.large.len(), LARGE_FACES);

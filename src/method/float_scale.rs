@@ -138,25 +138,59 @@ fn diagonal(at: &impl Fn(u32) -> DVec3, set: &[u32]) -> f64 {
 /// 1 / `share` of `set`.
 fn parked_piece(at: &impl Fn(u32) -> DVec3, set: &[u32], share: usize) -> Option<Vec<u32>> {
     for k in 0..3 {
-        let mut order = set.to_vec();
-        order.sort_by(|&a, &b| at(a)[k].total_cmp(&at(b)[k]).then(a.cmp(&b)));
-        let Some((split, gap)) = (1..order.len())
-            .map(|i| (i, at(order[i])[k] - at(order[i - 1])[k]))
-            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
-        else {
+        let values: Vec<f64> = set.iter().map(|&v| at(v)[k]).collect();
+        let Some((below, above)) = widest_gap(&values) else {
             continue;
         };
-        let (low, high) = order.split_at(split);
+        let (mut low, mut high) = (Vec::new(), Vec::new());
+        for (&v, &x) in set.iter().zip(&values) {
+            if x <= below {
+                low.push(v);
+            } else {
+                high.push(v);
+            }
+        }
         let (body, piece) = if low.len() >= high.len() {
             (low, high)
         } else {
             (high, low)
         };
-        if share * piece.len() <= set.len() && gap > FAR_FROM_THE_REST * diagonal(at, body) {
-            return Some(piece.to_vec());
+        if share * piece.len() <= set.len()
+            && above - below > FAR_FROM_THE_REST * diagonal(at, &body)
+        {
+            return Some(piece);
         }
     }
     None
+}
+
+/// The widest gap between consecutive values of `values` (finite), as (the value below it,
+/// the value above it), the lowest of equal gaps; None for fewer than two distinct values.
+/// In linear time: with one bucket per value over the range, the widest gap is at least a
+/// bucket wide, so it lies between the buckets' extremes.
+fn widest_gap(values: &[f64]) -> Option<(f64, f64)> {
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if hi <= lo {
+        return None;
+    }
+    let n = values.len();
+    let width = (hi - lo) / n as f64;
+    let mut buckets = vec![(f64::INFINITY, f64::NEG_INFINITY); n + 1];
+    for &x in values {
+        let b = (((x - lo) / width) as usize).min(n);
+        let e = &mut buckets[b];
+        *e = (e.0.min(x), e.1.max(x));
+    }
+    let mut best: Option<(f64, f64)> = None;
+    let mut previous = f64::NAN;
+    for &(min, max) in buckets.iter().filter(|b| b.0 <= b.1) {
+        if previous.is_finite() && best.is_none_or(|(a, b)| min - previous > b - a) {
+            best = Some((previous, min));
+        }
+        previous = max;
+    }
+    best
 }
 
 #[cfg(test)]
