@@ -28,22 +28,34 @@ pub fn box_diagonal<'a>(points: impl IntoIterator<Item = &'a [f32]>) -> f64 {
 /// away are not part of the surface whose scale the steps follow (scaled by the whole box, a
 /// character 10⁷ units from a prop would have edges whose fifth powers vanish in f32).
 pub fn used_diagonal(positions: &[f32], face_vertices: &[u32]) -> f64 {
-    let n = positions.len() / 3;
-    let mut used = vec![false; n];
+    let (kept, _) = measured_vertices(positions, face_vertices);
+    box_diagonal(
+        kept.iter()
+            .map(|&v| &positions[3 * v as usize..3 * v as usize + 3]),
+    )
+}
+
+/// The vertices some face uses, ascending, less those far from the rest
+/// ([`far_from_the_rest`]): the ones whose box measures the mesh; and how many were far.
+pub fn measured_vertices(positions: &[f32], face_vertices: &[u32]) -> (Vec<u32>, usize) {
+    let mut used = vec![false; positions.len() / 3];
     for &v in face_vertices {
         if let Some(u) = used.get_mut(v as usize) {
             *u = true;
         }
     }
-    let list: Vec<u32> = (0..n as u32).filter(|&v| used[v as usize]).collect();
-    for v in far_from_the_rest(positions, &list) {
-        used[v as usize] = false;
+    let list: Vec<u32> = (0..used.len() as u32)
+        .filter(|&v| used[v as usize])
+        .collect();
+    let far = far_from_the_rest(positions, &list);
+    if far.is_empty() {
+        return (list, 0);
     }
-    box_diagonal(
-        (0..n)
-            .filter(|&v| used[v])
-            .map(|v| &positions[3 * v..3 * v + 3]),
-    )
+    let kept = list
+        .into_iter()
+        .filter(|v| far.binary_search(v).is_err())
+        .collect();
+    (kept, far.len())
 }
 
 /// A power of two that brings the [`used_diagonal`] near 1 when it lies outside [2⁻¹⁰, 2²⁰],
@@ -65,16 +77,7 @@ pub fn scaled(points: &[f32], scale: f32) -> Vec<f32> {
 /// How many of the vertices `face_vertices` use lie far from the rest ([`far_from_the_rest`]):
 /// the boxes of [`crate::method::piece_sums::used_vertices`] leave them out.
 pub fn far_vertex_count(positions: &[f32], face_vertices: &[u32]) -> usize {
-    let mut used = vec![false; positions.len() / 3];
-    for &v in face_vertices {
-        if let Some(u) = used.get_mut(v as usize) {
-            *u = true;
-        }
-    }
-    let list: Vec<u32> = (0..used.len() as u32)
-        .filter(|&v| used[v as usize])
-        .collect();
-    far_from_the_rest(positions, &list).len()
+    measured_vertices(positions, face_vertices).1
 }
 
 /// A piece is far from the rest when an empty slab this many times wider than the rest's box

@@ -138,28 +138,15 @@ fn add_frames<const L: usize>(
 }
 
 /// The vertices the boxes that centre and scale the coordinates are taken over, ascending, or
-/// None when every vertex is: those some face uses, less those far from the rest
-/// ([`crate::method::float_scale::far_from_the_rest`]). A loose vertex (a locator, an unused point) or a piece parked far
-/// away (a prop, hidden geometry) would otherwise stretch the boxes: the rest would shrink to
-/// a point in their units, its merge costs fall to float noise, and fits far from the centre
-/// lose precision.
+/// None when every vertex is ([`crate::method::float_scale::measured_vertices`]: those some
+/// face uses, less those far from the rest). A loose vertex (a locator, an unused point) or a
+/// piece parked far away (a prop, hidden geometry) would otherwise stretch the boxes: the rest
+/// would shrink to a point in their units, its merge costs fall to float noise, and fits far
+/// from the centre lose precision.
 pub(crate) fn used_vertices(mesh: &Mesh) -> Option<Vec<u32>> {
-    let n = mesh.vertex_count();
-    let mut used = vec![false; n];
-    for &v in &mesh.face_vertices {
-        if let Some(u) = used.get_mut(v as usize) {
-            *u = true;
-        }
-    }
-    let list: Vec<u32> = (0..n as u32).filter(|&v| used[v as usize]).collect();
-    let far = crate::method::float_scale::far_from_the_rest(&mesh.positions, &list);
-    if far.is_empty() && list.len() == n {
-        return None;
-    }
-    for &v in &far {
-        used[v as usize] = false;
-    }
-    Some((0..n as u32).filter(|&v| used[v as usize]).collect())
+    let (kept, _) =
+        crate::method::float_scale::measured_vertices(&mesh.positions, &mesh.face_vertices);
+    (kept.len() < mesh.vertex_count()).then_some(kept)
 }
 
 /// Centre and scale: (bounding-box centre, 1 / diagonal) of xyz-interleaved points, of the
