@@ -98,14 +98,17 @@ fn coincident(
             lo[k] = lo[k].min(p[k] as f64);
         }
     }
-    // Cell coordinates are below 1e11 per axis (the diagonal over 16 tolerances, each at least
-    // 1e-12 of it).
+    // Cell coordinates of the measured mesh are below 1e11 per axis (its diagonal over 16
+    // tolerances, each at least 1e-12 of it). A piece parked far away can lie beyond: its
+    // cells are clamped to 2⁶², so neighbour keys never overflow, and the vertices there are
+    // still compared by distance.
     let scaled = |v: usize, k: usize| (positions[3 * v + k] as f64 - lo[k]) / cell;
+    const CELL_LIMIT: f64 = (1u64 << 62) as f64;
     let bits = |v: usize| std::array::from_fn::<u32, 3, _>(|k| positions[3 * v + k].to_bits());
     // By cell, then by exact position: identical copies are consecutive.
     let mut order: Vec<([i64; 3], [u32; 3], u32)> = (0..n)
         .map(|v| {
-            let c = std::array::from_fn(|k| scaled(v, k).floor() as i64);
+            let c = std::array::from_fn(|k| scaled(v, k).floor().min(CELL_LIMIT) as i64);
             (c, bits(v), v as u32)
         })
         .collect();
@@ -183,10 +186,12 @@ fn coincident(
 }
 
 /// [`WELD_TOLERANCE`] × the [`used_diagonal`], at most [`EDGE_SHARE`] of `median_side`, and at
-/// least 1e-12 × the whole box's diagonal, which keeps cell coordinates small integers.
+/// least 1e-12 × the used diagonal, which keeps cell coordinates small integers (pieces parked
+/// far away, which it leaves out, are clamped in [`coincident`]).
 fn weld_tolerance(positions: &[f32], face_vertices: &[u32], median_side: Option<f32>) -> f32 {
-    let by_box = WELD_TOLERANCE * used_diagonal(positions, face_vertices);
-    let floor = 1e-12 * bbox_diagonal(positions);
+    let diagonal = used_diagonal(positions, face_vertices);
+    let by_box = WELD_TOLERANCE * diagonal;
+    let floor = 1e-12 * diagonal;
     match median_side {
         Some(m) => by_box.min(EDGE_SHARE * m as f64).max(floor) as f32,
         None => by_box.max(floor) as f32,
@@ -360,24 +365,42 @@ mod tests {
     fn a_stray_vertex_far_away_does_not_weld_the_mesh_together() {
         // A row of 100 unit squares (as triangle pairs; vertex 2·i at x = i, y = 0 and 2·i + 1
         // at y = 1), one split copy of vertex 0, and a triangle a million units away: by the
-        // box alone the tolerance would be 1 and every vertex of the row one group.
-        let mut p: Vec<f32> = (0..=100)
-            .flat_map(|i| [i as f32, 0.0, 0.0, i as f32, 1.0, 0.0])
-            .collect();
-        let mut fv: Vec<u32> = (0..100u32)
-            .flat_map(|i| [2 * i, 2 * i + 2, 2 * i + 1, 2 * i + 1, 2 * i + 2, 2 * i + 3])
-            .collect();
-        let copy = p.len() as u32 / 3;
-        p.extend([1e-7, 0.0, 0.0]);
-        let far = copy + 1;
-        p.extend([1e6, 0.0, 0.0, 1e6 + 1.0, 0.0, 0.0, 1e6, 1.0, 0.0]);
-        fv[0] = copy;
-        fv.extend([far, far + 1, far + 2]);
-        let starts: Vec<u32> = (0..=fv.len() as u32 / 3).map(|f| 3 * f).collect();
-        let w = find_coincident(&p, &starts, &fv);
-        assert!(w.tolerance <= 0.01 && w.tolerance > 1e-6, "{}", w.tolerance);
-        assert_eq!(w.welded, 1);
-        assert_eq!(w.rep[copy as usize], 0);
+        // box alone the tolerance would be 1 and every vertex of the row one group. At 1e12 and
+        // 1e30 units the whole box's 1e-12 floor would weld the row too (debug builds check
+        // the clamped cells).
+        for away in [1e6f32, 1e12, 1e30] {
+            let mut p: Vec<f32> = (0..=100)
+                .flat_map(|i| [i as f32, 0.0, 0.0, i as f32, 1.0, 0.0])
+                .collect();
+            let mut fv: Vec<u32> = (0..100u32)
+                .flat_map(|i| [2 * i, 2 * i + 2, 2 * i + 1, 2 * i + 1, 2 * i + 2, 2 * i + 3])
+                .collect();
+            let copy = p.len() as u32 / 3;
+            p.extend([1e-7, 0.0, 0.0]);
+            let far = copy + 1;
+            p.extend([
+                away,
+                0.0,
+                0.0,
+                away * 1.001,
+                0.0,
+                0.0,
+                away,
+                away * 1e-3,
+                0.0,
+            ]);
+            fv[0] = copy;
+            fv.extend([far, far + 1, far + 2]);
+            let starts: Vec<u32> = (0..=fv.len() as u32 / 3).map(|f| 3 * f).collect();
+            let w = find_coincident(&p, &starts, &fv);
+            assert!(
+                w.tolerance <= 0.01 && w.tolerance > 1e-6,
+                "{away}: {}",
+                w.tolerance
+            );
+            assert_eq!(w.welded, 1, "{away}");
+            assert_eq!(w.rep[copy as usize], 0);
+        }
     }
 
     #[test]
