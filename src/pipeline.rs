@@ -6,7 +6,7 @@ use crate::io::state::{State, StoredPieces, STATE_FILE};
 use crate::mesh::Mesh;
 use crate::method::accumulate::{Accumulator, ArcTable};
 use crate::method::bridges::bridge_arcs;
-use crate::method::float_scale::{far_vertex_count, FAR_FROM_THE_REST};
+use crate::method::float_scale::{diagonal_of, measured_vertices, FAR_FROM_THE_REST};
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
 use crate::method::rigid_segment::rigid_segmentation;
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
@@ -171,7 +171,7 @@ pub struct Prepared {
     /// The rest pose's bounding-box diagonal over its median polygon side (0 when unknown).
     pub extent_in_sides: f64,
     /// Vertices far from the rest, which the boxes that scale the steps leave out
-    /// ([`far_vertex_count`]).
+    /// ([`measured_vertices`]).
     pub far_vertices: usize,
     pub seconds: f64,
 }
@@ -198,14 +198,13 @@ pub fn prepare_with(mesh: &Mesh, weld: bool) -> Prepared {
     };
     let graph = dual_graph_welded(mesh, &w);
     let table = ArcTable::new(mesh, &graph);
+    let (measured, far_vertices) = measured_vertices(&mesh.positions, &mesh.face_vertices);
     Prepared {
         graph,
         table,
         welded: weld,
-        extent_in_sides: median.map_or(0.0, |m| {
-            weld::used_diagonal(&mesh.positions, &mesh.face_vertices) / m as f64
-        }),
-        far_vertices: far_vertex_count(&mesh.positions, &mesh.face_vertices),
+        extent_in_sides: median.map_or(0.0, |m| diagonal_of(&mesh.positions, &measured) / m as f64),
+        far_vertices,
         seconds: start.elapsed().as_secs_f64(),
     }
 }

@@ -8,12 +8,13 @@ use serde_json::Value;
 use std::path::Path;
 use std::process::Command;
 
-fn adversarial(args: &[&str]) {
+/// Runs `scripts/NAME` with `args`, which must succeed.
+fn script(name: &str, args: &[&str]) {
     let out = Command::new(usd_support::python())
-        .arg(usd_support::crate_dir().join("scripts/adversarial.py"))
+        .arg(usd_support::crate_dir().join("scripts").join(name))
         .args(args)
         .output()
-        .expect("run adversarial.py");
+        .unwrap_or_else(|e| panic!("run {name}: {e}"));
     assert!(
         out.status.success(),
         "{}",
@@ -21,12 +22,22 @@ fn adversarial(args: &[&str]) {
     );
 }
 
-fn segment(set: &Path, run: &Path, extra: &[&str]) -> Value {
+fn adversarial(args: &[&str]) {
+    script("adversarial.py", args);
+}
+
+/// The pose files of `set`, sorted.
+fn poses_in(set: &Path) -> Vec<String> {
     let mut poses: Vec<String> = std::fs::read_dir(set)
         .expect("set")
         .map(|e| e.expect("entry").path().to_string_lossy().into_owned())
         .collect();
     poses.sort();
+    poses
+}
+
+fn segment(set: &Path, run: &Path, extra: &[&str]) -> Value {
+    let poses = poses_in(set);
     let mut args: Vec<&str> = vec!["segment"];
     args.extend(poses.iter().map(String::as_str));
     let run_s = run.to_string_lossy().into_owned();
@@ -142,23 +153,11 @@ fn the_adversarial_sets_give_what_the_readme_says() {
     // stretches how near is near: the links and labels are the cracked strip's own (the cat
     // so: 90,157 links and 11 segments; before, 131,223, 8 segments and 70 s instead of 0.7).
     let crack = |from: &str, to: &str| {
-        let mut poses: Vec<String> = std::fs::read_dir(at(from))
-            .expect("set")
-            .map(|e| s(e.expect("entry").path()))
-            .collect();
-        poses.sort();
-        let out = Command::new(usd_support::python())
-            .arg(usd_support::crate_dir().join("scripts/crack_mesh.py"))
-            .arg("-o")
-            .arg(at(to))
-            .args(&poses)
-            .output()
-            .expect("run crack_mesh.py");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let out = s(at(to));
+        let poses = poses_in(&at(from));
+        let mut args = vec!["-o", &out];
+        args.extend(poses.iter().map(String::as_str));
+        script("crack_mesh.py", &args);
     };
     crack("plain", "cracked");
     crack("far", "cracked-far");

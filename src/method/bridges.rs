@@ -4,7 +4,7 @@
 //! merge decides by motion, as for any other pair of neighbours.
 
 use crate::mesh::Mesh;
-use crate::method::float_scale::{far_from_the_rest, frame_scale, scaled};
+use crate::method::float_scale::{frame_scale, measured_vertices, scaled};
 use crate::method::topology::DualGraph;
 use crate::method::unionfind::UnionFind;
 use std::collections::HashMap;
@@ -61,12 +61,10 @@ fn bridges_of(mesh: &Mesh, graph: &DualGraph) -> Vec<[u32; 2]> {
     let point = |v: u32| vertex(mesh, v).to_array();
     // The box without pieces parked far away: they would stretch `near` over the whole
     // character, and every corner would link to eight others.
-    let mut used: Vec<u32> = corners.iter().map(|c| c.0).collect();
-    used.dedup();
-    let far = far_from_the_rest(&mesh.positions, &used);
+    let (measured, _) = measured_vertices(&mesh.positions, &mesh.face_vertices);
     let (lo, hi) = corners
         .iter()
-        .filter(|c| far.binary_search(&c.0).is_err())
+        .filter(|c| measured.binary_search(&c.0).is_ok())
         .fold(
             ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
             |(mut lo, mut hi), &(v, _, _)| {
@@ -233,6 +231,8 @@ struct FaceGrid {
     /// Per region of [`REGION_CELLS`]³ cells, the one component its listed faces belong to,
     /// or [`MIXED`]: a query inside one connected body reads a few regions, not 7³ buckets.
     regions: HashMap<(i64, i64, i64), u32>,
+    /// The one component of the large faces, [`MIXED`], or None without any.
+    large_component: Option<u32>,
 }
 
 /// Cells per region of [`FaceGrid::regions`] along each axis.
@@ -249,6 +249,7 @@ impl FaceGrid {
             buckets: HashMap::new(),
             large: Vec::new(),
             regions: HashMap::new(),
+            large_component: None,
         };
         let faces = mesh.face_count();
         let mut by_samples: Vec<(u64, u32)> = (0..faces)
@@ -285,12 +286,17 @@ impl FaceGrid {
                 }
             }
         }
+        grid.large_component = grid
+            .large
+            .iter()
+            .map(|&f| component[f as usize])
+            .reduce(|a, b| if a == b { a } else { MIXED });
         grid
     }
 
     /// Whether every face the cells `lo..=hi` list, and every large face, is of component
     /// `own` (then a query there finds nothing). False when the range spans many regions.
-    fn only(&self, component: &[u32], own: u32, lo: [i64; 3], hi: [i64; 3]) -> bool {
+    fn only(&self, own: u32, lo: [i64; 3], hi: [i64; 3]) -> bool {
         let (rlo, rhi) = (
             lo.map(|c| c.div_euclid(REGION_CELLS)),
             hi.map(|c| c.div_euclid(REGION_CELLS)),
@@ -298,7 +304,7 @@ impl FaceGrid {
         if (0..3).any(|k| rhi[k].saturating_sub(rlo[k]) > 3) {
             return false;
         }
-        if self.large.iter().any(|&f| component[f as usize] != own) {
+        if self.large_component.is_some_and(|c| c != own) {
             return false;
         }
         (rlo[0]..=rhi[0]).all(|x| {
@@ -366,7 +372,7 @@ impl FaceGrid {
         let hi = self
             .key(std::array::from_fn(|k| p[k] + radius))
             .map(|c| c.saturating_add(1));
-        if self.only(component, own, lo, hi) {
+        if self.only(own, lo, hi) {
             return Vec::new();
         }
         let p = glam::Vec3::from_array(p);
@@ -558,7 +564,7 @@ mod tests {
                     let hi = grid
                         .key(std::array::from_fn(|k| p[k] + radius))
                         .map(|c| c + 1);
-                    skipped += usize::from(grid.only(&component, 0, lo, hi));
+                    skipped += usize::from(grid.only(0, lo, hi));
                 }
             }
         }

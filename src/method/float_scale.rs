@@ -6,8 +6,6 @@
 //! Scales and boxes leave out vertices far from the rest ([`far_from_the_rest`]: a prop or
 //! hidden piece parked far away), so the rest is measured as it would be alone.
 
-use glam::DVec3;
-
 /// The bounding-box diagonal of xyz triples (0 for none), in f64.
 pub fn box_diagonal<'a>(points: impl IntoIterator<Item = &'a [f32]>) -> f64 {
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
@@ -29,8 +27,13 @@ pub fn box_diagonal<'a>(points: impl IntoIterator<Item = &'a [f32]>) -> f64 {
 /// character 10⁷ units from a prop would have edges whose fifth powers vanish in f32).
 pub fn used_diagonal(positions: &[f32], face_vertices: &[u32]) -> f64 {
     let (kept, _) = measured_vertices(positions, face_vertices);
+    diagonal_of(positions, &kept)
+}
+
+/// The bounding-box diagonal of the vertices `set` of xyz-interleaved `positions`.
+pub fn diagonal_of(positions: &[f32], set: &[u32]) -> f64 {
     box_diagonal(
-        kept.iter()
+        set.iter()
             .map(|&v| &positions[3 * v as usize..3 * v as usize + 3]),
     )
 }
@@ -74,12 +77,6 @@ pub fn scaled(points: &[f32], scale: f32) -> Vec<f32> {
     points.iter().map(|x| x * scale).collect()
 }
 
-/// How many of the vertices `face_vertices` use lie far from the rest ([`far_from_the_rest`]):
-/// the boxes of [`crate::method::piece_sums::used_vertices`] leave them out.
-pub fn far_vertex_count(positions: &[f32], face_vertices: &[u32]) -> usize {
-    measured_vertices(positions, face_vertices).1
-}
-
 /// A piece is far from the rest when an empty slab this many times wider than the rest's box
 /// diagonal separates them. Bodies are contiguous, however dense their eyes or sparse their
 /// tails, and a prop beside a character is a few of its sizes away; a piece parked far away
@@ -94,28 +91,20 @@ pub const FAR_FROM_THE_REST: f64 = 64.0;
 /// rules out most meshes: where its box is over half the whole's and it shows no such gap
 /// (a sample's gaps are wider and its sides smaller than the whole's), there is none.
 pub fn far_from_the_rest(positions: &[f32], vertices: &[u32]) -> Vec<u32> {
-    let at = |v: u32| {
-        let i = 3 * v as usize;
-        DVec3::new(
-            positions[i] as f64,
-            positions[i + 1] as f64,
-            positions[i + 2] as f64,
-        )
-    };
     if vertices.len() < 16 {
         return Vec::new();
     }
     let stride = vertices.len().div_ceil(1024);
     let sample: Vec<u32> = vertices.iter().step_by(stride).copied().collect();
-    if diagonal(&at, vertices) <= 2.0 * diagonal(&at, &sample)
-        && parked_piece(&at, &sample, 2).is_none()
+    if diagonal_of(positions, vertices) <= 2.0 * diagonal_of(positions, &sample)
+        && parked_piece(positions, &sample, 2).is_none()
     {
         return Vec::new();
     }
     let mut rest: Vec<u32> = vertices.to_vec();
     let mut far: Vec<u32> = Vec::new();
     for _round in 0..4 {
-        let Some(mut piece) = parked_piece(&at, &rest, 4) else {
+        let Some(mut piece) = parked_piece(positions, &rest, 4) else {
             break;
         };
         piece.sort_unstable();
@@ -126,22 +115,15 @@ pub fn far_from_the_rest(positions: &[f32], vertices: &[u32]) -> Vec<u32> {
     far
 }
 
-/// The box diagonal of `set`.
-fn diagonal(at: &impl Fn(u32) -> DVec3, set: &[u32]) -> f64 {
-    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
-    for &v in set {
-        lo = lo.min(at(v));
-        hi = hi.max(at(v));
-    }
-    (hi - lo).max(DVec3::ZERO).length()
-}
-
 /// The vertices of `set` beyond its widest gap along an axis, when that gap is over
 /// [`FAR_FROM_THE_REST`] box diagonals of the side with more vertices and they are at most
 /// 1 / `share` of `set`.
-fn parked_piece(at: &impl Fn(u32) -> DVec3, set: &[u32], share: usize) -> Option<Vec<u32>> {
+fn parked_piece(positions: &[f32], set: &[u32], share: usize) -> Option<Vec<u32>> {
     for k in 0..3 {
-        let values: Vec<f64> = set.iter().map(|&v| at(v)[k]).collect();
+        let values: Vec<f64> = set
+            .iter()
+            .map(|&v| positions[3 * v as usize + k] as f64)
+            .collect();
         let Some((below, above)) = widest_gap(&values) else {
             continue;
         };
@@ -159,7 +141,7 @@ fn parked_piece(at: &impl Fn(u32) -> DVec3, set: &[u32], share: usize) -> Option
             (high, low)
         };
         if share * piece.len() <= set.len()
-            && above - below > FAR_FROM_THE_REST * diagonal(at, &body)
+            && above - below > FAR_FROM_THE_REST * diagonal_of(positions, &body)
         {
             return Some(piece);
         }
