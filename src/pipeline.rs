@@ -546,7 +546,7 @@ fn degenerate_warnings(
     let far = prepared.far_vertices;
     if method == Method::Rigid && far > 0 {
         out.push(format!(
-            "{far} vertices of the rest pose lie beyond an empty gap over {FAR_FROM_THE_REST} times the size of the rest (a piece parked far away?): the rigid fits measure and centre the mesh without them, so the rest segments as it would alone, while their own fits, far from the centre, may split them (check `rigid.far_vertices`; remove them or segment them apart)"
+            "{far} vertices of the rest pose lie beyond an empty gap over {FAR_FROM_THE_REST} times the size of the rest of the mesh (a piece parked far away?): the rigid fits measure and centre the mesh without them, so the rest of the mesh segments as it would alone, while their own fits, far from the centre, may split them (check `rigid.far_vertices`; remove them or segment them apart)"
         ));
     } else if prepared.extent_in_sides > FAR_APART_SIDES {
         out.push(format!(
