@@ -6,6 +6,7 @@ use crate::io::state::{State, StoredPieces, STATE_FILE};
 use crate::mesh::Mesh;
 use crate::method::accumulate::{Accumulator, ArcTable};
 use crate::method::bridges::bridge_arcs;
+use crate::method::face_labels::{faces_following_vertices, EdgeLinks};
 use crate::method::float_scale::{diagonal_of, measured_vertices, FAR_FROM_THE_REST};
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
 use crate::method::rigid_segment::rigid_segmentation;
@@ -139,6 +140,9 @@ pub struct RigidFacts {
     pub separate_pieces: usize,
     /// Vertices far from the rest, left out of the boxes that centre and scale the fits.
     pub far_vertices: usize,
+    /// The faces' labels as written: they follow the fitted vertex labels
+    /// ([`crate::method::face_labels`]); the segmentation keeps the hierarchy's cut.
+    pub face_labels: Vec<u32>,
 }
 
 /// `groups` as the state keeps them: empty when every vertex is its own group.
@@ -366,41 +370,74 @@ fn segment_rigid(
     } else {
         Vec::new()
     };
-    let mut rigid = if live.len() < weights.len() {
-        // Seams that opened are real cuts: merge only along the arcs left.
-        let graph = live_graph(mesh.face_count(), &prepared.graph, &live);
-        let mut run = rigid_segmentation(
-            mesh,
-            &graph,
-            &live_weights,
-            &bridges,
-            sample,
-            groups.as_deref(),
-            opts.threads,
-        );
-        let all = prepared.graph.arcs.len() as u32;
-        for a in &mut run.segmentation.tree {
-            a.arc = match live.get(a.arc as usize) {
-                Some(&arc) => arc,
-                None => all + (a.arc - live.len() as u32),
-            };
+    let segment = || {
+        if live.len() < weights.len() {
+            // Seams that opened are real cuts: merge only along the arcs left.
+            let graph = live_graph(mesh.face_count(), &prepared.graph, &live);
+            let mut run = rigid_segmentation(
+                mesh,
+                &graph,
+                &live_weights,
+                &bridges,
+                sample,
+                groups.as_deref(),
+                opts.threads,
+            );
+            let all = prepared.graph.arcs.len() as u32;
+            for a in &mut run.segmentation.tree {
+                a.arc = match live.get(a.arc as usize) {
+                    Some(&arc) => arc,
+                    None => all + (a.arc - live.len() as u32),
+                };
+            }
+            run
+        } else {
+            rigid_segmentation(
+                mesh,
+                &prepared.graph,
+                &weights,
+                &bridges,
+                sample,
+                groups.as_deref(),
+                opts.threads,
+            )
         }
-        run
+    };
+    // Written faces follow the fitted vertices; the links between faces they need do not
+    // depend on the merge, so they are found beside it (the merge is mostly one thread).
+    let identity: Vec<u32>;
+    let vertex_groups = match &groups {
+        Some(g) => &g[..],
+        None => {
+            identity = (0..mesh.vertex_count() as u32).collect();
+            &identity[..]
+        }
+    };
+    let edges = || EdgeLinks::new(&mesh.face_starts, &mesh.face_vertices, vertex_groups);
+    let (mut rigid, edges) = if opts.threads > 1 {
+        std::thread::scope(|scope| {
+            let links = scope.spawn(edges);
+            let rigid = segment();
+            let links = links
+                .join()
+                .unwrap_or_else(|e| std::panic::resume_unwind(e));
+            (rigid, links)
+        })
     } else {
-        rigid_segmentation(
-            mesh,
-            &prepared.graph,
-            &weights,
-            &bridges,
-            sample,
-            groups.as_deref(),
-            opts.threads,
-        )
+        (segment(), edges())
     };
     let merge_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
     let weld = weld_report(prepared, acc, &cut);
-    let vertex_labels = std::mem::take(&mut rigid.vertex_labels);
+    // The state keeps the hierarchy's cut.
+    let (face_labels, vertex_labels) = faces_following_vertices(
+        &mesh.face_starts,
+        &mesh.face_vertices,
+        &edges,
+        &rigid.segmentation.tree,
+        &rigid.vertex_labels,
+        &rigid.segmentation.face_labels,
+    );
     let label_seconds = start.elapsed().as_secs_f64();
     let linked = (!bridges.is_empty()).then_some(prepared.graph.components);
     let warnings = degenerate_warnings(
@@ -448,6 +485,7 @@ fn segment_rigid(
             bridges: bridges.len(),
             separate_pieces: prepared.graph.components,
             far_vertices: prepared.far_vertices,
+            face_labels,
         }),
     })
 }
@@ -619,6 +657,30 @@ pub fn check_pose_count(source: &dyn FrameSource, opts: &SegmentOptions) -> Resu
 }
 
 impl SegmentRun {
+    /// The faces' labels as written: the rigid method's follow its vertex labels, the paper's
+    /// are the segmentation's.
+    pub fn face_labels(&self) -> &[u32] {
+        match &self.rigid {
+            Some(r) => &r.face_labels,
+            None => &self.segmentation.face_labels,
+        }
+    }
+
+    /// How many faces each written label holds.
+    pub fn segment_sizes(&self) -> Vec<u32> {
+        match &self.rigid {
+            Some(r) => {
+                let mut sizes =
+                    vec![0u32; r.face_labels.iter().max().map_or(0, |&m| m as usize + 1)];
+                for &l in &r.face_labels {
+                    sizes[l as usize] += 1;
+                }
+                sizes
+            }
+            None => self.segmentation.sizes.clone(),
+        }
+    }
+
     /// The warnings on stderr, one line each (also in report.json's "warnings").
     pub fn print_warnings(&self) {
         for w in &self.warnings {
@@ -660,8 +722,8 @@ impl SegmentRun {
             "t2_source": self.t2_source,
             "d1": s.d1,
             "d2": s.d2,
-            "segments": s.d2,
-            "segment_sizes": s.sizes,
+            "segments": self.segment_sizes().len(),
+            "segment_sizes": self.segment_sizes(),
             "merges": s.merges.len(),
             "labels_from": "segment",
             "weld": {
@@ -776,7 +838,7 @@ impl SegmentRun {
             files,
             prefix,
             report,
-            &self.segmentation.face_labels,
+            self.face_labels(),
             &self.vertex_labels,
             Some(&state),
         )

@@ -307,7 +307,7 @@ fn write_files(outdir: &Path, run: &UsdRun, with_state: bool) -> Result<Vec<Path
                 &mut files,
                 &prefix,
                 &report,
-                &r.run.segmentation.face_labels,
+                r.run.face_labels(),
                 &r.run.vertex_labels,
                 None,
             )?;

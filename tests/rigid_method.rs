@@ -572,3 +572,92 @@ fn a_cracked_export_still_gives_its_parts_and_says_why() {
     let run = common::segment_frames(&mesh, frames, &paper);
     assert_eq!(run.segmentation.d2, mesh.face_count());
 }
+
+/// Whether every label of `labels` is one part over faces that share an edge.
+fn face_connected(mesh: &rigidseg::mesh::Mesh, labels: &[u32]) -> bool {
+    let dual = rigidseg::method::topology::dual_graph(mesh);
+    let mut uf = rigidseg::method::unionfind::UnionFind::new(labels.len());
+    for a in &dual.arcs {
+        let [f, g] = a.faces;
+        if labels[f as usize] == labels[g as usize] {
+            uf.union(f, g);
+        }
+    }
+    let parts = uf.labels();
+    let mut part_of = std::collections::HashMap::new();
+    labels
+        .iter()
+        .zip(&parts)
+        .all(|(l, p)| *part_of.entry(l).or_insert(p) == p)
+}
+
+#[test]
+fn written_faces_follow_the_vertex_labels_on_a_game_character() {
+    // The hierarchy cuts faces along piece borders; the vertex labels move the borders by fit
+    // (on this 1,162-face quadruped a skin blend covers whole faces). Faces that follow their
+    // corners score 0.956 against the truth's faces (each the label most of its corners hold),
+    // the hierarchy's cut 0.745; every part stays one face-connected piece, and the faces and
+    // vertices name the same parts, at the automatic count and at the bone count.
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/quadruped");
+    let dir = tempfile::tempdir().unwrap();
+    let (out, at) = (dir.path().join("run"), dir.path().join("at22"));
+    let path = |name: &str| fixture.join(name).to_str().unwrap().to_string();
+    let r = common::rigidseg(&[
+        "segment",
+        &path("poses.pc2"),
+        "--mesh",
+        &path("rest.obj"),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let mesh = rigidseg::io::obj::read_mesh(Path::new(&path("rest.obj"))).unwrap();
+    let truth: Vec<u32> = std::fs::read_to_string(fixture.join("gt_vertex_labels.txt"))
+        .unwrap()
+        .split_whitespace()
+        .map(|t| t.parse().unwrap())
+        .collect();
+    let face_truth: Vec<u32> = (0..mesh.face_count())
+        .map(|f| {
+            let corners = mesh.face(f);
+            let held = |l: u32| corners.iter().filter(|&&v| truth[v as usize] == l).count();
+            let most = corners
+                .iter()
+                .map(|&v| held(truth[v as usize]))
+                .max()
+                .unwrap();
+            let tied = corners.iter().map(|&v| truth[v as usize]);
+            tied.filter(|&l| held(l) == most).min().unwrap()
+        })
+        .collect();
+    let as_u32 = |l: Vec<i64>| l.into_iter().map(|x| x as u32).collect::<Vec<u32>>();
+    let faces = as_u32(common::read_labels(&out.join("face_labels.npy")));
+    let cut = rigidseg::io::state::State::load_dir(&out)
+        .unwrap()
+        .segmentation
+        .face_labels;
+    let (written, by_cut) = (ari(&faces, &face_truth), ari(&cut, &face_truth));
+    assert!(
+        written > 0.93 && written > by_cut + 0.1,
+        "written faces {written:.3}, the hierarchy's cut {by_cut:.3}"
+    );
+    let (level_faces, level_vertices) = common::relabel_segments(&out, 22, &at);
+    let vertices = common::read_labels(&out.join("vertex_labels.npy"));
+    for (faces, vertices) in [(faces, vertices), (as_u32(level_faces), level_vertices)] {
+        assert!(face_connected(&mesh, &faces));
+        let named = |l: &[u32]| {
+            l.iter()
+                .copied()
+                .collect::<std::collections::BTreeSet<u32>>()
+        };
+        let vertex_set: Vec<u32> = vertices.iter().map(|&l| l as u32).collect();
+        assert_eq!(named(&faces), named(&vertex_set));
+    }
+    assert!(
+        ari(
+            &as_u32(common::read_labels(&at.join("face_labels.npy"))),
+            &face_truth
+        ) > 0.9
+    );
+}

@@ -176,7 +176,7 @@ fn a_seam_that_opens_over_time_stays_cut() {
         run.segmentation.components, 2,
         "the opened seam splits the mesh"
     );
-    let labels = &run.segmentation.face_labels;
+    let labels = run.face_labels();
     for (f, &l) in labels.iter().enumerate() {
         for (g, &m) in labels.iter().enumerate() {
             if l == m {

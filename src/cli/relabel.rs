@@ -75,6 +75,11 @@ pub fn run(args: Args) -> Result<()> {
         },
     };
     let out = relabel(&state, request, &args.outdir, load_seconds)?;
+    if let Some(note) = out.report["relabel"]["note"].as_str() {
+        if !args.quiet {
+            eprintln!("rigidseg: note: {note}");
+        }
+    }
     let newdir = args.output.clone().unwrap_or_else(|| args.outdir.clone());
     // A new directory gets the state too, so it can be relabelled in turn; the state itself
     // never changes (every relabel starts from the segment run).

@@ -131,7 +131,7 @@ pub fn run(args: Args) -> Result<()> {
     let previous = crate::io::owned::Previous::scan(&args.output);
     let png;
     let extra: &[(&str, &[u8])] = if args.preview {
-        png = crate::view::preview::segment_preview(&mesh, &run.segmentation);
+        png = crate::view::preview::segment_preview(&mesh, run.face_labels());
         &[("preview.png", &png)]
     } else {
         &[]

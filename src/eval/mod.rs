@@ -217,13 +217,12 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
                 format!("the truth has {d} segments; the hierarchy offers {lo} to {hi}"),
             ));
         }
-        let face_labels = hierarchy::labels_at(&state.segmentation, &state.t1_labels, d)?;
+        let cut = hierarchy::labels_at(&state.segmentation, &state.t1_labels, d)?;
+        // The level's labels as `relabel --segments` writes them.
+        let (face_labels, vertex_labels) = crate::hierarchy::relabel::level_labels(&state, cut);
         let labels: Vec<i64> = match domain {
             Domain::Face => face_labels.iter().map(|&l| l as i64).collect(),
-            Domain::Vertex => crate::hierarchy::relabel::level_vertex_labels(&state, &face_labels)
-                .into_iter()
-                .map(i64::from)
-                .collect(),
+            Domain::Vertex => vertex_labels.into_iter().map(i64::from).collect(),
         };
         let mut seen: Vec<i64> = labels.iter().copied().filter(|&l| l >= 0).collect();
         seen.sort_unstable();

@@ -116,9 +116,14 @@ pub fn relabel(
     };
     let label_seconds = start.elapsed().as_secs_f64();
     let start = Instant::now();
-    let vertex_labels = level_vertex_labels(state, &face_labels);
+    let (face_labels, vertex_labels) = level_labels(state, face_labels);
     let vertex_seconds = start.elapsed().as_secs_f64();
     let segments = face_labels.iter().max().map_or(0, |&m| m as usize + 1);
+    if let Request::Segments(d) = request {
+        if segments < d {
+            detail.insert("note".into(), json!(sliver_note(d, segments)));
+        }
+    }
     let mut sizes = vec![0u32; segments];
     for &l in &face_labels {
         sizes[l as usize] += 1;
@@ -138,6 +143,40 @@ pub fn relabel(
         vertex_labels,
         report: Value::Object(report),
     })
+}
+
+/// Why a rigid level of `level` segments is written with fewer (`written`).
+pub fn sliver_note(level: usize, written: usize) -> String {
+    let lost = match level - written {
+        1 => "one of its segments holds no vertex of its own (a blend sliver".to_string(),
+        k => format!("{k} of its segments hold no vertex of their own (blend slivers"),
+    };
+    format!(
+        "the level with {level} segments is written with {written}: {lost} whose vertices fit their neighbours better), and faces follow the vertex labels"
+    )
+}
+
+/// The labels a level of `state`'s hierarchy is written with, from its cut (`face_labels`): the
+/// vertex labels ([`level_vertex_labels`]) and, on a rigid run, faces that follow them
+/// ([`crate::method::face_labels`]), as `segment` writes its own level.
+pub fn level_labels(state: &State, face_labels: Vec<u32>) -> (Vec<u32>, Vec<i32>) {
+    let vertex_labels = level_vertex_labels(state, &face_labels);
+    if state.method != Method::Rigid {
+        return (face_labels, vertex_labels);
+    }
+    let edges = crate::method::face_labels::EdgeLinks::new(
+        &state.face_starts,
+        &state.face_vertices,
+        &state.vertex_groups(),
+    );
+    crate::method::face_labels::faces_following_vertices(
+        &state.face_starts,
+        &state.face_vertices,
+        &edges,
+        &state.segmentation.tree,
+        &vertex_labels,
+        &face_labels,
+    )
 }
 
 /// Vertex labels of a level (`face_labels`) of `state`'s hierarchy: on a rigid run with its

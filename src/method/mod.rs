@@ -1,6 +1,7 @@
 //! The method's steps, in pipeline order: the dual graph ([`topology`]), the per-arc dihedral
 //! range over frames ([`accumulate`], its hot loop in [`kernel`]), the minimum spanning tree and
-//! the t1 cut ([`tree`]), the t2 merge ([`segmentation`]) and the labels ([`labels`]); [`rigid`]
+//! the t1 cut ([`tree`]), the t2 merge ([`segmentation`]) and the labels ([`labels`]; the rigid
+//! method's faces follow its fitted vertices, [`face_labels`]); [`rigid`]
 //! fits a rigid motion to any set of faces or points from sums that add; [`motion`] fits every
 //! segment in a frame and [`skeleton`] makes the segments a joint tree. Seams are
 //! welded for topology first ([`weld`]); steps in f32 work on a copy scaled by a power of two
@@ -9,6 +10,7 @@
 pub mod accumulate;
 pub mod blend_weights;
 pub mod bridges;
+pub mod face_labels;
 pub mod finer_levels;
 pub mod float_scale;
 pub mod frame_sample;

@@ -216,17 +216,29 @@ pub fn page(
             .flatten()
             .collect();
     let (up, front) = preview::principal_axes(&mesh.positions);
-    // Residuals belong to face_labels.npy's labels: shown at that count when the hierarchy's
-    // labels there are the same.
-    let residual_count = match &scene.state {
-        Some(s)
-            if scene.segments >= h.min
-                && scene.segments <= h.max
-                && crate::hierarchy::labels_at(&s.segmentation, &s.t1_labels, scene.segments)
-                    .is_ok_and(|l| l == scene.face_labels) =>
-        {
-            Some(scene.segments)
+    // A rigid run's written labels are not a cut of its hierarchy (its faces follow its fitted
+    // vertices): the page shows them at their count instead of the cut.
+    let in_range = scene.segments >= h.min && scene.segments <= h.max;
+    let same_as_cut = |s: &crate::io::state::State| {
+        crate::hierarchy::labels_at(&s.segmentation, &s.t1_labels, scene.segments)
+            .is_ok_and(|l| l == scene.face_labels)
+    };
+    let file_labels = match &scene.state {
+        Some(s) if s.method == crate::method::Method::Rigid && in_range && !same_as_cut(s) => {
+            Some(&scene.face_labels)
         }
+        _ => None,
+    };
+    let file_pairs: Vec<u32> = file_labels.map_or_else(Vec::new, |labels| {
+        super::palette::adjacent_pairs(dual.arcs.iter().map(|a| a.faces), labels)
+            .into_iter()
+            .flatten()
+            .collect()
+    });
+    // Residuals belong to face_labels.npy's labels: shown at that count when the page shows
+    // those labels there.
+    let residual_count = match &scene.state {
+        Some(s) if in_range && (file_labels.is_some() || same_as_cut(s)) => Some(scene.segments),
         None => Some(scene.segments),
         _ => None,
     };
@@ -248,6 +260,9 @@ pub fn page(
         "components": le_u32(&h.components),
         "joins": le_u32(&h.joins),
         "componentPairs": le_u32(&comp_pairs),
+        "fileLabels": file_labels.map(|l| le_u32(l)),
+        "filePairs": le_u32(&file_pairs),
+        "fileCount": scene.segments,
         "residuals": residuals(scene.report.as_ref(), scene.segments),
         "residualCount": residual_count,
         "frames": frames.len(),

@@ -51,7 +51,10 @@ pub fn load_scene(
     let faces = mesh.face_count();
     let labels_path = outdir.join("face_labels.npy");
     let face_labels = match (segments, &state) {
-        (Some(d), Some(s)) => crate::hierarchy::labels_at(&s.segmentation, &s.t1_labels, d)?,
+        (Some(d), Some(s)) => {
+            let cut = crate::hierarchy::labels_at(&s.segmentation, &s.t1_labels, d)?;
+            crate::hierarchy::relabel::level_labels(s, cut).0
+        }
         (Some(_), None) => {
             return Err(Error::file(
                 outdir.join(STATE_FILE),

@@ -354,6 +354,16 @@ fn newell(mesh: &Mesh, f: usize) -> DVec3 {
     n
 }
 
+/// Whether the scene's labels are the ones `segment` wrote (its report says so).
+fn written_by_segment(scene: &super::Scene) -> bool {
+    scene
+        .report
+        .as_ref()
+        .and_then(|r| r.get("labels_from"))
+        .and_then(|v| v.as_str())
+        == Some("segment")
+}
+
 /// The caption: how many segments and where they come from.
 pub fn caption(name: &str, scene: &super::Scene, requested: Option<usize>) -> String {
     let mut text = format!(
@@ -366,7 +376,10 @@ pub fn caption(name: &str, scene: &super::Scene, requested: Option<usize>) -> St
         let how = match requested {
             Some(_) if scene.segments == seg.d2 => " (--segments, = automatic)".to_string(),
             Some(_) => format!(" (--segments; automatic {})", seg.d2),
-            None if scene.face_labels == seg.face_labels => " (automatic)".to_string(),
+            // A rigid run writes faces that follow its fitted vertices, not the cut itself.
+            None if scene.face_labels == seg.face_labels || written_by_segment(scene) => {
+                " (automatic)".to_string()
+            }
             None => format!(" (face_labels.npy; automatic {})", seg.d2),
         };
         text.push_str(&how);
@@ -374,17 +387,25 @@ pub fn caption(name: &str, scene: &super::Scene, requested: Option<usize>) -> St
     text
 }
 
-/// The preview `segment --preview` writes: the base segmentation, default layout.
-pub fn segment_preview(mesh: &Mesh, seg: &crate::method::segmentation::Segmentation) -> Vec<u8> {
+/// `segment --preview`: the automatic count's labels (`face_labels`, as written).
+pub fn segment_preview(mesh: &Mesh, face_labels: &[u32]) -> Vec<u8> {
     let layout = Layout {
         width: 1600,
         height: 600,
         views: 3,
         up: None,
     };
-    let colours = super::segment_colours(mesh, &seg.face_labels, &seg.sizes);
-    let text = format!("{} segments, {} faces (automatic)", seg.d2, seg.face_count);
-    render(mesh, &seg.face_labels, &colours, &layout, &text).png()
+    let segments = face_labels.iter().max().map_or(0, |&m| m as usize + 1);
+    let mut sizes = vec![0u32; segments];
+    for &l in face_labels {
+        sizes[l as usize] += 1;
+    }
+    let colours = super::segment_colours(mesh, face_labels, &sizes);
+    let text = format!(
+        "{segments} segments, {} faces (automatic)",
+        face_labels.len()
+    );
+    render(mesh, face_labels, &colours, &layout, &text).png()
 }
 
 #[cfg(test)]

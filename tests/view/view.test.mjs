@@ -42,6 +42,20 @@ function sameArray(a, b) {
   return a.length === b.length && a.every((x, i) => x === b[i]);
 }
 
+// The share of faces whose label in `a` maps to their label in `b` under the best one-way
+// match (each label of `a` to the label of `b` it shares most faces with).
+function agreement(a, b) {
+  const counts = new Map();
+  a.forEach((x, i) => {
+    const m = counts.get(x) || new Map();
+    m.set(b[i], (m.get(b[i]) || 0) + 1);
+    counts.set(x, m);
+  });
+  let kept = 0;
+  for (const m of counts.values()) kept += Math.max(...m.values());
+  return kept / a.length;
+}
+
 async function openPage(browser, file, errors) {
   const page = await browser.newPage();
   page.on("console", (m) => { if (m.type() === "error") errors.push(m.text()); });
@@ -82,7 +96,11 @@ try {
   const colours = await page.evaluate(() => window.rigidseg.canvasColours());
   check("canvas is not blank (WebGL draws several colours)", colours >= 4, `${colours} colours`);
 
-  // The slider over counts: real input events, labels equal to relabel --segments.
+  // The slider over counts: real input events. At the count of face_labels.npy the page shows
+  // those labels; at the others the hierarchy's cut, whose borders relabel --segments refits
+  // (the rigid method's written faces follow its fitted vertices), so it shows the same parts
+  // on nearly every face (96–100 % on the demo; 93 % at its finest level, where the parts are
+  // the pieces and a refit border is a large share of each).
   const counts = [...new Set([info.min, 1 + info.min, Math.max(info.min, report.d2 - 3), report.d2, report.d2 + 1, report.d2 + 5,
     Math.floor((report.d2 + info.max) / 2), info.max])].filter((n) => n >= info.min && n <= info.max);
   for (const n of counts) {
@@ -94,9 +112,16 @@ try {
     const out = path.join(tmp, `relabel-${n}`);
     rigidseg("relabel", demo, "--segments", String(n), "-o", out, "-q");
     const expected = readNpy(path.join(out, "face_labels.npy"));
-    check(`count ${n} (number box): page shows ${n} and its labels equal relabel --segments ${n}`,
-      shown === n && text.startsWith(String(n)) && sameArray(labels, expected),
-      `shown ${shown} "${text}", ${labels.length} labels vs ${expected.length}`);
+    if (n === report.segments) {
+      check(`count ${n} (number box): page shows ${n} and its labels equal face_labels.npy and relabel --segments ${n}`,
+        shown === n && text.startsWith(String(n)) && sameArray(labels, expected) && sameArray(labels, readNpy(path.join(demo, "face_labels.npy"))),
+        `shown ${shown} "${text}", ${labels.length} labels vs ${expected.length}`);
+    } else {
+      const share = labels.length === expected.length ? agreement(labels, expected) : 0;
+      check(`count ${n} (number box): page shows ${n}, the parts of relabel --segments ${n} on ${(100 * share).toFixed(1)} % of faces`,
+        shown === n && text.startsWith(String(n)) && share > 0.9,
+        `shown ${shown} "${text}", ${labels.length} labels vs ${expected.length}`);
+    }
     if (n <= report.d2 + 5) {
       const drawn = await page.evaluate(() => window.rigidseg.labelsDrawn());
       check(`count ${n}: ${n} label colours drawn`, drawn.length === n, `${drawn.length} drawn`);
