@@ -3,7 +3,9 @@
 
 A set is a folder with rest.obj, poses/*.obj and gt_vertex_labels.txt (as ../shared/data/gt/*).
 Every row is scored by `rigidseg eval --on vertex` against the truth; Dem Bones is given the
-truth's bone count (the labels it uses). Prints a Markdown table and writes quality.json, then
+truth's bone count (the labels it uses). The face ARI column scores the face labels (what a
+face-based consumer reads; Dem Bones' are its vertex labels' majority per face) by `rigidseg
+eval --on face` against the truth's faces, each the label most of its corners hold. Prints a Markdown table and writes quality.json, then
 where the issue's target holds (ARI at least Dem Bones', coverage and purity within 0.02).
 `--peers OLD.json` takes Dem Bones' rows from an earlier run instead of running it again, so
 trying a rule on every set costs only rigidseg's own runs.
@@ -39,16 +41,51 @@ def score(outdir, truth, predicted=None):
             "segments": e["segments"]["predicted"]}
 
 
+def faces_of(rest):
+    return [[int(t.split("/")[0]) - 1 for t in line.split()[1:]]
+            for line in open(rest) if line.startswith("f ")]
+
+
+def face_majority(faces, labels):
+    """Each face's label: the one most of its corners hold (ties: the lowest)."""
+    out = []
+    for face in faces:
+        held = {}
+        for v in face:
+            held[labels[v]] = held.get(labels[v], 0) + 1
+        most = max(held.values())
+        out.append(min(l for l, n in held.items() if n == most))
+    return out
+
+
+def write_ints(path, values):
+    with open(path, "w") as f:
+        f.write("\n".join(str(v) for v in values) + "\n")
+
+
+def face_ari(outdir, face_truth, predicted=None):
+    """ARI of the written faces (or `predicted` face labels) against the truth's faces."""
+    cmd = [EXE, "eval", outdir, "--truth", face_truth, "--on", "face", "--json"]
+    if predicted:
+        cmd += ["--predicted", predicted]
+    return json.loads(run(cmd)[1])["ari"]
+
+
 def one_set(folder, work, dembones_python):
     rest = os.path.join(folder, "rest.obj")
     poses = sorted(glob.glob(os.path.join(folder, "poses", "*.obj")))
     truth = os.path.join(folder, "gt_vertex_labels.txt")
-    bones = len({int(x) for x in open(truth).read().split() if int(x) >= 0})
+    vertex_truth = [int(x) for x in open(truth).read().split()]
+    bones = len({x for x in vertex_truth if x >= 0})
+    faces = faces_of(rest)
+    # The truth's faces, for the face labels a face-based consumer reads.
+    face_truth = os.path.join(work, "face_truth.txt")
+    write_ints(face_truth, face_majority(faces, vertex_truth))
     rows = {}
     for name, flags in [("paper", ["--method", "paper"]), ("default", [])]:
         out = os.path.join(work, name)
         secs, _ = run([EXE, "segment", rest, *poses, "-o", out, "-q", *flags])
-        rows[name] = dict(score(out, truth), seconds=secs)
+        rows[name] = dict(score(out, truth), face_ari=face_ari(out, face_truth), seconds=secs)
         at = out + f"-at-{bones}"
         try:
             secs2, _ = run([EXE, "relabel", out, "--segments", str(bones), "-o", at])
@@ -56,13 +93,18 @@ def one_set(folder, work, dembones_python):
             # A mesh of more separate pieces than bones: the paper's method cannot go that low.
             print(f"quality.py: {folder}: {name} at {bones}: {e.stderr.strip()}", file=sys.stderr)
             continue
-        rows[f"{name} at {bones}"] = dict(score(at, truth), seconds=secs + secs2)
+        rows[f"{name} at {bones}"] = dict(score(at, truth), face_ari=face_ari(at, face_truth),
+                                          seconds=secs + secs2)
     if dembones_python:
         labels = os.path.join(work, "dembones.txt")
         secs, _ = run([dembones_python, os.path.join(ROOT, "scripts", "peers", "dembones.py"),
                        rest, *poses, "--bones", str(bones), "-o", labels])
-        rows[f"Dem Bones ({bones} bones)"] = dict(score(os.path.join(work, "paper"), truth, labels),
-                                               seconds=secs)
+        # Dem Bones labels vertices; its faces are their corners' majority.
+        db_faces = os.path.join(work, "dembones_faces.txt")
+        write_ints(db_faces, face_majority(faces, [int(x) for x in open(labels).read().split()]))
+        rows[f"Dem Bones ({bones} bones)"] = dict(
+            score(os.path.join(work, "paper"), truth, labels),
+            face_ari=face_ari(os.path.join(work, "paper"), face_truth, db_faces), seconds=secs)
     return {"faces": sum(1 for l in open(rest) if l.startswith("f ")), "bones": bones,
             "poses": len(poses), "rows": rows}
 
@@ -81,8 +123,8 @@ def main():
     if not os.access(EXE, os.X_OK):
         sys.exit("quality.py: build first: cargo build --release")
     results = {}
-    print("| set | faces | bones | method | ARI | coverage | purity | segments | seconds |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| set | faces | bones | method | ARI | coverage | purity | segments | face ARI | seconds |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for folder in args.sets:
         name = os.path.basename(os.path.normpath(folder))
         with tempfile.TemporaryDirectory() as work:
@@ -94,9 +136,10 @@ def main():
         # Keyed by the folder as given: sets of one character from several seeds share a name.
         results[key] = r
         for method, m in r["rows"].items():
+            face = f"{m['face_ari']:.3f}" if m.get("face_ari") is not None else "–"
             print(f"| {name} | {r['faces']:,} | {r['bones']} | {method} | {m['ari']:.3f} | "
-                  f"{m['coverage']:.3f} | {m['purity']:.3f} | {m['segments']} | {m['seconds']:.2f} |",
-                  flush=True)
+                  f"{m['coverage']:.3f} | {m['purity']:.3f} | {m['segments']} | {face} | "
+                  f"{m['seconds']:.2f} |", flush=True)
     with open(args.json, "w") as f:
         json.dump(results, f, indent=1)
     print_target(results)
@@ -123,6 +166,15 @@ def print_target(results):
         print(f"\ntarget holds on {at_n} of {counted} sets at N, {auto} at the automatic count")
         for m in misses:
             print(f"  not: {m}")
+    means = []
+    for row in ("default", "paper", "Dem Bones"):
+        faces = [m["face_ari"] for r in results.values() for k, m in r["rows"].items()
+                 if (k == row or (row == "Dem Bones" and k.startswith(row)))
+                 and m.get("face_ari") is not None]
+        if faces:
+            means.append(f"{row} {sum(faces) / len(faces):.3f} ({len(faces)} sets)")
+    if means:
+        print("face labels, mean ARI against the truth's faces: " + ", ".join(means))
 
 
 if __name__ == "__main__":
