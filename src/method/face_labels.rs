@@ -26,9 +26,7 @@ pub fn faces_following_vertices(
         starts: face_starts,
         vertices: face_vertices,
     };
-    let mut label: Vec<u32> = (0..cut.len())
-        .map(|f| vote(mesh.of(f), vertex_labels, cut[f]))
-        .collect();
+    let mut label = votes(&mesh, vertex_labels, cut);
     give_every_label_a_face(&mut label, &mesh, vertex_labels);
     match with_bridges(&edges.0, tree) {
         Some(links) => join_stray_parts(&mut label, &links),
@@ -67,30 +65,47 @@ impl Corners<'_> {
     }
 }
 
-/// How many of `corners` hold label `l`.
-fn holding(corners: &[u32], vertex_labels: &[i32], l: i32) -> usize {
-    corners
-        .iter()
-        .filter(|&&v| vertex_labels[v as usize] == l)
-        .count()
+/// The labels `corners` hold (−1 left out) with how many hold each, ascending by label, in
+/// `tally` (reused between faces, so a face costs no allocation and an n-gon k log k).
+fn count_labels(corners: &[u32], vertex_labels: &[i32], tally: &mut Vec<(i32, usize)>) {
+    tally.clear();
+    tally.extend(
+        corners
+            .iter()
+            .map(|&v| (vertex_labels[v as usize], 1))
+            .filter(|&(l, _)| l >= 0),
+    );
+    tally.sort_unstable();
+    tally.dedup_by(|later, first| {
+        let same = later.0 == first.0;
+        if same {
+            first.1 += later.1;
+        }
+        same
+    });
 }
 
-/// The label most of `corners` hold; ties keep `own` when it is among them, else the lowest.
-/// `own` when no corner is labelled.
-fn vote(corners: &[u32], vertex_labels: &[i32], own: u32) -> u32 {
-    let (mut best, mut best_count) = (own, 0usize);
-    for (i, &v) in corners.iter().enumerate() {
-        let l = vertex_labels[v as usize];
-        if l < 0 || corners[..i].iter().any(|&u| vertex_labels[u as usize] == l) {
-            continue;
-        }
-        let (count, l) = (holding(corners, vertex_labels, l), l as u32);
-        let wins_tie = l == own || (best != own && l < best);
-        if count > best_count || (count == best_count && wins_tie) {
-            (best, best_count) = (l, count);
-        }
+/// The label most of the corners hold (`tally`, [`count_labels`]); ties keep `own` when it is
+/// among them, else the lowest. `own` when no corner is labelled.
+fn vote(tally: &[(i32, usize)], own: u32) -> u32 {
+    let most = tally.iter().map(|t| t.1).max().unwrap_or(0);
+    let tied = || tally.iter().filter(|t| t.1 == most).map(|t| t.0 as u32);
+    if most == 0 || tied().any(|l| l == own) {
+        own
+    } else {
+        tied().min().unwrap_or(own)
     }
-    best
+}
+
+/// Each face's label by [`vote`].
+fn votes(mesh: &Corners, vertex_labels: &[i32], cut: &[u32]) -> Vec<u32> {
+    let mut tally = Vec::new();
+    (0..mesh.faces())
+        .map(|f| {
+            count_labels(mesh.of(f), vertex_labels, &mut tally);
+            vote(&tally, cut[f])
+        })
+        .collect()
 }
 
 /// A vertex label that won no face takes the face where it holds the most corners (the lowest
@@ -108,15 +123,18 @@ fn give_every_label_a_face(label: &mut [u32], mesh: &Corners, vertex_labels: &[i
     }
     // (corners held, face) of the best face so far for every label without a face.
     let mut best: Vec<(usize, usize)> = vec![(0, 0); count];
+    let mut tally = Vec::new();
     for f in 0..mesh.faces() {
         let corners = mesh.of(f);
-        for &v in corners {
-            let l = vertex_labels[v as usize];
-            if l < 0 || size[l as usize] > 0 {
-                continue;
-            }
-            let held = holding(corners, vertex_labels, l);
-            if held > best[l as usize].0 {
+        if corners
+            .iter()
+            .all(|&v| vertex_labels[v as usize] < 0 || size[vertex_labels[v as usize] as usize] > 0)
+        {
+            continue;
+        }
+        count_labels(corners, vertex_labels, &mut tally);
+        for &(l, held) in &tally {
+            if size[l as usize] == 0 && held > best[l as usize].0 {
                 best[l as usize] = (held, f);
             }
         }
@@ -404,6 +422,20 @@ mod tests {
     }
 
     #[test]
+    fn an_ngon_takes_its_corners_majority() {
+        // One face of 1,000 corners, 600 of label 1 (interleaved with 400 of label 0); its cut
+        // says 0. Label 1 wins the face, so it is numbered 0; label 0 keeps no face (its one
+        // face has no other to spare) and is numbered after.
+        let vertex: Vec<i32> = (0..1000).map(|v| i32::from(v % 5 < 3)).collect();
+        let vertices: Vec<u32> = (0..1000).collect();
+        let edges = EdgeLinks::new(&[0, 1000], &vertices, &vertices);
+        let (faces, numbered) =
+            faces_following_vertices(&[0, 1000], &vertices, &edges, &[], &vertex, &[0]);
+        assert_eq!(faces, [0]);
+        assert_eq!((numbered[0], numbered[3]), (0, 1));
+    }
+
+    #[test]
     fn a_tie_keeps_the_cut() {
         let vertex = columns(&[(0, 0), (0, 0), (0, 0), (1, 1), (1, 1)]);
         assert_eq!(follow(4, &vertex, &[0, 0, 1, 1]).0, [0, 0, 1, 1]);
@@ -417,10 +449,11 @@ mod tests {
         let vertex = columns(&[(0, 0), (0, 0), (1, 1), (1, 0), (0, 0), (1, 1), (1, 1)]);
         let cut = [0, 0, 0, 0, 1, 1];
         let (starts, vertices) = strip(6);
-        let votes: Vec<u32> = (0..6)
-            .map(|f| vote(&vertices[4 * f..4 * f + 4], &vertex, cut[f]))
-            .collect();
-        assert_eq!(votes, [0, 0, 1, 0, 1, 1]);
+        let mesh = Corners {
+            starts: &starts,
+            vertices: &vertices,
+        };
+        assert_eq!(votes(&mesh, &vertex, &cut), [0, 0, 1, 0, 1, 1]);
         let groups: Vec<u32> = (0..vertex.len() as u32).collect();
         let edges = EdgeLinks::new(&starts, &vertices, &groups);
         let (faces, _) = faces_following_vertices(&starts, &vertices, &edges, &[], &vertex, &cut);
