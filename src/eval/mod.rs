@@ -232,8 +232,14 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
         if lost > 0 {
             // A vertex takes the label of its faces (the majority, or on a rigid run the best
             // fit among them): a segment too small to win any vertex never shows there.
+            // The rigid method writes faces that follow its vertex labels, so they lack them too.
+            let faces = if state.method == crate::method::Method::Rigid {
+                "; the written faces follow the vertex labels, so those segments are not among the faces either"
+            } else {
+                "; score face truth with --on face to see them all"
+            };
             from.push_str(&format!(
-                "; {lost} of them win no vertex (each is too small to be the label of any vertex's faces), so only {} appear in the vertex labels; score face truth with --on face to see them all",
+                "; {lost} of them win no vertex (each is too small to be the label of any vertex's faces), so only {} appear in the labels{faces}",
                 seen.len()
             ));
         }
