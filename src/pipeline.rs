@@ -669,14 +669,7 @@ impl SegmentRun {
     /// How many faces each written label holds.
     pub fn segment_sizes(&self) -> Vec<u32> {
         match &self.rigid {
-            Some(r) => {
-                let mut sizes =
-                    vec![0u32; r.face_labels.iter().max().map_or(0, |&m| m as usize + 1)];
-                for &l in &r.face_labels {
-                    sizes[l as usize] += 1;
-                }
-                sizes
-            }
+            Some(r) => crate::method::labels::label_sizes(&r.face_labels),
             None => self.segmentation.sizes.clone(),
         }
     }
@@ -705,6 +698,7 @@ impl SegmentRun {
         for (k, v) in &self.seconds {
             seconds.insert(k.to_string(), json!(v));
         }
+        let sizes = self.segment_sizes();
         let mut report = json!({
             "rigidseg_version": env!("CARGO_PKG_VERSION"),
             "faces": s.face_count,
@@ -722,8 +716,8 @@ impl SegmentRun {
             "t2_source": self.t2_source,
             "d1": s.d1,
             "d2": s.d2,
-            "segments": self.segment_sizes().len(),
-            "segment_sizes": self.segment_sizes(),
+            "segments": sizes.len(),
+            "segment_sizes": sizes,
             "merges": s.merges.len(),
             "labels_from": "segment",
             "weld": {

@@ -282,17 +282,10 @@ fn relabel_and_eval_fit_border_vertices_at_every_level_as_segment_does() {
     assert!((e["ari"].as_f64().unwrap() - by_fit).abs() < 1e-9, "{e}");
 }
 
-#[test]
-fn a_game_quadruped_made_in_blender_splits_at_its_joints_at_its_bone_count() {
-    // 22 bones, ears, tail and feet a few triangles across, smooth heat weights. At the bone
-    // count the finer levels split joints (parts that turn against each other), not slices of
-    // the wide blends across the body: ARI 0.926, coverage 0.956, purity 0.969 (the levels in
-    // merge order gave 0.737 / 0.943 / 0.881; Dem Bones given 22 bones 0.886 / 0.966 / 0.946 on
-    // all 14 poses).
-    let fixture = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/quadruped");
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    let at = dir.path().join("at22");
+/// `rigidseg segment` of the Blender quadruped fixture (its PC2 poses on its rest mesh) into
+/// `out`; the fixture's folder.
+fn segment_quadruped_fixture(out: &Path) -> std::path::PathBuf {
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/quadruped");
     let path = |name: &str| fixture.join(name).to_str().unwrap().to_string();
     let r = common::rigidseg(&[
         "segment",
@@ -304,6 +297,21 @@ fn a_game_quadruped_made_in_blender_splits_at_its_joints_at_its_bone_count() {
         "-q",
     ]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    fixture
+}
+
+#[test]
+fn a_game_quadruped_made_in_blender_splits_at_its_joints_at_its_bone_count() {
+    // 22 bones, ears, tail and feet a few triangles across, smooth heat weights. At the bone
+    // count the finer levels split joints (parts that turn against each other), not slices of
+    // the wide blends across the body: ARI 0.926, coverage 0.956, purity 0.969 (the levels in
+    // merge order gave 0.737 / 0.943 / 0.881; Dem Bones given 22 bones 0.886 / 0.966 / 0.946 on
+    // all 14 poses).
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let at = dir.path().join("at22");
+    let fixture = segment_quadruped_fixture(&out);
+    let path = |name: &str| fixture.join(name).to_str().unwrap().to_string();
     common::relabel_segments(&out, 22, &at);
     let eval = |dir: &std::path::Path| {
         let r = common::rigidseg(&[
@@ -598,21 +606,10 @@ fn written_faces_follow_the_vertex_labels_on_a_game_character() {
     // corners score 0.956 against the truth's faces (each the label most of its corners hold),
     // the hierarchy's cut 0.745; every part stays one face-connected piece, and the faces and
     // vertices name the same parts, at the automatic count and at the bone count.
-    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/quadruped");
     let dir = tempfile::tempdir().unwrap();
     let (out, at) = (dir.path().join("run"), dir.path().join("at22"));
-    let path = |name: &str| fixture.join(name).to_str().unwrap().to_string();
-    let r = common::rigidseg(&[
-        "segment",
-        &path("poses.pc2"),
-        "--mesh",
-        &path("rest.obj"),
-        "-o",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let mesh = rigidseg::io::obj::read_mesh(Path::new(&path("rest.obj"))).unwrap();
+    let fixture = segment_quadruped_fixture(&out);
+    let mesh = rigidseg::io::obj::read_mesh(&fixture.join("rest.obj")).unwrap();
     let truth: Vec<u32> = std::fs::read_to_string(fixture.join("gt_vertex_labels.txt"))
         .unwrap()
         .split_whitespace()

@@ -118,15 +118,12 @@ pub fn relabel(
     let start = Instant::now();
     let (face_labels, vertex_labels) = level_labels(state, face_labels);
     let vertex_seconds = start.elapsed().as_secs_f64();
-    let segments = face_labels.iter().max().map_or(0, |&m| m as usize + 1);
+    let sizes = crate::method::labels::label_sizes(&face_labels);
+    let segments = sizes.len();
     if let Request::Segments(d) = request {
         if segments < d {
             detail.insert("note".into(), json!(sliver_note(d, segments)));
         }
-    }
-    let mut sizes = vec![0u32; segments];
-    for &l in &face_labels {
-        sizes[l as usize] += 1;
     }
     report.insert("segments".into(), json!(segments));
     report.insert("segment_sizes".into(), json!(sizes));
@@ -146,7 +143,7 @@ pub fn relabel(
 }
 
 /// Why a rigid level of `level` segments is written with fewer (`written`).
-pub fn sliver_note(level: usize, written: usize) -> String {
+fn sliver_note(level: usize, written: usize) -> String {
     let lost = match level - written {
         1 => "one of its segments holds no vertex of its own (a blend sliver".to_string(),
         k => format!("{k} of its segments hold no vertex of their own (blend slivers"),

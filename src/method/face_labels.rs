@@ -108,15 +108,20 @@ fn votes(mesh: &Corners, vertex_labels: &[i32], cut: &[u32]) -> Vec<u32> {
         .collect()
 }
 
-/// A vertex label that won no face takes the face where it holds the most corners (the lowest
-/// such face), when that face's label keeps another face.
-fn give_every_label_a_face(label: &mut [u32], mesh: &Corners, vertex_labels: &[i32]) {
-    let count = vertex_labels
+/// One more than the highest label of the faces and the vertices (0 when none).
+fn label_count(label: &[u32], vertex_labels: &[i32]) -> usize {
+    vertex_labels
         .iter()
         .map(|&l| (l + 1).max(0) as usize)
         .chain(label.iter().map(|&l| l as usize + 1))
         .max()
-        .unwrap_or(0);
+        .unwrap_or(0)
+}
+
+/// A vertex label that won no face takes the face where it holds the most corners (the lowest
+/// such face), when that face's label keeps another face.
+fn give_every_label_a_face(label: &mut [u32], mesh: &Corners, vertex_labels: &[i32]) {
+    let count = label_count(label, vertex_labels);
     let mut size = vec![0usize; count];
     for &l in label.iter() {
         size[l as usize] += 1;
@@ -359,12 +364,7 @@ fn linked_parts(label: &[u32], links: &Links) -> Vec<Vec<u32>> {
 /// Face labels numbered 0.. by lowest face, and the vertex labels mapped alike (a vertex label
 /// left without a face numbered after every face's, by lowest vertex).
 fn renumber(label: &[u32], vertex_labels: &[i32]) -> (Vec<u32>, Vec<i32>) {
-    let count = vertex_labels
-        .iter()
-        .map(|&l| (l + 1).max(0) as usize)
-        .chain(label.iter().map(|&l| l as usize + 1))
-        .max()
-        .unwrap_or(0);
+    let count = label_count(label, vertex_labels);
     let mut new = vec![u32::MAX; count];
     let mut next = 0u32;
     for &l in label {

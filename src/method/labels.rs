@@ -1,4 +1,13 @@
-//! Per-vertex labels from per-face labels.
+//! Per-vertex labels from per-face labels, and the size of every label.
+
+/// How many elements hold each label 0..=max (labels numbered from 0).
+pub fn label_sizes(labels: &[u32]) -> Vec<u32> {
+    let mut sizes = vec![0u32; labels.iter().max().map_or(0, |&m| m as usize + 1)];
+    for &l in labels {
+        sizes[l as usize] += 1;
+    }
+    sizes
+}
 
 /// Each vertex takes the label of the segment holding most of its incident faces (ties go to
 /// the lower label); a vertex on no face gets −1.

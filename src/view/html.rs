@@ -219,16 +219,16 @@ pub fn page(
     // A rigid run's written labels are not a cut of its hierarchy (its faces follow its fitted
     // vertices): the page shows them at their count instead of the cut.
     let in_range = scene.segments >= h.min && scene.segments <= h.max;
-    let same_as_cut = |s: &crate::io::state::State| {
-        crate::hierarchy::labels_at(&s.segmentation, &s.t1_labels, scene.segments)
-            .is_ok_and(|l| l == scene.face_labels)
-    };
-    let file_labels = match &scene.state {
-        Some(s) if s.method == crate::method::Method::Rigid && in_range && !same_as_cut(s) => {
-            Some(&scene.face_labels)
-        }
-        _ => None,
-    };
+    let same_as_cut = scene.state.as_ref().is_some_and(|s| {
+        in_range
+            && crate::hierarchy::labels_at(&s.segmentation, &s.t1_labels, scene.segments)
+                .is_ok_and(|l| l == scene.face_labels)
+    });
+    let rigid = scene
+        .state
+        .as_ref()
+        .is_some_and(|s| s.method == crate::method::Method::Rigid);
+    let file_labels = (rigid && in_range && !same_as_cut).then_some(&scene.face_labels);
     let file_pairs: Vec<u32> = file_labels.map_or_else(Vec::new, |labels| {
         super::palette::adjacent_pairs(dual.arcs.iter().map(|a| a.faces), labels)
             .into_iter()
@@ -237,11 +237,8 @@ pub fn page(
     });
     // Residuals belong to face_labels.npy's labels: shown at that count when the page shows
     // those labels there.
-    let residual_count = match &scene.state {
-        Some(s) if in_range && (file_labels.is_some() || same_as_cut(s)) => Some(scene.segments),
-        None => Some(scene.segments),
-        _ => None,
-    };
+    let shown = scene.state.is_none() || file_labels.is_some() || same_as_cut;
+    let residual_count = shown.then_some(scene.segments);
     let data = json!({
         "name": name,
         "faces": mesh.face_count(),

@@ -118,11 +118,7 @@ fn checked_labels(raw: &[i64], faces: usize) -> std::result::Result<Vec<u32>, St
 impl Scene {
     /// Faces in each segment, by label.
     pub fn sizes(&self) -> Vec<u32> {
-        let mut sizes = vec![0u32; self.segments];
-        for &l in &self.face_labels {
-            sizes[l as usize] += 1;
-        }
-        sizes
+        crate::method::labels::label_sizes(&self.face_labels)
     }
 
     /// A palette colour per segment, neighbours (faces sharing an edge) differing.

@@ -395,14 +395,11 @@ pub fn segment_preview(mesh: &Mesh, face_labels: &[u32]) -> Vec<u8> {
         views: 3,
         up: None,
     };
-    let segments = face_labels.iter().max().map_or(0, |&m| m as usize + 1);
-    let mut sizes = vec![0u32; segments];
-    for &l in face_labels {
-        sizes[l as usize] += 1;
-    }
+    let sizes = crate::method::labels::label_sizes(face_labels);
     let colours = super::segment_colours(mesh, face_labels, &sizes);
     let text = format!(
-        "{segments} segments, {} faces (automatic)",
+        "{} segments, {} faces (automatic)",
+        sizes.len(),
         face_labels.len()
     );
     render(mesh, face_labels, &colours, &layout, &text).png()
