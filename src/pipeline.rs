@@ -765,12 +765,23 @@ impl SegmentRun {
     pub fn how_segmented(&self) -> String {
         let s = &self.segmentation;
         match &self.rigid {
-            Some(r) => format!(
-                "rigid method, {} segments (merge cost up to {:.3e} over {} sampled frames; `rigidseg levels` lists the others)",
-                s.d2,
-                r.threshold,
-                r.sample.len()
-            ),
+            Some(r) => {
+                let written = crate::method::labels::label_sizes(&r.face_labels).len();
+                // A blend sliver of the hierarchy's base that holds no vertex is not written.
+                let base = if written == s.d2 {
+                    String::new()
+                } else {
+                    format!(
+                        "; the hierarchy's base has {}, a sliver without vertices",
+                        s.d2
+                    )
+                };
+                format!(
+                    "rigid method, {written} segments (merge cost up to {:.3e} over {} sampled frames{base}; `rigidseg levels` lists the others)",
+                    r.threshold,
+                    r.sample.len()
+                )
+            }
             None => format!(
                 "t1 = {:.4} rad cut {} segments, t2 = {:.1} faces merged to {}",
                 s.t1, s.d1, s.t2, s.d2

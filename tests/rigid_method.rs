@@ -658,3 +658,48 @@ fn written_faces_follow_the_vertex_labels_on_a_game_character() {
         ) > 0.9
     );
 }
+
+#[test]
+fn a_level_with_a_sliver_without_vertices_is_written_with_one_segment_fewer_and_says_so() {
+    // The Blender quadruped's level of 39 holds a blend sliver whose vertices all fit its
+    // neighbours better: faces follow the vertex labels, so 38 segments are written.
+    let dir = tempfile::tempdir().unwrap();
+    let (out, at) = (dir.path().join("run"), dir.path().join("at39"));
+    segment_quadruped_fixture(&out);
+    let r = common::rigidseg(&[
+        "relabel",
+        out.to_str().unwrap(),
+        "--segments",
+        "39",
+        "-o",
+        at.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&r.stdout),
+        String::from_utf8_lossy(&r.stderr),
+    );
+    assert!(
+        stdout.contains("38 segments (the level with 39: "),
+        "{stdout}"
+    );
+    assert!(
+        stderr.contains(
+            "rigidseg: note: the level with 39 segments is written with 38: one of its segments"
+        ),
+        "{stderr}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(at.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["segments"], 38);
+    assert_eq!(report["relabel"]["segments"], 39);
+    assert!(report["relabel"]["note"].is_string());
+    let named = |file: &str| {
+        common::read_labels(&at.join(file))
+            .into_iter()
+            .filter(|&l| l >= 0)
+            .collect::<std::collections::BTreeSet<i64>>()
+    };
+    assert_eq!(named("face_labels.npy"), named("vertex_labels.npy"));
+    assert_eq!(named("face_labels.npy").len(), 38);
+}

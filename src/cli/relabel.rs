@@ -127,9 +127,15 @@ pub fn run(args: Args) -> Result<()> {
             serde_json::to_string_pretty(&out.report).map_err(|e| Error::msg(e.to_string()))?;
         outln!("{text}");
     } else if !args.quiet {
-        let how = out.report["relabel"]["how"].as_str().unwrap_or_default();
+        let detail = &out.report["relabel"];
+        let how = detail["how"].as_str().unwrap_or_default();
+        // A level written with fewer segments (a sliver without vertices) names its own count.
+        let level = match detail["segments"].as_u64() {
+            Some(d) if detail["note"].is_string() => format!("the level with {d}: "),
+            _ => String::new(),
+        };
         outln!(
-            "rigidseg: {} segments ({how}); wrote {}",
+            "rigidseg: {} segments ({level}{how}); wrote {}",
             out.report["segments"],
             newdir.display()
         );
