@@ -11,7 +11,8 @@ use crate::method::labels::vertex_labels;
 use crate::method::piece_sums::{frame_box, piece_sums, point, used_vertices, PieceSums};
 use crate::method::refine::frame_sums;
 use crate::method::rigid::RigidFit;
-use crate::method::robust_labels::robust_vertex_labels;
+use crate::method::robust_labels::{robust_vertex_labels_with, LabelSetup};
+use std::borrow::Cow;
 
 /// The vertex labels of any labelling of the faces (a hierarchy level, by `relabel` and `eval`
 /// from the state's sample as much as by `segment`): [`fitted_vertex_labels`], then
@@ -27,26 +28,51 @@ pub fn fitted_labels_at(
     segment_sums: Option<&PieceSums>,
     threads: usize,
 ) -> Vec<i32> {
+    let fitted = label_mesh(mesh, vertex_groups);
+    let setup = LabelSetup::new(&fitted, sample, threads);
+    fitted_labels_with(
+        &setup,
+        sample,
+        face_labels,
+        vertex_groups,
+        segment_sums,
+        threads,
+    )
+}
+
+/// The mesh vertex labels are fitted on: `mesh`, or with `vertex_groups` every group one vertex
+/// (its lowest member).
+pub fn label_mesh<'a>(mesh: &'a Mesh, vertex_groups: Option<&[u32]>) -> Cow<'a, Mesh> {
     match vertex_groups {
-        None => {
-            let labels = fitted_vertex_labels(mesh, sample, face_labels, segment_sums, threads);
-            robust_vertex_labels(mesh, sample, labels, threads)
-        }
-        Some(groups) => {
-            // The segments' moments come from the welded corners (copies may differ in the
-            // last bits), so the caller's sums are not used.
-            let welded = Mesh {
-                face_vertices: mesh
-                    .face_vertices
-                    .iter()
-                    .map(|&v| groups[v as usize])
-                    .collect(),
-                ..mesh.clone()
-            };
-            let labels = fitted_vertex_labels(&welded, sample, face_labels, None, threads);
-            let labels = robust_vertex_labels(&welded, sample, labels, threads);
-            groups.iter().map(|&g| labels[g as usize]).collect()
-        }
+        None => Cow::Borrowed(mesh),
+        Some(groups) => Cow::Owned(Mesh {
+            face_vertices: mesh
+                .face_vertices
+                .iter()
+                .map(|&v| groups[v as usize])
+                .collect(),
+            ..mesh.clone()
+        }),
+    }
+}
+
+/// [`fitted_labels_at`] with the setup of the [`label_mesh`] found beforehand.
+pub fn fitted_labels_with(
+    setup: &LabelSetup,
+    sample: &FrameSample,
+    face_labels: &[u32],
+    vertex_groups: Option<&[u32]>,
+    segment_sums: Option<&PieceSums>,
+    threads: usize,
+) -> Vec<i32> {
+    // With groups the segments' moments come from the welded corners (copies may differ in
+    // the last bits), so the caller's sums are not used.
+    let sums = segment_sums.filter(|_| vertex_groups.is_none());
+    let labels = fitted_vertex_labels(setup.mesh(), sample, face_labels, sums, threads);
+    let labels = robust_vertex_labels_with(setup, labels, threads);
+    match vertex_groups {
+        None => labels,
+        Some(groups) => groups.iter().map(|&g| labels[g as usize]).collect(),
     }
 }
 

@@ -8,8 +8,9 @@ use crate::method::frame_sample::FrameSample;
 use crate::method::ownership::VertexPieces;
 use crate::method::piece_sums::{piece_sums, rest_for_fit, PieceSums};
 use crate::method::pieces::capped_pieces;
-use crate::method::reassign::fitted_labels_at;
+use crate::method::reassign::{fitted_labels_with, label_mesh};
 use crate::method::refine::{connect_segments, dissolve_blends, settle_boundaries};
+use crate::method::robust_labels::LabelSetup;
 
 /// Rounds of boundary settling after the blend zones are split (it converges in 2–3).
 const SETTLE_ROUNDS: usize = 3;
@@ -85,15 +86,19 @@ pub fn rigid_segmentation(
     let pristine = sums.clone();
     // The first merge's costs, which the second merge meets again inside the parts.
     let mut memo = CostMemo::default();
-    // The pieces around every vertex (for the finer levels) on the side: the merge is mostly
-    // one thread.
-    let (first, around) = std::thread::scope(|scope| {
-        let around = scope.spawn(|| VertexPieces::new(mesh, vertex_groups, &pieces.of_face));
+    // What depends on the pieces or the mesh alone (the pieces around every vertex, for the
+    // finer levels; the vertex labels' setup) on the side: the merge is mostly one thread.
+    let fitted = label_mesh(mesh, vertex_groups);
+    let (first, (around, setup)) = std::thread::scope(|scope| {
+        let side = scope.spawn(|| {
+            (
+                VertexPieces::new(mesh, vertex_groups, &pieces.of_face),
+                LabelSetup::new(&fitted, sample, 1),
+            )
+        });
         let (first, _) = agglomerate(&mut sums, &links, None, &mut memo, threads);
-        let around = around
-            .join()
-            .unwrap_or_else(|e| std::panic::resume_unwind(e));
-        (first, around)
+        let side = side.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+        (first, side)
     });
     let (stop, _, _) = automatic_count(&first, sample.len());
     // The parts at the automatic count, blend zones split among their neighbours; then the
@@ -145,8 +150,8 @@ pub fn rigid_segmentation(
     let ((mut joins, rigid_splits), vertex_labels) = std::thread::scope(|scope| {
         let adjacency = &adjacency;
         let order = scope.spawn(move || inside.order(rows, adjacency, threads));
-        let labels = fitted_labels_at(
-            mesh,
+        let labels = fitted_labels_with(
+            &setup,
             sample,
             &base_labels,
             vertex_groups,

@@ -279,29 +279,56 @@ pub fn robust_vertex_labels(
     labels: Vec<i32>,
     threads: usize,
 ) -> Vec<i32> {
-    refitted_labels(mesh, sample, labels, REFITS, threads)
+    robust_vertex_labels_with(&LabelSetup::new(mesh, sample, threads), labels, threads)
+}
+
+/// [`robust_vertex_labels`] with the setup found beforehand.
+pub fn robust_vertex_labels_with(setup: &LabelSetup, labels: Vec<i32>, threads: usize) -> Vec<i32> {
+    refitted_labels(setup, labels, REFITS, threads)
+}
+
+/// What the robust labelling needs of the rest mesh and the sample alone: it does not depend
+/// on the labels, so `segment` finds it beside the merge (which is mostly one thread).
+pub struct LabelSetup<'a> {
+    mesh: &'a Mesh,
+    traj: Trajectories<'a>,
+    share: Vec<f64>,
+    ring: (Vec<u32>, Vec<u32>),
+}
+
+impl<'a> LabelSetup<'a> {
+    pub fn new(mesh: &'a Mesh, sample: &'a FrameSample, threads: usize) -> LabelSetup<'a> {
+        LabelSetup {
+            mesh,
+            traj: Trajectories::new(mesh, sample, threads),
+            share: vertex_shares(mesh),
+            ring: one_ring(mesh),
+        }
+    }
+
+    /// The mesh the labels are fitted on.
+    pub fn mesh(&self) -> &'a Mesh {
+        self.mesh
+    }
 }
 
 /// [`robust_vertex_labels`] with `refits` fits of the motions.
 fn refitted_labels(
-    mesh: &Mesh,
-    sample: &FrameSample,
+    setup: &LabelSetup,
     mut labels: Vec<i32>,
     refits: usize,
     threads: usize,
 ) -> Vec<i32> {
-    if sample.is_empty() {
+    if setup.traj.frames.is_empty() {
         return labels;
     }
     let count = labels.iter().max().map_or(0, |&m| m.max(-1) + 1) as usize;
-    let traj = Trajectories::new(mesh, sample, threads);
-    let share = vertex_shares(mesh);
-    let ring = one_ring(mesh);
+    let (traj, share, ring) = (&setup.traj, &setup.share, &setup.ring);
     let mut cache = MotionCache::default();
     for _ in 0..refits {
-        let motions = robust_motions(&traj, &labels, &share, count, threads, &mut cache);
-        let moved = relabel(&traj, &motions, &ring, &mut labels, threads);
-        let blended = relabel_by_blend(&traj, &motions, &ring, &mut labels, threads);
+        let motions = robust_motions(traj, &labels, share, count, threads, &mut cache);
+        let moved = relabel(traj, &motions, ring, &mut labels, threads);
+        let blended = relabel_by_blend(traj, &motions, ring, &mut labels, threads);
         if !moved && !blended {
             // Settled: the motions below would be these, and the blend weights would move
             // nothing again.
@@ -312,8 +339,8 @@ fn refitted_labels(
         }
     }
     // The blend weights once more, with the motions of the labels as they now are.
-    let motions = robust_motions(&traj, &labels, &share, count, threads, &mut cache);
-    relabel_by_blend(&traj, &motions, &ring, &mut labels, threads);
+    let motions = robust_motions(traj, &labels, share, count, threads, &mut cache);
+    relabel_by_blend(traj, &motions, ring, &mut labels, threads);
     labels
 }
 
@@ -650,7 +677,7 @@ mod tests {
         let labels: Vec<i32> = (0..mesh.vertex_count())
             .map(|v| i32::from(column(v) >= start))
             .collect();
-        let labels = refitted_labels(&mesh, &sample, labels, refits, 2);
+        let labels = refitted_labels(&LabelSetup::new(&mesh, &sample, 2), labels, refits, 2);
         // The first column labelled 1 (the labels stay one border across the strip).
         (0..mesh.vertex_count())
             .filter(|&v| labels[v] == 1)
