@@ -31,10 +31,17 @@ pub struct Progress {
     last: Instant,
     interval: Duration,
     drawn: bool,
+    /// What is counted ("frames"); MB/s is shown for frames only.
+    unit: &'static str,
 }
 
 impl Progress {
     pub fn new(mode: ProgressMode, label: &str, total: usize) -> Progress {
+        Progress::of(mode, label, total, "frames")
+    }
+
+    /// Progress over `total` of `unit` (e.g. "levels").
+    pub fn of(mode: ProgressMode, label: &str, total: usize, unit: &'static str) -> Progress {
         let interval = match mode {
             ProgressMode::Bar => Duration::from_millis(100),
             _ => Duration::from_secs(5),
@@ -48,6 +55,7 @@ impl Progress {
             last: now,
             interval,
             drawn: false,
+            unit,
         }
     }
 
@@ -69,6 +77,12 @@ impl Progress {
         } else {
             0.0
         };
+        let unit = self.unit;
+        let rate = if unit == "frames" {
+            format!("{fps:.0} frames/s  {mbps:.1} MB/s")
+        } else {
+            format!("{fps:.1} {unit}/s")
+        };
         let mut err = std::io::stderr().lock();
         match self.mode {
             ProgressMode::Bar => {
@@ -80,7 +94,7 @@ impl Progress {
                 let bar: String = "=".repeat(filled) + &" ".repeat(width - filled);
                 let _ = write!(
                     err,
-                    "\r{} [{bar}] {done}/{} frames  {fps:.0} frames/s  {mbps:.1} MB/s  ETA {eta:.1}s ",
+                    "\r{} [{bar}] {done}/{} {unit}  {rate}  ETA {eta:.1}s ",
                     self.label, self.total
                 );
                 self.drawn = true;
@@ -88,8 +102,10 @@ impl Progress {
             ProgressMode::Lines => {
                 let _ = writeln!(
                     err,
-                    "rigidseg: {}: {done}/{} frames, {fps:.0} frames/s, {mbps:.1} MB/s, ETA {eta:.1}s",
-                    self.label, self.total
+                    "rigidseg: {}: {done}/{} {unit}, {}, ETA {eta:.1}s",
+                    self.label,
+                    self.total,
+                    rate.replace("  ", ", ")
                 );
             }
             ProgressMode::Quiet => {}

@@ -267,6 +267,28 @@ fn view_writes_one_self_contained_page() {
         "no motion section"
     );
     assert_eq!(data["faces"], report["faces"]);
+    // The demo is a rigid run: the levels near its count carry their written labels (the
+    // browser test checks them face for face against relabel), and none with
+    // --fitted-levels 0.
+    let count = report["segments"].as_u64().unwrap();
+    let written = data["written"].as_array().unwrap();
+    assert!(!written.is_empty());
+    assert!(written.iter().all(|w| {
+        let n = w["count"].as_u64().unwrap();
+        n != count && n.abs_diff(count) <= 12 && w["segments"].as_u64().unwrap() <= n
+    }));
+    let bare = dir.path().join("bare.html");
+    ok(&[
+        "view",
+        s(&out),
+        "-o",
+        s(&bare),
+        "-q",
+        "--fitted-levels",
+        "0",
+    ]);
+    let bare = std::fs::read_to_string(&bare).unwrap();
+    assert!(bare.contains("\"written\":[]") && bare.len() < text.len());
 }
 
 #[test]

@@ -17,6 +17,11 @@ pub struct Args {
     /// Poses to play: pose OBJ files or one animation cache (PC2, MDD, EXR), same vertices.
     #[arg(long, num_args = 1..)]
     pub animation: Vec<PathBuf>,
+    /// On a rigid run, the levels within this many of the written count (and of --segments)
+    /// show the labels `relabel --segments` writes (faces following fitted vertices; a fit per
+    /// level, about as long as a relabel each); further away the hierarchy's cut. 0: cuts only.
+    #[arg(long, default_value_t = 12)]
+    pub fitted_levels: usize,
     /// How many frames of --animation to embed, evenly spaced (at most 32).
     #[arg(long, default_value_t = 8)]
     pub play_frames: usize,
@@ -39,7 +44,14 @@ pub fn run(args: Args) -> Result<()> {
             crate::source::open_inputs_with(&args.animation, &input, scene.mesh.vertex_count())?;
         crate::view::html::sample_frames(source, args.play_frames)?
     };
-    let page = crate::view::html::page(&scene, &name, args.segments, &frames)?;
+    let page = crate::view::html::page(
+        &scene,
+        &name,
+        args.segments,
+        &frames,
+        args.fitted_levels,
+        crate::progress::ProgressMode::detect(args.quiet),
+    )?;
     crate::io::output::write_atomic(&args.output, page.as_bytes())?;
     if !args.quiet {
         outln!(

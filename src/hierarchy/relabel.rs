@@ -157,19 +157,33 @@ fn sliver_note(level: usize, written: usize) -> String {
 /// vertex labels ([`level_vertex_labels`]) and, on a rigid run, faces that follow them
 /// ([`crate::method::face_labels`]), as `segment` writes its own level.
 pub fn level_labels(state: &State, face_labels: Vec<u32>) -> (Vec<u32>, Vec<i32>) {
-    let vertex_labels = level_vertex_labels(state, &face_labels);
     if state.method != Method::Rigid {
+        let vertex_labels = level_vertex_labels(state, &face_labels);
         return (face_labels, vertex_labels);
     }
-    let edges = crate::method::face_labels::EdgeLinks::new(
+    level_labels_with(state, &level_edges(state), face_labels)
+}
+
+/// The links between faces [`level_labels`] needs on a rigid run (the same for every level).
+pub fn level_edges(state: &State) -> crate::method::face_labels::EdgeLinks {
+    crate::method::face_labels::EdgeLinks::new(
         &state.face_starts,
         &state.face_vertices,
         &state.vertex_groups(),
-    );
+    )
+}
+
+/// [`level_labels`] of a rigid run with its [`level_edges`] found beforehand.
+pub fn level_labels_with(
+    state: &State,
+    edges: &crate::method::face_labels::EdgeLinks,
+    face_labels: Vec<u32>,
+) -> (Vec<u32>, Vec<i32>) {
+    let vertex_labels = level_vertex_labels(state, &face_labels);
     crate::method::face_labels::faces_following_vertices(
         &state.face_starts,
         &state.face_vertices,
-        &edges,
+        edges,
         &state.segmentation.tree,
         &vertex_labels,
         &face_labels,

@@ -2,7 +2,9 @@
 //! rigid-method run, from up to 256 segments) and the
 //! viewer's script (plain WebGL 2, no libraries, nothing fetched). Arrays are embedded as base64
 //! of little-endian binary; the page computes the labels of any count from 1 (or the component
-//! count) to d1 with a union-find over the t1 components, exactly as `relabel --segments` does.
+//! count) to d1 with a union-find over the t1 components, the hierarchy's cut. A rigid run's
+//! written labels are not its cut (faces follow fitted vertices): the page carries them at the
+//! file's count and, near it, as corrections of the cut ([`super::written`]).
 
 use super::{preview, Scene};
 use crate::error::{Error, Result};
@@ -189,6 +191,8 @@ pub fn page(
     name: &str,
     initial: Option<usize>,
     frames: &[Vec<f32>],
+    fitted_levels: usize,
+    progress: crate::progress::ProgressMode,
 ) -> Result<String> {
     let h = hierarchy(scene)?;
     let start = initial.unwrap_or(h.automatic);
@@ -235,6 +239,31 @@ pub fn page(
             .flatten()
             .collect()
     });
+    // Near the file's count (and the slider's start), the levels as relabel writes them.
+    let near = |n: usize| {
+        n.abs_diff(scene.segments) <= fitted_levels || n.abs_diff(start) <= fitted_levels
+    };
+    let written = match &scene.state {
+        Some(s) if rigid && fitted_levels > 0 => super::written::written_levels(
+            s,
+            (h.min..=h.max).filter(|&n| near(n) && (n != scene.segments || !in_range)),
+            crate::pipeline::default_threads(),
+            progress,
+        )?,
+        _ => Vec::new(),
+    };
+    let written: Vec<Value> = written
+        .iter()
+        .map(|w| {
+            json!({
+                "count": w.count,
+                "segments": w.segments,
+                "remap": le_u32(&w.remap),
+                "faces": le_u32(&w.faces),
+                "labels": le_u32(&w.labels),
+            })
+        })
+        .collect();
     // Residuals belong to face_labels.npy's labels: shown at that count when the page shows
     // those labels there.
     let shown = scene.state.is_none() || file_labels.is_some() || same_as_cut;
@@ -260,6 +289,7 @@ pub fn page(
         "fileLabels": file_labels.map(|l| le_u32(l)),
         "filePairs": le_u32(&file_pairs),
         "fileCount": scene.segments,
+        "written": written,
         "residuals": residuals(scene.report.as_ref(), scene.segments),
         "residualCount": residual_count,
         "frames": frames.len(),

@@ -6,6 +6,7 @@ pub mod html;
 pub mod palette;
 pub mod preview;
 pub mod raster;
+pub mod written;
 
 use crate::error::{Error, Result};
 use crate::io::state::{State, STATE_FILE};

@@ -96,13 +96,12 @@ try {
   const colours = await page.evaluate(() => window.rigidseg.canvasColours());
   check("canvas is not blank (WebGL draws several colours)", colours >= 4, `${colours} colours`);
 
-  // The slider over counts: real input events. At the count of face_labels.npy the page shows
-  // those labels; at the others the hierarchy's cut, whose borders relabel --segments refits
-  // (the rigid method's written faces follow its fitted vertices), so it shows the same parts
-  // on nearly every face (96–100 % on the demo; 93 % at its finest level, where the parts are
-  // the pieces and a refit border is a large share of each).
+  // The slider over counts: real input events. Within 12 levels of face_labels.npy's count
+  // (the default --fitted-levels) the page shows the labels relabel --segments writes, face for
+  // face; further away the hierarchy's cut, whose borders relabel refits (the rigid method's
+  // written faces follow its fitted vertices), so the same parts on nearly every face.
   const counts = [...new Set([info.min, 1 + info.min, Math.max(info.min, report.d2 - 3), report.d2, report.d2 + 1, report.d2 + 5,
-    Math.floor((report.d2 + info.max) / 2), info.max])].filter((n) => n >= info.min && n <= info.max);
+    report.segments + 12, report.segments + 13, Math.floor((report.d2 + info.max) / 2), info.max])].filter((n) => n >= info.min && n <= info.max);
   for (const n of counts) {
     await page.locator("#countbox").fill(String(n));
     await page.locator("#countbox").press("Enter");
@@ -116,6 +115,10 @@ try {
       check(`count ${n} (number box): page shows ${n} and its labels equal face_labels.npy and relabel --segments ${n}`,
         shown === n && text.startsWith(String(n)) && sameArray(labels, expected) && sameArray(labels, readNpy(path.join(demo, "face_labels.npy"))),
         `shown ${shown} "${text}", ${labels.length} labels vs ${expected.length}`);
+    } else if (Math.abs(n - report.segments) <= 12) {
+      check(`count ${n} (number box): page shows ${n} and the labels of relabel --segments ${n}, face for face`,
+        shown === n && text.startsWith(String(n)) && sameArray(labels, expected),
+        `shown ${shown} "${text}", ${labels.length} labels vs ${expected.length}, ${(100 * agreement(labels, expected)).toFixed(1)} % agree`);
     } else {
       const share = labels.length === expected.length ? agreement(labels, expected) : 0;
       check(`count ${n} (number box): page shows ${n}, the parts of relabel --segments ${n} on ${(100 * share).toFixed(1)} % of faces`,
@@ -123,8 +126,10 @@ try {
         `shown ${shown} "${text}", ${labels.length} labels vs ${expected.length}`);
     }
     if (n <= report.d2 + 5) {
+      // One fewer where a sliver holds no vertex (the level is written without it).
+      const segments = new Set(labels).size;
       const drawn = await page.evaluate(() => window.rigidseg.labelsDrawn());
-      check(`count ${n}: ${n} label colours drawn`, drawn.length === n, `${drawn.length} drawn`);
+      check(`count ${n}: ${segments} label colours drawn`, drawn.length === segments && segments >= n - 1, `${drawn.length} drawn`);
     }
   }
 
@@ -134,7 +139,9 @@ try {
     await page.locator("#slider").fill(String(pos));
     const shown = await page.evaluate(() => window.rigidseg.count());
     const drawn = await page.evaluate(() => window.rigidseg.labelsDrawn());
-    check(`slider moved to ${n}: shows ${n}, ${n} label colours drawn`, shown === n && drawn.length === n, `${shown}, ${drawn.length} drawn`);
+    const segments = new Set(await page.evaluate(() => window.rigidseg.faceLabels())).size;
+    check(`slider moved to ${n}: shows ${n}, its ${segments} label colours drawn`,
+      shown === n && drawn.length === segments && segments >= n - 2, `${shown}, ${drawn.length} drawn`);
   }
 
   // Picking: a click on the mesh names a part and its face count.
