@@ -4,6 +4,10 @@
 use crate::error::{Error, Result};
 use crate::hierarchy;
 use crate::io::state::State;
+use crate::mesh::Mesh;
+use crate::method::face_labels::EdgeLinks;
+use crate::method::piece_sums::PieceSums;
+use crate::method::robust_labels::LabelSetup;
 use crate::method::Method;
 use serde_json::{json, Map, Value};
 use std::path::Path;
@@ -157,33 +161,23 @@ fn sliver_note(level: usize, written: usize) -> String {
 /// vertex labels ([`level_vertex_labels`]) and, on a rigid run, faces that follow them
 /// ([`crate::method::face_labels`]), as `segment` writes its own level.
 pub fn level_labels(state: &State, face_labels: Vec<u32>) -> (Vec<u32>, Vec<i32>) {
+    if let Some(fit) = LevelFit::new(state) {
+        return fit.labels(&fit.setup(), face_labels);
+    }
+    let vertex_labels = level_vertex_labels(state, &face_labels);
     if state.method != Method::Rigid {
-        let vertex_labels = level_vertex_labels(state, &face_labels);
         return (face_labels, vertex_labels);
     }
-    level_labels_with(state, &level_edges(state), face_labels)
-}
-
-/// The links between faces [`level_labels`] needs on a rigid run (the same for every level).
-pub fn level_edges(state: &State) -> crate::method::face_labels::EdgeLinks {
-    crate::method::face_labels::EdgeLinks::new(
+    // A rigid run without its frame sample: faces follow the majority labels.
+    let edges = EdgeLinks::new(
         &state.face_starts,
         &state.face_vertices,
         &state.vertex_groups(),
-    )
-}
-
-/// [`level_labels`] of a rigid run with its [`level_edges`] found beforehand.
-pub fn level_labels_with(
-    state: &State,
-    edges: &crate::method::face_labels::EdgeLinks,
-    face_labels: Vec<u32>,
-) -> (Vec<u32>, Vec<i32>) {
-    let vertex_labels = level_vertex_labels(state, &face_labels);
+    );
     crate::method::face_labels::faces_following_vertices(
         &state.face_starts,
         &state.face_vertices,
-        edges,
+        &edges,
         &state.segmentation.tree,
         &vertex_labels,
         &face_labels,
@@ -195,33 +189,102 @@ pub fn level_labels_with(
 /// the base count gives `segment`'s labels); otherwise the majority of each vertex's faces.
 /// Welded copies share a label either way.
 pub fn level_vertex_labels(state: &State, face_labels: &[u32]) -> Vec<i32> {
-    let groups = state.vertex_groups();
-    if state.method != Method::Rigid || state.sample.is_empty() {
-        return crate::method::weld::vertex_labels_welded(
+    match LevelFit::new(state) {
+        Some(fit) => fit.vertex_labels(&fit.setup(), face_labels),
+        None => crate::method::weld::vertex_labels_welded(
             &state.face_starts,
             &state.face_vertices,
-            &groups,
+            &state.vertex_groups(),
             face_labels,
-        );
+        ),
     }
-    let welded = !state.label_groups.is_empty();
-    // A level made of whole pieces takes its segments' moments from the stored pieces' rows
-    // (a sum over pieces, no pass over the faces), as `segment` does at its own level.
-    let level_sums = match (&state.pieces, state.piece_sums()) {
-        (Some(p), Some(rows)) if !welded => level_of_pieces(&p.of_face, face_labels, rows.count)
-            .map(|of_piece| crate::method::rigid_segment::group_sums(&rows, &of_piece)),
-        _ => None,
-    };
-    let mesh = state.mesh();
-    let (rest, _) = crate::method::piece_sums::rest_for_fit(&mesh, &state.sample);
-    crate::method::reassign::fitted_labels_at(
-        &rest,
-        &state.sample,
-        face_labels,
-        welded.then_some(&groups[..]),
-        level_sums.as_ref(),
-        crate::pipeline::default_threads(),
-    )
+}
+
+/// What writing levels of a rigid run with a frame sample needs that is the same at every
+/// level (the rest pose fitted against, the mesh the labels are fitted on, the pieces' moments,
+/// the links between faces): found once when many levels are written (the viewer's).
+pub struct LevelFit<'a> {
+    state: &'a State,
+    /// The rest pose fitted against ([`crate::method::piece_sums::rest_for_fit`]).
+    rest: Mesh,
+    /// With welded copies, the mesh with every group one vertex
+    /// ([`crate::method::reassign::label_mesh`]).
+    welded: Option<(Mesh, Vec<u32>)>,
+    piece_rows: Option<PieceSums>,
+    /// Found on first use (vertex labels alone do not need them).
+    edges: std::sync::OnceLock<EdgeLinks>,
+}
+
+impl<'a> LevelFit<'a> {
+    /// None unless `state` is a rigid run with its frame sample.
+    pub fn new(state: &'a State) -> Option<LevelFit<'a>> {
+        if state.method != Method::Rigid || state.sample.is_empty() {
+            return None;
+        }
+        let mesh = state.mesh();
+        let rest = crate::method::piece_sums::rest_for_fit(&mesh, &state.sample)
+            .0
+            .into_owned();
+        let welded = (!state.label_groups.is_empty()).then(|| {
+            let groups = state.vertex_groups();
+            let fitted = crate::method::reassign::label_mesh(&rest, Some(&groups)).into_owned();
+            (fitted, groups)
+        });
+        Some(LevelFit {
+            state,
+            rest,
+            welded,
+            piece_rows: state.piece_sums(),
+            edges: std::sync::OnceLock::new(),
+        })
+    }
+
+    /// The vertex labels' setup on the mesh they are fitted on (it borrows this).
+    pub fn setup(&self) -> LabelSetup<'_> {
+        let mesh = self.welded.as_ref().map_or(&self.rest, |(m, _)| m);
+        LabelSetup::new(mesh, &self.state.sample, crate::pipeline::default_threads())
+    }
+
+    /// [`level_vertex_labels`] with this fit's `setup`.
+    pub fn vertex_labels(&self, setup: &LabelSetup, face_labels: &[u32]) -> Vec<i32> {
+        // A level made of whole pieces takes its segments' moments from the stored pieces'
+        // rows (a sum over pieces, no pass over the faces), as `segment` does at its own level.
+        let level_sums = match (&self.state.pieces, &self.piece_rows) {
+            (Some(p), Some(rows)) if self.welded.is_none() => {
+                level_of_pieces(&p.of_face, face_labels, rows.count)
+                    .map(|of_piece| crate::method::rigid_segment::group_sums(rows, &of_piece))
+            }
+            _ => None,
+        };
+        crate::method::reassign::fitted_labels_with(
+            setup,
+            &self.state.sample,
+            face_labels,
+            self.welded.as_ref().map(|(_, g)| &g[..]),
+            level_sums.as_ref(),
+            crate::pipeline::default_threads(),
+        )
+    }
+
+    /// [`level_labels`] with this fit's `setup`.
+    pub fn labels(&self, setup: &LabelSetup, face_labels: Vec<u32>) -> (Vec<u32>, Vec<i32>) {
+        let vertex_labels = self.vertex_labels(setup, &face_labels);
+        let edges = self.edges.get_or_init(|| {
+            EdgeLinks::new(
+                &self.state.face_starts,
+                &self.state.face_vertices,
+                &self.state.vertex_groups(),
+            )
+        });
+        crate::method::face_labels::faces_following_vertices(
+            &self.state.face_starts,
+            &self.state.face_vertices,
+            edges,
+            &self.state.segmentation.tree,
+            &vertex_labels,
+            &face_labels,
+        )
+    }
 }
 
 /// The label of every piece, when each piece lies inside one segment of `face_labels`.

@@ -5,9 +5,8 @@
 
 use crate::error::Result;
 use crate::hierarchy::labels_at;
-use crate::hierarchy::relabel::{level_edges, level_labels_with};
+use crate::hierarchy::relabel::LevelFit;
 use crate::io::state::State;
-use crate::method::Method;
 use crate::progress::{Progress, ProgressMode};
 
 /// One level's written labels as a correction of its cut.
@@ -33,17 +32,17 @@ pub fn written_levels(
     threads: usize,
     progress: ProgressMode,
 ) -> Result<Vec<WrittenLevel>> {
-    if state.method != Method::Rigid || state.sample.is_empty() {
+    let Some(fit) = LevelFit::new(state) else {
         return Ok(Vec::new());
-    }
+    };
+    let setup = fit.setup();
     let counts: Vec<usize> = counts.collect();
-    let edges = level_edges(state);
     let mut bar = Progress::of(progress, "fitting levels", counts.len(), "levels");
     let mut levels = Vec::with_capacity(counts.len());
     for (done, batch) in counts.chunks(threads.max(1)).enumerate() {
         let fitted = crate::method::piece_sums::parallel_map(batch.len(), threads, |i| {
             let cut = labels_at(&state.segmentation, &state.t1_labels, batch[i])?;
-            let (written, _) = level_labels_with(state, &edges, cut.clone());
+            let (written, _) = fit.labels(&setup, cut.clone());
             Ok(correction(batch[i], &cut, &written))
         });
         for level in fitted {
