@@ -52,12 +52,16 @@ pub fn run(args: Args) -> Result<()> {
         args.fitted_levels,
         crate::progress::ProgressMode::detect(args.quiet),
     )?;
-    crate::io::output::write_atomic(&args.output, page.as_bytes())?;
+    crate::io::output::write_atomic(&args.output, page.html.as_bytes())?;
     if !args.quiet {
+        let fitted = match page.fitted_levels {
+            0 => String::new(),
+            n => format!("; {n} levels as relabel writes them, the others as the hierarchy's cut"),
+        };
         outln!(
-            "rigidseg: viewer for {} faces ({:.1} MB); wrote {}",
+            "rigidseg: viewer for {} faces ({:.1} MB{fitted}); wrote {}",
             scene.mesh.face_count(),
-            page.len() as f64 / 1e6,
+            page.html.len() as f64 / 1e6,
             args.output.display()
         );
     }

@@ -184,6 +184,12 @@ pub fn base64(bytes: &[u8]) -> String {
     out
 }
 
+/// A viewer page and how many of its levels carry their written labels.
+pub struct Page {
+    pub html: String,
+    pub fitted_levels: usize,
+}
+
 /// The page for `scene`, the slider starting at `initial` (default: the automatic count), with
 /// `frames` (positions, 3 × vertices each) to play.
 pub fn page(
@@ -193,7 +199,7 @@ pub fn page(
     frames: &[Vec<f32>],
     fitted_levels: usize,
     progress: crate::progress::ProgressMode,
-) -> Result<String> {
+) -> Result<Page> {
     let h = hierarchy(scene)?;
     let start = initial.unwrap_or(h.automatic);
     if start < h.min || start > h.max {
@@ -243,15 +249,24 @@ pub fn page(
     let near = |n: usize| {
         n.abs_diff(scene.segments) <= fitted_levels || n.abs_diff(start) <= fitted_levels
     };
+    let counts: Vec<usize> = (h.min..=h.max)
+        .filter(|&n| near(n) && (n != scene.segments || !in_range))
+        .collect();
     let written = match &scene.state {
         Some(s) if rigid && fitted_levels > 0 => super::written::written_levels(
             s,
-            (h.min..=h.max).filter(|&n| near(n) && (n != scene.segments || !in_range)),
+            counts.iter().copied(),
             crate::pipeline::default_threads(),
             progress,
         )?,
-        _ => Vec::new(),
+        _ => None,
     };
+    // Levels shown as relabel writes them: those fitted (a level whose cut is what relabel
+    // writes carries no correction) and face_labels.npy's own.
+    let fitted = written
+        .as_ref()
+        .map_or(0, |_| counts.len() + in_range as usize);
+    let written = written.unwrap_or_default();
     let written: Vec<Value> = written
         .iter()
         .map(|w| {
@@ -297,7 +312,10 @@ pub fn page(
     });
     // Inside <script>, "</" could end the element early.
     let text = data.to_string().replace("</", "<\\/");
-    Ok(TEMPLATE.replacen(DATA_MARK, &text, 1))
+    Ok(Page {
+        html: TEMPLATE.replacen(DATA_MARK, &text, 1),
+        fitted_levels: fitted,
+    })
 }
 
 #[cfg(test)]

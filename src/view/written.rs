@@ -23,17 +23,17 @@ pub struct WrittenLevel {
     pub labels: Vec<u32>,
 }
 
-/// The written labels of the levels in `counts` (those whose cut is not what `relabel` writes;
-/// none for the paper's method or a run without a frame sample), `threads` levels at a time,
-/// with progress on stderr.
+/// The written labels of the levels in `counts` (those whose cut is not what `relabel` writes),
+/// `threads` levels at a time, with progress on stderr; None for the paper's method or a run
+/// without a frame sample (its levels are written as their cuts).
 pub fn written_levels(
     state: &State,
     counts: impl Iterator<Item = usize>,
     threads: usize,
     progress: ProgressMode,
-) -> Result<Vec<WrittenLevel>> {
+) -> Result<Option<Vec<WrittenLevel>>> {
     let Some(fit) = LevelFit::new(state) else {
-        return Ok(Vec::new());
+        return Ok(None);
     };
     let setup = fit.setup();
     let counts: Vec<usize> = counts.collect();
@@ -50,7 +50,7 @@ pub fn written_levels(
         }
         bar.update((done * threads.max(1) + batch.len()).min(counts.len()), 0);
     }
-    Ok(levels)
+    Ok(Some(levels))
 }
 
 /// `written` as a correction of `cut` (labels 0..count each), or None when they are the same.
