@@ -277,6 +277,15 @@ fn view_writes_one_self_contained_page() {
         let n = w["count"].as_u64().unwrap();
         n != count && n.abs_diff(count) <= 12 && w["segments"].as_u64().unwrap() <= n
     }));
+    // Every count within 12 of the file's (its own among them) is fitted.
+    let (min, max) = (data["min"].as_u64().unwrap(), data["max"].as_u64().unwrap());
+    let fitted = (min..=max).filter(|n| n.abs_diff(count) <= 12).count();
+    let told = rigidseg(&["view", s(&out), "-o", s(&page)]);
+    let told = String::from_utf8_lossy(&told.stdout);
+    assert!(
+        told.contains(&format!("{} levels as relabel writes them", fitted)),
+        "{told}"
+    );
     let bare = dir.path().join("bare.html");
     ok(&[
         "view",
