@@ -185,6 +185,9 @@ def main():
         rows.extend(r for label, r in rigid_rows.items() if not label.startswith("rigid: cat, "))
         row("rigid: relabel --segments 30 (cat x16)", [EXE, "relabel", o("rx16pc2"), "--segments", "30", "-o", o("rrl"), "-q"])
         row("rigid: reduce 40 partials (cat x16)", [EXE, "reduce", parts, "--mesh", x16[0], "-o", o("rred"), "-q"], o("rred"))
+        # The page fits the levels within 12 of the written count (--fitted-levels).
+        if os.path.exists(os.path.join(o("rx16"), "state.rsg")):
+            row("rigid: view page (cat x16)", [EXE, "view", o("rx16"), "-o", o("rx16-view.html"), "-q"])
         if os.path.exists(BPY):
             for frames in (10, 10000):
                 abc = alembic(cat, frames)
