@@ -78,10 +78,10 @@ impl Progress {
             0.0
         };
         let unit = self.unit;
-        let rate = if unit == "frames" {
-            format!("{fps:.0} frames/s  {mbps:.1} MB/s")
+        let rates = if unit == "frames" {
+            vec![format!("{fps:.0} frames/s"), format!("{mbps:.1} MB/s")]
         } else {
-            format!("{fps:.1} {unit}/s")
+            vec![format!("{fps:.1} {unit}/s")]
         };
         let mut err = std::io::stderr().lock();
         match self.mode {
@@ -94,8 +94,10 @@ impl Progress {
                 let bar: String = "=".repeat(filled) + &" ".repeat(width - filled);
                 let _ = write!(
                     err,
-                    "\r{} [{bar}] {done}/{} {unit}  {rate}  ETA {eta:.1}s ",
-                    self.label, self.total
+                    "\r{} [{bar}] {done}/{} {unit}  {}  ETA {eta:.1}s ",
+                    self.label,
+                    self.total,
+                    rates.join("  ")
                 );
                 self.drawn = true;
             }
@@ -105,7 +107,7 @@ impl Progress {
                     "rigidseg: {}: {done}/{} {unit}, {}, ETA {eta:.1}s",
                     self.label,
                     self.total,
-                    rate.replace("  ", ", ")
+                    rates.join(", ")
                 );
             }
             ProgressMode::Quiet => {}

@@ -267,15 +267,15 @@ fn view_writes_one_self_contained_page() {
         "no motion section"
     );
     assert_eq!(data["faces"], report["faces"]);
-    // The demo is a rigid run: the levels near its count carry their written labels (the
-    // browser test checks them face for face against relabel), and none with
-    // --fitted-levels 0.
+    // The demo is a rigid run: its own level and those near it carry their written labels
+    // (the browser test checks them face for face against relabel); with --fitted-levels 0
+    // only its own.
     let count = report["segments"].as_u64().unwrap();
     let written = data["written"].as_array().unwrap();
     assert!(!written.is_empty());
     assert!(written.iter().all(|w| {
         let n = w["count"].as_u64().unwrap();
-        n != count && n.abs_diff(count) <= 12 && w["segments"].as_u64().unwrap() <= n
+        n.abs_diff(count) <= 12 && w["segments"].as_u64().unwrap() <= n
     }));
     // Every count within 12 of the file's (its own among them) is fitted.
     let (min, max) = (data["min"].as_u64().unwrap(), data["max"].as_u64().unwrap());
@@ -297,7 +297,13 @@ fn view_writes_one_self_contained_page() {
         "0",
     ]);
     let bare = std::fs::read_to_string(&bare).unwrap();
-    assert!(bare.contains("\"written\":[]") && bare.len() < text.len());
+    let own = written.iter().filter(|w| w["count"] == count).count();
+    let start = bare.find(open).unwrap() + open.len();
+    let end = start + bare[start..].find("</script>").unwrap();
+    let bare_data: serde_json::Value = serde_json::from_str(&bare[start..end]).unwrap();
+    let bare_written = bare_data["written"].as_array().unwrap();
+    assert_eq!(bare_written.len(), own);
+    assert!(bare_written.iter().all(|w| w["count"] == count) && bare.len() < text.len());
 }
 
 #[test]

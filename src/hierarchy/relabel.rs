@@ -169,18 +169,31 @@ pub fn level_labels(state: &State, face_labels: Vec<u32>) -> (Vec<u32>, Vec<i32>
         return (face_labels, vertex_labels);
     }
     // A rigid run without its frame sample: faces follow the majority labels.
-    let edges = EdgeLinks::new(
+    faces_following(state, &edge_links(state), &vertex_labels, &face_labels)
+}
+
+fn edge_links(state: &State) -> EdgeLinks {
+    EdgeLinks::new(
         &state.face_starts,
         &state.face_vertices,
         &state.vertex_groups(),
-    );
+    )
+}
+
+/// Faces of a rigid level (its cut `face_labels`) following its `vertex_labels`.
+fn faces_following(
+    state: &State,
+    edges: &EdgeLinks,
+    vertex_labels: &[i32],
+    face_labels: &[u32],
+) -> (Vec<u32>, Vec<i32>) {
     crate::method::face_labels::faces_following_vertices(
         &state.face_starts,
         &state.face_vertices,
-        &edges,
+        edges,
         &state.segmentation.tree,
-        &vertex_labels,
-        &face_labels,
+        vertex_labels,
+        face_labels,
     )
 }
 
@@ -269,21 +282,8 @@ impl<'a> LevelFit<'a> {
     /// [`level_labels`] with this fit's `setup`.
     pub fn labels(&self, setup: &LabelSetup, face_labels: Vec<u32>) -> (Vec<u32>, Vec<i32>) {
         let vertex_labels = self.vertex_labels(setup, &face_labels);
-        let edges = self.edges.get_or_init(|| {
-            EdgeLinks::new(
-                &self.state.face_starts,
-                &self.state.face_vertices,
-                &self.state.vertex_groups(),
-            )
-        });
-        crate::method::face_labels::faces_following_vertices(
-            &self.state.face_starts,
-            &self.state.face_vertices,
-            edges,
-            &self.state.segmentation.tree,
-            &vertex_labels,
-            &face_labels,
-        )
+        let edges = self.edges.get_or_init(|| edge_links(self.state));
+        faces_following(self.state, edges, &vertex_labels, &face_labels)
     }
 }
 

@@ -4,7 +4,7 @@
 //! of little-endian binary; the page computes the labels of any count from 1 (or the component
 //! count) to d1 with a union-find over the t1 components, the hierarchy's cut. A rigid run's
 //! written labels are not its cut (faces follow fitted vertices): the page carries them at the
-//! file's count and, near it, as corrections of the cut ([`super::written`]).
+//! file's count and near it as corrections of the cut ([`super::written`]).
 
 use super::{preview, Scene};
 use crate::error::{Error, Result};
@@ -227,35 +227,39 @@ pub fn page(
             .collect();
     let (up, front) = preview::principal_axes(&mesh.positions);
     // A rigid run's written labels are not a cut of its hierarchy (its faces follow its fitted
-    // vertices): the page shows them at their count instead of the cut.
+    // vertices): the page carries them at face_labels.npy's count and near it, as corrections
+    // of the cut.
     let in_range = scene.segments >= h.min && scene.segments <= h.max;
-    let same_as_cut = scene.state.as_ref().is_some_and(|s| {
-        in_range
-            && crate::hierarchy::labels_at(&s.segmentation, &s.t1_labels, scene.segments)
-                .is_ok_and(|l| l == scene.face_labels)
-    });
     let rigid = scene
         .state
         .as_ref()
         .is_some_and(|s| s.method == crate::method::Method::Rigid);
-    let file_labels = (rigid && in_range && !same_as_cut).then_some(&scene.face_labels);
-    let file_pairs: Vec<u32> = file_labels.map_or_else(Vec::new, |labels| {
-        super::palette::adjacent_pairs(dual.arcs.iter().map(|a| a.faces), labels)
-            .into_iter()
-            .flatten()
-            .collect()
-    });
+    let arcs: Vec<[u32; 2]> = dual.arcs.iter().map(|a| a.faces).collect();
+    let file_cut = match &scene.state {
+        Some(s) if in_range => {
+            crate::hierarchy::labels_at(&s.segmentation, &s.t1_labels, scene.segments).ok()
+        }
+        _ => None,
+    };
+    let same_as_cut = file_cut.as_ref().is_some_and(|c| *c == scene.face_labels);
+    let file_level = match &file_cut {
+        Some(cut) if rigid => {
+            super::written::correction(scene.segments, cut, &scene.face_labels, &arcs)
+        }
+        _ => None,
+    };
     // Near the file's count (and the slider's start), the levels as relabel writes them.
     let near = |n: usize| {
         n.abs_diff(scene.segments) <= fitted_levels || n.abs_diff(start) <= fitted_levels
     };
     let counts: Vec<usize> = (h.min..=h.max)
-        .filter(|&n| near(n) && (n != scene.segments || !in_range))
+        .filter(|&n| near(n) && n != scene.segments)
         .collect();
     let written = match &scene.state {
         Some(s) if rigid && fitted_levels > 0 => super::written::written_levels(
             s,
             counts.iter().copied(),
+            &arcs,
             crate::pipeline::default_threads(),
             progress,
         )?,
@@ -266,7 +270,14 @@ pub fn page(
     let fitted = written
         .as_ref()
         .map_or(0, |_| counts.len() + in_range as usize);
-    let written = written.unwrap_or_default();
+    // Residuals belong to face_labels.npy's labels: shown at that count when the page shows
+    // those labels there.
+    let shown = scene.state.is_none() || file_level.is_some() || same_as_cut;
+    let residual_count = shown.then_some(scene.segments);
+    let written: Vec<_> = file_level
+        .into_iter()
+        .chain(written.unwrap_or_default())
+        .collect();
     let written: Vec<Value> = written
         .iter()
         .map(|w| {
@@ -276,13 +287,10 @@ pub fn page(
                 "remap": le_u32(&w.remap),
                 "faces": le_u32(&w.faces),
                 "labels": le_u32(&w.labels),
+                "pairs": le_u32(&w.pairs),
             })
         })
         .collect();
-    // Residuals belong to face_labels.npy's labels: shown at that count when the page shows
-    // those labels there.
-    let shown = scene.state.is_none() || file_labels.is_some() || same_as_cut;
-    let residual_count = shown.then_some(scene.segments);
     let data = json!({
         "name": name,
         "faces": mesh.face_count(),
@@ -301,9 +309,6 @@ pub fn page(
         "components": le_u32(&h.components),
         "joins": le_u32(&h.joins),
         "componentPairs": le_u32(&comp_pairs),
-        "fileLabels": file_labels.map(|l| le_u32(l)),
-        "filePairs": le_u32(&file_pairs),
-        "fileCount": scene.segments,
         "written": written,
         "residuals": residuals(scene.report.as_ref(), scene.segments),
         "residualCount": residual_count,

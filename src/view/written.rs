@@ -1,13 +1,14 @@
 //! The levels the viewer shows as `relabel --segments` writes them. A rigid run's written faces
-//! follow its fitted vertices, so they are not the hierarchy's cut; near the run's own count
-//! (where a rigger looks, up to the bone count) the page carries each level's written labels
-//! as corrections of its cut: most faces keep their cut segment, renamed.
+//! follow its fitted vertices, so they are not the hierarchy's cut; at face_labels.npy's count
+//! and near it (where a rigger looks, up to the bone count) the page carries each level's
+//! written labels as corrections of its cut: most faces keep their cut segment, renamed.
 
 use crate::error::Result;
 use crate::hierarchy::labels_at;
 use crate::hierarchy::relabel::LevelFit;
 use crate::io::state::State;
 use crate::progress::{Progress, ProgressMode};
+use crate::view::palette::adjacent_pairs;
 
 /// One level's written labels as a correction of its cut.
 #[derive(Debug, Clone, PartialEq)]
@@ -21,14 +22,18 @@ pub struct WrittenLevel {
     /// The faces whose written label is not their cut label's, and those labels.
     pub faces: Vec<u32>,
     pub labels: Vec<u32>,
+    /// The written segments that share an edge (for the colours), pairs flattened.
+    pub pairs: Vec<u32>,
 }
 
 /// The written labels of the levels in `counts` (those whose cut is not what `relabel` writes),
 /// `threads` levels at a time, with progress on stderr; None for the paper's method or a run
-/// without a frame sample (its levels are written as their cuts).
+/// without a frame sample (its levels are written as their cuts). `arcs`: the faces of every
+/// dual arc.
 pub fn written_levels(
     state: &State,
     counts: impl Iterator<Item = usize>,
+    arcs: &[[u32; 2]],
     threads: usize,
     progress: ProgressMode,
 ) -> Result<Option<Vec<WrittenLevel>>> {
@@ -43,7 +48,7 @@ pub fn written_levels(
         let fitted = crate::method::piece_sums::parallel_map(batch.len(), threads, |i| {
             let cut = labels_at(&state.segmentation, &state.t1_labels, batch[i])?;
             let (written, _) = fit.labels(&setup, cut.clone());
-            Ok(correction(batch[i], &cut, &written))
+            Ok(correction(batch[i], &cut, &written, arcs))
         });
         for level in fitted {
             levels.extend(level?);
@@ -54,7 +59,13 @@ pub fn written_levels(
 }
 
 /// `written` as a correction of `cut` (labels 0..count each), or None when they are the same.
-pub fn correction(count: usize, cut: &[u32], written: &[u32]) -> Option<WrittenLevel> {
+/// `arcs`: the faces of every dual arc.
+pub fn correction(
+    count: usize,
+    cut: &[u32],
+    written: &[u32],
+    arcs: &[[u32; 2]],
+) -> Option<WrittenLevel> {
     if cut == written {
         return None;
     }
@@ -79,12 +90,17 @@ pub fn correction(count: usize, cut: &[u32], written: &[u32]) -> Option<WrittenL
         .filter(|&(_, (&c, &w))| remap.get(c as usize) != Some(&w))
         .map(|(f, (_, &w))| (f as u32, w))
         .unzip();
+    let pairs = adjacent_pairs(arcs.iter().copied(), written)
+        .into_iter()
+        .flatten()
+        .collect();
     Some(WrittenLevel {
         count,
         segments,
         remap,
         faces,
         labels,
+        pairs,
     })
 }
 
@@ -107,7 +123,9 @@ mod tests {
         // Segment 1 written as 2 and 2 as 1 (numbered by lowest face after a border moved);
         // face 2 moved to the second segment, face 5 to the third.
         let written = [0, 0, 1, 1, 1, 2, 2, 2];
-        let level = correction(3, &cut, &written).expect("they differ");
+        // A strip: face i next to face i + 1.
+        let arcs: Vec<[u32; 2]> = (0..7).map(|i| [i, i + 1]).collect();
+        let level = correction(3, &cut, &written, &arcs).expect("they differ");
         assert_eq!(level.remap, [0, 1, 2]);
         assert_eq!(
             (level.faces.clone(), level.labels.clone()),
@@ -115,7 +133,8 @@ mod tests {
         );
         assert_eq!(apply(&level, &cut), written);
         assert_eq!(level.segments, 3);
-        assert_eq!(correction(3, &cut, &cut), None);
+        assert_eq!(level.pairs, [0, 1, 1, 2]);
+        assert_eq!(correction(3, &cut, &cut, &arcs), None);
     }
 
     #[test]
@@ -124,10 +143,12 @@ mod tests {
         // segment 2 becomes 1.
         let cut = [0, 0, 0, 1, 2, 2];
         let written = [0, 0, 0, 0, 1, 1];
-        let level = correction(3, &cut, &written).expect("they differ");
+        let arcs: Vec<[u32; 2]> = (0..5).map(|i| [i, i + 1]).collect();
+        let level = correction(3, &cut, &written, &arcs).expect("they differ");
         assert_eq!(level.segments, 2);
         assert_eq!(level.remap, [0, 0, 1]);
         assert!(level.faces.is_empty());
+        assert_eq!(level.pairs, [0, 1]);
         assert_eq!(apply(&level, &cut), written);
     }
 }
