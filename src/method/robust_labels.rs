@@ -23,6 +23,8 @@ const ROBUST_VERTICES: usize = 256;
 /// finger bases, inside its palm's blob, 33; the cat ×16 settles in 6). The cap only guards
 /// against a vertex cycling between two labels.
 const RELABEL_ROUNDS: usize = 256;
+/// A relabelling round over fewer vertices than this runs on one thread.
+const PARALLEL_VERTICES: usize = 256;
 /// How many times [`robust_vertex_labels`] fits the motions to the labels and relabels. Each
 /// fit follows its part's own bone more closely once the vertices of the bones it blends with
 /// have left it (the game biped's clavicles, whose blend with the chest covers half their
@@ -353,7 +355,7 @@ fn relabel(
     labels: &mut [i32],
     threads: usize,
 ) -> bool {
-    let no_context = |_: &[i32], _: &[u32]| ();
+    let no_context = |_: &[i32], _: &[u32], _: usize| ();
     relabel_rounds(
         ring,
         labels,
@@ -388,7 +390,7 @@ fn relabel_rounds<C: Sync>(
     ring: &(Vec<u32>, Vec<u32>),
     labels: &mut [i32],
     threads: usize,
-    context: impl Fn(&[i32], &[u32]) -> C,
+    context: impl Fn(&[i32], &[u32], usize) -> C,
     decide: impl Fn(&C, &[i32], usize, &[u32]) -> i32 + Sync,
 ) -> bool {
     let neighbours = |v: usize| around(ring, v);
@@ -404,7 +406,14 @@ fn relabel_rounds<C: Sync>(
     let mut any = false;
     for _ in 0..RELABEL_ROUNDS {
         let old = &*labels;
-        let round = context(old, &todo);
+        // A small round on one thread: a vertex is decided in a few µs, spawning a thread
+        // costs about 55 (a border that keeps moving runs hundreds of rounds of a few vertices).
+        let threads = if todo.len() < PARALLEL_VERTICES {
+            1
+        } else {
+            threads
+        };
+        let round = context(old, &todo, threads);
         let decided = crate::method::piece_sums::parallel_map(todo.len(), threads, |i| {
             let v = todo[i] as usize;
             if old[v] < 0 {
@@ -451,7 +460,8 @@ fn relabel_by_blend(
     threads: usize,
 ) -> bool {
     let neighbours = |v: usize| around(ring, v);
-    let context = |old: &[i32], todo: &[u32]| RingLabels::new(ring, old, todo, threads);
+    let context =
+        |old: &[i32], todo: &[u32], threads: usize| RingLabels::new(ring, old, todo, threads);
     relabel_rounds(ring, labels, threads, context, |near, old, v, _| {
         blend_label(traj, motions, old, v, neighbours, near)
     })
