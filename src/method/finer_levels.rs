@@ -37,8 +37,8 @@
 //! split is a clean joint ([`InsideTree::split_clean_joints`]): on a game mesh a spine, tail or
 //! neck is skin blend from end to end, so no side is rigid, yet its links turn apart.
 //!
-//! Below the base, the levels merge the base's splits back weakest first by the same rank (a
-//! knuckle's skin ring before the joint between two fingers' links). Above it, a split that
+//! Below the base, the base segments merge afresh by the same rank, any two neighbours
+//! ([`crate::method::coarser_levels`]). Above it, a split that
 //! would leave a rigid link's skin blend as a segment of its own (the base's rule again) goes
 //! to the end of the order, so the levels a user asks for are parts, not rings.
 //!
@@ -495,27 +495,6 @@ impl InsideTree {
         turned >= needed
     }
 
-    /// The base's splits (marked in `in_base`) top down by `rank`, so that the levels below the
-    /// base merge its weakest split first: a knuckle's skin ring, not the joint between two
-    /// fingers' links that a share-first order found last.
-    fn base_order(&self, in_base: &[bool], rank: impl Fn(usize) -> (u64, usize)) -> Vec<usize> {
-        let mut is_child = vec![false; self.joins.len()];
-        for &j in &self.splits {
-            self.below(j).for_each(|c| is_child[c] = true);
-        }
-        let mut heap: BinaryHeap<(u64, usize)> = (self.splits.iter().copied())
-            .filter(|&j| !is_child[j])
-            .map(&rank)
-            .collect();
-        let mut order = Vec::with_capacity(self.joins.len());
-        while let Some((_, j)) = heap.pop() {
-            order.push(j);
-            heap.extend(self.below(j).filter(|&c| in_base[c]).map(&rank));
-        }
-        debug_assert_eq!(order.len(), self.splits.len());
-        order
-    }
-
     /// The relative misfit of node `n` (a piece, or the union of an inside join).
     fn node_misfit(&self, n: usize, rows: &PieceSums) -> f64 {
         let row = node_row(rows, &self.unions, n);
@@ -538,9 +517,9 @@ impl InsideTree {
             .filter_map(|(join, split)| (!split).then_some(join))
     }
 
-    /// The inside joins in the order the levels undo them from the last (the base's own joins,
-    /// finest split first, then the base's splits, weakest first), and how many base splits
-    /// there are.
+    /// The base's own inside joins in the order the levels undo them from the last (finest
+    /// split first), and how many splits the base keeps (the levels below the base merge its
+    /// segments afresh: [`crate::method::coarser_levels`]).
     pub fn order(
         self,
         rows: &PieceSums,
@@ -577,15 +556,15 @@ impl InsideTree {
         for &j in &self.splits {
             done[j] = true;
         }
-        let mut splits = self.base_order(&done, finer);
-        let rigid = splits.len();
+        let rigid = self.splits.len();
+        let mut splits = Vec::with_capacity(self.joins.len() - rigid);
         // The first finer levels do not leave a rigid link's skin blend as a segment of its own
         // (the base's rule, `undo_blend_splits`): such a split goes to the end of the order.
         let mut deferred = vec![false; self.joins.len()];
         while let Some((_, j)) = frontier.pop() {
             let [a, b] = self.children[j];
             let rigid_side = misfits[a].min(misfits[b]) <= RIGID_MISFIT;
-            if rigid_side && !deferred[j] && splits.len() - rigid < BLEND_LEVELS {
+            if rigid_side && !deferred[j] && splits.len() < BLEND_LEVELS {
                 done[j] = true;
                 let zones = self.blend_zones_at(&done, rows, adjacency);
                 if self.leaves_blend_ring(j, &done, &zones, rows) {
@@ -714,7 +693,7 @@ fn node_turns(rows: &PieceSums, unions: &[f64], need: &[bool], threads: usize) -
 }
 
 /// A node's fitted rotation in each of the frames `kept` ([`turn_frames`]).
-fn node_turn(row: &[f64], kept: &[usize]) -> Vec<DQuat> {
+pub(crate) fn node_turn(row: &[f64], kept: &[usize]) -> Vec<DQuat> {
     kept.iter()
         .map(|&f| frame_sums(row, f).rotation())
         .collect()
@@ -724,7 +703,7 @@ fn node_turn(row: &[f64], kept: &[usize]) -> Vec<DQuat> {
 /// many spread evenly (a 32-frame sample costs half the rotations, and the ranking of splits
 /// barely moves: cheburashka's 17 frames at 16 give 0.446/0.800/0.808 at 11 against
 /// 0.442/0.738/0.807 with all, the other sets the same).
-fn turn_frames(frames: usize) -> Vec<usize> {
+pub(crate) fn turn_frames(frames: usize) -> Vec<usize> {
     if frames <= TURN_FRAMES {
         (0..frames).collect()
     } else {
@@ -736,7 +715,7 @@ fn turn_frames(frames: usize) -> Vec<usize> {
 const TURN_FRAMES: usize = 16;
 
 /// Mean over frames of the squared angle (radians) between two rotation sequences.
-fn mean_squared_angle(a: &[DQuat], b: &[DQuat]) -> f64 {
+pub(crate) fn mean_squared_angle(a: &[DQuat], b: &[DQuat]) -> f64 {
     let total: f64 = a
         .iter()
         .zip(b)
@@ -990,9 +969,9 @@ mod tests {
         let swapped = turning_rows(&mesh, &[[0.0, 0.0], [0.0, 0.7], [0.0, 0.75], [0.0, 0.8]]);
         assert_eq!(order(even, &swapped), (vec![1, 0, 2], 0));
         // When the base segment itself is two rigid bodies, it stays split, and so does each
-        // rigid pair below it; the blend does not.
+        // rigid pair below it; the blend does not (the only join left to the finer levels).
         let joins = vec![join(1, 0.5, 0.52), join(0, 1.0, 10.0), join(2, 13.0, 13.52)];
-        assert_eq!(order(joins, &rows), (vec![0, 1, 2], 2));
+        assert_eq!(order(joins, &rows), (vec![0], 2));
         // Merges below the noise floor never count as splits of their own.
         let joins = vec![
             join(1, 1e-14, 1.01e-14),
@@ -1070,29 +1049,6 @@ mod tests {
         // 12 times softer, as an ear on a soft head; not inside one 2.4 times softer.
         assert_eq!(splits(0.55, [0.0025, 0.01], 0.03, 0.3), (0, 1));
         assert_eq!(splits(0.55, [0.0025, 0.005], 0.006, 0.3), (0, 0));
-    }
-
-    #[test]
-    fn below_the_base_the_weakest_split_merges_first() {
-        // Two links (0+1 and 2+3) under one base segment, every split explaining over 95 %
-        // of its misfit, so the base keeps all three. The left link's squares turn 0.3 rad
-        // apart, the right's 1.0: the right's split ranks higher although it explains less,
-        // so going below the base merges the left link first (its split is the first join).
-        let mesh = fans(4);
-        let of_face: Vec<u32> = (0..16).map(|f| f / 4).collect();
-        let tree = (&TWO_LINK_ARCS[..], &of_face[..]);
-        let first_merge = |left: f64, right: f64| {
-            let rows = turning_rows(
-                &mesh,
-                &[[0.0, 0.0], [0.0, left], [0.0, 1.5], [0.0, 1.5 + right]],
-            );
-            let joins = vec![join(0, 0.99, 1.0), join(1, 0.96, 1.0), join(2, 0.97, 1.0)];
-            let (order, rigid) = split_order(joins, 3, &rows, tree, (&mesh, None), 2);
-            assert_eq!((rigid, order[2].arc), (3, 2));
-            order[0].arc
-        };
-        assert_eq!(first_merge(0.3, 1.0), 0);
-        assert_eq!(first_merge(1.0, 0.3), 1);
     }
 
     #[test]
@@ -1317,12 +1273,12 @@ mod tests {
         assert_eq!(children[1], [0, 4]);
         assert!(owns[0] && owns[4]);
         // The split order refits the changed joins from the moments (all rigid here: 0); the
-        // last keeps its numbers.
+        // last keeps its numbers, which make it two rigid bodies: the base keeps it split.
         let rows = turning_rows(&mesh, &[[0.0, 0.0]; 4]);
-        let (order, _) = split_order(given, 3, &rows, tree, (&mesh, None), 2);
+        let (order, rigid) = split_order(given, 3, &rows, tree, (&mesh, None), 2);
         let costs: Vec<f64> = order.iter().map(|j| j.cost).collect();
         assert!(
-            costs[..2].iter().all(|c| c.abs() < 1e-12) && costs[2] == 1.0,
+            rigid == 1 && costs.len() == 2 && costs.iter().all(|c| c.abs() < 1e-12),
             "{order:?}"
         );
     }

@@ -10,6 +10,7 @@
 pub mod accumulate;
 pub mod blend_weights;
 pub mod bridges;
+pub mod coarser_levels;
 pub mod face_labels;
 pub mod finer_levels;
 pub mod float_scale;

@@ -3,6 +3,7 @@
 //! tree is the merge order (so the hierarchy, relabel and levels work on it unchanged).
 
 use crate::mesh::Mesh;
+use crate::method::coarser_levels::coarser_joins;
 use crate::method::finer_levels::inside_tree;
 use crate::method::frame_sample::FrameSample;
 use crate::method::ownership::VertexPieces;
@@ -112,7 +113,7 @@ pub fn rigid_segmentation(
     let mut sums = pristine;
     let (mut joins, ward_applied) =
         agglomerate(&mut sums, &links, Some(&group), &mut memo, threads);
-    let outer = joins.split_off(ward_applied);
+    joins.truncate(ward_applied);
     let mut inside = inside_tree(
         &joins,
         &piece_rows,
@@ -163,8 +164,12 @@ pub fn rigid_segmentation(
             .unwrap_or_else(|e| std::panic::resume_unwind(e));
         (order, labels)
     });
-    joins.extend(outer);
-    let ward_applied = ward_applied - rigid_splits;
+    // The base's own inside joins (the levels above it undo them).
+    let inside_applied = joins.len();
+    debug_assert_eq!(inside_applied + rigid_splits, ward_applied);
+    // Below the base, the base segments merge weakest joint first (undoing the base's splits
+    // would give a split-off ring back to the neighbour the first merge put it with).
+    joins.extend(coarser(&piece_rows, &links, &base_labels, &pieces.of_face));
     let rule =
         "last doubling of merge costs; blend zones split; rigid bodies and hidden joints split; clean joints followed down";
     let costs = pieces
@@ -184,7 +189,7 @@ pub fn rigid_segmentation(
             weight,
         })
         .collect();
-    let applied = pieces.joins.len() + ward_applied;
+    let applied = pieces.joins.len() + inside_applied;
     let t1 = if applied == 0 {
         0.0
     } else {
@@ -259,4 +264,40 @@ fn piece_adjacency(count: usize, links: &[(u32, u32, u32)]) -> Vec<Vec<u32>> {
         l.dedup();
     }
     adj
+}
+
+/// The joins below the base ([`coarser_joins`] over the base segments `base_labels`, whose
+/// pieces are `of_face`; a piece straddling two base segments counts in its first face's).
+fn coarser(
+    piece_rows: &PieceSums,
+    links: &[(u32, u32, u32)],
+    base_labels: &[u32],
+    of_face: &[u32],
+) -> Vec<Join> {
+    let mut compact = vec![u32::MAX; base_labels.len()];
+    let mut segment_of_piece = vec![u32::MAX; piece_rows.count];
+    let mut next = 0u32;
+    for (f, &l) in base_labels.iter().enumerate() {
+        let c = &mut compact[l as usize];
+        if *c == u32::MAX {
+            *c = next;
+            next += 1;
+        }
+        let p = &mut segment_of_piece[of_face[f] as usize];
+        if *p == u32::MAX {
+            *p = *c;
+        }
+    }
+    let rows = group_sums(piece_rows, &segment_of_piece);
+    let base_links: Vec<(u32, u32, u32)> = links
+        .iter()
+        .map(|&(a, b, arc)| {
+            (
+                segment_of_piece[a as usize],
+                segment_of_piece[b as usize],
+                arc,
+            )
+        })
+        .collect();
+    coarser_joins(&rows, &base_links)
 }
