@@ -35,8 +35,24 @@ pub fn coarser_joins(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
     let frames = rows.frames;
     let kept = turn_frames(frames);
     let noise = NOISE_PER_FRAME * frames.max(1) as f64;
-    let mut segments: Vec<Option<Segment>> = (0..rows.count)
-        .map(|s| {
+    let mut neighbours: Vec<BTreeMap<u32, u32>> = vec![BTreeMap::new(); rows.count];
+    for &(a, b, arc) in links {
+        if a == b || a as usize >= rows.count || b as usize >= rows.count {
+            continue;
+        }
+        for (x, y) in [(a, b), (b, a)] {
+            let lowest = neighbours[x as usize].entry(y).or_insert(arc);
+            *lowest = (*lowest).min(arc);
+        }
+    }
+    // A segment without neighbours never merges: it needs no fit.
+    let mut segments: Vec<Option<Segment>> = neighbours
+        .into_iter()
+        .enumerate()
+        .map(|(s, neighbours)| {
+            if neighbours.is_empty() {
+                return None;
+            }
             let row = rows.row(s).to_vec();
             let residual = residual(&row, None, frames);
             Some(Segment {
@@ -44,22 +60,11 @@ pub fn coarser_joins(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
                 turn: node_turn(&row, &kept),
                 residual,
                 row,
-                neighbours: BTreeMap::new(),
+                neighbours,
                 version: 0,
             })
         })
         .collect();
-    for &(a, b, arc) in links {
-        if a == b {
-            continue;
-        }
-        for (x, y) in [(a, b), (b, a)] {
-            if let Some(s) = &mut segments[x as usize] {
-                let lowest = s.neighbours.entry(y).or_insert(arc);
-                *lowest = (*lowest).min(arc);
-            }
-        }
-    }
     // Candidates keyed by (score, lower segment, higher segment) with both versions, so a
     // stale pair (a side has merged since) is skipped when it comes up.
     let mut heap = BinaryHeap::new();
@@ -90,14 +95,17 @@ pub fn coarser_joins(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
         if !current(a, va) || !current(b, vb) {
             continue;
         }
-        let Some(sb) = segments[b as usize].take() else {
+        let (Some(mut sa), Some(sb)) = (segments[a as usize].take(), segments[b as usize].take())
+        else {
             continue;
         };
-        let Some(mut sa) = segments[a as usize].take() else {
+        let Some(&arc) = sa.neighbours.get(&b) else {
+            // Not reached: neighbours are kept on both sides.
+            segments[a as usize] = Some(sa);
+            segments[b as usize] = Some(sb);
             continue;
         };
         let (_, union) = pair(&sa, &sb, frames, noise);
-        let arc = sa.neighbours.get(&b).copied().unwrap_or(u32::MAX);
         joins.push(Join {
             arc,
             cost: union.cost,
