@@ -1,39 +1,61 @@
-//! The levels coarser than the base: adjacent base segments merged weakest joint first, by the
-//! rank the finer levels split by ([`crate::method::finer_levels`]: share × θ² × √ΔE × firmness²,
-//! here for any two neighbours, not only the two halves of one of the tree's joins).
+//! The levels coarser than the base: adjacent base segments merged afresh. First, a segment
+//! that a neighbour's motion explains to within [`FOLLOWS`] times its own residual merges into
+//! it, the closest follower first (a knuckle's skin ring with the link it moves with, parts
+//! that move as one); then Ward's merge (the least ΔE first).
 //!
 //! Why not the tree's own joins: the first merge may put a part's skin blend with the wrong
 //! neighbour (a knuckle's ring with the finger's next link) and the base splits it off again;
 //! undoing that split going coarser would give the ring back to the link it does not move with,
-//! and spend a level on it while two fingers' links merge. Why not Ward (ΔE alone): its costs
-//! are areas times misfits, so a small fingertip merges with its link before a ring that barely
-//! moves against its own; the turn tells the joint from the blend at any size.
+//! and spend a level on it while two fingers' links merge. Why not Ward alone: its costs are
+//! areas times misfits, so a small fingertip merges with its link before a ring that barely
+//! moves against its own. Why not the finer levels' rank (share × θ² × √ΔE × firmness²) for
+//! every merge: far below the base it merges the first links of four fingers that curl
+//! together into one band before each finger's links, where Ward keeps the fingers.
 
-use crate::method::finer_levels::{mean_squared_angle, node_turn, relative_misfit, turn_frames};
 use crate::method::piece_sums::{residual, PieceSums};
+use crate::method::refine::{frame_sums, total_misfit};
+use crate::method::rigid::RigidFit;
 use crate::method::rigid_merge::Join;
 use crate::method::stopping::NOISE_PER_FRAME;
-use glam::DQuat;
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 
-/// A segment of the agglomeration: its moments, residual, relative misfit and turns.
+/// A segment whose misfit under a neighbour's motion is at most this many times its own
+/// residual follows that neighbour: a skin ring (a blend from 0 to 1 keeps a quarter of its
+/// relative motion as its own residual, and following the nearer side costs four times that)
+/// or parts moving as one. A rigid part strays from its neighbour's motion by its joint's whole
+/// turn, far beyond its own near-zero residual. Over the 83 sets here anything from 7 to 15
+/// gives the same labels at the true counts and gains on the levels below the base; 4 loses
+/// two hands at their bone count, 30 loses the deeper levels.
+pub const FOLLOWS: f64 = 10.0;
+
+/// A segment of the agglomeration: its moments, residual and fitted motion per frame.
 struct Segment {
     row: Vec<f64>,
     residual: f64,
-    misfit: f64,
-    turn: Vec<DQuat>,
+    fits: Vec<RigidFit>,
     /// Neighbouring segments and the lowest arc to each.
     neighbours: BTreeMap<u32, u32>,
     version: u32,
 }
 
+impl Segment {
+    fn new(row: Vec<f64>, frames: usize, neighbours: BTreeMap<u32, u32>) -> Segment {
+        Segment {
+            residual: residual(&row, None, frames),
+            fits: (0..frames).map(|f| frame_sums(&row, f).fit()).collect(),
+            row,
+            neighbours,
+            version: 0,
+        }
+    }
+}
+
 /// The merges of the segments of `rows` (a row per base segment) over `links` (segment,
-/// segment, arc), weakest joint first, until no two linked segments are left. Every join names
-/// the lowest arc between the two segments it merges.
+/// segment, arc), followers first, then Ward's, until no two linked segments are left. Every
+/// join names the lowest arc between the two segments it merges.
 pub fn coarser_joins(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
     let frames = rows.frames;
-    let kept = turn_frames(frames);
     let noise = NOISE_PER_FRAME * frames.max(1) as f64;
     let mut neighbours: Vec<BTreeMap<u32, u32>> = vec![BTreeMap::new(); rows.count];
     for &(a, b, arc) in links {
@@ -50,31 +72,24 @@ pub fn coarser_joins(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
         .into_iter()
         .enumerate()
         .map(|(s, neighbours)| {
-            if neighbours.is_empty() {
-                return None;
-            }
-            let row = rows.row(s).to_vec();
-            let residual = residual(&row, None, frames);
-            Some(Segment {
-                misfit: relative_misfit(&row, residual, frames),
-                turn: node_turn(&row, &kept),
-                residual,
-                row,
-                neighbours,
-                version: 0,
-            })
+            (!neighbours.is_empty()).then(|| Segment::new(rows.row(s).to_vec(), frames, neighbours))
         })
         .collect();
-    // Candidates keyed by (score, lower segment, higher segment) with both versions, so a
-    // stale pair (a side has merged since) is skipped when it comes up.
+    // Candidates keyed by (rank, lower segment, higher segment) with both versions, so a stale
+    // pair (a side has merged since) is skipped when it comes up.
     let mut heap = BinaryHeap::new();
     let push = |heap: &mut BinaryHeap<_>, segments: &[Option<Segment>], a: u32, b: u32| {
         let (a, b) = (a.min(b), a.max(b));
         let (Some(sa), Some(sb)) = (&segments[a as usize], &segments[b as usize]) else {
             return;
         };
-        let (score, _) = pair(sa, sb, frames, noise);
-        heap.push(Reverse((score.to_bits(), a, b, sa.version, sb.version)));
+        heap.push(Reverse((
+            rank(sa, sb, frames, noise),
+            a,
+            b,
+            sa.version,
+            sb.version,
+        )));
     };
     for a in 0..segments.len() as u32 {
         let others: Vec<u32> = segments[a as usize]
@@ -95,7 +110,7 @@ pub fn coarser_joins(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
         if !current(a, va) || !current(b, vb) {
             continue;
         }
-        let (Some(mut sa), Some(sb)) = (segments[a as usize].take(), segments[b as usize].take())
+        let (Some(sa), Some(sb)) = (segments[a as usize].take(), segments[b as usize].take())
         else {
             continue;
         };
@@ -105,24 +120,14 @@ pub fn coarser_joins(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
             segments[b as usize] = Some(sb);
             continue;
         };
-        let (_, union) = pair(&sa, &sb, frames, noise);
-        joins.push(Join {
-            arc,
-            cost: union.cost,
-            weights: [sa.row[0], sb.row[0]],
-            residual: union.residual,
-        });
-        sa.row = union.row;
-        sa.residual = union.residual;
-        sa.misfit = union.misfit;
-        sa.turn = node_turn(&sa.row, &kept);
-        sa.version += 1;
-        sa.neighbours.remove(&b);
+        let row: Vec<f64> = sa.row.iter().zip(&sb.row).map(|(x, y)| x + y).collect();
+        let mut neighbours = sa.neighbours;
+        neighbours.remove(&b);
         for (&n, &arc) in &sb.neighbours {
             if n == a {
                 continue;
             }
-            let lowest = sa.neighbours.entry(n).or_insert(arc);
+            let lowest = neighbours.entry(n).or_insert(arc);
             *lowest = (*lowest).min(arc);
             if let Some(other) = segments[n as usize].as_mut() {
                 other.neighbours.remove(&b);
@@ -130,8 +135,16 @@ pub fn coarser_joins(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
                 *lowest = (*lowest).min(arc);
             }
         }
-        let around: Vec<u32> = sa.neighbours.keys().copied().collect();
-        segments[a as usize] = Some(sa);
+        let mut union = Segment::new(row, frames, neighbours);
+        union.version = sa.version + 1;
+        joins.push(Join {
+            arc,
+            cost: (union.residual - sa.residual - sb.residual).max(0.0),
+            weights: [sa.row[0], sb.row[0]],
+            residual: union.residual,
+        });
+        let around: Vec<u32> = union.neighbours.keys().copied().collect();
+        segments[a as usize] = Some(union);
         for n in around {
             push(&mut heap, &segments, a, n);
         }
@@ -139,37 +152,18 @@ pub fn coarser_joins(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
     joins
 }
 
-/// Two segments' union: its moments, residual, relative misfit and ΔE.
-struct Union {
-    row: Vec<f64>,
-    residual: f64,
-    misfit: f64,
-    cost: f64,
-}
-
-/// The rank of merging `a` and `b` (lower merges first) and their union.
-fn pair(a: &Segment, b: &Segment, frames: usize, noise: f64) -> (f64, Union) {
+/// The rank of merging `a` and `b` (lower merges first): followers ([`FOLLOWS`]) by how
+/// closely one follows the other, before every other pair by ΔE.
+fn rank(a: &Segment, b: &Segment, frames: usize, noise: f64) -> (u8, u64) {
+    let follows =
+        |x: &Segment, y: &Segment| total_misfit(&x.row, frames, &y.fits) / x.residual.max(noise);
+    let closest = follows(a, b).min(follows(b, a));
+    if closest <= FOLLOWS {
+        return (0, closest.to_bits());
+    }
     let row: Vec<f64> = a.row.iter().zip(&b.row).map(|(x, y)| x + y).collect();
-    let residual = residual(&row, None, frames);
-    let misfit = relative_misfit(&row, residual, frames);
-    let cost = (residual - a.residual - b.residual).max(0.0);
-    let explained = if cost <= noise || residual <= 0.0 {
-        0.0
-    } else {
-        (cost / residual).min(1.0)
-    };
-    let turned = mean_squared_angle(&a.turn, &b.turn);
-    let firmness = (misfit / a.misfit.max(b.misfit).max(f64::MIN_POSITIVE)).min(1.0);
-    let score = explained * turned * cost.sqrt() * firmness * firmness;
-    (
-        score,
-        Union {
-            row,
-            residual,
-            misfit,
-            cost,
-        },
-    )
+    let cost = (residual(&row, None, frames) - a.residual - b.residual).max(0.0);
+    (1, cost.to_bits())
 }
 
 #[cfg(test)]
@@ -177,54 +171,75 @@ mod tests {
     use super::*;
     use crate::method::piece_sums::rows_from_sums;
     use crate::method::rigid::RigidSums;
-    use glam::DVec3;
+    use glam::{DQuat, DVec3};
 
-    /// Unit squares in a row along x, one segment each, of points weighing `weight[i]`,
-    /// square i turning about z through the middle of its left edge by `turn[i][f]` in frame f;
-    /// linked to the next by arc i.
-    fn squares(weight: &[f64], turn: &[[f64; 2]]) -> (PieceSums, Vec<(u32, u32, u32)>) {
-        let sums: Vec<Vec<RigidSums>> = (0..turn.len())
+    /// Unit squares in a row along x, one segment each, of points (a 5 × 5 grid) weighing
+    /// `weight[i]`; square i's point p goes to `motion(i, a, p)` in the frames of angle a = 0
+    /// and 1; square i is linked to the next by arc i.
+    fn squares(
+        weight: &[f64],
+        motion: impl Fn(usize, f64, DVec3) -> DVec3,
+    ) -> (PieceSums, Vec<(u32, u32, u32)>) {
+        let sums: Vec<Vec<RigidSums>> = (0..weight.len())
             .map(|i| {
-                turn[i]
+                [0.0, 1.0]
                     .iter()
                     .map(|&a| {
                         let mut s = RigidSums::default();
-                        for (x, y) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0), (0.5, 0.5)] {
-                            let p = DVec3::new(i as f64 + x, y, 0.0);
-                            let hinge = DVec3::new(i as f64, 0.5, 0.0);
-                            s.add_point(
-                                weight[i],
-                                p,
-                                DQuat::from_rotation_z(a) * (p - hinge) + hinge,
+                        for k in 0..25 {
+                            let p = DVec3::new(
+                                i as f64 + (k % 5) as f64 / 4.0,
+                                (k / 5) as f64 / 4.0,
+                                0.0,
                             );
+                            s.add_point(weight[i], p, motion(i, a, p));
                         }
                         s
                     })
                     .collect()
             })
             .collect();
-        let links = (1..turn.len() as u32).map(|i| (i - 1, i, i - 1)).collect();
+        let links = (1..weight.len() as u32)
+            .map(|i| (i - 1, i, i - 1))
+            .collect();
         (rows_from_sums(&sums), links)
+    }
+
+    /// `p` turned about z by `angle` through the point (x, 0.5).
+    fn turned(p: DVec3, x: f64, angle: f64) -> DVec3 {
+        let hinge = DVec3::new(x, 0.5, 0.0);
+        DQuat::from_rotation_z(angle) * (p - hinge) + hinge
     }
 
     fn arcs(joins: &[Join]) -> Vec<u32> {
         joins.iter().map(|j| j.arc).collect()
     }
 
+    fn delta(rows: &PieceSums, a: usize, b: usize) -> f64 {
+        let e = |r: &[f64]| residual(r, None, rows.frames);
+        let union: Vec<f64> = rows
+            .row(a)
+            .iter()
+            .zip(rows.row(b))
+            .map(|(x, y)| x + y)
+            .collect();
+        e(&union) - e(rows.row(a)) - e(rows.row(b))
+    }
+
     #[test]
-    fn two_links_merge_inside_before_the_joint_between_them() {
-        // Two links (0+1 and 2+3) turning 1.5 rad apart; the squares of the left link 0.3 rad
-        // apart, of the right 1.0: the left link merges first, the joint last.
+    fn rigid_links_merge_by_ward_inside_before_the_joint_between_them() {
+        // Two links (0+1 and 2+3) of rigid squares turning 1.5 rad apart; the left link's
+        // squares 0.3 rad apart, the right's 1.0 (a planar chain): nothing follows another, so Ward merges the
+        // left link first, then the right, the joint last.
         let rows = |left: f64, right: f64| {
-            squares(
-                &[1.0; 4],
-                &[
-                    [0.0, 0.0],
-                    [0.0, left],
-                    [0.0, left + 1.5],
-                    [0.0, left + 1.5 + right],
-                ],
-            )
+            // A chain: square i turns by `relative[i]` about its left edge, carried by the ones
+            // before it.
+            let relative = [0.0, left, 1.5, right];
+            squares(&[1.0; 4], |i, a, p| {
+                (0..=i)
+                    .rev()
+                    .fold(p, |q, k| turned(q, k as f64, a * relative[k]))
+            })
         };
         let (r, links) = rows(0.3, 1.0);
         assert_eq!(arcs(&coarser_joins(&r, &links)), vec![0, 2, 1]);
@@ -233,37 +248,30 @@ mod tests {
     }
 
     #[test]
-    fn a_ring_that_moves_with_its_link_merges_before_a_small_jointed_tip() {
-        // A link (0), a ring beside it turning 0.1 rad against it (1), a finger link (2)
-        // turning 1.0 rad and its small tip (3) another 0.8. Ward's ΔE is cheaper for the tip,
-        // an area times its misfit; the turn says the tip is a joint and the ring a blend.
-        let (rows, links) = squares(
-            &[1.0, 0.5, 0.0005, 0.0005],
-            &[[0.0, 0.0], [0.0, 0.1], [0.0, 1.0], [0.0, 1.8]],
-        );
-        let frames = rows.frames;
-        let delta = |a: usize, b: usize| {
-            let e = |r: &[f64]| residual(r, None, frames);
-            let union: Vec<f64> = rows
-                .row(a)
-                .iter()
-                .zip(rows.row(b))
-                .map(|(x, y)| x + y)
-                .collect();
-            e(&union) - e(rows.row(a)) - e(rows.row(b))
-        };
-        assert!(delta(2, 3) < delta(0, 1), "Ward would take the tip first");
+    fn a_skin_ring_merges_with_a_neighbour_before_a_small_jointed_tip() {
+        // A still link (0), a ring (1) whose skin blends from the link's motion to the finger's
+        // across it, the finger (2) turning 1 rad and a small tip (3) turning further. Ward's
+        // ΔE is cheaper for the tip, an area times its misfit; the ring follows a neighbour to
+        // within a few times its own residual, the rigid tip does not.
+        let (rows, links) = squares(&[1.0, 0.5, 0.5, 0.0005], |i, a, p| match i {
+            0 => p,
+            1 => turned(p, 2.0, a * (p.x - 1.0)),
+            2 => turned(p, 2.0, a),
+            _ => turned(p, 3.0, 1.8 * a),
+        });
+        assert!(delta(&rows, 2, 3) < delta(&rows, 0, 1).min(delta(&rows, 1, 2)));
         let joins = coarser_joins(&rows, &links);
-        assert_eq!(arcs(&joins)[0], 0);
         assert_eq!(joins.len(), 3);
-        assert!((joins[0].cost - delta(0, 1)).abs() < 1e-12);
-        assert_eq!(joins[0].weights, [rows.row(0)[0], rows.row(1)[0]]);
+        assert!(joins[0].arc <= 1, "{:?}", arcs(&joins));
+        let [a, b] = [joins[0].arc as usize, joins[0].arc as usize + 1];
+        assert!((joins[0].cost - delta(&rows, a, b)).abs() < 1e-12);
+        assert_eq!(joins[0].weights, [rows.row(a)[0], rows.row(b)[0]]);
     }
 
     #[test]
     fn unlinked_segments_stay_apart_and_the_lowest_arc_names_a_join() {
         // Squares 0-1 linked by arcs 5 and 3, square 2 alone.
-        let (rows, _) = squares(&[1.0; 3], &[[0.0, 0.0], [0.0, 0.5], [0.0, 1.0]]);
+        let (rows, _) = squares(&[1.0; 3], |i, a, p| turned(p, i as f64, a * i as f64));
         let joins = coarser_joins(&rows, &[(0, 1, 5), (1, 0, 3), (2, 2, 7)]);
         assert_eq!(arcs(&joins), vec![3]);
     }

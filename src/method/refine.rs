@@ -45,7 +45,7 @@ fn misfit(row: &[f64], f: usize, fit: &RigidFit) -> f64 {
         .max(0.0)
 }
 
-fn total_misfit(row: &[f64], frames: usize, fits: &[RigidFit]) -> f64 {
+pub(crate) fn total_misfit(row: &[f64], frames: usize, fits: &[RigidFit]) -> f64 {
     (0..frames).map(|f| misfit(row, f, &fits[f])).sum()
 }
 
