@@ -138,13 +138,16 @@ pub fn rigid_segmentation(
     }
     let base_labels = uf.labels();
     // The base segments' moments: their pieces' rows added (pieces lie inside base segments;
-    // were one not to, the moments are computed afresh).
+    // were one not to, the vertex labels compute the moments afresh, and below the base such a
+    // piece counts in its first face's segment).
     let mut label_of_piece = vec![u32::MAX; pieces.count];
     let mut nested = true;
     for (f, &l) in base_labels.iter().enumerate() {
         let p = &mut label_of_piece[pieces.of_face[f] as usize];
         nested &= *p == u32::MAX || *p == l;
-        *p = l;
+        if *p == u32::MAX {
+            *p = l;
+        }
     }
     let base_sums = nested.then(|| group_sums(&piece_rows, &label_of_piece));
     let rows = &piece_rows;
@@ -167,9 +170,15 @@ pub fn rigid_segmentation(
     // The base's own inside joins (the levels above it undo them).
     let inside_applied = joins.len();
     debug_assert_eq!(inside_applied + rigid_splits, ward_applied);
-    // Below the base, the base segments merge weakest joint first (undoing the base's splits
-    // would give a split-off ring back to the neighbour the first merge put it with).
-    joins.extend(coarser(&piece_rows, &links, &base_labels, &pieces.of_face));
+    // Below the base, the base segments merge afresh: followers first, then Ward's (undoing
+    // the base's splits would give a split-off ring back to the neighbour the first merge put it
+    // with).
+    let base_rows = base_sums.unwrap_or_else(|| group_sums(&piece_rows, &label_of_piece));
+    let base_links: Vec<(u32, u32, u32)> = links
+        .iter()
+        .map(|&(a, b, arc)| (label_of_piece[a as usize], label_of_piece[b as usize], arc))
+        .collect();
+    joins.extend(coarser_joins(&base_rows, &base_links));
     let rule =
         "last doubling of merge costs; blend zones split; rigid bodies and hidden joints split; clean joints followed down";
     let costs = pieces
@@ -264,40 +273,4 @@ fn piece_adjacency(count: usize, links: &[(u32, u32, u32)]) -> Vec<Vec<u32>> {
         l.dedup();
     }
     adj
-}
-
-/// The joins below the base ([`coarser_joins`] over the base segments `base_labels`, whose
-/// pieces are `of_face`; a piece straddling two base segments counts in its first face's).
-fn coarser(
-    piece_rows: &PieceSums,
-    links: &[(u32, u32, u32)],
-    base_labels: &[u32],
-    of_face: &[u32],
-) -> Vec<Join> {
-    let mut compact = vec![u32::MAX; base_labels.len()];
-    let mut segment_of_piece = vec![u32::MAX; piece_rows.count];
-    let mut next = 0u32;
-    for (f, &l) in base_labels.iter().enumerate() {
-        let c = &mut compact[l as usize];
-        if *c == u32::MAX {
-            *c = next;
-            next += 1;
-        }
-        let p = &mut segment_of_piece[of_face[f] as usize];
-        if *p == u32::MAX {
-            *p = *c;
-        }
-    }
-    let rows = group_sums(piece_rows, &segment_of_piece);
-    let base_links: Vec<(u32, u32, u32)> = links
-        .iter()
-        .map(|&(a, b, arc)| {
-            (
-                segment_of_piece[a as usize],
-                segment_of_piece[b as usize],
-                arc,
-            )
-        })
-        .collect();
-    coarser_joins(&rows, &base_links)
 }
