@@ -282,6 +282,55 @@ fn relabel_and_eval_fit_border_vertices_at_every_level_as_segment_does() {
     assert!((e["ari"].as_f64().unwrap() - by_fit).abs() < 1e-9, "{e}");
 }
 
+#[test]
+fn a_game_bipeds_hip_ring_is_not_a_part_of_its_own() {
+    // The base keeps the ring of skin between hip and thigh (22 faces owning 3 of the 19
+    // vertices they touch) as a segment; it follows the thigh. Merged into it, the base takes
+    // the next split instead, and at the bone count the chest, the clavicles and the spine are
+    // apart: 0.920 / 0.969 / 0.967 (0.882 / 0.954 / 0.947 with the ring as a level; Dem Bones
+    // given 20 bones 0.911 / 0.972 / 0.954 on the same poses).
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/biped");
+    let path = |name: &str| fixture.join(name).to_str().unwrap().to_string();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let at = dir.path().join("at20");
+    let r = common::rigidseg(&[
+        "segment",
+        &path("poses.pc2"),
+        "--mesh",
+        &path("rest.obj"),
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["segments"], 18, "the automatic count stays");
+    common::relabel_segments(&out, 20, &at);
+    let r = common::rigidseg(&[
+        "eval",
+        at.to_str().unwrap(),
+        "--truth",
+        &path("gt_vertex_labels.txt"),
+        "--on",
+        "vertex",
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let e: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let (ari, coverage, purity) = (
+        e["ari"].as_f64().unwrap(),
+        e["coverage"]["mean"].as_f64().unwrap(),
+        e["purity"]["mean"].as_f64().unwrap(),
+    );
+    assert!(
+        ari > 0.91 && coverage > 0.96 && purity > 0.96,
+        "ARI {ari:.3}, coverage {coverage:.3}, purity {purity:.3}"
+    );
+    assert_eq!(e["segments"]["predicted"], 20);
+}
+
 /// `rigidseg segment` of the Blender quadruped fixture (its PC2 poses on its rest mesh) into
 /// `out`; the fixture's folder.
 fn segment_quadruped_fixture(out: &Path) -> std::path::PathBuf {

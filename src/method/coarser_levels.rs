@@ -1,7 +1,8 @@
 //! The levels coarser than the base: adjacent base segments merged afresh. First, a segment
 //! that a neighbour's motion explains to within [`FOLLOWS`] times its own residual merges into
 //! it, the closest follower first (a knuckle's skin ring with the link it moves with, parts
-//! that move as one); then Ward's merge (the least ΔE first).
+//! that move as one); then Ward's merge (the least ΔE first). The base's own thin skin rings
+//! merge into their links before all of that ([`ring_followers`]).
 //!
 //! Why not the tree's own joins: the first merge may put a part's skin blend with the wrong
 //! neighbour (a knuckle's ring with the finger's next link) and the base splits it off again;
@@ -12,11 +13,13 @@
 //! every merge: far below the base it merges the first links of four fingers that curl
 //! together into one band before each finger's links, where Ward keeps the fingers.
 
+use crate::method::finer_levels::{relative_misfit, RIGID_MISFIT};
 use crate::method::piece_sums::{residual, PieceSums};
 use crate::method::refine::{frame_sums, total_misfit};
 use crate::method::rigid::RigidFit;
 use crate::method::rigid_merge::Join;
 use crate::method::stopping::NOISE_PER_FRAME;
+use crate::method::unionfind::UnionFind;
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap};
 
@@ -57,24 +60,7 @@ impl Segment {
 pub fn coarser_joins(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
     let frames = rows.frames;
     let noise = NOISE_PER_FRAME * frames.max(1) as f64;
-    let mut neighbours: Vec<BTreeMap<u32, u32>> = vec![BTreeMap::new(); rows.count];
-    for &(a, b, arc) in links {
-        if a == b || a as usize >= rows.count || b as usize >= rows.count {
-            continue;
-        }
-        for (x, y) in [(a, b), (b, a)] {
-            let lowest = neighbours[x as usize].entry(y).or_insert(arc);
-            *lowest = (*lowest).min(arc);
-        }
-    }
-    // A segment without neighbours never merges: it needs no fit.
-    let mut segments: Vec<Option<Segment>> = neighbours
-        .into_iter()
-        .enumerate()
-        .map(|(s, neighbours)| {
-            (!neighbours.is_empty()).then(|| Segment::new(rows.row(s).to_vec(), frames, neighbours))
-        })
-        .collect();
+    let mut segments = linked_segments(rows, links);
     // Candidates keyed by (rank, lower segment, higher segment) with both versions, so a stale
     // pair (a side has merged since) is skipped when it comes up.
     let mut heap = BinaryHeap::new();
@@ -148,6 +134,97 @@ pub fn coarser_joins(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Join> {
         for n in around {
             push(&mut heap, &segments, a, n);
         }
+    }
+    joins
+}
+
+/// Every segment of `rows` with a neighbour over `links` (segment, segment, arc), with its fit;
+/// None for one without (it never merges, so it needs no fit).
+fn linked_segments(rows: &PieceSums, links: &[(u32, u32, u32)]) -> Vec<Option<Segment>> {
+    let mut neighbours: Vec<BTreeMap<u32, u32>> = vec![BTreeMap::new(); rows.count];
+    for &(a, b, arc) in links {
+        if a == b || a as usize >= rows.count || b as usize >= rows.count {
+            continue;
+        }
+        for (x, y) in [(a, b), (b, a)] {
+            let lowest = neighbours[x as usize].entry(y).or_insert(arc);
+            *lowest = (*lowest).min(arc);
+        }
+    }
+    neighbours
+        .into_iter()
+        .enumerate()
+        .map(|(s, neighbours)| {
+            (!neighbours.is_empty())
+                .then(|| Segment::new(rows.row(s).to_vec(), rows.frames, neighbours))
+        })
+        .collect()
+}
+
+/// The base's skin rings, merged into the link each follows (the base then takes the finer
+/// order's next splits in their place, so the count stays): a segment of `rows` that is soft
+/// itself (relative misfit above [`RIGID_MISFIT`]; a rigid link that moves with its neighbour
+/// is a part), `thin` (a band a face or two wide, its vertices mostly its neighbours'), and
+/// that exactly one neighbour explains to within [`FOLLOWS`] times its own residual (where
+/// several do, the motion does not say where it belongs: the Fox's neck in a clip where
+/// little moves). The closest follower merges first; a segment another ring has merged into
+/// is no longer a ring. On a coarse biped the ring between hip and thigh otherwise stands in
+/// for the hip at the base, and the level above spends its split on the hip again.
+pub fn ring_followers(rows: &PieceSums, links: &[(u32, u32, u32)], thin: &[bool]) -> Vec<Join> {
+    let frames = rows.frames;
+    let noise = NOISE_PER_FRAME * frames.max(1) as f64;
+    let segments = linked_segments(rows, links);
+    let follows =
+        |x: &Segment, y: &Segment| total_misfit(&x.row, frames, &y.fits) / x.residual.max(noise);
+    let mut rings: Vec<(u64, u32, u32)> = Vec::new();
+    for (s, x) in segments.iter().enumerate() {
+        let Some(x) = x.as_ref().filter(|_| thin.get(s).copied().unwrap_or(false)) else {
+            continue;
+        };
+        if relative_misfit(&x.row, x.residual, frames) <= RIGID_MISFIT {
+            continue;
+        }
+        let mut close = x.neighbours.keys().filter_map(|&n| {
+            let y = segments[n as usize].as_ref()?;
+            let ratio = follows(x, y);
+            (ratio <= FOLLOWS).then_some((ratio, n))
+        });
+        if let (Some((ratio, n)), None) = (close.next(), close.next()) {
+            rings.push((ratio.to_bits(), s as u32, n));
+        }
+    }
+    rings.sort_unstable();
+    let mut uf = UnionFind::new(rows.count);
+    let mut grown = vec![false; rows.count];
+    let mut sums: Vec<Option<Vec<f64>>> = vec![None; rows.count];
+    let mut joins = Vec::new();
+    for (_, ring, link) in rings {
+        if grown[ring as usize] || uf.find(ring) != ring {
+            continue;
+        }
+        let Some(x) = &segments[ring as usize] else {
+            continue;
+        };
+        let Some(&arc) = x.neighbours.get(&link) else {
+            continue;
+        };
+        let root = uf.find(link);
+        let side = sums[root as usize]
+            .take()
+            .unwrap_or_else(|| rows.row(root as usize).to_vec());
+        let side_residual = residual(&side, None, frames);
+        let union: Vec<f64> = side.iter().zip(&x.row).map(|(a, b)| a + b).collect();
+        let union_residual = residual(&union, None, frames);
+        joins.push(Join {
+            arc,
+            cost: (union_residual - side_residual - x.residual).max(0.0),
+            weights: [x.row[0], side[0]],
+            residual: union_residual,
+        });
+        uf.union(ring, root);
+        let merged = uf.find(ring);
+        grown[merged as usize] = true;
+        sums[merged as usize] = Some(union);
     }
     joins
 }
@@ -274,5 +351,56 @@ mod tests {
         let (rows, _) = squares(&[1.0; 3], |i, a, p| turned(p, i as f64, a * i as f64));
         let joins = coarser_joins(&rows, &[(0, 1, 5), (1, 0, 3), (2, 2, 7)]);
         assert_eq!(arcs(&joins), vec![3]);
+    }
+
+    /// A still link (0), a ring (1) whose skin turns from the link's motion at x = 1 to half
+    /// the finger's at x = 2, and the finger (2) turning 1 rad about x = 2.
+    fn ring_between(ring_turn: f64) -> (PieceSums, Vec<(u32, u32, u32)>) {
+        squares(&[1.0, 0.5, 0.5], |i, a, p| match i {
+            0 => p,
+            1 => turned(p, 2.0, a * ring_turn * (p.x - 1.0)),
+            _ => turned(p, 2.0, a),
+        })
+    }
+
+    #[test]
+    fn a_thin_skin_ring_merges_into_the_one_link_it_follows() {
+        let (rows, links) = ring_between(0.5);
+        let joins = ring_followers(&rows, &links, &[false, true, false]);
+        assert_eq!(arcs(&joins), vec![0]);
+        assert_eq!(joins[0].weights, [rows.row(1)[0], rows.row(0)[0]]);
+        assert!((joins[0].cost - delta(&rows, 0, 1)).abs() < 1e-12);
+        // The same band where it owns most of its vertices is a part: it stays.
+        assert!(ring_followers(&rows, &links, &[false; 3]).is_empty());
+    }
+
+    #[test]
+    fn a_ring_that_two_neighbours_explain_stays() {
+        // A band stretching along x (soft) between two still links: either explains it as well,
+        // so the motion does not say where it belongs. Alone beside one link, it follows it.
+        let (rows, links) = squares(&[1.0, 0.5, 1.0], |i, a, p| match i {
+            1 => DVec3::new(1.0 + (p.x - 1.0) * (1.0 + 0.3 * a), p.y, p.z),
+            _ => p,
+        });
+        let rigid_misfit = |s: usize| {
+            let r = rows.row(s);
+            relative_misfit(r, residual(r, None, rows.frames), rows.frames)
+        };
+        assert!(rigid_misfit(1) > RIGID_MISFIT);
+        assert!(ring_followers(&rows, &links, &[true; 3]).is_empty());
+        assert_eq!(
+            arcs(&ring_followers(&rows, &links[..1], &[true; 3])),
+            vec![0]
+        );
+    }
+
+    #[test]
+    fn a_rigid_segment_moving_with_its_neighbour_is_not_a_ring() {
+        // Square 1 moves rigidly with square 0 (a part that moves as one with it in this clip).
+        let (rows, links) = squares(&[1.0, 0.5, 0.5], |i, a, p| match i {
+            2 => turned(p, 2.0, a),
+            _ => turned(p, 0.0, 0.2 * a),
+        });
+        assert!(ring_followers(&rows, &links, &[true; 3]).is_empty());
     }
 }

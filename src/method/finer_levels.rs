@@ -37,8 +37,8 @@
 //! split is a clean joint ([`InsideTree::split_clean_joints`]): on a game mesh a spine, tail or
 //! neck is skin blend from end to end, so no side is rigid, yet its links turn apart.
 //!
-//! Below the base, the base segments merge afresh by the same rank, any two neighbours
-//! ([`crate::method::coarser_levels`]). Above it, a split that
+//! Below the base, the base segments merge afresh, any two neighbours: followers first, then
+//! Ward's ([`crate::method::coarser_levels`]). Above it, a split that
 //! would leave a rigid link's skin blend as a segment of its own (the base's rule again) goes
 //! to the end of the order, so the levels a user asks for are parts, not rings.
 //!

@@ -121,6 +121,55 @@ impl VertexPieces {
     }
 }
 
+/// Per segment of `face_labels` (numbered 0..`count`): how many vertices it owns (all their
+/// faces in it) and how many its faces touch. Welded copies (`vertex_groups`) count as one.
+pub fn owned_and_touched(
+    mesh: &Mesh,
+    vertex_groups: Option<&[u32]>,
+    face_labels: &[u32],
+    count: usize,
+) -> Vec<[u32; 2]> {
+    let vertex = |v: u32| vertex_groups.map_or(v, |g| g[v as usize]) as usize;
+    const NONE: u32 = u32::MAX;
+    const SHARED: u32 = u32::MAX - 1;
+    let mut label = vec![NONE; mesh.vertex_count()];
+    for (f, &l) in face_labels.iter().enumerate() {
+        for &v in mesh.face(f) {
+            let x = &mut label[vertex(v)];
+            if *x == NONE {
+                *x = l;
+            } else if *x != l {
+                *x = SHARED;
+            }
+        }
+    }
+    let mut counts = vec![[0u32; 2]; count];
+    for &l in &label {
+        if let Some(c) = counts.get_mut(l as usize) {
+            c[0] += 1;
+            c[1] += 1;
+        }
+    }
+    // A shared vertex touches each of its segments once.
+    let mut shared: Vec<(usize, u32)> = Vec::new();
+    for (f, &l) in face_labels.iter().enumerate() {
+        for &v in mesh.face(f) {
+            let v = vertex(v);
+            if label[v] == SHARED {
+                shared.push((v, l));
+            }
+        }
+    }
+    shared.sort_unstable();
+    shared.dedup();
+    for &(_, l) in &shared {
+        if let Some(c) = counts.get_mut(l as usize) {
+            c[1] += 1;
+        }
+    }
+    counts
+}
+
 /// The piece count of a piece-of-face map (pieces are numbered 0..).
 pub fn pieces_of(of_face: &[u32]) -> usize {
     of_face.iter().max().map_or(0, |&m| m as usize + 1)
@@ -182,5 +231,32 @@ impl JoinForest {
             }
         }
         Some(at)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A row of three quads; bottom vertices 0..=3, top 4..=7.
+    fn strip() -> Mesh {
+        let faces = [vec![0, 1, 5, 4], vec![1, 2, 6, 5], vec![2, 3, 7, 6]];
+        Mesh::from_polygons(vec![0.0; 24], &faces).unwrap()
+    }
+
+    #[test]
+    fn a_band_one_face_wide_owns_none_of_the_vertices_it_touches() {
+        let counts = owned_and_touched(&strip(), None, &[0, 1, 2], 3);
+        assert_eq!(counts, vec![[2, 4], [0, 4], [2, 4]]);
+        let counts = owned_and_touched(&strip(), None, &[0, 0, 1], 2);
+        assert_eq!(counts, vec![[4, 6], [2, 4]]);
+    }
+
+    #[test]
+    fn welded_copies_count_as_one_vertex() {
+        // Vertex 4 is a copy of vertex 0 (group 0): one vertex, owned by segment 0.
+        let groups: Vec<u32> = vec![0, 1, 2, 3, 0, 5, 6, 7];
+        let counts = owned_and_touched(&strip(), Some(&groups), &[0, 1, 2], 3);
+        assert_eq!(counts, vec![[1, 3], [0, 4], [2, 4]]);
     }
 }

@@ -3,10 +3,10 @@
 //! tree is the merge order (so the hierarchy, relabel and levels work on it unchanged).
 
 use crate::mesh::Mesh;
-use crate::method::coarser_levels::coarser_joins;
+use crate::method::coarser_levels::{coarser_joins, ring_followers};
 use crate::method::finer_levels::inside_tree;
 use crate::method::frame_sample::FrameSample;
-use crate::method::ownership::VertexPieces;
+use crate::method::ownership::{owned_and_touched, VertexPieces};
 use crate::method::piece_sums::{piece_sums, rest_for_fit, PieceSums};
 use crate::method::pieces::capped_pieces;
 use crate::method::reassign::{fitted_labels_with, label_mesh};
@@ -15,6 +15,10 @@ use crate::method::robust_labels::LabelSetup;
 
 /// Rounds of boundary settling after the blend zones are split (it converges in 2–3).
 const SETTLE_ROUNDS: usize = 3;
+/// A base segment owning fewer than this share of the vertices its faces touch is thin: a
+/// band a face or two wide whose vertices are mostly its neighbours' (the game bipeds' rings
+/// between hip and thigh own 16 %, their links 28 % and more, a dense mesh's segments most).
+const THIN_RING: f64 = 0.25;
 use crate::method::rigid_merge::{agglomerate, heights, CostMemo, Join};
 use crate::method::segmentation::Segmentation;
 use crate::method::stopping::automatic_count;
@@ -140,57 +144,97 @@ pub fn rigid_segmentation(
     // The base segments' moments: their pieces' rows added (pieces lie inside base segments;
     // were one not to, the vertex labels compute the moments afresh, and below the base such a
     // piece counts in its first face's segment).
-    let mut label_of_piece = vec![u32::MAX; pieces.count];
-    let mut nested = true;
-    for (f, &l) in base_labels.iter().enumerate() {
-        let p = &mut label_of_piece[pieces.of_face[f] as usize];
-        nested &= *p == u32::MAX || *p == l;
-        if *p == u32::MAX {
-            *p = l;
-        }
-    }
-    let base_sums = nested.then(|| group_sums(&piece_rows, &label_of_piece));
+    let (label_of_piece, nested) = piece_segments(&pieces.of_face, &base_labels, pieces.count);
+    let base_rows = group_sums(&piece_rows, &label_of_piece);
+    // The base's skin rings merge into the links they follow; the base takes the finer order's
+    // next splits instead, so the count stays.
+    let thin: Vec<bool> = owned_and_touched(mesh, vertex_groups, &base_labels, base_rows.count)
+        .iter()
+        .map(|&[owned, touched]| (owned as f64) < THIN_RING * touched as f64)
+        .collect();
+    let mut rings = ring_followers(&base_rows, &segment_links(&links, &label_of_piece), &thin);
     let rows = &piece_rows;
-    let ((mut joins, rigid_splits), vertex_labels) = std::thread::scope(|scope| {
-        let adjacency = &adjacency;
-        let order = scope.spawn(move || inside.order(rows, adjacency, threads));
-        let labels = fitted_labels_with(
+    let adjacency = &adjacency;
+    let ((mut joins, rigid_splits), vertex_labels, level_labels) = if rings.is_empty() {
+        // The base's vertices are labelled while the finer levels are ordered (the merge
+        // above is mostly one thread).
+        std::thread::scope(|scope| {
+            let order = scope.spawn(move || inside.order(rows, adjacency, threads));
+            let labels = fitted_labels_with(
+                &setup,
+                sample,
+                &base_labels,
+                vertex_groups,
+                nested.then_some(&base_rows),
+                threads,
+            );
+            let order = order
+                .join()
+                .unwrap_or_else(|e| std::panic::resume_unwind(e));
+            (order, labels, None)
+        })
+    } else {
+        let (joins, rigid_splits) = inside.order(rows, adjacency, threads);
+        rings.truncate(joins.len());
+        let mut uf = UnionFind::new(faces);
+        let kept = &joins[..joins.len() - rings.len()];
+        for arc in pieces
+            .joins
+            .iter()
+            .chain(rings.iter().chain(kept).map(|j| &j.arc))
+        {
+            let [a, b] = arc_faces[*arc as usize];
+            uf.union(a, b);
+        }
+        let labels = uf.labels();
+        let (of_piece, nested) = piece_segments(&pieces.of_face, &labels, pieces.count);
+        let sums = nested.then(|| group_sums(&piece_rows, &of_piece));
+        let vertex_labels = fitted_labels_with(
             &setup,
             sample,
-            &base_labels,
+            &labels,
             vertex_groups,
-            base_sums.as_ref(),
+            sums.as_ref(),
             threads,
         );
-        let order = order
-            .join()
-            .unwrap_or_else(|e| std::panic::resume_unwind(e));
-        (order, labels)
-    });
+        ((joins, rigid_splits), vertex_labels, Some(labels))
+    };
     // The base's own inside joins (the levels above it undo them).
     let inside_applied = joins.len();
     debug_assert_eq!(inside_applied + rigid_splits, ward_applied);
-    // Below the base, the base segments merge afresh: followers first, then Ward's (undoing
-    // the base's splits would give a split-off ring back to the neighbour the first merge put it
-    // with).
-    let base_rows = base_sums.unwrap_or_else(|| group_sums(&piece_rows, &label_of_piece));
-    let base_links: Vec<(u32, u32, u32)> = links
-        .iter()
-        .map(|&(a, b, arc)| (label_of_piece[a as usize], label_of_piece[b as usize], arc))
-        .collect();
-    joins.extend(coarser_joins(&base_rows, &base_links));
+    // Below the base, the base segments (the rings merged) merge afresh: followers first, then
+    // Ward's (undoing the base's splits would give a split-off ring back to the neighbour the
+    // first merge put it with).
+    let (coarse_rows, coarse_of_piece) = if rings.is_empty() {
+        (base_rows, label_of_piece)
+    } else {
+        let mut uf = UnionFind::new(base_rows.count);
+        for j in &rings {
+            let [a, b] = arc_faces[j.arc as usize];
+            uf.union(base_labels[a as usize], base_labels[b as usize]);
+        }
+        let merged = uf.labels();
+        let of_piece: Vec<u32> = label_of_piece.iter().map(|&l| merged[l as usize]).collect();
+        (group_sums(&base_rows, &merged), of_piece)
+    };
+    joins.extend(coarser_joins(
+        &coarse_rows,
+        &segment_links(&links, &coarse_of_piece),
+    ));
     let rule =
         "last doubling of merge costs; blend zones split; rigid bodies and hidden joints split; clean joints followed down";
+    // The rings join like the pieces' own joins, before every other.
     let costs = pieces
         .joins
         .iter()
+        .chain(rings.iter().map(|j| &j.arc))
         .map(|_| 0.0)
         .chain(joins.iter().map(|j| j.cost));
     let tree: Vec<TreeArc> = pieces
         .joins
         .iter()
         .copied()
-        .chain(joins.iter().map(|j| j.arc))
+        .chain(rings.iter().chain(&joins).map(|j| j.arc))
         .zip(heights(costs))
         .map(|(arc, weight)| TreeArc {
             arc,
@@ -211,7 +255,10 @@ pub fn rigid_segmentation(
         t1,
         Some(0.0),
     );
-    debug_assert_eq!(segmentation.face_labels, base_labels);
+    debug_assert_eq!(
+        &segmentation.face_labels,
+        level_labels.as_ref().unwrap_or(&base_labels)
+    );
     RigidRun {
         segmentation,
         vertex_labels,
@@ -241,6 +288,29 @@ fn piece_groups(count: usize, joins: &[Join], arc_faces: &[[u32; 2]], of_face: &
         uf.union(of_face[a as usize], of_face[b as usize]);
     }
     uf.labels()
+}
+
+/// The segment of every piece under `labels` (its first face's), and whether every piece lies
+/// inside one segment.
+fn piece_segments(of_face: &[u32], labels: &[u32], pieces: usize) -> (Vec<u32>, bool) {
+    let mut of_piece = vec![u32::MAX; pieces];
+    let mut nested = true;
+    for (f, &l) in labels.iter().enumerate() {
+        let p = &mut of_piece[of_face[f] as usize];
+        nested &= *p == u32::MAX || *p == l;
+        if *p == u32::MAX {
+            *p = l;
+        }
+    }
+    (of_piece, nested)
+}
+
+/// The links between pieces as links between their segments (`of_piece`).
+fn segment_links(links: &[(u32, u32, u32)], of_piece: &[u32]) -> Vec<(u32, u32, u32)> {
+    links
+        .iter()
+        .map(|&(a, b, arc)| (of_piece[a as usize], of_piece[b as usize], arc))
+        .collect()
 }
 
 /// The rows of `sums` added by group (row `i` into row `group[i]`).
