@@ -282,59 +282,12 @@ fn relabel_and_eval_fit_border_vertices_at_every_level_as_segment_does() {
     assert!((e["ari"].as_f64().unwrap() - by_fit).abs() < 1e-9, "{e}");
 }
 
-#[test]
-fn a_game_bipeds_hip_ring_is_not_a_part_of_its_own() {
-    // The base keeps the ring of skin between hip and thigh (22 faces owning 3 of the 19
-    // vertices they touch) as a segment; it follows the thigh. Merged into it, the base takes
-    // the next split instead, and at the bone count the chest, the clavicles and the spine are
-    // apart: 0.920 / 0.969 / 0.967 (0.882 / 0.954 / 0.947 with the ring as a level; Dem Bones
-    // given 20 bones 0.911 / 0.972 / 0.954 on the same poses).
-    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/biped");
-    let path = |name: &str| fixture.join(name).to_str().unwrap().to_string();
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("run");
-    let at = dir.path().join("at20");
-    let r = common::rigidseg(&[
-        "segment",
-        &path("poses.pc2"),
-        "--mesh",
-        &path("rest.obj"),
-        "-o",
-        out.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
-    assert_eq!(report["segments"], 18, "the automatic count stays");
-    common::relabel_segments(&out, 20, &at);
-    let r = common::rigidseg(&[
-        "eval",
-        at.to_str().unwrap(),
-        "--truth",
-        &path("gt_vertex_labels.txt"),
-        "--on",
-        "vertex",
-        "--json",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let e: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
-    let (ari, coverage, purity) = (
-        e["ari"].as_f64().unwrap(),
-        e["coverage"]["mean"].as_f64().unwrap(),
-        e["purity"]["mean"].as_f64().unwrap(),
-    );
-    assert!(
-        ari > 0.91 && coverage > 0.96 && purity > 0.96,
-        "ARI {ari:.3}, coverage {coverage:.3}, purity {purity:.3}"
-    );
-    assert_eq!(e["segments"]["predicted"], 20);
-}
-
-/// `rigidseg segment` of the Blender quadruped fixture (its PC2 poses on its rest mesh) into
-/// `out`; the fixture's folder.
-fn segment_quadruped_fixture(out: &Path) -> std::path::PathBuf {
-    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/quadruped");
+/// `rigidseg segment` of the Blender character fixture `name` (its PC2 poses on its rest
+/// mesh) into `out`; the fixture's folder.
+fn segment_fixture(name: &str, out: &Path) -> std::path::PathBuf {
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name);
     let path = |name: &str| fixture.join(name).to_str().unwrap().to_string();
     let r = common::rigidseg(&[
         "segment",
@@ -349,6 +302,52 @@ fn segment_quadruped_fixture(out: &Path) -> std::path::PathBuf {
     fixture
 }
 
+/// `rigidseg eval` of `dir`'s vertex labels against `fixture`'s truth: (ARI, coverage,
+/// purity) and the predicted segment count.
+fn eval_fixture(dir: &Path, fixture: &Path) -> ((f64, f64, f64), u64) {
+    let truth = fixture.join("gt_vertex_labels.txt");
+    let r = common::rigidseg(&[
+        "eval",
+        dir.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+        "--on",
+        "vertex",
+        "--json",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let e: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let scores = (
+        e["ari"].as_f64().unwrap(),
+        e["coverage"]["mean"].as_f64().unwrap(),
+        e["purity"]["mean"].as_f64().unwrap(),
+    );
+    (scores, e["segments"]["predicted"].as_u64().unwrap())
+}
+
+#[test]
+fn a_game_bipeds_hip_ring_is_not_a_part_of_its_own() {
+    // The base keeps the ring of skin between hip and thigh (22 faces owning 3 of the 19
+    // vertices they touch) as a segment; it follows the thigh. Merged into it, the base takes
+    // the next split instead, and at the bone count the chest, the clavicles and the spine are
+    // apart: 0.920 / 0.969 / 0.967 (0.882 / 0.954 / 0.947 with the ring as a level; Dem Bones
+    // given 20 bones 0.911 / 0.972 / 0.954 on the same poses).
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let at = dir.path().join("at20");
+    let fixture = segment_fixture("biped", &out);
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["segments"], 18, "the automatic count stays");
+    common::relabel_segments(&out, 20, &at);
+    let ((ari, coverage, purity), segments) = eval_fixture(&at, &fixture);
+    assert!(
+        ari > 0.91 && coverage > 0.96 && purity > 0.96,
+        "ARI {ari:.3}, coverage {coverage:.3}, purity {purity:.3}"
+    );
+    assert_eq!(segments, 20);
+}
+
 #[test]
 fn a_game_quadruped_made_in_blender_splits_at_its_joints_at_its_bone_count() {
     // 22 bones, ears, tail and feet a few triangles across, smooth heat weights. At the bone
@@ -359,28 +358,9 @@ fn a_game_quadruped_made_in_blender_splits_at_its_joints_at_its_bone_count() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let at = dir.path().join("at22");
-    let fixture = segment_quadruped_fixture(&out);
-    let path = |name: &str| fixture.join(name).to_str().unwrap().to_string();
+    let fixture = segment_fixture("quadruped", &out);
     common::relabel_segments(&out, 22, &at);
-    let eval = |dir: &std::path::Path| {
-        let r = common::rigidseg(&[
-            "eval",
-            dir.to_str().unwrap(),
-            "--truth",
-            &path("gt_vertex_labels.txt"),
-            "--on",
-            "vertex",
-            "--json",
-        ]);
-        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-        let e: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
-        let scores = (
-            e["ari"].as_f64().unwrap(),
-            e["coverage"]["mean"].as_f64().unwrap(),
-            e["purity"]["mean"].as_f64().unwrap(),
-        );
-        (scores, e["segments"]["predicted"].as_u64().unwrap())
-    };
+    let eval = |dir: &Path| eval_fixture(dir, &fixture);
     let ((ari, coverage, purity), segments) = eval(&at);
     assert!(
         ari > 0.9 && coverage > 0.94 && purity > 0.94,
@@ -657,7 +637,7 @@ fn written_faces_follow_the_vertex_labels_on_a_game_character() {
     // vertices name the same parts, at the automatic count and at the bone count.
     let dir = tempfile::tempdir().unwrap();
     let (out, at) = (dir.path().join("run"), dir.path().join("at22"));
-    let fixture = segment_quadruped_fixture(&out);
+    let fixture = segment_fixture("quadruped", &out);
     let mesh = rigidseg::io::obj::read_mesh(&fixture.join("rest.obj")).unwrap();
     let truth: Vec<u32> = std::fs::read_to_string(fixture.join("gt_vertex_labels.txt"))
         .unwrap()
@@ -714,7 +694,7 @@ fn a_level_with_a_sliver_without_vertices_is_written_with_one_segment_fewer_and_
     // neighbours better: faces follow the vertex labels, so 38 segments are written.
     let dir = tempfile::tempdir().unwrap();
     let (out, at) = (dir.path().join("run"), dir.path().join("at39"));
-    segment_quadruped_fixture(&out);
+    segment_fixture("quadruped", &out);
     let r = common::rigidseg(&[
         "relabel",
         out.to_str().unwrap(),

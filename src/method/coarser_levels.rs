@@ -174,8 +174,6 @@ pub fn ring_followers(rows: &PieceSums, links: &[(u32, u32, u32)], thin: &[bool]
     let frames = rows.frames;
     let noise = NOISE_PER_FRAME * frames.max(1) as f64;
     let segments = linked_segments(rows, links);
-    let follows =
-        |x: &Segment, y: &Segment| total_misfit(&x.row, frames, &y.fits) / x.residual.max(noise);
     let mut rings: Vec<(u64, u32, u32)> = Vec::new();
     for (s, x) in segments.iter().enumerate() {
         let Some(x) = x.as_ref().filter(|_| thin.get(s).copied().unwrap_or(false)) else {
@@ -186,7 +184,7 @@ pub fn ring_followers(rows: &PieceSums, links: &[(u32, u32, u32)], thin: &[bool]
         }
         let mut close = x.neighbours.keys().filter_map(|&n| {
             let y = segments[n as usize].as_ref()?;
-            let ratio = follows(x, y);
+            let ratio = follows(x, y, frames, noise);
             (ratio <= FOLLOWS).then_some((ratio, n))
         });
         if let (Some((ratio, n)), None) = (close.next(), close.next()) {
@@ -195,11 +193,12 @@ pub fn ring_followers(rows: &PieceSums, links: &[(u32, u32, u32)], thin: &[bool]
     }
     rings.sort_unstable();
     let mut uf = UnionFind::new(rows.count);
-    let mut grown = vec![false; rows.count];
+    // Segments a ring has merged into (or that merged): neither can be a ring after.
+    let mut merged = vec![false; rows.count];
     let mut sums: Vec<Option<Vec<f64>>> = vec![None; rows.count];
     let mut joins = Vec::new();
     for (_, ring, link) in rings {
-        if grown[ring as usize] || uf.find(ring) != ring {
+        if merged[ring as usize] {
             continue;
         }
         let Some(x) = &segments[ring as usize] else {
@@ -222,19 +221,22 @@ pub fn ring_followers(rows: &PieceSums, links: &[(u32, u32, u32)], thin: &[bool]
             residual: union_residual,
         });
         uf.union(ring, root);
-        let merged = uf.find(ring);
-        grown[merged as usize] = true;
-        sums[merged as usize] = Some(union);
+        merged[ring as usize] = true;
+        merged[link as usize] = true;
+        sums[uf.find(ring) as usize] = Some(union);
     }
     joins
+}
+
+/// How closely `x` follows `y`: its misfit under `y`'s motion over its own residual.
+fn follows(x: &Segment, y: &Segment, frames: usize, noise: f64) -> f64 {
+    total_misfit(&x.row, frames, &y.fits) / x.residual.max(noise)
 }
 
 /// The rank of merging `a` and `b` (lower merges first): followers ([`FOLLOWS`]) by how
 /// closely one follows the other, before every other pair by ΔE.
 fn rank(a: &Segment, b: &Segment, frames: usize, noise: f64) -> (u8, u64) {
-    let follows =
-        |x: &Segment, y: &Segment| total_misfit(&x.row, frames, &y.fits) / x.residual.max(noise);
-    let closest = follows(a, b).min(follows(b, a));
+    let closest = follows(a, b, frames, noise).min(follows(b, a, frames, noise));
     if closest <= FOLLOWS {
         return (0, closest.to_bits());
     }

@@ -155,9 +155,10 @@ pub fn rigid_segmentation(
     let mut rings = ring_followers(&base_rows, &segment_links(&links, &label_of_piece), &thin);
     let rows = &piece_rows;
     let adjacency = &adjacency;
-    let ((mut joins, rigid_splits), vertex_labels, level_labels) = if rings.is_empty() {
-        // The base's vertices are labelled while the finer levels are ordered (the merge
-        // above is mostly one thread).
+    // Without rings the base is the automatic level: its vertices are labelled while the finer
+    // levels are ordered (the merge above is mostly one thread). With rings the level is known
+    // only from the order; it is labelled below.
+    let ((mut joins, rigid_splits), base_vertex_labels) = if rings.is_empty() {
         std::thread::scope(|scope| {
             let order = scope.spawn(move || inside.order(rows, adjacency, threads));
             let labels = fitted_labels_with(
@@ -171,34 +172,13 @@ pub fn rigid_segmentation(
             let order = order
                 .join()
                 .unwrap_or_else(|e| std::panic::resume_unwind(e));
-            (order, labels, None)
+            (order, Some(labels))
         })
     } else {
-        let (joins, rigid_splits) = inside.order(rows, adjacency, threads);
-        rings.truncate(joins.len());
-        let mut uf = UnionFind::new(faces);
-        let kept = &joins[..joins.len() - rings.len()];
-        for arc in pieces
-            .joins
-            .iter()
-            .chain(rings.iter().chain(kept).map(|j| &j.arc))
-        {
-            let [a, b] = arc_faces[*arc as usize];
-            uf.union(a, b);
-        }
-        let labels = uf.labels();
-        let (of_piece, nested) = piece_segments(&pieces.of_face, &labels, pieces.count);
-        let sums = nested.then(|| group_sums(&piece_rows, &of_piece));
-        let vertex_labels = fitted_labels_with(
-            &setup,
-            sample,
-            &labels,
-            vertex_groups,
-            sums.as_ref(),
-            threads,
-        );
-        ((joins, rigid_splits), vertex_labels, Some(labels))
+        (inside.order(rows, adjacency, threads), None)
     };
+    rings.truncate(joins.len());
+    let base_count = base_rows.count;
     // The base's own inside joins (the levels above it undo them).
     let inside_applied = joins.len();
     debug_assert_eq!(inside_applied + rigid_splits, ward_applied);
@@ -255,9 +235,29 @@ pub fn rigid_segmentation(
         t1,
         Some(0.0),
     );
+    // With rings, the automatic level is the base with its rings merged and as many finer
+    // splits made.
+    let vertex_labels = base_vertex_labels.unwrap_or_else(|| {
+        let labels = &segmentation.face_labels;
+        let (of_piece, nested) = piece_segments(&pieces.of_face, labels, pieces.count);
+        let sums = nested.then(|| group_sums(&piece_rows, &of_piece));
+        fitted_labels_with(
+            &setup,
+            sample,
+            labels,
+            vertex_groups,
+            sums.as_ref(),
+            threads,
+        )
+    });
+    debug_assert!(!rings.is_empty() || segmentation.face_labels == base_labels);
     debug_assert_eq!(
-        &segmentation.face_labels,
-        level_labels.as_ref().unwrap_or(&base_labels)
+        segmentation
+            .face_labels
+            .iter()
+            .max()
+            .map_or(0, |&m| m as usize + 1),
+        base_count
     );
     RigidRun {
         segmentation,
