@@ -29,7 +29,7 @@ const PARALLEL_VERTICES: usize = 256;
 /// fit follows its part's own bone more closely once the vertices of the bones it blends with
 /// have left it (the game biped's clavicles, whose blend with the chest covers half their
 /// vertices; the Fox at 21 segments 0.816/0.958/0.917 → 0.836/0.974/0.932). Three and four
-/// meet the most targets against Dem Bones here (README, method step 9); from four on the
+/// meet the most targets against Dem Bones here (docs/quality.md, method step 9); from four on the
 /// cube drifts to Dem Bones' level (0.995 → 0.987), and the labels need not settle (8 and 16
 /// fits differ).
 const REFITS: usize = 3;

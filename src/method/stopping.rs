@@ -6,7 +6,7 @@
 //! one that costs more than the mean merge and more than twice every merge before it. Costs
 //! are dimensionless (area share × diagonal²), so the rule does not see the resolution. Rules
 //! that lost (power-law trend excess, largest log gap, t1-like ln 4 × mean, BIC) are in the
-//! README ("Quality").
+//! docs/quality.md.
 
 use crate::method::rigid_merge::Join;
 
