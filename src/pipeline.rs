@@ -2,7 +2,7 @@
 
 use crate::error::{Error, Result};
 use crate::io::output::{npy_i32, AtomicFiles};
-use crate::io::state::{State, StoredPieces, STATE_FILE};
+use crate::io::state::{State, StateView, StoredPieces, STATE_FILE};
 use crate::mesh::Mesh;
 use crate::method::accumulate::{Accumulator, ArcTable};
 use crate::method::bridges::bridge_arcs;
@@ -247,7 +247,7 @@ pub fn segment(
         opts.progress,
         budget,
     )?;
-    let mut run = segment_accumulated(mesh, &prepared, &acc, &sample, report, opts)?;
+    let mut run = segment_accumulated(mesh, &prepared, &acc, sample, report, opts)?;
     run.seconds.insert(0, ("topology", prepared.seconds));
     run.seconds.push(("total", total.elapsed().as_secs_f64()));
     Ok(run)
@@ -259,7 +259,7 @@ pub fn segment_accumulated(
     mesh: &Mesh,
     prepared: &Prepared,
     acc: &Accumulator,
-    sample: &FrameSample,
+    sample: FrameSample,
     stream: StreamReport,
     opts: &SegmentOptions,
 ) -> Result<SegmentRun> {
@@ -348,7 +348,7 @@ fn segment_rigid(
     mesh: &Mesh,
     prepared: &Prepared,
     acc: &Accumulator,
-    sample: &FrameSample,
+    sample: FrameSample,
     stream: StreamReport,
     opts: &SegmentOptions,
 ) -> Result<SegmentRun> {
@@ -379,7 +379,7 @@ fn segment_rigid(
                 &graph,
                 &live_weights,
                 &bridges,
-                sample,
+                &sample,
                 groups.as_deref(),
                 opts.threads,
             );
@@ -397,7 +397,7 @@ fn segment_rigid(
                 &prepared.graph,
                 &weights,
                 &bridges,
-                sample,
+                &sample,
                 groups.as_deref(),
                 opts.threads,
             )
@@ -480,7 +480,7 @@ fn segment_rigid(
             pieces: rigid.pieces,
             threshold: rigid.threshold,
             rule: rigid.rule,
-            sample: sample.clone(),
+            sample,
             stored_pieces,
             bridges: bridges.len(),
             separate_pieces: prepared.graph.components,
@@ -820,24 +820,24 @@ impl SegmentRun {
         mesh: &Mesh,
         report: &Value,
     ) -> Result<()> {
-        let state = State {
+        let t1_labels = crate::hierarchy::t1_labels(&self.segmentation);
+        let report_text = report.to_string();
+        let no_sample = FrameSample::default();
+        let state = StateView {
             method: self.method,
             vertex_count: mesh.vertex_count(),
-            face_starts: mesh.face_starts.clone(),
-            face_vertices: mesh.face_vertices.clone(),
-            positions: mesh.positions.clone(),
+            face_starts: &mesh.face_starts,
+            face_vertices: &mesh.face_vertices,
+            positions: &mesh.positions,
             arc_count: self.arc_count + self.rigid.as_ref().map_or(0, |r| r.bridges),
             dual_mean: self.live_weights().map(|w| w as f64).sum::<f64>()
                 / self.live_weights().count().max(1) as f64,
-            segmentation: self.segmentation.clone(),
-            t1_labels: crate::hierarchy::t1_labels(&self.segmentation),
-            report: report.to_string(),
-            label_groups: self.label_groups.clone(),
-            pieces: self.rigid.as_ref().map(|r| r.stored_pieces.clone()),
-            sample: self
-                .rigid
-                .as_ref()
-                .map_or_else(FrameSample::default, |r| r.sample.clone()),
+            segmentation: &self.segmentation,
+            t1_labels: &t1_labels,
+            report: &report_text,
+            label_groups: &self.label_groups,
+            pieces: self.rigid.as_ref().map(|r| &r.stored_pieces),
+            sample: self.rigid.as_ref().map_or(&no_sample, |r| &r.sample),
         };
         add_labels(
             files,
@@ -859,35 +859,58 @@ pub fn write_labels(
     state: Option<&State>,
 ) -> Result<()> {
     let mut files = AtomicFiles::new(outdir)?;
-    add_labels(&mut files, "", report, face_labels, vertex_labels, state)?;
+    let view = state.map(State::view);
+    add_labels(
+        &mut files,
+        "",
+        report,
+        face_labels,
+        vertex_labels,
+        view.as_ref(),
+    )?;
     files.commit()
 }
 
-/// Adds the label files and the report (and state, when given) to an output set.
+/// Adds the label files and the report (and state, when given) to an output set. The state
+/// (megabytes for a rigid run: its sample and piece moments) is written on a thread of its own
+/// while the others are written.
 pub fn add_labels(
     files: &mut AtomicFiles,
     prefix: &str,
     report: &Value,
     face_labels: &[u32],
     vertex_labels: &[i32],
-    state: Option<&State>,
+    state: Option<&StateView>,
 ) -> Result<()> {
-    files.add(
-        &format!("{prefix}face_labels.npy"),
-        &npy_i32(face_labels.iter().map(|&l| l as i32)),
-    )?;
-    files.add(
-        &format!("{prefix}vertex_labels.npy"),
-        &npy_i32(vertex_labels.iter().copied()),
-    )?;
-    if let Some(state) = state {
-        files.add_with(&format!("{prefix}{STATE_FILE}"), |f| {
-            state.write_to(f).map(|_| ())
-        })?;
-    }
     let mut text = serde_json::to_string_pretty(report).map_err(|e| Error::msg(e.to_string()))?;
     text.push('\n');
-    files.add(&format!("{prefix}report.json"), text.as_bytes())
+    let faces = npy_i32(face_labels.iter().map(|&l| l as i32));
+    let vertices = npy_i32(vertex_labels.iter().copied());
+    let staging = &*files;
+    let staged = std::thread::scope(|scope| {
+        let state = state.map(|state| {
+            scope.spawn(move || {
+                staging.stage(&format!("{prefix}{STATE_FILE}"), |f| {
+                    state.write_to(f).map(|_| ())
+                })
+            })
+        });
+        let bytes = |name: &str, bytes: &[u8]| {
+            staging.stage(&format!("{prefix}{name}"), |f| {
+                std::io::Write::write_all(f, bytes)
+            })
+        };
+        let faces = bytes("face_labels.npy", &faces);
+        let vertices = bytes("vertex_labels.npy", &vertices);
+        let report = bytes("report.json", text.as_bytes());
+        let state = state.map(|job| job.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+        [Some(faces), Some(vertices), state, Some(report)]
+    });
+    // The first failure in the files' order is the one reported.
+    for rel in staged.into_iter().flatten() {
+        files.record(rel?);
+    }
+    Ok(())
 }
 
 /// Frame numbers as a compact list of runs: {"first", "last", "step", "count"}.

@@ -275,7 +275,7 @@ pub fn reduce(
         notes: notes.clone(),
     };
     let mut run =
-        pipeline::segment_accumulated(mesh, prepared, &acc, &sample, report, &opts.segment)?;
+        pipeline::segment_accumulated(mesh, prepared, &acc, sample, report, &opts.segment)?;
     run.seconds.insert(0, ("topology", prepared.seconds));
     run.seconds
         .push(("total", start.elapsed().as_secs_f64() + prepared.seconds));

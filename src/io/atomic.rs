@@ -348,6 +348,18 @@ impl AtomicFiles {
         name: &str,
         write: impl FnOnce(&mut File) -> std::io::Result<()>,
     ) -> Result<()> {
+        let rel = self.stage(name, write)?;
+        self.record(rel);
+        Ok(())
+    }
+
+    /// Writes one file of the set without recording it, so that several files can be written
+    /// at once from threads; [`AtomicFiles::record`] adds each to the set afterwards.
+    pub fn stage(
+        &self,
+        name: &str,
+        write: impl FnOnce(&mut File) -> std::io::Result<()>,
+    ) -> Result<PathBuf> {
         let rel = Path::new(name);
         let plain = rel
             .components()
@@ -363,8 +375,12 @@ impl AtomicFiles {
         }
         fault_pause();
         write_synced_with(&path, write).map_err(|e| self.write_error(&e))?;
-        self.names.push(rel.to_path_buf());
-        Ok(())
+        Ok(rel.to_path_buf())
+    }
+
+    /// Adds a file [`AtomicFiles::stage`] wrote (its name as `stage` returned it) to the set.
+    pub fn record(&mut self, rel: PathBuf) {
+        self.names.push(rel);
     }
 
     /// Carries the rest of the old OUTDIR over, fsyncs, and swaps the set into place.

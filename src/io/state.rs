@@ -60,7 +60,25 @@ pub struct StoredPieces {
     pub rows: Vec<f64>,
 }
 
-impl State {
+/// What the state file holds, borrowed: `segment` writes its run's state without copying the
+/// mesh, the sample and the piece moments first (megabytes for a rigid run).
+pub struct StateView<'a> {
+    pub method: Method,
+    pub vertex_count: usize,
+    pub face_starts: &'a [u32],
+    pub face_vertices: &'a [u32],
+    pub positions: &'a [f32],
+    pub arc_count: usize,
+    pub dual_mean: f64,
+    pub segmentation: &'a Segmentation,
+    pub t1_labels: &'a [u32],
+    pub report: &'a str,
+    pub label_groups: &'a [u32],
+    pub sample: &'a FrameSample,
+    pub pieces: Option<&'a StoredPieces>,
+}
+
+impl StateView<'_> {
     pub fn to_bytes(&self) -> Vec<u8> {
         self.write_to(Vec::with_capacity(self.byte_len()))
             .expect("a Vec takes any bytes")
@@ -68,7 +86,7 @@ impl State {
 
     /// The size of the state file.
     pub fn byte_len(&self) -> usize {
-        let s = &self.segmentation;
+        let s = self.segmentation;
         let words = 4 * s.tree.len()
             + s.merges.len()
             + self.face_starts.len()
@@ -79,15 +97,21 @@ impl State {
             + self.label_groups.len()
             + self
                 .pieces
-                .as_ref()
                 .map_or(0, |p| p.of_face.len() + 2 * p.rows.len());
         HEADER_LEN + 4 * words + self.report.len() + 8
+    }
+
+    /// How many pieces the stored moments are of (0 without them).
+    pub fn piece_count(&self) -> usize {
+        self.pieces.map_or(0, |p| {
+            p.rows.len() / (STATIC + self.sample.len() * PER_FRAME)
+        })
     }
 
     /// Writes the state file's bytes to `out` a buffer at a time (a rigid run's frames and
     /// moments are megabytes: one allocation of the whole file cost a page fault per 4 KB).
     pub fn write_to<W: std::io::Write>(&self, out: W) -> std::io::Result<W> {
-        let s = &self.segmentation;
+        let s = self.segmentation;
         let mut b = Sink::new(out);
         b.bytes(MAGIC)?;
         b.u32(STATE_VERSION)?;
@@ -116,23 +140,58 @@ impl State {
                 b.u32(v)?;
             }
         }
-        for words in [&s.merges, &self.face_starts, &self.face_vertices] {
+        for words in [&s.merges[..], self.face_starts, self.face_vertices] {
             b.words(words, u32::to_le_bytes)?;
         }
-        b.words(&self.positions, f32::to_le_bytes)?;
+        b.words(self.positions, f32::to_le_bytes)?;
         b.words(&s.face_labels, u32::to_le_bytes)?;
-        b.words(&self.t1_labels, u32::to_le_bytes)?;
+        b.words(self.t1_labels, u32::to_le_bytes)?;
         b.words(&self.sample.numbers, f64::to_le_bytes)?;
         for frame in &self.sample.positions {
             b.words(frame, f32::to_le_bytes)?;
         }
-        b.words(&self.label_groups, u32::to_le_bytes)?;
-        if let Some(p) = &self.pieces {
+        b.words(self.label_groups, u32::to_le_bytes)?;
+        if let Some(p) = self.pieces {
             b.words(&p.of_face, u32::to_le_bytes)?;
             b.words(&p.rows, f64::to_le_bytes)?;
         }
         b.bytes(self.report.as_bytes())?;
         b.finish()
+    }
+}
+
+impl State {
+    /// The state borrowed, as it is written.
+    pub fn view(&self) -> StateView<'_> {
+        StateView {
+            method: self.method,
+            vertex_count: self.vertex_count,
+            face_starts: &self.face_starts,
+            face_vertices: &self.face_vertices,
+            positions: &self.positions,
+            arc_count: self.arc_count,
+            dual_mean: self.dual_mean,
+            segmentation: &self.segmentation,
+            t1_labels: &self.t1_labels,
+            report: &self.report,
+            label_groups: &self.label_groups,
+            sample: &self.sample,
+            pieces: self.pieces.as_ref(),
+        }
+    }
+
+    pub fn to_bytes(&self) -> Vec<u8> {
+        self.view().to_bytes()
+    }
+
+    /// The size of the state file.
+    pub fn byte_len(&self) -> usize {
+        self.view().byte_len()
+    }
+
+    /// Writes the state file's bytes to `out` ([`StateView::write_to`]).
+    pub fn write_to<W: std::io::Write>(&self, out: W) -> std::io::Result<W> {
+        self.view().write_to(out)
     }
 
     /// Reads and checks a state file. The file goes through a small buffer rather than into
@@ -184,9 +243,7 @@ impl State {
 
     /// How many pieces the rigid method stored (0: none).
     pub fn piece_count(&self) -> usize {
-        self.pieces.as_ref().map_or(0, |p| {
-            p.rows.len() / (STATIC + self.sample.len() * PER_FRAME)
-        })
+        self.view().piece_count()
     }
 
     /// The stored piece moments as [`PieceSums`].

@@ -282,6 +282,10 @@ pub fn settle_boundaries(sums: &PieceSums, adj: &[Vec<u32>], label: &mut [u32], 
         let mut moved = false;
         for (p, l) in label.iter_mut().enumerate() {
             let own = old[p];
+            // Inside its segment a piece has nowhere to go (most pieces: the misfits cost).
+            if adj[p].iter().all(|&q| old[q as usize] == own) {
+                continue;
+            }
             let mut best = (total_misfit(sums.row(p), frames, &fits[own as usize]), own);
             for &q in &adj[p] {
                 let x = old[q as usize];

@@ -92,7 +92,10 @@ impl RigidSums {
         self.sum_pq += pq * k;
     }
 
-    /// The best rigid motion and its residual. An empty set fits the identity exactly.
+    /// The best rigid motion and its residual. An empty set fits the identity exactly. By QCP
+    /// ([`rotation`](Self::rotation)): λmax by Newton, the residual spread_p + spread_q − 2λmax
+    /// (what [`residual`](Self::residual) gives), the rotation from the adjugate; where that is
+    /// degenerate, the Jacobi eigensolve.
     pub fn fit(&self) -> RigidFit {
         if self.weight <= 0.0 {
             return RigidFit {
@@ -101,6 +104,21 @@ impl RigidSums {
                 residual: 0.0,
             };
         }
+        let (residual, rotation) = self.qcp();
+        let Some(rotation) = rotation else {
+            return self.fit_by_eigensolve();
+        };
+        let mean_p = self.sum_p / self.weight;
+        let mean_q = self.sum_q / self.weight;
+        RigidFit {
+            rotation,
+            translation: mean_q - rotation * mean_p,
+            residual,
+        }
+    }
+
+    /// [`fit`](Self::fit) by the Jacobi eigensolve of Horn's matrix (for a repeated λmax).
+    fn fit_by_eigensolve(&self) -> RigidFit {
         let mean_p = self.sum_p / self.weight;
         let mean_q = self.sum_q / self.weight;
         let spread_p = self.sum_pp - self.sum_p.dot(mean_p);
@@ -154,12 +172,23 @@ impl RigidSums {
         if self.weight <= 0.0 {
             return DQuat::IDENTITY;
         }
+        match self.qcp() {
+            (_, Some(rotation)) => rotation,
+            (_, None) => self.fit_by_eigensolve().rotation,
+        }
+    }
+
+    /// The residual by QCP's Newton step for λmax (bit for bit [`residual`](Self::residual)'s)
+    /// and the rotation from a column of the adjugate of N − λI (None when every column
+    /// vanishes). The weight must be positive.
+    fn qcp(&self) -> (f64, Option<DQuat>) {
         let mean_q = self.sum_q / self.weight;
         let spread_p = (self.sum_pp - self.sum_p.dot(self.sum_p) / self.weight).max(0.0);
         let spread_q = (self.sum_qq - self.sum_q.dot(mean_q)).max(0.0);
         let cov = self.sum_pq - outer(self.sum_p, mean_q);
         let n = horn_matrix(&cov);
-        let [lambda] = rigid_lanes::largest_roots(&lanes_of(&cov), [0.5 * (spread_p + spread_q)]);
+        let g = 0.5 * (spread_p + spread_q);
+        let [lambda] = rigid_lanes::largest_roots(&lanes_of(&cov), [g]);
         let mut m = n;
         for (i, row) in m.iter_mut().enumerate() {
             row[i] -= lambda;
@@ -185,10 +214,9 @@ impl RigidSums {
             let norm = col.iter().map(|x| x * x).sum::<f64>();
             (norm > floor).then_some(col)
         });
-        let Some(best) = column else {
-            return self.fit().rotation;
-        };
-        DQuat::from_xyzw(best[1], best[2], best[3], best[0]).normalize()
+        let rotation =
+            column.map(|best| DQuat::from_xyzw(best[1], best[2], best[3], best[0]).normalize());
+        ((2.0 * (g - lambda)).max(0.0), rotation)
     }
 }
 
@@ -325,13 +353,15 @@ mod tests {
                 let stretch = 1.0 + 0.3 * (k as f64) * (i % 3) as f64;
                 sums.add_point(1.0 + i as f64 * 0.01, a, r * (a * stretch) + 0.1 * e);
             }
-            let (fast, fit) = (sums.rotation(), sums.fit().rotation);
+            let (fast, fit) = (sums.rotation(), sums.fit_by_eigensolve().rotation);
             assert!(fast.dot(fit).abs() > 1.0 - 1e-10, "{fast} {fit}");
+            assert_eq!(sums.fit().rotation, fast);
         }
-        // One point, or all on a line: no unique rotation; the fallback answers as `fit` does.
+        // One point, or all on a line: no unique rotation; the fallback is the eigensolve's.
         let mut one = RigidSums::default();
         one.add_point(1.0, DVec3::X, DVec3::Y);
-        assert_eq!(one.rotation(), one.fit().rotation);
+        assert_eq!(one.rotation(), one.fit_by_eigensolve().rotation);
+        assert_eq!(one.fit().rotation, one.fit_by_eigensolve().rotation);
         let mut line = RigidSums::default();
         for t in 0..5 {
             line.add_point(1.0, DVec3::X * t as f64, DVec3::Y * t as f64);
@@ -430,7 +460,7 @@ mod tests {
     }
 
     #[test]
-    fn qcp_residual_matches_the_eigensolve() {
+    fn qcp_residual_matches_the_eigensolve_and_the_fit_reports_it() {
         for seed in 0..20u64 {
             let p = cloud(30, 100 + seed);
             let noise = cloud(30, 200 + seed);
@@ -445,11 +475,13 @@ mod tests {
             for (&a, &b) in p.iter().zip(&q) {
                 sums.add_point(1.0, a, b);
             }
-            let (fast, slow) = (sums.residual(), sums.fit().residual);
+            let (fast, slow) = (sums.residual(), sums.fit_by_eigensolve().residual);
             assert!(
                 (fast - slow).abs() <= 1e-9 * (1.0 + slow),
                 "{fast} vs {slow}"
             );
+            // The fit reports QCP's residual, bit for bit.
+            assert_eq!(sums.fit().residual.to_bits(), fast.to_bits());
         }
     }
 }

@@ -113,8 +113,10 @@ pub fn rigid_segmentation(
     dissolve_blends(&pristine, &adjacency, &mut group);
     settle_boundaries(&pristine, &adjacency, &mut group, SETTLE_ROUNDS);
     connect_segments(&pristine, &adjacency, &mut group);
-    let piece_rows = pristine.clone();
-    let mut sums = pristine;
+    // The second merge works in the first's rows, reset: memory already touched, where a
+    // fresh copy of megabytes costs a page fault per 4 KB.
+    sums.data.clone_from(&pristine.data);
+    let piece_rows = pristine;
     let (mut joins, ward_applied) =
         agglomerate(&mut sums, &links, Some(&group), &mut memo, threads);
     joins.truncate(ward_applied);
