@@ -166,8 +166,9 @@ impl RigidSums {
     /// The best rotation alone, by QCP (Liu, Agrafiotis & Theobald 2010): λmax by the Newton
     /// step of [`residual`](Self::residual), the quaternion a column of the adjugate of N − λI.
     /// Where every column vanishes (λmax repeated: a set without extent, or one
-    /// that fits two rotations equally), the Jacobi eigensolve of [`fit`](Self::fit). Several
-    /// times faster than `fit`; the two agree to rounding.
+    /// that fits two rotations equally), the Jacobi eigensolve. [`fit`](Self::fit) is this
+    /// rotation with its translation and residual; the eigensolve agrees with it to rounding
+    /// and is several times slower.
     pub fn rotation(&self) -> DQuat {
         if self.weight <= 0.0 {
             return DQuat::IDENTITY;
