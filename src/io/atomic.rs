@@ -338,23 +338,14 @@ impl AtomicFiles {
     }
 
     pub fn add(&mut self, name: &str, bytes: &[u8]) -> Result<()> {
-        self.add_with(name, |f| f.write_all(bytes))
-    }
-
-    /// [`AtomicFiles::add`] with the file's bytes written by `write` (a large file need not be
-    /// assembled in memory first).
-    pub fn add_with(
-        &mut self,
-        name: &str,
-        write: impl FnOnce(&mut File) -> std::io::Result<()>,
-    ) -> Result<()> {
-        let rel = self.stage(name, write)?;
+        let rel = self.stage(name, |f| f.write_all(bytes))?;
         self.record(rel);
         Ok(())
     }
 
-    /// Writes one file of the set without recording it, so that several files can be written
-    /// at once from threads; [`AtomicFiles::record`] adds each to the set afterwards.
+    /// Writes one file of the set, its bytes by `write` (a large file need not be assembled in
+    /// memory first), without recording it, so that several files can be written at once from
+    /// threads; [`AtomicFiles::record`] adds each to the set afterwards.
     pub fn stage(
         &self,
         name: &str,

@@ -184,16 +184,6 @@ impl State {
         self.view().to_bytes()
     }
 
-    /// The size of the state file.
-    pub fn byte_len(&self) -> usize {
-        self.view().byte_len()
-    }
-
-    /// Writes the state file's bytes to `out` ([`StateView::write_to`]).
-    pub fn write_to<W: std::io::Write>(&self, out: W) -> std::io::Result<W> {
-        self.view().write_to(out)
-    }
-
     /// Reads and checks a state file. The file goes through a small buffer rather than into
     /// one allocation the size of the file: on a 10 MB state that saves a few thousand page
     /// faults, a good part of the load time.
