@@ -11,8 +11,9 @@ layer, a chunk of time codes at a time; the source layers are never written.
 The stream (every number little-endian), one record per mesh, records back to back:
 
     8 bytes   magic b"RSEGDUMP"
-    u32       version (1)
-    u32       flags: bit 0 set when the dump came from --all-meshes
+    u32       version (2; version 1 is the same without flag bit 1)
+    u32       flags: bit 0 set when the dump came from --all-meshes, bit 1 when a rest pose follows
+                the hole indices
     u32, u32  index of this mesh, number of meshes in the stream
     u32, ...  prim path: byte length, then UTF-8 bytes
     u64 x 5   vertex count V, face count F, face-vertex index count I, hole count H, frame count N
@@ -20,7 +21,14 @@ The stream (every number little-endian), one record per mesh, records back to ba
     i32 x F   faceVertexCounts
     i32 x I   faceVertexIndices
     i32 x H   holeIndices
+    f32 x 3V  with flag bit 1: the rest pose (xyz per vertex)
     N times:  f64 time code, then f32 x 3V points (xyz per vertex)
+
+The rest pose of a mesh skinned with UsdSkel is its bind pose: the points as authored, under
+identity skinning transforms, in the space the baked frames are in. A character's clip often
+leaves some joints where they are (a game character's legs while it looks around); the bind
+pose, like the rest OBJ given with OBJ poses, still shows them as parts. --no-bind-pose leaves
+it out (rigidseg then takes the first frame as the rest pose, as it does for baked points).
 
 --all-meshes leaves out meshes whose points (or skeleton) have no time samples and says so, one
 line each on stderr: "usd_dump.py: skipped PRIM: why". --check-layer (rigidseg segment --usd-out)
@@ -43,8 +51,9 @@ from usd_common import (PIP_HINT, fail, layer_path_problem, require_usd,  # noqa
                         source_layer_problem, subset_name_problem)
 
 MAGIC = b"RSEGDUMP"
-VERSION = 1
+VERSION = 2
 FLAG_ALL_MESHES = 1
+FLAG_REST = 2
 # Time codes baked per UsdSkel.BakeSkinning call: bounds the baked points held in memory.
 SKEL_CHUNK = 32
 
@@ -121,11 +130,14 @@ def find_mesh(stage, name, path):
 
 
 class Skinning:
-    """A mesh deformed by UsdSkel: the SkelRoot to bake and the time codes that drive it."""
+    """A mesh deformed by UsdSkel: the SkelRoot to bake, the time codes that drive it, and the
+    queries that skin it (for its bind pose)."""
 
-    def __init__(self, root, times):
+    def __init__(self, root, times, skel_query, skinning_query):
         self.root = root
         self.times = times
+        self.skel_query = skel_query
+        self.skinning_query = skinning_query
 
 
 def skinning_of(prim):
@@ -140,6 +152,7 @@ def skinning_of(prim):
         if not any(q.GetPrim() == prim for q in binding.GetSkinningTargets()):
             continue
         skel_query = cache.GetSkelQuery(binding.GetSkeleton())
+        skinning_query = next(q for q in binding.GetSkinningTargets() if q.GetPrim() == prim)
         times = set()
         anim = skel_query.GetAnimQuery()
         if anim:
@@ -150,7 +163,7 @@ def skinning_of(prim):
         while p and p != root.GetPrim().GetParent():
             times.update(UsdGeom.Xformable(p).GetTimeSamples() if p.IsA(UsdGeom.Xformable) else [])
             p = p.GetParent()
-        return Skinning(root, sorted(times))
+        return Skinning(root, sorted(times), skel_query, skinning_query)
     return None
 
 
@@ -171,7 +184,7 @@ def select_times(name, times, frames):
 class MeshJob:
     """One mesh to stream: its topology (read at the first frame) and the time codes to read."""
 
-    def __init__(self, stage, name, prim, frames):
+    def __init__(self, stage, name, prim, frames, bind_pose=True):
         from pxr import Usd, UsdGeom
         self.stage, self.name, self.prim = stage, name, prim
         self.path = str(prim.GetPath())
@@ -189,6 +202,31 @@ class MeshJob:
         self.indices = self._array(self.mesh.GetFaceVertexIndicesAttr(), first, "faceVertexIndices")
         self.holes = self._array(self.mesh.GetHoleIndicesAttr(), first, "holeIndices", required=False)
         self._check_topology()
+        self.rest = self._bind_pose(first) if self.skin and bind_pose else None
+
+    def _bind_pose(self, time):
+        """The skinned mesh at its bind pose, as float32 xyz rows: identity skinning transforms
+        (the points in skel space), then skel space to the mesh's own, as UsdSkel.BakeSkinning
+        writes the frames (at the first time code: the rest pose is one pose)."""
+        import numpy as np
+        from pxr import Gf, UsdGeom, Vt
+        points = self.mesh.GetPointsAttr().Get(time)
+        if points is None:
+            raise DumpError(f"{self.name}: {self.path} has no points for its bind pose")
+        query = self.skin.skinning_query
+        if not query.HasJointInfluences():
+            # Blend shapes alone: at rest their weights are zero and the points are as authored.
+            return np.asarray(points, dtype="<f4").reshape(-1, 3)
+        xforms = self.skin.skel_query.ComputeSkinningTransforms(time)
+        if xforms is None or not query.ComputeSkinnedPoints(
+                Vt.Matrix4dArray([Gf.Matrix4d(1)] * len(xforms)), points, time):
+            raise DumpError(f"{self.name}: {self.path}: its bind pose cannot be skinned (UsdSkel failed)")
+        cache = UsdGeom.XformCache(time)
+        to_mesh = (cache.GetLocalToWorldTransform(self.skin.skel_query.GetPrim())
+                   * cache.GetLocalToWorldTransform(self.prim).GetInverse())
+        m = np.array(to_mesh, dtype=np.float64)
+        skel = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return (skel @ m[:3, :3] + m[3, :3]).astype("<f4")
 
     def _array(self, attr, time, what, required=True):
         import numpy as np
@@ -263,8 +301,16 @@ class MeshJob:
 
 def write_mesh(out, job, index, count, flags):
     """Writes one mesh record; the vertex count comes from the first frame, read before the header."""
+    import numpy as np
     frames = job.frames()
     first = next(frames)
+    if job.rest is not None:
+        if len(job.rest) != job.vertex_count:
+            raise DumpError(f"{job.name}: {job.path}: the bind pose has {len(job.rest)} points but the frames "
+                            f"have {job.vertex_count}")
+        if not np.isfinite(job.rest).all():
+            raise DumpError(f"{job.name}: {job.path}: the bind pose has points that are not finite")
+        flags |= FLAG_REST
     path = job.path.encode("utf-8")
     head = [MAGIC, struct.pack("<IIII", VERSION, flags, index, count), struct.pack("<I", len(path)), path,
             struct.pack("<5Q", job.vertex_count, len(job.counts), len(job.indices), len(job.holes), len(job.times)),
@@ -273,6 +319,8 @@ def write_mesh(out, job, index, count, flags):
         out.write(part)
     for array in (job.counts, job.indices, job.holes):
         out.write(array.tobytes())
+    if job.rest is not None:
+        out.write(job.rest.tobytes())
     for t, points in _chain([first], frames):
         out.write(struct.pack("<d", t))
         out.write(points.tobytes())
@@ -283,12 +331,12 @@ def _chain(head, rest):
     yield from rest
 
 
-def animated_meshes(stage, name, frames):
+def animated_meshes(stage, name, frames, bind_pose=True):
     """Every Mesh with animated points (or an animated skeleton), in traversal order."""
     jobs = []
     for path in mesh_paths(stage):
         try:
-            jobs.append(MeshJob(stage, name, stage.GetPrimAtPath(path), frames))
+            jobs.append(MeshJob(stage, name, stage.GetPrimAtPath(path), frames, bind_pose))
         except DumpError as e:
             marker = f"{path} is not animated: "
             if marker not in str(e):
@@ -305,9 +353,10 @@ def dump(args, out):
     root_was_dirty = stage.GetRootLayer().dirty
     frames = parse_frames(args.frames) if args.frames else None
     if args.all_meshes:
-        jobs, flags = animated_meshes(stage, args.stage, frames), FLAG_ALL_MESHES
+        jobs, flags = animated_meshes(stage, args.stage, frames, args.bind_pose), FLAG_ALL_MESHES
     else:
-        jobs, flags = [MeshJob(stage, args.stage, find_mesh(stage, args.stage, args.prim), frames)], 0
+        prim = find_mesh(stage, args.stage, args.prim)
+        jobs, flags = [MeshJob(stage, args.stage, prim, frames, args.bind_pose)], 0
     if args.check_layer:
         check_layer(stage, jobs, args)
     for i, job in enumerate(jobs):
@@ -334,6 +383,8 @@ def main():
     which.add_argument("--list", action="store_true",
                        help="print the path of every Mesh with animated points, one per line, and stop")
     parser.add_argument("--frames", help="only time codes START-END (inclusive)")
+    parser.add_argument("--no-bind-pose", dest="bind_pose", action="store_false",
+                        help="leave out a skinned mesh's bind pose (rigidseg then takes the first frame as the rest pose)")
     parser.add_argument("-o", "--output", default="-", help="output file, or - for stdout (default)")
     parser.add_argument("--check-layer", metavar="LAYER", help="first check that a labels layer can be written at LAYER")
     parser.add_argument("--subsets", action="store_true", help="with --check-layer: the layer will hold GeomSubsets")
@@ -345,7 +396,7 @@ def main():
         try:
             stage = open_stage(args.stage)
             frames = parse_frames(args.frames) if args.frames else None
-            for job in animated_meshes(stage, args.stage, frames):
+            for job in animated_meshes(stage, args.stage, frames, bind_pose=False):
                 print(job.path)
         except DumpError as e:
             fail(e)

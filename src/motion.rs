@@ -373,7 +373,7 @@ impl MotionRun {
         json!({
             "frames_read": frames,
             "frames": frame_list(&self.frames),
-            "rest_pose": "the mesh segment kept in state.rsg (--mesh, the first OBJ, or a USD run's first frame read)",
+            "rest_pose": "the mesh segment kept in state.rsg (--mesh, the first OBJ, a UsdSkel mesh's bind pose, or a USD run's first frame read)",
             "size": "rest bounding-box diagonal of the part's vertices (of the whole mesh for overall)",
             "matrices": "motion.npy: float32 frames x segments x 4 x 4, row-major M with q = M [p; 1], rest p to frame q",
             "thresholds": {"rigid": RIGID_FRACTION, "near_rigid": NEAR_RIGID_FRACTION},

@@ -10,7 +10,7 @@ use crate::io::owned::{Previous, SEGMENT_FILES};
 use crate::mesh::Mesh;
 use crate::pipeline::{self, SegmentOptions, SegmentRun};
 use crate::source::dump::{self, DumpSource, DumpStream, FLAG_ALL_MESHES};
-use crate::source::Peeked;
+use crate::source::{FrameSource, Peeked};
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -246,13 +246,19 @@ pub fn segment_stream(
             &header.face_vertex_counts,
             &header.face_vertex_indices,
         );
-        let source = Box::new(DumpSource::new(stream.clone(), &header));
-        // The first frame read is the rest pose: for welding, and the one the state keeps
-        // (face areas for `eval`). A single pose is refused before it is read.
+        let source: Box<dyn FrameSource> = Box::new(DumpSource::new(stream.clone(), &header));
+        // The rest pose is the stream's (a skinned mesh's bind pose), else the first frame read:
+        // for welding, the fits, and the one the state keeps (face areas for `eval`). A single
+        // pose is refused before it is read.
         pipeline::check_pose_count(source.as_ref(), opts)?;
-        let (source, first) = Peeked::new(source, &opts.selection)?;
-        mesh.positions = first;
-        let run = pipeline::segment(&mesh, Box::new(source), opts)?;
+        let source: Box<dyn FrameSource> = if header.rest.is_some() {
+            source
+        } else {
+            let (source, first) = Peeked::new(source, &opts.selection)?;
+            mesh.positions = first;
+            Box::new(source)
+        };
+        let run = pipeline::segment(&mesh, source, opts)?;
         dump::lock(&stream).finish_mesh()?;
         let subdir = if header.flags & FLAG_ALL_MESHES != 0 {
             prim_dir(&header.prim)

@@ -265,6 +265,40 @@ fn a_mesh_flag_must_agree_with_the_archive() {
         "-q",
     ]);
     assert!(run.status.success(), "{}", stderr(&run));
+    // The mesh given is the rest pose (a bind pose the clip need not hold), as for a cache: here
+    // the archive's points turned a quarter about x and moved.
+    let mut moved_obj = String::new();
+    let mut moved = Vec::new();
+    for v in mesh.positions.chunks(3) {
+        let p = [v[0] + 1.5, -v[2], v[1] - 0.25];
+        moved_obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+        moved.extend(p);
+    }
+    let moved_path = dir.path().join("moved.obj");
+    std::fs::write(
+        &moved_path,
+        format!("{moved_obj}f {}\n", faces.join("\nf ")),
+    )
+    .unwrap();
+    let out_moved = dir.path().join("out-moved");
+    let run = rigidseg(&[
+        "segment",
+        abc.to_str().unwrap(),
+        "--mesh",
+        moved_path.to_str().unwrap(),
+        "-o",
+        out_moved.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let state = rigidseg::io::state::State::load_dir(&out_moved).unwrap();
+    assert_eq!(state.positions, moved);
+    assert_eq!(
+        state.face_vertices, mesh.face_vertices,
+        "the archive's faces"
+    );
+    let state = rigidseg::io::state::State::load_dir(&out).unwrap();
+    assert_eq!(state.positions, mesh.positions);
     // ... other faces do not.
     let other = dir.path().join("other.obj");
     std::fs::write(&other, format!("{obj}f {}\n", faces[1..].join("\nf "))).unwrap();

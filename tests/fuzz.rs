@@ -304,12 +304,23 @@ fn seeds_dump(_: &Path) -> Vec<Vec<u8>> {
         face_vertex_indices: a.mesh.face_vertices.clone(),
         hole_indices: vec![],
         time_codes: vec![1.0, 2.0, 3.0],
+        rest: None,
     };
-    let mut bytes = header.to_bytes();
-    for (i, fr) in f.iter().enumerate() {
-        bytes.extend(frame_bytes(i as f64 + 1.0, fr));
-    }
-    vec![bytes]
+    // Without a rest pose, and with one (a skinned mesh's bind pose).
+    let with_rest = DumpHeader {
+        rest: Some(a.mesh.positions.clone()),
+        ..header.clone()
+    };
+    [header, with_rest]
+        .iter()
+        .map(|h| {
+            let mut bytes = h.to_bytes();
+            for (i, fr) in f.iter().enumerate() {
+                bytes.extend(frame_bytes(i as f64 + 1.0, fr));
+            }
+            bytes
+        })
+        .collect()
 }
 
 fn seeds_state(dir: &Path) -> Vec<Vec<u8>> {

@@ -282,6 +282,7 @@ fn dump_header(a: &Articulated, frames: usize) -> rigidseg::source::dump::DumpHe
         face_vertex_indices: m.face_vertices.clone(),
         hole_indices: vec![],
         time_codes: (1..=frames).map(|i| i as f64).collect(),
+        rest: None,
     }
 }
 

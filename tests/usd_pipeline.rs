@@ -253,3 +253,100 @@ fn all_meshes_writes_one_folder_and_one_over_per_animated_prim() {
         "references the source"
     );
 }
+
+/// A joint the clip never moves (a game character's planted leg while it looks around) is a part
+/// by the bind pose, the rest pose of a UsdSkel mesh; with the first frame as the rest pose
+/// (`usd_dump.py --no-bind-pose`) it moves with its parent.
+#[test]
+fn a_joint_the_clip_holds_still_is_a_part_by_the_bind_pose() {
+    let dir = tempfile::tempdir().unwrap();
+    let (stage, face_joint) = skel_stage_with(dir.path(), "held.usda", &["--held"]);
+    let out = dir.path().join("out");
+    ok(&rigidseg(args![
+        &stage,
+        "--prim",
+        "/World/Rig/Body",
+        "-o",
+        &out,
+        "-q"
+    ]));
+    let faces = labels(&out, "face_labels.npy");
+    assert_eq!(report(&out)["segments"], 3, "three joints, three parts");
+    for j in 0..3 {
+        let mut segs: Vec<i64> = (0..faces.len())
+            .filter(|&f| face_joint[f] == j)
+            .map(|f| faces[f])
+            .collect();
+        segs.dedup();
+        assert_eq!(segs.len(), 1, "joint {j} spans segments {segs:?}");
+    }
+    let notes = report(&out)["source"]["notes"].to_string();
+    assert!(notes.contains("bind pose"), "{notes}");
+
+    let first = dir.path().join("first");
+    let mut dump = Command::new(python())
+        .arg(crate_dir().join("scripts/usd_dump.py"))
+        .arg(&stage)
+        .args(["--prim", "/World/Rig/Body", "--no-bind-pose"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    ok(&Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+        .args(["segment", "--dump", "-", "-q", "-o"])
+        .arg(&first)
+        .stdin(dump.stdout.take().unwrap())
+        .output()
+        .unwrap());
+    assert!(dump.wait().unwrap().success());
+    assert_eq!(report(&first)["segments"], 2, "the held joint rides along");
+    assert!(!report(&first)["source"]["notes"]
+        .to_string()
+        .contains("bind pose"));
+}
+
+/// The bind pose is in the space UsdSkel.BakeSkinning writes the frames in: with the skeleton
+/// moved, turned and scaled, the mesh moved and a geomBindTransform, the stream's rest pose is
+/// the baked frame at the time code whose pose is the bind pose.
+#[test]
+fn the_bind_pose_is_in_the_baked_frames_space() {
+    use rigidseg::source::dump::{lock, DumpSource, DumpStream};
+    use rigidseg::source::{FrameBuf, FrameSource};
+    use std::sync::{Arc, Mutex};
+    let dir = tempfile::tempdir().unwrap();
+    let (stage, _) = skel_stage_with(dir.path(), "placed.usda", &["--placed"]);
+    let dump = Command::new(python())
+        .arg(crate_dir().join("scripts/usd_dump.py"))
+        .arg(&stage)
+        .args(["--prim", "/World/Rig/Body"])
+        .output()
+        .unwrap();
+    ok(&dump);
+    let stream = Arc::new(Mutex::new(DumpStream::new(
+        "placed.dump",
+        Box::new(std::io::Cursor::new(dump.stdout)),
+    )));
+    let header = lock(&stream).next_header().unwrap().unwrap();
+    let rest = header.rest.clone().expect("a bind pose");
+    let mut source = DumpSource::new(stream.clone(), &header);
+    let mut buf = FrameBuf::default();
+    source.read_frame(0, &mut buf).unwrap();
+    let at_bind = buf.as_slice();
+    assert_eq!(header.time_codes[0], 1.0);
+    let extent = at_bind.iter().fold(0f32, |m, p| m.max(p.abs()));
+    assert!(extent > 3.0, "the skeleton's transform moved the points");
+    let worst = rest
+        .iter()
+        .zip(at_bind)
+        .fold(0f32, |m, (a, b)| m.max((a - b).abs()));
+    assert!(
+        worst <= 1e-5 * extent,
+        "rest against baked bind frame: {worst}"
+    );
+    // The next frame bends away from it.
+    source.read_frame(1, &mut buf).unwrap();
+    let moved = rest
+        .iter()
+        .zip(buf.as_slice())
+        .fold(0f32, |m, (a, b)| m.max((a - b).abs()));
+    assert!(moved > 0.1, "{moved}");
+}

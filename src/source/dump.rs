@@ -13,9 +13,12 @@ use std::io::Read;
 use std::sync::{Arc, Mutex, MutexGuard};
 
 pub const MAGIC: &[u8; 8] = b"RSEGDUMP";
-pub const VERSION: u32 = 1;
+/// The version written; version 1 (no rest pose) is read too.
+pub const VERSION: u32 = 2;
 /// Header flag: the dump came from `usd_dump.py --all-meshes`.
 pub const FLAG_ALL_MESHES: u32 = 1;
+/// Header flag (version 2): the rest pose follows the hole indices (a skinned mesh's bind pose).
+pub const FLAG_REST: u32 = 2;
 /// Corrupt headers must not make us allocate the machine away: limits far above any real mesh.
 const MAX_COUNT: u64 = 1 << 31;
 const MAX_PATH: u32 = 1 << 16;
@@ -32,11 +35,13 @@ pub struct DumpHeader {
     pub face_vertex_indices: Vec<u32>,
     pub hole_indices: Vec<u32>,
     pub time_codes: Vec<f64>,
+    /// The rest pose (xyz per vertex) when the stream carries one ([`FLAG_REST`]).
+    pub rest: Option<Vec<f32>>,
 }
 
 impl DumpHeader {
-    /// The mesh to segment. Rest positions are not in the stream and nothing downstream reads
-    /// them, so they are zero.
+    /// The mesh to segment: its positions are the stream's rest pose, or zeros without one (the
+    /// caller then takes the first frame read as the rest pose).
     pub fn mesh(&self) -> std::result::Result<Mesh, String> {
         let mut face_starts = Vec::with_capacity(self.face_vertex_counts.len() + 1);
         let mut end = 0u64;
@@ -53,7 +58,10 @@ impl DumpHeader {
             ));
         }
         let mesh = Mesh {
-            positions: vec![0.0; 3 * self.vertex_count],
+            positions: self
+                .rest
+                .clone()
+                .unwrap_or_else(|| vec![0.0; 3 * self.vertex_count]),
             face_starts,
             face_vertices: self.face_vertex_indices.clone(),
         };
@@ -69,9 +77,10 @@ impl DumpHeader {
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut out = Vec::new();
         out.extend_from_slice(MAGIC);
+        let rest_flag = if self.rest.is_some() { FLAG_REST } else { 0 };
         for v in [
             VERSION,
-            self.flags,
+            self.flags | rest_flag,
             self.mesh_index,
             self.mesh_count,
             self.prim.len() as u32,
@@ -100,6 +109,9 @@ impl DumpHeader {
             for &v in list {
                 out.extend_from_slice(&(v as i32).to_le_bytes());
             }
+        }
+        for p in self.rest.iter().flatten() {
+            out.extend_from_slice(&p.to_le_bytes());
         }
         out
     }
@@ -308,10 +320,12 @@ impl DumpStream {
             ));
         }
         let version = self.u32("version")?;
-        if version != VERSION {
+        if !(1..=VERSION).contains(&version) {
             return Err(Error::file(
                 &self.name,
-                format!("dump stream version {version}; this rigidseg reads version {VERSION}"),
+                format!(
+                    "dump stream version {version}; this rigidseg reads versions 1 to {VERSION}"
+                ),
             ));
         }
         let (flags, mesh_index, mesh_count) = (
@@ -319,6 +333,17 @@ impl DumpStream {
             self.u32("mesh index")?,
             self.u32("mesh count")?,
         );
+        let known = if version == 1 {
+            FLAG_ALL_MESHES
+        } else {
+            FLAG_ALL_MESHES | FLAG_REST
+        };
+        if flags & !known != 0 {
+            return Err(Error::file(
+                &self.name,
+                format!("dump header: unknown flags {flags:#x} for version {version}; the stream is corrupt or newer than this rigidseg"),
+            ));
+        }
         let expected_index = self.header.as_ref().map_or(0, |h| h.mesh_index + 1);
         if mesh_index != expected_index || mesh_index >= mesh_count {
             return Err(Error::file(&self.name, format!("dump header: mesh {mesh_index} of {mesh_count}, expected mesh {expected_index}")));
@@ -355,8 +380,8 @@ impl DumpStream {
                 format!("{prim}: the dump's time codes are not finite and ascending"),
             ));
         }
-        let header = DumpHeader {
-            flags,
+        let mut header = DumpHeader {
+            flags: flags & !FLAG_REST,
             mesh_index,
             mesh_count,
             vertex_count,
@@ -365,7 +390,11 @@ impl DumpStream {
             hole_indices: self.indices(holes, "holeIndices")?,
             time_codes,
             prim,
+            rest: None,
         };
+        if flags & FLAG_REST != 0 {
+            header.rest = Some(self.rest_pose(&header.prim, vertex_count)?);
+        }
         if let Some(&h) = header.hole_indices.iter().find(|&&h| h as u64 >= faces) {
             return Err(Error::file(
                 &self.name,
@@ -381,13 +410,51 @@ impl DumpStream {
                 format!("{}: the dump holds no frames", header.prim),
             ));
         }
-        self.header = Some(header.clone());
+        // The stream keeps the header without the rest pose (only the caller's mesh needs it).
+        self.header = Some(DumpHeader {
+            rest: None,
+            ..header.clone()
+        });
         self.next_frame = 0;
         self.first = None;
         let mut first = Vec::new();
         self.read_frame_bytes(0, &mut first)?;
         self.first = Some(first);
         Ok(Some(header))
+    }
+
+    /// Reads the rest pose after the header's arrays, growing as bytes arrive (the vertex count
+    /// is not trusted until they do); it must be finite.
+    fn rest_pose(&mut self, prim: &str, vertex_count: usize) -> Result<Vec<f32>> {
+        let name = self.name.clone();
+        let len = vertex_count.checked_mul(12).ok_or_else(|| {
+            Error::file(
+                &name,
+                format!("{prim}: {vertex_count} vertices is not plausible"),
+            )
+        })?;
+        let mut bytes = Vec::new();
+        if self.read_growing(&mut bytes, len)?.is_err() {
+            return Err(Error::file(
+                name,
+                format!("{prim}: the dump stream ends inside the rest pose"),
+            ));
+        }
+        let rest: Vec<f32> = bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect();
+        if let Some(i) = rest.iter().position(|p| !p.is_finite()) {
+            return Err(Error::file(
+                name,
+                format!(
+                    "{prim}: the rest pose's vertex {} is not finite ({})",
+                    i / 3,
+                    rest[i]
+                ),
+            ));
+        }
+        Ok(rest)
     }
 
     /// Reads frame `index` of the current mesh into `out`, skipping the frames before it.
@@ -504,6 +571,9 @@ impl DumpSource {
             (s.name.clone(), s.bytes_read - preread)
         };
         let mut notes = vec![format!("USD prim {}", header.prim)];
+        if header.rest.is_some() {
+            notes.push("rest pose: the skinned mesh's bind pose (usd_dump.py --no-bind-pose leaves it out)".to_string());
+        }
         if !header.hole_indices.is_empty() {
             notes.push(format!(
                 "{} hole faces (holeIndices) segmented like the other faces",
@@ -580,6 +650,7 @@ mod tests {
             face_vertex_indices: vec![0, 1, 2, 0, 2, 3],
             hole_indices: vec![],
             time_codes: (0..frames).map(|i| 10.0 + 0.5 * i as f64).collect(),
+            rest: None,
         }
     }
 
@@ -605,6 +676,60 @@ mod tests {
         assert_eq!(out, vec![2.0; 12]);
         assert_eq!(s.next_header().unwrap(), None);
         assert_eq!(h.mesh().unwrap().face_count(), 2);
+    }
+
+    #[test]
+    fn a_rest_pose_is_the_meshs_positions_and_version_1_still_reads() {
+        let mut h = header(2);
+        let rest: Vec<f32> = (0..12).map(|i| i as f32 * 0.25).collect();
+        h.rest = Some(rest.clone());
+        let mut s = stream(whole(&h));
+        let read = s.next_header().unwrap().unwrap();
+        assert_eq!(read, h);
+        assert_eq!(read.mesh().unwrap().positions, rest);
+        let mut out = Vec::new();
+        s.read_frame(1, &mut out).unwrap();
+        assert_eq!(out, vec![1.0; 12], "the frames follow the rest pose");
+        // Without one the positions are zeros (the caller takes the first frame).
+        assert_eq!(header(2).mesh().unwrap().positions, vec![0.0; 12]);
+
+        // Version 1 (before rest poses) is read; there the rest flag is unknown.
+        let mut v1 = whole(&header(2));
+        v1[8..12].copy_from_slice(&1u32.to_le_bytes());
+        assert_eq!(
+            stream(v1.clone()).next_header().unwrap().unwrap(),
+            header(2)
+        );
+        v1[12..16].copy_from_slice(&FLAG_REST.to_le_bytes());
+        let err = stream(v1).next_header().unwrap_err().to_string();
+        assert!(err.contains("unknown flags 0x2 for version 1"), "{err}");
+        let mut v3 = whole(&header(2));
+        v3[8..12].copy_from_slice(&3u32.to_le_bytes());
+        let err = stream(v3).next_header().unwrap_err().to_string();
+        assert!(err.contains("reads versions 1 to 2"), "{err}");
+    }
+
+    #[test]
+    fn a_cut_or_unfinite_rest_pose_is_refused() {
+        let mut h = header(2);
+        h.rest = Some(vec![0.5; 12]);
+        let bytes = h.to_bytes();
+        // Cut inside the rest pose: after the header's arrays, before its 48 bytes are in.
+        let err = stream(bytes[..bytes.len() - 20].to_vec())
+            .next_header()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with("test.dump: /M: the dump stream ends inside the rest pose"),
+            "{err}"
+        );
+        let mut bad = h.clone();
+        bad.rest.as_mut().unwrap()[7] = f32::NAN;
+        let err = stream(whole(&bad)).next_header().unwrap_err().to_string();
+        assert!(
+            err.contains("/M: the rest pose's vertex 2 is not finite"),
+            "{err}"
+        );
     }
 
     #[test]

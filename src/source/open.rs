@@ -213,8 +213,9 @@ pub fn read_mesh_file(path: &Path, opts: &InputOptions) -> Result<Mesh> {
     crate::io::obj::read_mesh(path)
 }
 
-/// The mesh of a command's inputs: an Alembic archive's own (a `--mesh` given as well must
-/// agree with it), else `mesh` (OBJ or Alembic), else the first OBJ pose.
+/// The mesh of a command's inputs: an Alembic archive's own faces (a `--mesh` given as well
+/// must agree with them and gives the rest pose, as it does for a cache: a character's bind pose
+/// shows the joints a clip leaves still), else `mesh` (OBJ or Alembic), else the first OBJ pose.
 pub fn input_mesh(inputs: &[PathBuf], opts: &InputOptions, mesh: Option<&Path>) -> Result<Mesh> {
     let plain = InputOptions {
         format: None,
@@ -233,6 +234,10 @@ pub fn input_mesh(inputs: &[PathBuf], opts: &InputOptions, mesh: Option<&Path>) 
                         format!("--mesh disagrees with {} in {}: {p}", m.path, one.display()),
                     )
                 })?;
+                return Ok(Mesh {
+                    positions: given.positions,
+                    ..own
+                });
             }
             return Ok(own);
         }

@@ -2,7 +2,7 @@
 
     build_stage.py mesh OUT --counts C.npy --indices I.npy --frames P.npy [--holes H.npy]
                    [--start T0] [--tcps N] [--second] [--static-prop] [--changing-topology]
-    build_stage.py skel OUT
+    build_stage.py skel OUT [--held] [--placed]
 
 `mesh`: /World/Char/Body with the given topology and one points time sample per frame
 (P.npy is frames x vertices x 3 float32) at time codes T0, T0+1, ...; --second adds
@@ -10,7 +10,10 @@
 unanimated mesh; --changing-topology time-samples faceVertexCounts with a change at the last frame.
 `skel`: /World/Rig (SkelRoot) with a three-joint Skeleton, a SkelAnimation bending it over 12
 time codes, and /World/Rig/Body, a tube rigidly bound ring by ring to the joints. Prints the
-joint each face is bound to, as JSON, on stdout.
+joint each face is bound to, as JSON, on stdout. --held: the last joint stays bent at 0.9 rad
+against the middle one at every time code (bind pose straight), as a game character's planted leg;
+--placed: the Skeleton and the mesh have transforms of their own (the skeleton scaled by 2), the
+binding a geomBindTransform, and time code 1 is the bind pose exactly.
 """
 
 import argparse
@@ -92,6 +95,10 @@ def build_skel(args):
         for j in (1, 2):
             angle = 0.6 * math.sin(phase + 1.3 * j)
             tilt = 0.4 * math.cos(2 * phase + j)
+            if args.held and j == 2:
+                angle, tilt = 0.9, 0.0
+            if args.placed and t == 1:
+                angle, tilt = 0.0, 0.0
             q = Gf.Rotation(Gf.Vec3d(0, 0, 1), math.degrees(angle)) * Gf.Rotation(Gf.Vec3d(0, 1, 0), math.degrees(tilt))
             quats.append(Gf.Quatf(q.GetQuat()))
         rotations.Set(Vt.QuatfArray(quats), Usd.TimeCode(t))
@@ -119,7 +126,15 @@ def build_skel(args):
     binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
     binding.CreateJointIndicesPrimvar(constant=False, elementSize=1).Set(joint_of_vertex)
     binding.CreateJointWeightsPrimvar(constant=False, elementSize=1).Set([1.0] * len(points))
-    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1))
+    if args.placed:
+        binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(0.0, 0.25, -0.5)))
+        skel_xf = UsdGeom.Xformable(skel.GetPrim())
+        skel_xf.AddTranslateOp().Set(Gf.Vec3d(3.0, -1.0, 2.0))
+        skel_xf.AddRotateZOp().Set(30.0)
+        skel_xf.AddScaleOp().Set(Gf.Vec3f(2.0, 2.0, 2.0))
+        UsdGeom.Xformable(mesh.GetPrim()).AddTranslateOp().Set(Gf.Vec3d(-1.5, 0.5, 0.0))
+    else:
+        binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1))
     assert root
     stage.GetRootLayer().Save()
     print(json.dumps({"face_joint": face_joint, "vertices": len(points)}))
@@ -138,6 +153,8 @@ def main():
     parser.add_argument("--second", action="store_true")
     parser.add_argument("--static-prop", action="store_true")
     parser.add_argument("--changing-topology", action="store_true")
+    parser.add_argument("--held", action="store_true")
+    parser.add_argument("--placed", action="store_true")
     args = parser.parse_args()
     (build_mesh if args.kind == "mesh" else build_skel)(args)
 

@@ -141,11 +141,17 @@ pub fn mesh_stage_frames(
 
 /// Builds the UsdSkel character; returns the stage and the joint each face is bound to.
 pub fn skel_stage(dir: &Path) -> (PathBuf, Vec<u32>) {
-    let stage = dir.join("skel.usda");
+    skel_stage_with(dir, "skel.usda", &[])
+}
+
+/// [`skel_stage`] named `name`, with build_stage.py's skel `flags` (`--held`, `--placed`).
+pub fn skel_stage_with(dir: &Path, name: &str, flags: &[&str]) -> (PathBuf, Vec<u32>) {
+    let stage = dir.join(name);
     let out = Command::new(python())
         .arg(crate_dir().join("tests/usd/build_stage.py"))
         .arg("skel")
         .arg(&stage)
+        .args(flags)
         .output()
         .unwrap();
     assert!(
