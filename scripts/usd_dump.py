@@ -220,7 +220,8 @@ class MeshJob:
         xforms = self.skin.skel_query.ComputeSkinningTransforms(time)
         if xforms is None or not query.ComputeSkinnedPoints(
                 Vt.Matrix4dArray([Gf.Matrix4d(1)] * len(xforms)), points, time):
-            raise DumpError(f"{self.name}: {self.path}: its bind pose cannot be skinned (UsdSkel failed)")
+            raise DumpError(f"{self.name}: {self.path}: UsdSkel cannot skin this mesh (its joint influences or "
+                            "its skeleton's bind transforms are malformed; usd-core's warnings above say which)")
         cache = UsdGeom.XformCache(time)
         to_mesh = (cache.GetLocalToWorldTransform(self.skin.skel_query.GetPrim())
                    * cache.GetLocalToWorldTransform(self.prim).GetInverse())

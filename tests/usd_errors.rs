@@ -79,6 +79,25 @@ fn bad_prims_unanimated_meshes_and_changing_topology() {
     );
 }
 
+/// A skin binding UsdSkel cannot evaluate (fewer joint indices than points) is named, not baked
+/// into frames that never move.
+#[test]
+fn a_skin_usdskel_cannot_evaluate_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (stage, _) = skel_stage_with(dir.path(), "bad.usda", &["--bad-influences"]);
+    let out = dir.path().join("out");
+    let run = rigidseg(args![&stage, "--prim", "/World/Rig/Body", "-o", &out]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[
+            stage.to_str().unwrap(),
+            "/World/Rig/Body: UsdSkel cannot skin this mesh",
+        ],
+    );
+}
+
 #[test]
 fn cut_streams_and_wrong_magic_write_nothing() {
     let dir = tempfile::tempdir().unwrap();

@@ -2,7 +2,7 @@
 
     build_stage.py mesh OUT --counts C.npy --indices I.npy --frames P.npy [--holes H.npy]
                    [--start T0] [--tcps N] [--second] [--static-prop] [--changing-topology]
-    build_stage.py skel OUT [--held] [--placed]
+    build_stage.py skel OUT [--held] [--placed] [--bad-influences]
 
 `mesh`: /World/Char/Body with the given topology and one points time sample per frame
 (P.npy is frames x vertices x 3 float32) at time codes T0, T0+1, ...; --second adds
@@ -13,7 +13,8 @@ time codes, and /World/Rig/Body, a tube rigidly bound ring by ring to the joints
 joint each face is bound to, as JSON, on stdout. --held: the last joint stays bent at 0.9 rad
 against the middle one at every time code (bind pose straight), as a game character's planted leg;
 --placed: the Skeleton and the mesh have transforms of their own (the skeleton scaled by 2), the
-binding a geomBindTransform, and time code 1 is the bind pose exactly.
+binding a geomBindTransform, and time code 1 is the bind pose exactly; --bad-influences: fewer
+jointIndices than points.
 """
 
 import argparse
@@ -124,7 +125,9 @@ def build_skel(args):
     mesh.CreateFaceVertexIndicesAttr(indices)
     binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
     binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
-    binding.CreateJointIndicesPrimvar(constant=False, elementSize=1).Set(joint_of_vertex)
+    # --bad-influences: fewer joint indices than points, which UsdSkel cannot skin.
+    binding.CreateJointIndicesPrimvar(constant=False, elementSize=1).Set(
+        joint_of_vertex[:10] if args.bad_influences else joint_of_vertex)
     binding.CreateJointWeightsPrimvar(constant=False, elementSize=1).Set([1.0] * len(points))
     if args.placed:
         binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(0.0, 0.25, -0.5)))
@@ -155,6 +158,7 @@ def main():
     parser.add_argument("--changing-topology", action="store_true")
     parser.add_argument("--held", action="store_true")
     parser.add_argument("--placed", action="store_true")
+    parser.add_argument("--bad-influences", action="store_true")
     args = parser.parse_args()
     (build_mesh if args.kind == "mesh" else build_skel)(args)
 
