@@ -13,7 +13,9 @@ pub struct Args {
     /// Output directory for report.json, face_labels.npy, vertex_labels.npy and state.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Mesh giving the connectivity (default: the first pose; required for a cache).
+    /// Mesh giving the connectivity and the rest pose the frames are fitted from, e.g. the bind
+    /// pose (default: the first pose; required for a cache; for an Alembic archive, the same
+    /// faces, and only the rest pose is taken).
     #[arg(long)]
     pub mesh: Option<PathBuf>,
     #[command(flatten)]
