@@ -13,7 +13,7 @@ The stream (every number little-endian), one record per mesh, records back to ba
     8 bytes   magic b"RSEGDUMP"
     u32       version (2; version 1 is the same without flag bit 1)
     u32       flags: bit 0 set when the dump came from --all-meshes, bit 1 when a rest pose follows
-                the hole indices
+                the hole indices, bit 2 when the stage's upAxis is Z (else Y)
     u32, u32  index of this mesh, number of meshes in the stream
     u32, ...  prim path: byte length, then UTF-8 bytes
     u64 x 5   vertex count V, face count F, face-vertex index count I, hole count H, frame count N
@@ -54,6 +54,7 @@ MAGIC = b"RSEGDUMP"
 VERSION = 2
 FLAG_ALL_MESHES = 1
 FLAG_REST = 2
+FLAG_Z_UP = 4
 # Time codes baked per UsdSkel.BakeSkinning call: bounds the baked points held in memory.
 SKEL_CHUNK = 32
 
@@ -360,6 +361,9 @@ def dump(args, out):
         jobs, flags = [MeshJob(stage, args.stage, prim, frames, args.bind_pose)], 0
     if args.check_layer:
         check_layer(stage, jobs, args)
+    from pxr import UsdGeom
+    if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z:
+        flags |= FLAG_Z_UP
     for i, job in enumerate(jobs):
         write_mesh(out, job, i, len(jobs), flags)
     if stage.GetRootLayer().dirty and not root_was_dirty:

@@ -282,6 +282,7 @@ fn a_joint_the_clip_holds_still_is_a_part_by_the_bind_pose() {
     }
     let notes = report(&out)["source"]["notes"].to_string();
     assert!(notes.contains("bind pose"), "{notes}");
+    assert_eq!(report(&out)["usd"]["up_axis"], "Y");
 
     let first = dir.path().join("first");
     let mut dump = Command::new(python())
@@ -349,4 +350,49 @@ fn the_bind_pose_is_in_the_baked_frames_space() {
         .zip(buf.as_slice())
         .fold(0f32, |m, (a, b)| m.max((a - b).abs()));
     assert!(moved > 0.1, "{moved}");
+}
+
+/// A Z-up stage (Blender's exports) is drawn Z-up by `preview` and `view` without `--up`: the
+/// report names the stage's upAxis.
+#[test]
+fn a_z_up_stage_is_drawn_z_up() {
+    let dir = tempfile::tempdir().unwrap();
+    let (stage, _) = skel_stage_with(dir.path(), "z.usda", &["--z-up"]);
+    let out = dir.path().join("out");
+    ok(&rigidseg(args![
+        &stage,
+        "--prim",
+        "/World/Rig/Body",
+        "-o",
+        &out,
+        "-q"
+    ]));
+    assert_eq!(report(&out)["usd"]["up_axis"], "Z");
+    let picture = |name: &str, up: Option<&str>| {
+        let png = dir.path().join(name);
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_rigidseg"));
+        cmd.args(["preview", "-q", "--size", "300x120", "-o"])
+            .arg(&png)
+            .arg(&out);
+        if let Some(axis) = up {
+            cmd.args(["--up", axis]);
+        }
+        ok(&cmd.output().unwrap());
+        std::fs::read(png).unwrap()
+    };
+    let default = picture("default.png", None);
+    assert_eq!(default, picture("z.png", Some("z")));
+    assert_ne!(default, picture("y.png", Some("y")));
+    let page = dir.path().join("view.html");
+    ok(&Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+        .args(["view", "-q", "-o"])
+        .arg(&page)
+        .arg(&out)
+        .output()
+        .unwrap());
+    let html = std::fs::read_to_string(page).unwrap();
+    assert!(
+        html.contains("\"up\":[0.0,0.0,1.0]"),
+        "the page turns about z"
+    );
 }

@@ -16,8 +16,8 @@ pub struct Args {
     /// Image size, WIDTHxHEIGHT pixels (the caption takes a strip at the bottom).
     #[arg(long, default_value = "1600x600")]
     pub size: String,
-    /// The axis drawn upright: x, y or z (default: the mesh's principal axis nearest +Y; give
-    /// z for a Z-up export such as Blender's world coordinates).
+    /// The axis drawn upright: x, y or z (default: a USD run's stage upAxis, else the mesh's
+    /// principal axis nearest +Y; give z for a Z-up export such as Blender's world coordinates).
     #[arg(long)]
     pub up: Option<String>,
     /// Show the hierarchy's level with this many segments instead of face_labels.npy.
@@ -75,6 +75,10 @@ pub fn run(args: Args) -> Result<()> {
     let layout = Layout::new(w, h, args.views)?.with_up(args.up.as_deref())?;
     check_output(&args.output)?;
     let scene = crate::view::load_scene(&args.outdir, args.mesh.as_deref(), args.segments)?;
+    let layout = Layout {
+        up: layout.up.or_else(|| scene.up_axis()),
+        ..layout
+    };
     let bytes = png(&scene, &display_name(&args.outdir), &layout, args.segments);
     crate::io::output::write_atomic(&args.output, &bytes)?;
     if !args.quiet {

@@ -19,6 +19,8 @@ pub const VERSION: u32 = 2;
 pub const FLAG_ALL_MESHES: u32 = 1;
 /// Header flag (version 2): the rest pose follows the hole indices (a skinned mesh's bind pose).
 pub const FLAG_REST: u32 = 2;
+/// Header flag (version 2): the stage's upAxis is Z (else Y), for pictures.
+pub const FLAG_Z_UP: u32 = 4;
 /// Corrupt headers must not make us allocate the machine away: limits far above any real mesh.
 const MAX_COUNT: u64 = 1 << 31;
 const MAX_PATH: u32 = 1 << 16;
@@ -336,7 +338,7 @@ impl DumpStream {
         let known = if version == 1 {
             FLAG_ALL_MESHES
         } else {
-            FLAG_ALL_MESHES | FLAG_REST
+            FLAG_ALL_MESHES | FLAG_REST | FLAG_Z_UP
         };
         if flags & !known != 0 {
             return Err(Error::file(
@@ -701,8 +703,18 @@ mod tests {
             header(2)
         );
         v1[12..16].copy_from_slice(&FLAG_REST.to_le_bytes());
-        let err = stream(v1).next_header().unwrap_err().to_string();
+        let err = stream(v1.clone()).next_header().unwrap_err().to_string();
         assert!(err.contains("unknown flags 0x2 for version 1"), "{err}");
+        v1[12..16].copy_from_slice(&FLAG_Z_UP.to_le_bytes());
+        let err = stream(v1).next_header().unwrap_err().to_string();
+        assert!(err.contains("unknown flags 0x4 for version 1"), "{err}");
+        let mut z_up = header(2);
+        z_up.flags = FLAG_Z_UP;
+        assert_eq!(stream(whole(&z_up)).next_header().unwrap().unwrap(), z_up);
+        let mut unknown = whole(&header(2));
+        unknown[12..16].copy_from_slice(&8u32.to_le_bytes());
+        let err = stream(unknown).next_header().unwrap_err().to_string();
+        assert!(err.contains("unknown flags 0x8 for version 2"), "{err}");
         let mut v3 = whole(&header(2));
         v3[8..12].copy_from_slice(&3u32.to_le_bytes());
         let err = stream(v3).next_header().unwrap_err().to_string();

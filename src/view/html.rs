@@ -225,7 +225,7 @@ pub fn page(
             .into_iter()
             .flatten()
             .collect();
-    let (up, front) = preview::principal_axes(&mesh.positions);
+    let (up, front) = preview::upright_axes(&mesh.positions, scene.up_axis());
     // A rigid run's written labels are not a cut of its hierarchy (its faces follow its fitted
     // vertices): the page carries them at face_labels.npy's count and near it, as corrections
     // of the cut.

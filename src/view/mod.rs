@@ -117,6 +117,16 @@ fn checked_labels(raw: &[i64], faces: usize) -> std::result::Result<Vec<u32>, St
 }
 
 impl Scene {
+    /// The stage's upAxis of a USD run (report.json's `usd.up_axis`), drawn upright by default.
+    pub fn up_axis(&self) -> Option<glam::DVec3> {
+        let axis = self.report.as_ref()?["usd"]["up_axis"].as_str()?;
+        match axis {
+            "Z" => Some(glam::DVec3::Z),
+            "Y" => Some(glam::DVec3::Y),
+            _ => None,
+        }
+    }
+
     /// Faces in each segment, by label.
     pub fn sizes(&self) -> Vec<u32> {
         crate::method::labels::label_sizes(&self.face_labels)
