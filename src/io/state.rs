@@ -453,6 +453,12 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
 
 /// Bytes on their way out: gathered in a buffer of [`CHUNK`], hashed and written a buffer at a
 /// time; `finish` appends the checksum.
+/// The word types the state stores: plain numbers whose memory is their bytes.
+trait Plain: Copy {}
+impl Plain for u32 {}
+impl Plain for f32 {}
+impl Plain for f64 {}
+
 struct Sink<W: std::io::Write> {
     out: W,
     buf: Vec<u8>,
@@ -484,8 +490,27 @@ impl<W: std::io::Write> Sink<W> {
         self.bytes(&v.to_le_bytes())
     }
 
-    /// `xs` as little-endian words, converted a buffer at a time.
-    fn words<T: Copy, const N: usize>(
+    /// `xs` as little-endian words, converted a buffer at a time; on a little-endian machine
+    /// they are their own bytes, hashed and written in place (megabytes of moments and frames).
+    fn words<T: Plain, const N: usize>(
+        &mut self,
+        xs: &[T],
+        bytes: impl Fn(T) -> [u8; N],
+    ) -> std::io::Result<()> {
+        if cfg!(target_endian = "little") {
+            debug_assert_eq!(std::mem::size_of::<T>(), N);
+            // SAFETY: T is u32, f32 or f64 (the `Plain` types): no padding, every byte
+            // initialised, and on a little-endian machine its memory is `bytes(x)`.
+            let raw = unsafe {
+                std::slice::from_raw_parts(xs.as_ptr().cast::<u8>(), std::mem::size_of_val(xs))
+            };
+            return self.bytes(raw);
+        }
+        self.converted(xs, bytes)
+    }
+
+    /// [`Sink::words`] converting each word (a big-endian machine's path).
+    fn converted<T: Copy, const N: usize>(
         &mut self,
         xs: &[T],
         bytes: impl Fn(T) -> [u8; N],
@@ -628,6 +653,31 @@ impl Reader<'_> {
 mod tests {
     use super::*;
     use crate::method::tree::minimum_spanning_forest;
+
+    #[test]
+    fn words_in_place_are_the_converted_words() {
+        // Small and large runs around the buffer's size, of every word type, in one stream.
+        let small: Vec<u32> = (0..1000u32)
+            .map(|i| i.wrapping_mul(2_654_435_761))
+            .collect();
+        let large: Vec<f64> = (0..CHUNK / 4).map(|i| (i as f64).sin() * 1e3).collect();
+        let floats: Vec<f32> = (0..CHUNK / 8 + 3).map(|i| i as f32 / 7.0).collect();
+        let write = |in_place: bool| {
+            let mut sink = Sink::new(Vec::new());
+            sink.u32(7).unwrap();
+            if in_place {
+                sink.words(&small, u32::to_le_bytes).unwrap();
+                sink.words(&large, f64::to_le_bytes).unwrap();
+                sink.words(&floats, f32::to_le_bytes).unwrap();
+            } else {
+                sink.converted(&small, u32::to_le_bytes).unwrap();
+                sink.converted(&large, f64::to_le_bytes).unwrap();
+                sink.converted(&floats, f32::to_le_bytes).unwrap();
+            }
+            sink.finish().unwrap()
+        };
+        assert_eq!(write(true), write(false));
+    }
 
     /// A strip of 6 triangles (a path in the dual graph) with a few heavy arcs.
     fn small_state() -> State {
