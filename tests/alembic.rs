@@ -335,8 +335,9 @@ fn a_mesh_flag_must_agree_with_the_archive() {
     );
 }
 
-/// With a rest pose given (`--mesh`, here the archive's points moved and with its own winding),
-/// map on the archive and reduce with that mesh give what segment gives.
+/// With a rest pose given (`--mesh`, here the archive's points moved), map on the archive and
+/// reduce with that mesh give what segment gives, whether the OBJ is wound as the archive or the
+/// other way round (as Blender writes it: reduce takes the archive's winding then).
 #[test]
 fn map_and_reduce_with_a_rest_pose_are_segment() {
     let dir = tempfile::tempdir().unwrap();
@@ -344,62 +345,69 @@ fn map_and_reduce_with_a_rest_pose_are_segment() {
     let abc = abc.to_str().unwrap();
     let file = AlembicFile::open(&fixture("tube.abc")).unwrap();
     let mesh = file.mesh(file.choose(None).unwrap()).unwrap();
-    let mut obj = String::new();
-    for v in mesh.positions.chunks(3) {
-        obj += &format!("v {} {} {}\n", v[0] * 1.01, v[1] + 0.1, v[2]);
-    }
-    for f in 0..mesh.face_count() {
-        let face: Vec<String> = mesh.face(f).iter().map(|v| (v + 1).to_string()).collect();
-        obj += &format!("f {}\n", face.join(" "));
-    }
-    let rest = dir.path().join("rest.obj");
-    std::fs::write(&rest, obj).unwrap();
-    let rest = rest.to_str().unwrap();
-    let parts = dir.path().join("parts");
-    std::fs::create_dir(&parts).unwrap();
-    for (range, name) in [("1-6", "a.rsp"), ("7-12", "b.rsp")] {
-        let p = parts.join(name);
+    for reversed in [false, true] {
+        let mut obj = String::new();
+        for v in mesh.positions.chunks(3) {
+            obj += &format!("v {} {} {}\n", v[0] * 1.01, v[1] + 0.1, v[2]);
+        }
+        for f in 0..mesh.face_count() {
+            let mut face: Vec<String> = mesh.face(f).iter().map(|v| (v + 1).to_string()).collect();
+            if reversed {
+                face.reverse();
+            }
+            obj += &format!("f {}\n", face.join(" "));
+        }
+        let case = dir.path().join(format!("case-{reversed}"));
+        std::fs::create_dir(&case).unwrap();
+        let rest = case.join("rest.obj");
+        std::fs::write(&rest, obj).unwrap();
+        let rest = rest.to_str().unwrap();
+        let parts = case.join("parts");
+        std::fs::create_dir(&parts).unwrap();
+        for (range, name) in [("1-6", "a.rsp"), ("7-12", "b.rsp")] {
+            let p = parts.join(name);
+            let run = rigidseg(&[
+                "map",
+                abc,
+                "--mesh",
+                rest,
+                "--frames",
+                range,
+                "-o",
+                p.to_str().unwrap(),
+                "-q",
+            ]);
+            assert!(run.status.success(), "{}", stderr(&run));
+        }
+        let reduced = case.join("reduced");
         let run = rigidseg(&[
-            "map",
-            abc,
+            "reduce",
+            parts.to_str().unwrap(),
             "--mesh",
             rest,
-            "--frames",
-            range,
             "-o",
-            p.to_str().unwrap(),
+            reduced.to_str().unwrap(),
             "-q",
         ]);
         assert!(run.status.success(), "{}", stderr(&run));
-    }
-    let reduced = dir.path().join("reduced");
-    let run = rigidseg(&[
-        "reduce",
-        parts.to_str().unwrap(),
-        "--mesh",
-        rest,
-        "-o",
-        reduced.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(run.status.success(), "{}", stderr(&run));
-    let whole = dir.path().join("whole");
-    let run = rigidseg(&[
-        "segment",
-        abc,
-        "--mesh",
-        rest,
-        "-o",
-        whole.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(run.status.success(), "{}", stderr(&run));
-    for f in ["face_labels.npy", "vertex_labels.npy"] {
-        assert_eq!(
-            std::fs::read(reduced.join(f)).unwrap(),
-            std::fs::read(whole.join(f)).unwrap(),
-            "{f}"
-        );
+        let whole = case.join("whole");
+        let run = rigidseg(&[
+            "segment",
+            abc,
+            "--mesh",
+            rest,
+            "-o",
+            whole.to_str().unwrap(),
+            "-q",
+        ]);
+        assert!(run.status.success(), "{}", stderr(&run));
+        for f in ["face_labels.npy", "vertex_labels.npy"] {
+            assert_eq!(
+                std::fs::read(reduced.join(f)).unwrap(),
+                std::fs::read(whole.join(f)).unwrap(),
+                "{f}, reversed {reversed}"
+            );
+        }
     }
 }
 

@@ -52,6 +52,7 @@ pub fn run(args: Args) -> Result<()> {
         ..Default::default()
     };
     let mesh = crate::source::open::read_mesh_file(&args.mesh, &input)?;
+    let mesh = mapreduce::wound_as_partials(mesh, &args.partials)?;
     let prepared = pipeline::prepare_with(&mesh, opts.segment.weld);
     let reduced = mapreduce::reduce(&mesh, &prepared, &args.partials, &opts)?;
     reduced.write(&args.output, &mesh)?;

@@ -287,6 +287,34 @@ pub fn reduce(
     })
 }
 
+/// `mesh`, or its every face wound the other way when that is the connectivity the first of
+/// `paths`' partials was mapped with: an Alembic archive's (Blender writes its OBJ the other
+/// way round), when the map tasks were given that OBJ as the rest pose. Anything else is left
+/// for [`reduce`] to refuse.
+pub fn wound_as_partials(mesh: Mesh, paths: &[PathBuf]) -> Result<Mesh> {
+    let Some(first) = partial_paths(paths)?.into_iter().next() else {
+        return Ok(mesh);
+    };
+    let Some(wanted) = Partial::peek_topology_hash(&first) else {
+        return Ok(mesh);
+    };
+    if mesh.topology_hash() == wanted {
+        return Ok(mesh);
+    }
+    let face_vertices = (0..mesh.face_count())
+        .flat_map(|f| mesh.face(f).iter().rev().copied())
+        .collect();
+    let reversed = Mesh {
+        face_vertices,
+        ..mesh.clone()
+    };
+    Ok(if reversed.topology_hash() == wanted {
+        reversed
+    } else {
+        mesh
+    })
+}
+
 fn check_matches(
     path: &Path,
     p: &Partial,

@@ -141,6 +141,21 @@ impl Partial {
         })
     }
 
+    /// The topology hash a partial file says it is for, from its first bytes alone (None when
+    /// they are not a partial of this version: [`Partial::load`] then says what is wrong).
+    pub fn peek_topology_hash(path: &Path) -> Option<u64> {
+        use std::io::Read;
+        let mut head = [0u8; 20];
+        std::fs::File::open(path).ok()?.read_exact(&mut head).ok()?;
+        let version = u32::from_le_bytes([head[8], head[9], head[10], head[11]]);
+        if &head[..8] != MAGIC || version != PARTIAL_VERSION {
+            return None;
+        }
+        let mut hash = [0u8; 8];
+        hash.copy_from_slice(&head[12..20]);
+        Some(u64::from_le_bytes(hash))
+    }
+
     pub fn load(path: &Path) -> Result<Partial> {
         let bytes = crate::io::read_input(path)?;
         Partial::from_bytes(&bytes).map_err(|e| Error::file(path, e))
