@@ -555,16 +555,9 @@ pub struct DumpSource {
     notes: Vec<String>,
     bytes_at_start: u64,
     bytes_read: u64,
-    /// The first frame read: the stream carries no rest pose, so this one stands in for it.
-    first_frame: Arc<Mutex<Vec<f32>>>,
 }
 
 impl DumpSource {
-    /// A handle to the first frame read (empty until then), for rest-pose uses such as face areas.
-    pub fn first_frame(&self) -> Arc<Mutex<Vec<f32>>> {
-        self.first_frame.clone()
-    }
-
     pub fn new(stream: Arc<Mutex<DumpStream>>, header: &DumpHeader) -> DumpSource {
         let (name, bytes_at_start) = {
             let s = lock(&stream);
@@ -590,7 +583,6 @@ impl DumpSource {
             notes,
             bytes_at_start,
             bytes_read: 0,
-            first_frame: Arc::default(),
         }
     }
 }
@@ -621,10 +613,6 @@ impl FrameSource for DumpSource {
         let mut s = lock(&self.stream);
         s.read_frame(index, buf.owned())?;
         self.bytes_read = s.bytes_read - self.bytes_at_start;
-        let mut first = self.first_frame.lock().unwrap_or_else(|e| e.into_inner());
-        if first.is_empty() {
-            first.extend_from_slice(buf.as_slice());
-        }
         Ok(())
     }
 
