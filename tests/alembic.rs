@@ -299,6 +299,27 @@ fn a_mesh_flag_must_agree_with_the_archive() {
     );
     let state = rigidseg::io::state::State::load_dir(&out).unwrap();
     assert_eq!(state.positions, mesh.positions);
+    // report.json says where the rest pose came from.
+    let notes = |dir: &Path| -> String {
+        let text = std::fs::read_to_string(dir.join("report.json")).unwrap();
+        let report: serde_json::Value = serde_json::from_str(&text).unwrap();
+        report["source"]["notes"].to_string()
+    };
+    assert!(notes(&out_moved).contains("rest pose: ") && notes(&out_moved).contains("moved.obj"));
+    let plain = dir.path().join("plain");
+    let run = rigidseg(&[
+        "segment",
+        abc.to_str().unwrap(),
+        "-o",
+        plain.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    assert!(
+        notes(&plain).contains("rest pose: the archive's first sample"),
+        "{}",
+        notes(&plain)
+    );
     // ... other faces do not.
     let other = dir.path().join("other.obj");
     std::fs::write(&other, format!("{obj}f {}\n", faces[1..].join("\nf "))).unwrap();

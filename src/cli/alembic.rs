@@ -1,5 +1,6 @@
 //! `rigidseg segment anim.abc`: the USD flags `--prim` and `--all-meshes` choose Alembic meshes
-//! too; the mesh comes from the archive (a `--mesh` must agree with it).
+//! too; the mesh comes from the archive (a `--mesh` must agree with its faces, and gives the rest
+//! pose).
 
 use crate::error::{Error, Result};
 use crate::pipeline::{self, SegmentOptions};
@@ -18,6 +19,11 @@ pub fn applies(inputs: &[PathBuf], input: &InputOptions) -> Result<bool> {
         _ => Ok(false),
     }
 }
+
+/// report.json's note when the archive's first sample is the rest pose: a clip that leaves joints
+/// still shows them only against a pose where they differ, such as the bind pose.
+const REST_IS_FIRST_SAMPLE: &str =
+    "rest pose: the archive's first sample (give the bind pose with --mesh REST.obj if the clip leaves joints still)";
 
 /// Segments the chosen mesh (or every animated one) of the archive.
 pub fn run(
@@ -50,7 +56,11 @@ pub fn run(
     }
     if !usd_args.all_meshes {
         let (own, source) = open::open_mesh_and_frames(&[archive.to_path_buf()], &input, mesh)?;
-        let run = pipeline::segment(&own, source, opts)?;
+        let mut run = pipeline::segment(&own, source, opts)?;
+        run.stream.notes.push(match mesh {
+            Some(m) => format!("rest pose: {}", m.display()),
+            None => REST_IS_FIRST_SAMPLE.to_string(),
+        });
         return Ok(vec![MeshResult {
             prim: input.object.unwrap_or_default(),
             mesh: own,
@@ -72,7 +82,8 @@ pub fn run(
     let mut results = Vec::new();
     for m in &animated {
         let (own, source) = file.open_mesh(m)?;
-        let run = pipeline::segment(&own, Box::new(source), opts)?;
+        let mut run = pipeline::segment(&own, Box::new(source), opts)?;
+        run.stream.notes.push(REST_IS_FIRST_SAMPLE.to_string());
         results.push(MeshResult {
             prim: m.path.clone(),
             mesh: own,
