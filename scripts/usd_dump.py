@@ -11,7 +11,7 @@ layer, a chunk of time codes at a time; the source layers are never written.
 The stream (every number little-endian), one record per mesh, records back to back:
 
     8 bytes   magic b"RSEGDUMP"
-    u32       version (2; version 1 is the same without flag bit 1)
+    u32       version (2; version 1 is the same without flag bits 1 and 2)
     u32       flags: bit 0 set when the dump came from --all-meshes, bit 1 when a rest pose follows
                 the hole indices, bit 2 when the stage's upAxis is Z (else Y)
     u32, u32  index of this mesh, number of meshes in the stream
