@@ -303,15 +303,13 @@ class MeshJob:
 
 def write_mesh(out, job, index, count, flags):
     """Writes one mesh record; the vertex count comes from the first frame, read before the header."""
-    import numpy as np
     frames = job.frames()
     first = next(frames)
     if job.rest is not None:
+        # rigidseg checks the rest pose's values as it checks every frame's.
         if len(job.rest) != job.vertex_count:
             raise DumpError(f"{job.name}: {job.path}: the bind pose has {len(job.rest)} points but the frames "
                             f"have {job.vertex_count}")
-        if not np.isfinite(job.rest).all():
-            raise DumpError(f"{job.name}: {job.path}: the bind pose has points that are not finite")
         flags |= FLAG_REST
     path = job.path.encode("utf-8")
     head = [MAGIC, struct.pack("<IIII", VERSION, flags, index, count), struct.pack("<I", len(path)), path,

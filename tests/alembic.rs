@@ -356,6 +356,50 @@ fn a_mesh_flag_must_agree_with_the_archive() {
     );
 }
 
+/// `map` over `ranges` of `abc` into partials, `reduce` them and `segment` the whole archive,
+/// each with `mesh` as `--mesh` when given; the reduced and the whole run's folders under `dir`.
+fn map_reduce_and_segment(
+    abc: &str,
+    mesh: Option<&str>,
+    ranges: &[&str],
+    dir: &Path,
+) -> (PathBuf, PathBuf) {
+    let run_ok = |args: &[&str]| {
+        let mut args = args.to_vec();
+        args.extend(mesh.iter().flat_map(|m| ["--mesh", *m]));
+        let run = rigidseg(&args);
+        assert!(run.status.success(), "{}", stderr(&run));
+    };
+    let parts = dir.join("parts");
+    std::fs::create_dir(&parts).unwrap();
+    for (i, range) in ranges.iter().enumerate() {
+        let p = parts.join(format!("{i}.rsp"));
+        run_ok(&[
+            "map",
+            abc,
+            "--frames",
+            range,
+            "-q",
+            "-o",
+            p.to_str().unwrap(),
+        ]);
+    }
+    let reduced = dir.join("reduced");
+    let run = rigidseg(&[
+        "reduce",
+        parts.to_str().unwrap(),
+        "--mesh",
+        mesh.unwrap_or(abc),
+        "-o",
+        reduced.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let whole = dir.join("whole");
+    run_ok(&["segment", abc, "-q", "-o", whole.to_str().unwrap()]);
+    (reduced, whole)
+}
+
 /// With a rest pose given (`--mesh`, here the archive's points moved), map on the archive and
 /// reduce with that mesh give what segment gives, whether the OBJ is wound as the archive or the
 /// other way round (as Blender writes it: reduce takes the archive's winding then).
@@ -382,46 +426,8 @@ fn map_and_reduce_with_a_rest_pose_are_segment() {
         std::fs::create_dir(&case).unwrap();
         let rest = case.join("rest.obj");
         std::fs::write(&rest, obj).unwrap();
-        let rest = rest.to_str().unwrap();
-        let parts = case.join("parts");
-        std::fs::create_dir(&parts).unwrap();
-        for (range, name) in [("1-6", "a.rsp"), ("7-12", "b.rsp")] {
-            let p = parts.join(name);
-            let run = rigidseg(&[
-                "map",
-                abc,
-                "--mesh",
-                rest,
-                "--frames",
-                range,
-                "-o",
-                p.to_str().unwrap(),
-                "-q",
-            ]);
-            assert!(run.status.success(), "{}", stderr(&run));
-        }
-        let reduced = case.join("reduced");
-        let run = rigidseg(&[
-            "reduce",
-            parts.to_str().unwrap(),
-            "--mesh",
-            rest,
-            "-o",
-            reduced.to_str().unwrap(),
-            "-q",
-        ]);
-        assert!(run.status.success(), "{}", stderr(&run));
-        let whole = case.join("whole");
-        let run = rigidseg(&[
-            "segment",
-            abc,
-            "--mesh",
-            rest,
-            "-o",
-            whole.to_str().unwrap(),
-            "-q",
-        ]);
-        assert!(run.status.success(), "{}", stderr(&run));
+        let (reduced, whole) =
+            map_reduce_and_segment(abc, Some(rest.to_str().unwrap()), &["1-6", "7-12"], &case);
         for f in ["face_labels.npy", "vertex_labels.npy"] {
             assert_eq!(
                 std::fs::read(reduced.join(f)).unwrap(),
@@ -437,35 +443,7 @@ fn map_and_reduce_read_alembic_like_segment() {
     let dir = tempfile::tempdir().unwrap();
     let abc = fixture("tube.abc");
     let abc = abc.to_str().unwrap();
-    let parts = dir.path().join("parts");
-    std::fs::create_dir(&parts).unwrap();
-    for (range, name) in [("1-6", "a.rsp"), ("5-12", "b.rsp")] {
-        let p = parts.join(name);
-        let run = rigidseg(&[
-            "map",
-            abc,
-            "--frames",
-            range,
-            "-o",
-            p.to_str().unwrap(),
-            "-q",
-        ]);
-        assert!(run.status.success(), "{}", stderr(&run));
-    }
-    let reduced = dir.path().join("reduced");
-    let run = rigidseg(&[
-        "reduce",
-        parts.to_str().unwrap(),
-        "--mesh",
-        abc,
-        "-o",
-        reduced.to_str().unwrap(),
-        "-q",
-    ]);
-    assert!(run.status.success(), "{}", stderr(&run));
-    let whole = dir.path().join("whole");
-    let run = rigidseg(&["segment", abc, "-o", whole.to_str().unwrap(), "-q"]);
-    assert!(run.status.success(), "{}", stderr(&run));
+    let (reduced, whole) = map_reduce_and_segment(abc, None, &["1-6", "5-12"], dir.path());
     assert_eq!(
         std::fs::read(reduced.join("face_labels.npy")).unwrap(),
         std::fs::read(whole.join("face_labels.npy")).unwrap()

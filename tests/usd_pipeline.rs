@@ -126,6 +126,21 @@ fn dump_pipe_matches_the_same_frames_as_obj() {
     }
 }
 
+/// Three segments, and each joint's faces exactly one of them (the test rig is bound rigidly,
+/// ring by ring).
+fn assert_one_segment_per_joint(out: &std::path::Path, face_joint: &[u32]) {
+    let faces = labels(out, "face_labels.npy");
+    assert_eq!(report(out)["segments"], 3, "three joints, three parts");
+    for j in 0..3 {
+        let mut segs: Vec<i64> = (0..faces.len())
+            .filter(|&f| face_joint[f] == j)
+            .map(|f| faces[f])
+            .collect();
+        segs.dedup();
+        assert_eq!(segs.len(), 1, "joint {j} spans segments {segs:?}");
+    }
+}
+
 #[test]
 fn skinned_character_is_baked_and_split_at_its_joints() {
     let dir = tempfile::tempdir().unwrap();
@@ -142,17 +157,7 @@ fn skinned_character_is_baked_and_split_at_its_joints() {
         &layer,
         "-q"
     ]));
-    let faces = labels(&out, "face_labels.npy");
-    assert_eq!(report(&out)["segments"], 3, "three joints, three parts");
-    // Each joint's faces form exactly one segment (the binding is rigid ring by ring).
-    for j in 0..3 {
-        let mut segs: Vec<i64> = (0..faces.len())
-            .filter(|&f| face_joint[f] == j)
-            .map(|f| faces[f])
-            .collect();
-        segs.dedup();
-        assert_eq!(segs.len(), 1, "joint {j} spans segments {segs:?}");
-    }
+    assert_one_segment_per_joint(&out, &face_joint);
     assert_layer_matches(
         &inspect(&layer, &["/World/Rig/Body"])["/World/Rig/Body"],
         &out,
@@ -270,16 +275,7 @@ fn a_joint_the_clip_holds_still_is_a_part_by_the_bind_pose() {
         &out,
         "-q"
     ]));
-    let faces = labels(&out, "face_labels.npy");
-    assert_eq!(report(&out)["segments"], 3, "three joints, three parts");
-    for j in 0..3 {
-        let mut segs: Vec<i64> = (0..faces.len())
-            .filter(|&f| face_joint[f] == j)
-            .map(|f| faces[f])
-            .collect();
-        segs.dedup();
-        assert_eq!(segs.len(), 1, "joint {j} spans segments {segs:?}");
-    }
+    assert_one_segment_per_joint(&out, &face_joint);
     let notes = report(&out)["source"]["notes"].to_string();
     assert!(notes.contains("bind pose"), "{notes}");
     assert_eq!(report(&out)["usd"]["up_axis"], "Y");

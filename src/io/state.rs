@@ -451,14 +451,14 @@ fn parse(mut r: Reader, len: usize) -> std::result::Result<State, String> {
     Ok(state)
 }
 
-/// Bytes on their way out: gathered in a buffer of [`CHUNK`], hashed and written a buffer at a
-/// time; `finish` appends the checksum.
 /// The word types the state stores: plain numbers whose memory is their bytes.
 trait Plain: Copy {}
 impl Plain for u32 {}
 impl Plain for f32 {}
 impl Plain for f64 {}
 
+/// Bytes on their way out: gathered in a buffer of [`CHUNK`], hashed and written a buffer at a
+/// time; `finish` appends the checksum.
 struct Sink<W: std::io::Write> {
     out: W,
     buf: Vec<u8>,
