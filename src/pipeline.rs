@@ -40,6 +40,9 @@ pub struct SegmentOptions {
     pub weld: bool,
     /// Segment a single pose instead of refusing it (`--allow-one-pose`).
     pub allow_one_pose: bool,
+    /// Write the hierarchy's level with this many segments, not the automatic one
+    /// (`--segments N`).
+    pub segments: Option<usize>,
 }
 
 impl Default for SegmentOptions {
@@ -55,6 +58,7 @@ impl Default for SegmentOptions {
             progress: ProgressMode::Quiet,
             weld: true,
             allow_one_pose: false,
+            segments: None,
         }
     }
 }
@@ -121,6 +125,18 @@ pub struct SegmentRun {
     pub method: Method,
     /// The rigidity method's own facts (None for the paper's method).
     pub rigid: Option<RigidFacts>,
+    /// With `--segments N`: the level written instead of the automatic one.
+    pub level: Option<WrittenLevel>,
+}
+
+/// A level of the hierarchy written in place of the automatic count (`--segments N`), labelled
+/// as `relabel --segments N` labels it. The state still holds the whole hierarchy and its base.
+#[derive(Debug, Clone)]
+pub struct WrittenLevel {
+    pub face_labels: Vec<u32>,
+    pub vertex_labels: Vec<i32>,
+    /// report.json's "level": the count asked for, how it stands to the base, slivers.
+    pub detail: Value,
 }
 
 /// What report.json says about a rigidity run.
@@ -232,6 +248,7 @@ pub fn segment(
     opts: &SegmentOptions,
 ) -> Result<SegmentRun> {
     check_threads(opts.threads)?;
+    check_segments(mesh, opts)?;
     let total = Instant::now();
     check_pose_count(source.as_ref(), opts)?;
     let prepared = prepare_with(mesh, opts.weld);
@@ -263,9 +280,26 @@ pub fn segment_accumulated(
     stream: StreamReport,
     opts: &SegmentOptions,
 ) -> Result<SegmentRun> {
-    if opts.method == Method::Rigid {
-        return segment_rigid(mesh, prepared, acc, sample, stream, opts);
+    let mut run = match opts.method {
+        Method::Rigid => segment_rigid(mesh, prepared, acc, sample, stream, opts)?,
+        Method::Paper => segment_paper(mesh, prepared, acc, stream, opts)?,
+    };
+    if let Some(d) = opts.segments {
+        let start = Instant::now();
+        run.level = Some(run.level_of(mesh, d)?);
+        run.seconds.push(("level", start.elapsed().as_secs_f64()));
     }
+    Ok(run)
+}
+
+/// The paper's method: spanning tree, t1 cut, t2 merge.
+fn segment_paper(
+    mesh: &Mesh,
+    prepared: &Prepared,
+    acc: &Accumulator,
+    stream: StreamReport,
+    opts: &SegmentOptions,
+) -> Result<SegmentRun> {
     for (flag, v) in [("--t1", opts.t1), ("--t2", opts.t2)] {
         if let Some(v) = v {
             if !v.is_finite() || v < 0.0 {
@@ -305,7 +339,7 @@ pub fn segment_accumulated(
         &weld,
         None,
         prepared,
-        Method::Paper,
+        opts,
     );
     Ok(SegmentRun {
         label_groups: stored_groups(groups),
@@ -340,6 +374,7 @@ pub fn segment_accumulated(
         warnings,
         method: Method::Paper,
         rigid: None,
+        level: None,
     })
 }
 
@@ -447,7 +482,7 @@ fn segment_rigid(
         &weld,
         linked,
         prepared,
-        Method::Rigid,
+        opts,
     );
     let stored_pieces = StoredPieces {
         of_face: std::mem::take(&mut rigid.piece_of_face),
@@ -487,6 +522,7 @@ fn segment_rigid(
             far_vertices: prepared.far_vertices,
             face_labels,
         }),
+        level: None,
     })
 }
 
@@ -578,8 +614,9 @@ fn degenerate_warnings(
     weld: &WeldReport,
     linked: Option<usize>,
     prepared: &Prepared,
-    method: Method,
+    opts: &SegmentOptions,
 ) -> Vec<String> {
+    let method = opts.method;
     let mut out = Vec::new();
     let far = prepared.far_vertices;
     if method == Method::Rigid && far > 0 {
@@ -630,13 +667,28 @@ fn degenerate_warnings(
         ));
     }
     let bends = weights.iter().fold(0.0f32, |m, &w| m.max(w));
-    if s.d2 == 1 && s.face_count > 1 && frames > 1 && bends > CLEARLY_BENDS {
+    // Unless a level of more segments is written (`--segments`).
+    let one_written = opts.segments.is_none_or(|d| d == 1);
+    if s.d2 == 1 && one_written && s.face_count > 1 && frames > 1 && bends > CLEARLY_BENDS {
         out.push(format!(
             "one segment, although some arc bends by {:.1}° over the frames: the thresholds found no rigid parts (try a lower --t1 or `rigidseg levels`)",
             bends.to_degrees()
         ));
     }
     out
+}
+
+/// A `--segments` count no level of `mesh` can have (more than its faces), refused before any
+/// frame is read; a count below the hierarchy's least is refused once it is known, before
+/// anything is written.
+pub fn check_segments(mesh: &Mesh, opts: &SegmentOptions) -> Result<()> {
+    match opts.segments {
+        Some(d) if d > mesh.face_count() => Err(Error::msg(format!(
+            "--segments {d}: the mesh has {} faces, and a level has at most one segment per face",
+            mesh.face_count()
+        ))),
+        _ => Ok(()),
+    }
 }
 
 /// One pose cannot show motion: refused unless `--allow-one-pose` (before any frame is read).
@@ -659,19 +711,45 @@ pub fn check_pose_count(source: &dyn FrameSource, opts: &SegmentOptions) -> Resu
 impl SegmentRun {
     /// The faces' labels as written: the rigid method's follow its vertex labels, the paper's
     /// are the segmentation's.
+    /// With `--segments N`, the level's.
     pub fn face_labels(&self) -> &[u32] {
-        match &self.rigid {
-            Some(r) => &r.face_labels,
-            None => &self.segmentation.face_labels,
+        match (&self.level, &self.rigid) {
+            (Some(l), _) => &l.face_labels,
+            (None, Some(r)) => &r.face_labels,
+            (None, None) => &self.segmentation.face_labels,
         }
+    }
+
+    /// The vertices' labels as written (with `--segments N`, the level's).
+    pub fn written_vertex_labels(&self) -> &[i32] {
+        self.level
+            .as_ref()
+            .map_or(&self.vertex_labels, |l| &l.vertex_labels)
     }
 
     /// How many faces each written label holds.
     pub fn segment_sizes(&self) -> Vec<u32> {
-        match &self.rigid {
-            Some(r) => crate::method::labels::label_sizes(&r.face_labels),
-            None => self.segmentation.sizes.clone(),
+        match (&self.level, &self.rigid) {
+            (None, None) => self.segmentation.sizes.clone(),
+            _ => crate::method::labels::label_sizes(self.face_labels()),
         }
+    }
+
+    /// The level of `d` segments of this run's hierarchy, labelled from the state this run
+    /// writes exactly as `relabel --segments d` labels it from the file.
+    fn level_of(&self, mesh: &Mesh, d: usize) -> Result<WrittenLevel> {
+        let t1_labels = crate::hierarchy::t1_labels(&self.segmentation);
+        let no_sample = FrameSample::default();
+        let state = self.state_view(mesh, &t1_labels, "", &no_sample).to_state();
+        let cut = crate::hierarchy::labels_at(&state.segmentation, &state.t1_labels, d)?;
+        let (face_labels, vertex_labels) = crate::hierarchy::relabel::level_labels(&state, cut);
+        let written = crate::method::labels::label_sizes(&face_labels).len();
+        let detail = crate::hierarchy::relabel::level_detail(&state, d, written);
+        Ok(WrittenLevel {
+            face_labels,
+            vertex_labels,
+            detail: Value::Object(detail),
+        })
     }
 
     /// The warnings on stderr, one line each (also in report.json's "warnings").
@@ -745,6 +823,10 @@ impl SegmentRun {
             },
             "seconds": seconds,
         });
+        if let Some(level) = &self.level {
+            report["labels_from"] = json!("segment --segments");
+            report["level"] = level.detail.clone();
+        }
         if let Some(r) = &self.rigid {
             report["rigid"] = json!({
                 "threshold": r.threshold,
@@ -764,6 +846,22 @@ impl SegmentRun {
     /// One phrase saying what the method fitted and the count it gave (terminal summaries).
     pub fn how_segmented(&self) -> String {
         let s = &self.segmentation;
+        if let Some(level) = &self.level {
+            let written = self.segment_sizes().len();
+            let automatic = match &self.rigid {
+                Some(r) => crate::method::labels::label_sizes(&r.face_labels).len(),
+                None => s.d2,
+            };
+            let mut how = format!(
+                "{} method, {written} segments, the level asked for ({}; the automatic count is {automatic})",
+                self.method.name(),
+                level.detail["how"].as_str().unwrap_or_default()
+            );
+            if let Some(note) = level.detail["note"].as_str() {
+                how = format!("{how}; {note}");
+            }
+            return how;
+        }
         match &self.rigid {
             Some(r) => {
                 let written = crate::method::labels::label_sizes(&r.face_labels).len();
@@ -823,7 +921,26 @@ impl SegmentRun {
         let t1_labels = crate::hierarchy::t1_labels(&self.segmentation);
         let report_text = report.to_string();
         let no_sample = FrameSample::default();
-        let state = StateView {
+        let state = self.state_view(mesh, &t1_labels, &report_text, &no_sample);
+        add_labels(
+            files,
+            prefix,
+            report,
+            self.face_labels(),
+            self.written_vertex_labels(),
+            Some(&state),
+        )
+    }
+
+    /// The state this run writes, borrowed (`no_sample` stands in for a paper run's sample).
+    fn state_view<'a>(
+        &'a self,
+        mesh: &'a Mesh,
+        t1_labels: &'a [u32],
+        report: &'a str,
+        no_sample: &'a FrameSample,
+    ) -> StateView<'a> {
+        StateView {
             method: self.method,
             vertex_count: mesh.vertex_count(),
             face_starts: &mesh.face_starts,
@@ -833,20 +950,12 @@ impl SegmentRun {
             dual_mean: self.live_weights().map(|w| w as f64).sum::<f64>()
                 / self.live_weights().count().max(1) as f64,
             segmentation: &self.segmentation,
-            t1_labels: &t1_labels,
-            report: &report_text,
+            t1_labels,
+            report,
             label_groups: &self.label_groups,
             pieces: self.rigid.as_ref().map(|r| &r.stored_pieces),
-            sample: self.rigid.as_ref().map_or(&no_sample, |r| &r.sample),
-        };
-        add_labels(
-            files,
-            prefix,
-            report,
-            self.face_labels(),
-            &self.vertex_labels,
-            Some(&state),
-        )
+            sample: self.rigid.as_ref().map_or(no_sample, |r| &r.sample),
+        }
     }
 }
 

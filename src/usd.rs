@@ -315,7 +315,7 @@ fn write_files(outdir: &Path, run: &UsdRun, with_state: bool) -> Result<Vec<Path
                 &prefix,
                 &report,
                 r.run.face_labels(),
-                &r.run.vertex_labels,
+                r.run.written_vertex_labels(),
                 None,
             )?;
         }

@@ -630,6 +630,7 @@ fn farm_jobs_pass_the_object_to_every_task() {
         object: Some("/BarRig/Bar/Bar".into()),
         paper: false,
         no_weld: false,
+        segments: None,
         frames: (1, 8),
         chunk: 3,
         jobdir: dir.path().to_path_buf(),

@@ -292,3 +292,100 @@ fn method_paper_is_the_paper_method_and_rigid_records_its_fit() {
     assert!(!r.status.success());
     assert!(String::from_utf8_lossy(&r.stderr).contains("--method paper"));
 }
+
+#[test]
+fn segments_writes_the_level_relabel_would() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = chain(4);
+    let poses = write_poses(dir.path(), &anim, &frames(&anim, 12));
+    let segment = |out: &Path, extra: &[&str]| {
+        let mut args = vec!["segment", "-o", s(out)];
+        args.extend(extra);
+        args.extend(poses.iter().map(|p| s(p)));
+        let r = rigidseg(&args);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        String::from_utf8_lossy(&r.stdout).into_owned()
+    };
+    let report = |out: &Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap()
+    };
+    for method in ["rigid", "paper"] {
+        let base = dir.path().join(format!("base-{method}"));
+        segment(&base, &["--method", method, "-q"]);
+        let automatic = report(&base)["segments"].as_u64().unwrap() as usize;
+        for d in [2, automatic + 3] {
+            let level = dir.path().join(format!("level-{method}-{d}"));
+            let said = segment(&level, &["--method", method, "--segments", &d.to_string()]);
+            let (faces, vertices) = relabel_segments(&base, d, &dir.path().join("relabelled"));
+            assert_eq!(
+                read_labels(&level.join("face_labels.npy")),
+                faces,
+                "{method} {d}"
+            );
+            assert_eq!(read_labels(&level.join("vertex_labels.npy")), vertices);
+            let r = report(&level);
+            assert_eq!(r["labels_from"], "segment --segments");
+            assert_eq!(r["level"]["segments"], d);
+            assert_eq!(r["segments"], *faces.iter().max().unwrap() + 1);
+            assert_eq!(
+                r["d2"],
+                report(&base)["d2"],
+                "the base is the automatic one"
+            );
+            assert!(said.contains("the level asked for"), "{said}");
+            assert!(
+                said.contains(&format!("the automatic count is {automatic}")),
+                "{said}"
+            );
+            // The state keeps the whole hierarchy: the automatic level comes back from it,
+            // and its report no longer names the level.
+            let back = dir.path().join("back");
+            let (faces, _) = relabel_segments(&level, automatic, &back);
+            assert_eq!(faces, read_labels(&base.join("face_labels.npy")));
+            assert!(report(&back).get("level").is_none());
+        }
+    }
+    // Counts no level has are refused before anything is written.
+    let faces = anim.mesh.face_count();
+    let out = dir.path().join("refused");
+    for (d, says) in [
+        ("0", "at least 1".to_string()),
+        (
+            &*(faces + 1).to_string(),
+            format!("the mesh has {faces} faces"),
+        ),
+    ] {
+        let mut args = vec!["segment", "-o", s(&out), "--segments", d];
+        args.extend(poses.iter().map(|p| s(p)));
+        assert_fails_cleanly(&args, &out, &["--segments", &says]);
+    }
+    // Two chains apart: the paper's hierarchy has no level of one segment.
+    let apart = rigidseg::synth::Articulated::new(
+        vec![
+            rigidseg::synth::TubeChain::default(),
+            rigidseg::synth::TubeChain {
+                placement: glam::DAffine3::from_translation(glam::DVec3::new(0.0, 2.0, 0.0)),
+                ..Default::default()
+            },
+        ],
+        5,
+    );
+    let two = dir.path().join("two");
+    std::fs::create_dir(&two).unwrap();
+    let poses = write_poses(&two, &apart, &frames(&apart, 6));
+    let mut args = vec![
+        "segment",
+        "-q",
+        "-o",
+        s(&out),
+        "--segments",
+        "1",
+        "--method",
+        "paper",
+    ];
+    args.extend(poses.iter().map(|p| s(p)));
+    assert_fails_cleanly(&args, &out, &["--segments 1", "offers 2 to"]);
+    let mut args = vec!["segment", "-o", s(&out), "--segments", "3", "--all-meshes"];
+    args.extend(poses.iter().map(|p| s(p)));
+    assert_fails_cleanly(&args, &out, &["--segments with --all-meshes", "--prim"]);
+}

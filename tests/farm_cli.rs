@@ -296,6 +296,7 @@ fn golden_spec() -> JobSpec {
         threads: Some(2),
         paper: false,
         no_weld: false,
+        segments: None,
         show: "testing".into(),
         shot: "default".into(),
         user: "render".into(),
@@ -407,6 +408,25 @@ fn farm_command_writes_the_job_for_its_spec() {
         .map(|f| f.text.clone())
         .collect();
     assert!(all.matches("--no-weld").count() >= 2, "{all}");
+    // --segments reaches the reduce, which writes that level.
+    let level = dir.path().join("level");
+    let out = farm(&level, &["--segments", "21"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let spec = JobSpec {
+        jobdir: level.clone(),
+        segments: Some(21),
+        ..golden_spec()
+    };
+    for f in farm::job_files(Engine::Slurm, &spec).unwrap() {
+        let text = std::fs::read_to_string(level.join(f.name)).unwrap();
+        assert_eq!(text, f.text, "{}", f.name);
+        let reduce = text.lines().any(|l| l.contains("rigidseg reduce "));
+        assert_eq!(text.contains("--segments 21"), reduce, "{}", f.name);
+    }
     let err = String::from_utf8_lossy(
         &rigidseg(&[
             "farm", "openjd", "--cache", "c", "--mesh", "m", "--frames", "1-10", "--chunk", "0",

@@ -269,3 +269,48 @@ fn partials_outside_the_job_range_or_from_another_mesh_are_refused() {
     .to_string();
     assert!(err.contains("a.rsp: partial is for another mesh"), "{err}");
 }
+
+#[test]
+fn reduce_writes_the_level_asked_for_as_segment_does() {
+    let chains = vec![
+        TubeChain {
+            links: 3,
+            ..Default::default()
+        },
+        TubeChain {
+            links: 2,
+            placement: glam::DAffine3::from_translation(glam::DVec3::new(0.0, 1.5, 0.0)),
+            ..Default::default()
+        },
+    ];
+    let anim = Articulated::new(chains, 17);
+    let n = 40;
+    let frames = common::frames(&anim, n);
+    let prepared = pipeline::prepare(&anim.mesh);
+    let dir = tempfile::tempdir().expect("temp dir");
+    for (k, chunk) in [(1, 25), (20, 40)].into_iter().enumerate() {
+        let p = map_chunk(&anim, &prepared, &frames, chunk, 2);
+        p.write(&dir.path().join(format!("{k}.rsp")))
+            .expect("write partial");
+    }
+    for base in [SegmentOptions::default(), SegmentOptions::paper()] {
+        let automatic = common::segment_frames(&anim.mesh, frames.clone(), &base);
+        let d = automatic.segmentation.d2 + 2;
+        let opts = SegmentOptions {
+            segments: Some(d),
+            ..base
+        };
+        let whole = common::segment_frames(&anim.mesh, frames.clone(), &opts);
+        let reduced = reduce_dir_with(&anim, &prepared, dir.path(), n, opts.clone());
+        let what = format!("{:?} at {d}", opts.method);
+        assert_same(&whole, &reduced, &what);
+        assert_eq!(whole.face_labels(), reduced.face_labels(), "{what}");
+        assert_eq!(
+            whole.written_vertex_labels(),
+            reduced.written_vertex_labels(),
+            "{what}"
+        );
+        assert_ne!(whole.face_labels(), automatic.face_labels(), "{what}");
+        assert_eq!(whole.report()["level"], reduced.report()["level"]);
+    }
+}

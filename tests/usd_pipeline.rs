@@ -170,6 +170,45 @@ fn skinned_character_is_baked_and_split_at_its_joints() {
     );
 }
 
+#[test]
+fn a_level_asked_for_is_the_layers_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    let (stage, _) = skel_stage(dir.path());
+    let (out, layer) = (dir.path().join("out"), dir.path().join("labels.usda"));
+    let prim = "/World/Rig/Body";
+    ok(&rigidseg(args![
+        &stage,
+        "--prim",
+        prim,
+        "-o",
+        &out,
+        "--segments",
+        "5",
+        "--usd-out",
+        &layer,
+        "-q"
+    ]));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["level"]["segments"], 5);
+    assert_layer_matches(&inspect(&layer, &[prim])[prim], &out, false);
+    // The same labels as relabelling the automatic run.
+    let plain = dir.path().join("plain");
+    ok(&rigidseg(args![&stage, "--prim", prim, "-o", &plain, "-q"]));
+    ok(&Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+        .args(["relabel", "--segments", "5", "-q"])
+        .arg(&plain)
+        .output()
+        .unwrap());
+    for name in ["face_labels.npy", "vertex_labels.npy"] {
+        assert_eq!(
+            std::fs::read(out.join(name)).unwrap(),
+            std::fs::read(plain.join(name)).unwrap(),
+            "{name}"
+        );
+    }
+}
+
 /// Tube caps as n-gons, some faces marked as holes: one label per USD face, holes included.
 #[test]
 fn ngons_and_holes_get_one_label_per_usd_face() {

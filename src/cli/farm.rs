@@ -44,6 +44,10 @@ pub struct Args {
     /// Do not weld coincident vertices (every map and the reduce run `--no-weld`).
     #[arg(long)]
     pub no_weld: bool,
+    /// The reduce writes the hierarchy's level with this many segments instead of the
+    /// automatic count.
+    #[arg(long, value_name = "N")]
+    pub segments: Option<usize>,
     /// OpenCue show.
     #[arg(long, default_value = "testing")]
     pub show: String,
@@ -62,6 +66,9 @@ pub fn run(args: Args) -> Result<()> {
             "--frames {}: farm engines number frames by integers",
             args.frames
         )));
+    }
+    if args.segments == Some(0) {
+        return Err(Error::msg("--segments 0: give a count of at least 1"));
     }
     if let Some(t) = args.threads {
         crate::pipeline::check_threads(t)?;
@@ -92,6 +99,7 @@ pub fn run(args: Args) -> Result<()> {
         threads: args.threads,
         paper: matches!(args.method, super::thresholds::MethodArg::Paper),
         no_weld: args.no_weld,
+        segments: args.segments,
         show: args.show,
         shot: args.shot,
         user: args

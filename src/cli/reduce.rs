@@ -53,6 +53,7 @@ pub fn run(args: Args) -> Result<()> {
     };
     let mesh = crate::source::open::read_mesh_file(&args.mesh, &input)?;
     let mesh = mapreduce::wound_as_partials(mesh, &args.partials)?;
+    pipeline::check_segments(&mesh, &opts.segment)?;
     let prepared = pipeline::prepare_with(&mesh, opts.segment.weld);
     let reduced = mapreduce::reduce(&mesh, &prepared, &args.partials, &opts)?;
     reduced.write(&args.output, &mesh)?;
@@ -69,7 +70,14 @@ pub fn run(args: Args) -> Result<()> {
     for note in &reduced.notes[1..] {
         eprintln!("rigidseg: reduce: {note}");
     }
-    if !args.progress.quiet {
+    if !args.progress.quiet && reduced.run.level.is_some() {
+        outln!(
+            "rigidseg reduce: {}: {}; wrote {}",
+            reduced.notes[0],
+            reduced.run.how_segmented(),
+            args.output.display()
+        );
+    } else if !args.progress.quiet {
         let s = &reduced.run.segmentation;
         outln!(
             "rigidseg reduce: {}: t1 = {:.4} rad cut {} segments, t2 = {:.1} faces merged to {}; wrote {}",

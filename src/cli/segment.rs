@@ -74,6 +74,11 @@ impl Args {
 
 pub fn run(args: Args) -> Result<()> {
     let opts = args.options()?;
+    if args.usd.all_meshes && opts.segments.is_some() {
+        return Err(Error::msg(
+            "--segments with --all-meshes: every mesh has its own parts; give one mesh with --prim PATH, or relabel each mesh's folder afterwards (`rigidseg relabel OUTDIR/<mesh path> --segments N`)",
+        ));
+    }
     crate::io::output::claim_output(&args.output)?;
     let input = args.input.options()?;
     let alembic = super::alembic::applies(&args.inputs, &input)?;

@@ -28,6 +28,10 @@ pub struct ThresholdArgs {
     /// pose and every frame, count as one).
     #[arg(long)]
     pub no_weld: bool,
+    /// Write the hierarchy's level with this many segments instead of the automatic count (as
+    /// `rigidseg relabel --segments N` would; the state keeps the whole hierarchy).
+    #[arg(long, value_name = "N")]
+    pub segments: Option<usize>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -68,8 +72,12 @@ impl ThresholdArgs {
                 "--t1 and --t2 set the thresholds of --method paper; the rigid method fits its own (add --method paper)",
             ));
         }
+        if self.segments == Some(0) {
+            return Err(Error::msg("--segments 0: give a count of at least 1"));
+        }
         Ok(SegmentOptions {
             method,
+            segments: self.segments,
             t1: self.t1,
             t2: self.t2,
             t1_fit: match self.t1_fit {

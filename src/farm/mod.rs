@@ -47,6 +47,8 @@ pub struct JobSpec {
     pub paper: bool,
     /// Map and reduce run `--no-weld` (they must agree).
     pub no_weld: bool,
+    /// The reduce writes the level with this many segments (`--segments N`).
+    pub segments: Option<usize>,
     /// OpenCue show, shot and user.
     pub show: String,
     pub shot: String,
@@ -132,6 +134,9 @@ impl JobSpec {
         }
         if self.paper {
             args.extend(["--method".into(), "paper".into()]);
+        }
+        if let Some(d) = self.segments {
+            args.extend(["--segments".into(), d.to_string()]);
         }
         args
     }
@@ -252,6 +257,7 @@ mod tests {
             threads: None,
             paper: false,
             no_weld: false,
+            segments: None,
             show: "testing".into(),
             shot: "default".into(),
             user: "render".into(),
@@ -267,6 +273,17 @@ mod tests {
         }
         .reduce_args();
         assert_eq!(paper[paper.len() - 2..], ["--method", "paper"]);
+    }
+
+    #[test]
+    fn the_reduce_writes_the_level_asked_for() {
+        assert!(!spec().reduce_args().contains(&"--segments".to_string()));
+        let level = JobSpec {
+            segments: Some(21),
+            ..spec()
+        }
+        .reduce_args();
+        assert_eq!(level[level.len() - 2..], ["--segments", "21"]);
     }
 
     #[test]

@@ -46,6 +46,8 @@ pub fn relabel(
             ))
         }
     };
+    // A level `segment --segments` wrote is replaced by this one.
+    report.remove("level");
     let start = Instant::now();
     let (lo, hi) = hierarchy::count_range(base);
     let mut detail = Map::new();
@@ -58,12 +60,6 @@ pub fn relabel(
     let face_labels = match request {
         Request::Segments(d) => {
             let labels = hierarchy::labels_at(base, &state.t1_labels, d)?;
-            detail.insert("segments".into(), json!(d));
-            detail.insert("joins".into(), json!(base.face_count - d));
-            detail.insert(
-                "how".into(),
-                json!(describe_level(state.method, base.d1, base.d2, d)),
-            );
             report.insert("labels_from".into(), json!("relabel --segments"));
             labels
         }
@@ -125,9 +121,7 @@ pub fn relabel(
     let sizes = crate::method::labels::label_sizes(&face_labels);
     let segments = sizes.len();
     if let Request::Segments(d) = request {
-        if segments < d {
-            detail.insert("note".into(), json!(sliver_note(d, segments)));
-        }
+        detail.extend(level_detail(state, d, segments));
     }
     report.insert("segments".into(), json!(segments));
     report.insert("segment_sizes".into(), json!(sizes));
@@ -144,6 +138,24 @@ pub fn relabel(
         vertex_labels,
         report: Value::Object(report),
     })
+}
+
+/// What report.json says of the level of `d` segments of `state`'s hierarchy, written with
+/// `written` segments: the count, the joins it takes from single faces, how it stands to the
+/// base, and why it holds fewer segments when it does.
+pub fn level_detail(state: &State, d: usize, written: usize) -> Map<String, Value> {
+    let base = &state.segmentation;
+    let mut detail = Map::new();
+    detail.insert("segments".into(), json!(d));
+    detail.insert("joins".into(), json!(base.face_count - d));
+    detail.insert(
+        "how".into(),
+        json!(describe_level(state.method, base.d1, base.d2, d)),
+    );
+    if written < d {
+        detail.insert("note".into(), json!(sliver_note(d, written)));
+    }
+    detail
 }
 
 /// Why a rigid level of `level` segments is written with fewer (`written`).

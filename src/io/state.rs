@@ -79,6 +79,25 @@ pub struct StateView<'a> {
 }
 
 impl StateView<'_> {
+    /// An owned copy: what loading this view's file gives, without the file.
+    pub fn to_state(&self) -> State {
+        State {
+            method: self.method,
+            vertex_count: self.vertex_count,
+            face_starts: self.face_starts.to_vec(),
+            face_vertices: self.face_vertices.to_vec(),
+            positions: self.positions.to_vec(),
+            arc_count: self.arc_count,
+            dual_mean: self.dual_mean,
+            segmentation: self.segmentation.clone(),
+            t1_labels: self.t1_labels.to_vec(),
+            report: self.report.to_string(),
+            label_groups: self.label_groups.to_vec(),
+            sample: self.sample.clone(),
+            pieces: self.pieces.cloned(),
+        }
+    }
+
     pub fn to_bytes(&self) -> Vec<u8> {
         self.write_to(Vec::with_capacity(self.byte_len()))
             .expect("a Vec takes any bytes")
@@ -752,6 +771,7 @@ mod tests {
         let back = State::from_bytes(&bytes).unwrap();
         assert_eq!(back, s);
         assert_eq!(back.to_bytes(), bytes);
+        assert_eq!(s.view().to_state(), back);
     }
 
     #[test]
