@@ -109,6 +109,30 @@ fn map_then_reduce_equals_segment() {
     assert_eq!(cov["covered"], serde_json::json!([[1.0, 16.0]]));
     assert_eq!(cov["overlaps"], serde_json::json!([[9.0, 10.0]]));
     assert_eq!(cov["partials"].as_array().map(Vec::len), Some(2));
+    // The summary says what each method fitted, as segment's does (the rigid method has no
+    // t1 in radians).
+    for (method, says) in [("rigid", "rigid method, "), ("paper", " rad cut ")] {
+        let out = rigidseg(&[
+            "reduce",
+            &s(&parts),
+            "--mesh",
+            &p.mesh,
+            "-o",
+            &s(&p.root.join(format!("summary-{method}"))),
+            "--method",
+            method,
+        ]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success() && text.contains(says),
+            "{method}: {text}"
+        );
+        assert_eq!(
+            method == "paper",
+            text.contains(" rad "),
+            "{method}: {text}"
+        );
+    }
 }
 
 #[test]

@@ -70,22 +70,11 @@ pub fn run(args: Args) -> Result<()> {
     for note in &reduced.notes[1..] {
         eprintln!("rigidseg: reduce: {note}");
     }
-    if !args.progress.quiet && reduced.run.level.is_some() {
+    if !args.progress.quiet {
         outln!(
             "rigidseg reduce: {}: {}; wrote {}",
             reduced.notes[0],
             reduced.run.how_segmented(),
-            args.output.display()
-        );
-    } else if !args.progress.quiet {
-        let s = &reduced.run.segmentation;
-        outln!(
-            "rigidseg reduce: {}: t1 = {:.4} rad cut {} segments, t2 = {:.1} faces merged to {}; wrote {}",
-            reduced.notes[0],
-            s.t1,
-            s.d1,
-            s.t2,
-            s.d2,
             args.output.display()
         );
     }
