@@ -231,6 +231,27 @@ fn relabel_and_eval_fit_border_vertices_at_every_level_as_segment_does() {
         how(base - 2),
         "the base joined further by the next 2 merges"
     );
+    // A merge-cost t1, in the same terms; t2 stays the rigid method's (no small-segment merge).
+    let cut = dir.path().join("cut");
+    let t1 = report["t1"].as_f64().unwrap() / 2.0;
+    let r = common::rigidseg(&[
+        "relabel",
+        out.to_str().unwrap(),
+        "--t1",
+        &t1.to_string(),
+        "-o",
+        cut.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(cut.join("report.json")).unwrap()).unwrap();
+    assert!(r["relabel"]["how"]
+        .as_str()
+        .unwrap()
+        .starts_with("the merge order cut"));
+    assert_eq!(r["t2_source"], report["t2_source"]);
+    assert!(r["segments"].as_u64().unwrap() as usize >= base);
     let faces: Vec<u32> = faces.iter().map(|&l| l as u32).collect();
     // The frames as the CLI read them (OBJ text), the first pose being the mesh.
     let read: Vec<rigidseg::mesh::Mesh> = poses

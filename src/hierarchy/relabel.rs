@@ -79,12 +79,15 @@ pub fn relabel(
             if t1.is_some() {
                 report.insert("t1_source".into(), json!("user (relabel)"));
             }
-            let t2_source = if t2.is_some() {
-                "user (relabel)"
-            } else {
-                "gaussian fit to t1 segment sizes"
-            };
-            report.insert("t2_source".into(), json!(t2_source));
+            // A rigid run's t2 stays what it was: it merges no small segments.
+            if state.method != Method::Rigid {
+                let t2_source = if t2.is_some() {
+                    "user (relabel)"
+                } else {
+                    "gaussian fit to t1 segment sizes"
+                };
+                report.insert("t2_source".into(), json!(t2_source));
+            }
             for (k, v) in [
                 ("t1", json!(seg.t1)),
                 ("t2", json!(seg.t2)),
@@ -96,11 +99,14 @@ pub fn relabel(
             report.insert("merges".into(), json!(seg.merges.len()));
             detail.insert("t1".into(), json!(t1));
             detail.insert("t2".into(), json!(t2));
-            let how = match (t1, t2) {
-                (Some(_), _) => {
+            let how = match (state.method, t1) {
+                (Method::Rigid, _) => {
+                    "the merge order cut at the new t1: the merges costing more (ΔE) undone"
+                }
+                (_, Some(_)) => {
                     "tree re-cut at the new t1, then merged at t2 from the new t1 components"
                 }
-                (None, _) => "stored t1 components re-merged at the new t2",
+                (_, None) => "stored t1 components re-merged at the new t2",
             };
             detail.insert("how".into(), json!(how));
             report.insert(
