@@ -215,6 +215,25 @@ fn segment_preview_is_written_with_the_labels() {
     );
     let panels = 3 * 1600 * Layout::new(1600, 600, 3).unwrap().panel_height();
     assert_eq!(a[..panels], b[..panels]);
+    // With --segments, the level's labels, as `preview --segments` draws them.
+    let level = dir.path().join("level");
+    let mut args = vec!["segment"];
+    args.extend(poses.iter().map(|p| s(p)));
+    args.extend(["-o", s(&level), "-q", "--preview", "--segments", "5"]);
+    ok(&args);
+    ok(&["preview", s(&out), "-o", s(&again), "-q", "--segments", "5"]);
+    let (c, d) = (
+        decode(&std::fs::read(level.join("preview.png")).unwrap()).2,
+        decode(&std::fs::read(&again).unwrap()).2,
+    );
+    assert_eq!(c[..panels], d[..panels]);
+    assert_ne!(a[..panels], c[..panels]);
+    // `preview` of that folder names the level it holds, not "automatic".
+    let scene = rigidseg::view::load_scene(&level, None, None).unwrap();
+    let text = rigidseg::view::preview::caption("level", &scene, None);
+    assert!(text.contains("(--segments 5; automatic "), "{text}");
+    let scene = rigidseg::view::load_scene(&out, None, None).unwrap();
+    assert!(rigidseg::view::preview::caption("out", &scene, None).ends_with("(automatic)"));
     // A failed run writes no preview either.
     let bad = dir.path().join("bad");
     let missing = dir.path().join("missing.obj");

@@ -138,7 +138,12 @@ pub fn run(args: Args) -> Result<()> {
     let previous = crate::io::owned::Previous::scan(&args.output);
     let png;
     let extra: &[(&str, &[u8])] = if args.preview {
-        png = crate::view::preview::segment_preview(&mesh, run.face_labels());
+        // Captioned as `preview` captions a folder's labels.
+        let source = match opts.segments {
+            Some(d) => format!("--segments {d}; automatic {}", run.segmentation.d2),
+            None => "automatic".to_string(),
+        };
+        png = crate::view::preview::segment_preview(&mesh, run.face_labels(), &source);
         &[("preview.png", &png)]
     } else {
         &[]

@@ -354,6 +354,16 @@ fn newell(mesh: &Mesh, f: usize) -> DVec3 {
     n
 }
 
+/// The count `segment --segments` wrote the scene's labels at (its report says so).
+fn level_asked(scene: &super::Scene) -> Option<u64> {
+    scene
+        .report
+        .as_ref()?
+        .get("level")?
+        .get("segments")?
+        .as_u64()
+}
+
 /// Whether the scene's labels are the ones `segment` wrote (its report says so).
 fn written_by_segment(scene: &super::Scene) -> bool {
     scene
@@ -380,15 +390,19 @@ pub fn caption(name: &str, scene: &super::Scene, requested: Option<usize>) -> St
             None if scene.face_labels == seg.face_labels || written_by_segment(scene) => {
                 " (automatic)".to_string()
             }
-            None => format!(" (face_labels.npy; automatic {})", seg.d2),
+            None => match level_asked(scene) {
+                Some(d) => format!(" (--segments {d}; automatic {})", seg.d2),
+                None => format!(" (face_labels.npy; automatic {})", seg.d2),
+            },
         };
         text.push_str(&how);
     }
     text
 }
 
-/// `segment --preview`: the automatic count's labels (`face_labels`, as written).
-pub fn segment_preview(mesh: &Mesh, face_labels: &[u32]) -> Vec<u8> {
+/// `segment --preview`: the labels as written (`face_labels`), the caption saying where they
+/// come from (`source`: "automatic", or the level asked for).
+pub fn segment_preview(mesh: &Mesh, face_labels: &[u32], source: &str) -> Vec<u8> {
     let layout = Layout {
         width: 1600,
         height: 600,
@@ -398,7 +412,7 @@ pub fn segment_preview(mesh: &Mesh, face_labels: &[u32]) -> Vec<u8> {
     let sizes = crate::method::labels::label_sizes(face_labels);
     let colours = super::segment_colours(mesh, face_labels, &sizes);
     let text = format!(
-        "{} segments, {} faces (automatic)",
+        "{} segments, {} faces ({source})",
         sizes.len(),
         face_labels.len()
     );
