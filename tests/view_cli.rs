@@ -286,6 +286,27 @@ fn view_writes_one_self_contained_page() {
         "no motion section"
     );
     assert_eq!(data["faces"], report["faces"]);
+    assert_eq!(data["initial"], report["d2"]);
+    // A folder relabelled at another level opens at that level.
+    let level = report["d2"].as_u64().unwrap() + 3;
+    let relabelled = dir.path().join("relabelled");
+    ok(&[
+        "relabel",
+        s(&out),
+        "--segments",
+        &level.to_string(),
+        "-o",
+        s(&relabelled),
+        "-q",
+    ]);
+    let other = dir.path().join("other.html");
+    ok(&["view", s(&relabelled), "-o", s(&other), "-q"]);
+    let other = std::fs::read_to_string(&other).unwrap();
+    let from = other.find(open).unwrap() + open.len();
+    let to = from + other[from..].find("</script>").unwrap();
+    let other: serde_json::Value = serde_json::from_str(&other[from..to]).unwrap();
+    assert_eq!(other["initial"], level);
+    assert_eq!(other["automatic"], report["d2"]);
     // The demo is a rigid run: its own level and those near it carry their written labels
     // (the browser test checks them face for face against relabel); with --fitted-levels 0
     // only its own.

@@ -8,7 +8,8 @@ pub struct Args {
     /// The HTML file to write (self-contained: open it from disk).
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Where the slider starts (default: the automatic count, d2).
+    /// Where the slider starts (default: the level the folder was written at by `segment
+    /// --segments` or `relabel --segments`, else the automatic count, d2).
     #[arg(long)]
     pub segments: Option<usize>,
     /// OBJ to show instead of the state's rest mesh (same faces in the same order).

@@ -190,8 +190,17 @@ pub struct Page {
     pub fitted_levels: usize,
 }
 
-/// The page for `scene`, the slider starting at `initial` (default: the automatic count), with
-/// `frames` (positions, 3 × vertices each) to play.
+/// The level a folder's labels were written at by `segment --segments N` or `relabel
+/// --segments N` (its report says which), where the slider starts unless told otherwise.
+fn level_written(scene: &Scene) -> Option<usize> {
+    let report = scene.report.as_ref()?;
+    let level = report.get("level").or_else(|| report.get("relabel"))?;
+    level.get("segments")?.as_u64().map(|d| d as usize)
+}
+
+/// The page for `scene`, the slider starting at `initial` (default: the level the folder's
+/// labels were written at, else the automatic count), with `frames` (positions, 3 × vertices
+/// each) to play.
 pub fn page(
     scene: &Scene,
     name: &str,
@@ -201,7 +210,9 @@ pub fn page(
     progress: crate::progress::ProgressMode,
 ) -> Result<Page> {
     let h = hierarchy(scene)?;
-    let start = initial.unwrap_or(h.automatic);
+    let start = initial
+        .or_else(|| level_written(scene).filter(|&d| (h.min..=h.max).contains(&d)))
+        .unwrap_or(h.automatic);
     if start < h.min || start > h.max {
         return Err(Error::msg(format!(
             "--segments {start}: the viewer's slider offers {} to {} segments",
