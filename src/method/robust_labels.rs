@@ -350,10 +350,11 @@ fn refitted_labels(
 
 /// A vertex whose label none of its 1-ring holds, while other vertices do, takes the ring's
 /// label whose motion leaves it the least error (ties to the lower label), vertex by vertex in
-/// order. A part's skin does not stop at one vertex: on the 83 quality sets most such lone
-/// vertices held a label their skin weights did not (29 of 33 at the automatic count and at the true one), and a rigger sees each
-/// as a vertex bound to a bone across its neighbours. A segment of one vertex stays (it is the
-/// level's part), and larger islands are left: there the skin weights often agree.
+/// order. A part's skin does not stop at one vertex: on the 83 quality sets, at the automatic
+/// and the true counts, 29 of 33 such lone vertices held a label their skin weights did not,
+/// and a rigger sees each as a vertex bound to a bone across its neighbours. A segment of one
+/// vertex stays (it is the level's part), and larger islands are left: there the skin weights
+/// often agree.
 fn join_lone_vertices(
     traj: &Trajectories,
     motions: &[Vec<RigidFit>],
