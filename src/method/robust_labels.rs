@@ -334,7 +334,7 @@ fn refitted_labels(
         if !moved && !blended {
             // Settled: the motions below would be these, and the blend weights would move
             // nothing again.
-            join_lone_vertices(traj, &motions, ring, &mut labels);
+            join_small_islands(traj, &motions, ring, &mut labels);
             return labels;
         }
         if !moved {
@@ -344,53 +344,76 @@ fn refitted_labels(
     // The blend weights once more, with the motions of the labels as they now are.
     let motions = robust_motions(traj, &labels, share, count, threads, &mut cache);
     relabel_by_blend(traj, &motions, ring, &mut labels, threads);
-    join_lone_vertices(traj, &motions, ring, &mut labels);
+    join_small_islands(traj, &motions, ring, &mut labels);
     labels
 }
 
-/// A vertex whose label none of its 1-ring holds, while other vertices do, takes the ring's
-/// label whose motion leaves it the least error (ties to the lower label), vertex by vertex in
-/// order. A part's skin does not stop at one vertex: on the 83 quality sets, at the automatic
-/// and the true counts, 29 of 33 such lone vertices held a label their skin weights did not,
-/// and a rigger sees each as a vertex bound to a bone across its neighbours. A segment of one
-/// vertex stays (it is the level's part), and larger islands are left: there the skin weights
-/// often agree.
-fn join_lone_vertices(
+/// Islands of a label at most this many vertices large (the corners of one triangle) join
+/// their surroundings ([`join_small_islands`]).
+const MAX_ISLAND: usize = 3;
+
+/// Every island of a label (a part of its vertices connected along edges, other than its
+/// largest) of at most [`MAX_ISLAND`] vertices takes the label around it whose motion leaves
+/// its vertices the least error (ties to the lower label), island by island in order of their
+/// lowest vertex. A part's skin does not stop at a vertex or two.
+fn join_small_islands(
     traj: &Trajectories,
     motions: &[Vec<RigidFit>],
     ring: &(Vec<u32>, Vec<u32>),
     labels: &mut [i32],
 ) {
-    let mut holding = vec![0usize; motions.len()];
-    for &l in labels.iter().filter(|&&l| l >= 0) {
-        holding[l as usize] += 1;
+    let n = labels.len();
+    let mut uf = crate::method::unionfind::UnionFind::new(n);
+    for v in 0..n {
+        for &u in around(ring, v) {
+            if labels[v] >= 0 && labels[u as usize] == labels[v] {
+                uf.union(v as u32, u);
+            }
+        }
     }
-    for v in 0..labels.len() {
-        let own = labels[v];
-        let neighbours = around(ring, v);
-        if own < 0
-            || holding[own as usize] < 2
-            || neighbours.iter().any(|&u| labels[u as usize] == own)
-        {
+    let part = uf.labels();
+    let parts = part.iter().max().map_or(0, |&p| p as usize + 1);
+    let mut members: Vec<Vec<u32>> = vec![Vec::new(); parts];
+    for v in 0..n {
+        if labels[v] >= 0 {
+            members[part[v] as usize].push(v as u32);
+        }
+    }
+    // Each label's largest part (the first, by lowest vertex, among equals) is its home.
+    let mut home: Vec<Option<usize>> = vec![None; motions.len()];
+    for (p, m) in members.iter().enumerate() {
+        let Some(&v) = m.first() else { continue };
+        let slot = &mut home[labels[v as usize] as usize];
+        if slot.is_none_or(|h| members[h].len() < m.len()) {
+            *slot = Some(p);
+        }
+    }
+    for (p, m) in members.iter().enumerate() {
+        let Some(&first) = m.first() else { continue };
+        let own = labels[first as usize];
+        if m.len() > MAX_ISLAND || home[own as usize] == Some(p) {
             continue;
         }
+        let mut around_labels: Vec<i32> = m
+            .iter()
+            .flat_map(|&v| around(ring, v as usize).iter())
+            .map(|&u| labels[u as usize])
+            .filter(|&l| l >= 0 && l != own)
+            .collect();
+        around_labels.sort_unstable();
+        around_labels.dedup();
+        let tracks: Vec<Track> = m.iter().map(|&v| traj.track(v as usize)).collect();
         let mut best: Option<(f64, i32)> = None;
-        let mut track = None;
-        for &u in neighbours {
-            let l = labels[u as usize];
-            if l < 0 {
-                continue;
-            }
-            let track = track.get_or_insert_with(|| traj.track(v));
-            let e = track.error(&motions[l as usize]);
-            if best.is_none_or(|b| e < b.0 || (e == b.0 && l < b.1)) {
+        for &l in &around_labels {
+            let e: f64 = tracks.iter().map(|t| t.error(&motions[l as usize])).sum();
+            if best.is_none_or(|b| e < b.0) {
                 best = Some((e, l));
             }
         }
         if let Some((_, l)) = best {
-            labels[v] = l;
-            holding[own as usize] -= 1;
-            holding[l as usize] += 1;
+            for &v in m {
+                labels[v as usize] = l;
+            }
         }
     }
 }
@@ -701,11 +724,12 @@ mod tests {
     }
 
     #[test]
-    fn a_lone_vertex_joins_its_ring_and_a_one_vertex_segment_stays() {
-        // A 9 × 5 grid: still for x < 4, turning about z from x = 4 on. Labels: 0 still, 1
-        // turning; vertex (2, 2) lies inside the still side labelled 1 (lone: no neighbour is
-        // 1), vertex (1, 1) is the only vertex of label 2.
-        let (columns, rows) = (9u32, 5u32);
+    fn small_islands_join_their_surroundings_and_a_one_vertex_segment_stays() {
+        // A 12 × 6 grid: still for x < 6, turning about z from x = 6 on. Labels: 0 still, 1
+        // turning. Inside the still side, label 1 also holds a lone vertex (2, 2), a pair
+        // (4, 0)–(4, 1) and a square of four at x = 1..2, y = 4..5; vertex (0, 0) is the only
+        // vertex of label 2.
+        let (columns, rows) = (12u32, 6u32);
         let at = |i: u32, j: u32| (i * rows + j) as usize;
         let (mesh, rest) = grid(columns, rows);
         let positions: Vec<Vec<f32>> = [0.0, 0.4, -0.3, 0.6]
@@ -715,8 +739,8 @@ mod tests {
                 rest.chunks(3)
                     .flat_map(|p| {
                         let p = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-                        let pivot = DVec3::new(4.0, 2.0, 0.0);
-                        let q = if p.x >= 4.0 {
+                        let pivot = DVec3::new(6.0, 2.5, 0.0);
+                        let q = if p.x >= 6.0 {
                             turn * (p - pivot) + pivot
                         } else {
                             p
@@ -731,10 +755,13 @@ mod tests {
             positions,
         };
         let mut labels: Vec<i32> = (0..mesh.vertex_count())
-            .map(|v| i32::from(v as u32 / rows >= 4))
+            .map(|v| i32::from(v as u32 / rows >= 6))
             .collect();
-        labels[at(2, 2)] = 1;
-        labels[at(1, 1)] = 2;
+        let square = [at(1, 4), at(2, 4), at(1, 5), at(2, 5)];
+        for v in [at(2, 2), at(4, 0), at(4, 1)].into_iter().chain(square) {
+            labels[v] = 1;
+        }
+        labels[at(0, 0)] = 2;
         let setup = LabelSetup::new(&mesh, &sample, 1);
         let motions = robust_motions(
             &setup.traj,
@@ -745,17 +772,21 @@ mod tests {
             &mut MotionCache::default(),
         );
         let before = labels.clone();
-        join_lone_vertices(&setup.traj, &motions, &setup.ring, &mut labels);
-        assert_eq!(
-            labels[at(2, 2)],
-            0,
-            "the lone vertex takes its ring's label"
-        );
-        assert_eq!(labels[at(1, 1)], 2, "a segment of one vertex stays");
+        join_small_islands(&setup.traj, &motions, &setup.ring, &mut labels);
         let moved: Vec<usize> = (0..labels.len())
             .filter(|&v| labels[v] != before[v])
             .collect();
-        assert_eq!(moved, [at(2, 2)]);
+        assert_eq!(
+            moved,
+            [at(2, 2), at(4, 0), at(4, 1)],
+            "the lone vertex and the pair"
+        );
+        assert!(moved.iter().all(|&v| labels[v] == 0));
+        assert!(
+            square.iter().all(|&v| labels[v] == 1),
+            "four vertices are a region"
+        );
+        assert_eq!(labels[at(0, 0)], 2, "a segment of one vertex stays");
     }
 
     /// A strip of 41 × 3 vertices along x, still before x = 14 and turning about z (and a
