@@ -723,6 +723,26 @@ mod tests {
         (Mesh::from_polygons(rest.clone(), &quads).unwrap(), rest)
     }
 
+    /// The sample of `rest` (xyz interleaved) moved by `pose` (angle, rest point → posed
+    /// point) at each of `angles`, frames numbered from 0.
+    fn posed(rest: &[f32], angles: &[f64], pose: impl Fn(f64, DVec3) -> DVec3) -> FrameSample {
+        let positions: Vec<Vec<f32>> = angles
+            .iter()
+            .map(|&a| {
+                rest.chunks(3)
+                    .flat_map(|p| {
+                        let q = pose(a, DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64));
+                        [q.x as f32, q.y as f32, q.z as f32]
+                    })
+                    .collect()
+            })
+            .collect();
+        FrameSample {
+            numbers: (0..positions.len()).map(|t| t as f64).collect(),
+            positions,
+        }
+    }
+
     #[test]
     fn small_islands_join_their_surroundings_and_a_one_vertex_segment_stays() {
         // A 12 × 6 grid: still for x < 6, turning about z from x = 6 on. Labels: 0 still, 1
@@ -732,28 +752,14 @@ mod tests {
         let (columns, rows) = (12u32, 6u32);
         let at = |i: u32, j: u32| (i * rows + j) as usize;
         let (mesh, rest) = grid(columns, rows);
-        let positions: Vec<Vec<f32>> = [0.0, 0.4, -0.3, 0.6]
-            .iter()
-            .map(|&a| {
-                let turn = glam::DQuat::from_rotation_z(a);
-                rest.chunks(3)
-                    .flat_map(|p| {
-                        let p = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-                        let pivot = DVec3::new(6.0, 2.5, 0.0);
-                        let q = if p.x >= 6.0 {
-                            turn * (p - pivot) + pivot
-                        } else {
-                            p
-                        };
-                        [q.x as f32, q.y as f32, q.z as f32]
-                    })
-                    .collect()
-            })
-            .collect();
-        let sample = FrameSample {
-            numbers: (0..positions.len()).map(|t| t as f64).collect(),
-            positions,
-        };
+        let pivot = DVec3::new(6.0, 2.5, 0.0);
+        let sample = posed(&rest, &[0.0, 0.4, -0.3, 0.6], |a, p| {
+            if p.x >= 6.0 {
+                glam::DQuat::from_rotation_z(a) * (p - pivot) + pivot
+            } else {
+                p
+            }
+        });
         let mut labels: Vec<i32> = (0..mesh.vertex_count())
             .map(|v| i32::from(v as u32 / rows >= 6))
             .collect();
@@ -799,28 +805,15 @@ mod tests {
         let (mesh, rest) = grid(columns, rows);
         let pivot = DVec3::new(20.0, 1.0, 0.0);
         let (from, to) = if blend { (14.0, 26.0) } else { (20.0, 20.0) };
-        let positions: Vec<Vec<f32>> = [0.0, 0.5, -0.4, 0.8, -0.7]
-            .iter()
-            .map(|&a| {
-                let turn = glam::DQuat::from_rotation_z(a) * glam::DQuat::from_rotation_x(0.3 * a);
-                rest.chunks(3)
-                    .flat_map(|p| {
-                        let p = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-                        let w = if to > from {
-                            ((p.x - from) / (to - from)).clamp(0.0, 1.0)
-                        } else {
-                            f64::from(u8::from(p.x >= from))
-                        };
-                        let q = p.lerp(turn * (p - pivot) + pivot, w);
-                        [q.x as f32, q.y as f32, q.z as f32]
-                    })
-                    .collect()
-            })
-            .collect();
-        let sample = FrameSample {
-            numbers: (0..positions.len()).map(|t| t as f64).collect(),
-            positions,
-        };
+        let sample = posed(&rest, &[0.0, 0.5, -0.4, 0.8, -0.7], |a, p| {
+            let turn = glam::DQuat::from_rotation_z(a) * glam::DQuat::from_rotation_x(0.3 * a);
+            let w = if to > from {
+                ((p.x - from) / (to - from)).clamp(0.0, 1.0)
+            } else {
+                f64::from(u8::from(p.x >= from))
+            };
+            p.lerp(turn * (p - pivot) + pivot, w)
+        });
         let column = |v: usize| v as u32 / rows;
         let labels: Vec<i32> = (0..mesh.vertex_count())
             .map(|v| i32::from(column(v) >= start))
@@ -867,27 +860,14 @@ mod tests {
                 + pivot
         };
         let (pivot_a, pivot_b) = (DVec3::new(6.0, 2.0, 0.0), DVec3::new(6.0, 6.0, 0.0));
-        let positions: Vec<Vec<f32>> = [0.0, 0.5, -0.4, 0.8, -0.7, 0.3]
-            .iter()
-            .map(|&a| {
-                rest.chunks(3)
-                    .flat_map(|p| {
-                        let p = DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-                        let q = match (p.x <= 5.0, p.y) {
-                            (false, _) => p,
-                            (true, y) if y < 4.0 => leg(a, pivot_a, p),
-                            (true, y) if y > 4.0 => leg(-a, pivot_b, p),
-                            _ => 0.55 * leg(a, pivot_a, p) + 0.45 * leg(-a, pivot_b, p),
-                        };
-                        [q.x as f32, q.y as f32, q.z as f32]
-                    })
-                    .collect()
-            })
-            .collect();
-        let sample = FrameSample {
-            numbers: (0..positions.len()).map(|t| t as f64).collect(),
-            positions,
-        };
+        let sample = posed(&rest, &[0.0, 0.5, -0.4, 0.8, -0.7, 0.3], |a, p| {
+            match (p.x <= 5.0, p.y) {
+                (false, _) => p,
+                (true, y) if y < 4.0 => leg(a, pivot_a, p),
+                (true, y) if y > 4.0 => leg(-a, pivot_b, p),
+                _ => 0.55 * leg(a, pivot_a, p) + 0.45 * leg(-a, pivot_b, p),
+            }
+        });
         let web: Vec<usize> = (0..=4).map(|i| at(i, 4) as usize).collect();
         let mut labels: Vec<i32> = (0..mesh.vertex_count())
             .map(|v| {
