@@ -94,8 +94,8 @@ fn random_chunks(rng: &mut Lcg, n: usize) -> Vec<(usize, usize)> {
     chunks
 }
 
-#[test]
-fn reduce_equals_segment_for_random_chunkings() {
+/// Two tube chains side by side (3 links and 2, the second of quads when `quads`).
+fn two_chains(quads: bool) -> Articulated {
     let chains = vec![
         TubeChain {
             links: 3,
@@ -103,12 +103,17 @@ fn reduce_equals_segment_for_random_chunkings() {
         },
         TubeChain {
             links: 2,
-            quads: true,
+            quads,
             placement: glam::DAffine3::from_translation(glam::DVec3::new(0.0, 1.5, 0.0)),
             ..Default::default()
         },
     ];
-    let anim = Articulated::new(chains, 17);
+    Articulated::new(chains, 17)
+}
+
+#[test]
+fn reduce_equals_segment_for_random_chunkings() {
+    let anim = two_chains(true);
     let n = 40;
     let frames = common::frames(&anim, n);
     // The rigid method (the default; 40 frames > the 32-frame sample, so the partials' samples
@@ -272,18 +277,7 @@ fn partials_outside_the_job_range_or_from_another_mesh_are_refused() {
 
 #[test]
 fn reduce_writes_the_level_asked_for_as_segment_does() {
-    let chains = vec![
-        TubeChain {
-            links: 3,
-            ..Default::default()
-        },
-        TubeChain {
-            links: 2,
-            placement: glam::DAffine3::from_translation(glam::DVec3::new(0.0, 1.5, 0.0)),
-            ..Default::default()
-        },
-    ];
-    let anim = Articulated::new(chains, 17);
+    let anim = two_chains(false);
     let n = 40;
     let frames = common::frames(&anim, n);
     let prepared = pipeline::prepare(&anim.mesh);
