@@ -140,7 +140,7 @@ pub fn run(args: Args) -> Result<()> {
     let extra: &[(&str, &[u8])] = if args.preview {
         // Captioned as `preview` captions a folder's labels.
         let source = match opts.segments {
-            Some(d) => format!("--segments {d}; automatic {}", run.segmentation.d2),
+            Some(d) => crate::view::preview::level_source(d, run.segmentation.d2),
             None => "automatic".to_string(),
         };
         png = crate::view::preview::segment_preview(&mesh, run.face_labels(), &source);

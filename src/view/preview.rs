@@ -354,6 +354,11 @@ fn newell(mesh: &Mesh, f: usize) -> DVec3 {
     n
 }
 
+/// Where the labels of a level asked for (`--segments d`) come from, for a caption.
+pub fn level_source(d: usize, automatic: usize) -> String {
+    format!("--segments {d}; automatic {automatic}")
+}
+
 /// The count `segment --segments` wrote the scene's labels at (its report says so).
 fn level_asked(scene: &super::Scene) -> Option<u64> {
     scene
@@ -391,7 +396,7 @@ pub fn caption(name: &str, scene: &super::Scene, requested: Option<usize>) -> St
                 " (automatic)".to_string()
             }
             None => match level_asked(scene) {
-                Some(d) => format!(" (--segments {d}; automatic {})", seg.d2),
+                Some(d) => format!(" ({})", level_source(d as usize, seg.d2)),
                 None => format!(" (face_labels.npy; automatic {})", seg.d2),
             },
         };
