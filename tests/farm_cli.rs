@@ -109,6 +109,20 @@ fn map_then_reduce_equals_segment() {
     assert_eq!(cov["covered"], serde_json::json!([[1.0, 16.0]]));
     assert_eq!(cov["overlaps"], serde_json::json!([[9.0, 10.0]]));
     assert_eq!(cov["partials"].as_array().map(Vec::len), Some(2));
+    // A count no level has is refused before anything is read or written.
+    let refused = p.root.join("refused");
+    let err = run_err(&[
+        "reduce",
+        &s(&parts),
+        "--mesh",
+        &p.mesh,
+        "-o",
+        &s(&refused),
+        "--segments",
+        "99999",
+    ]);
+    assert!(err.contains("--segments 99999: the mesh has"), "{err}");
+    assert!(!refused.exists());
     // The summary says what each method fitted, as segment's does (the rigid method has no
     // t1 in radians).
     for (method, says) in [("rigid", "rigid method, "), ("paper", " rad cut ")] {
@@ -460,4 +474,25 @@ fn farm_command_writes_the_job_for_its_spec() {
     )
     .to_string();
     assert!(err.contains("--chunk 0"), "{err}");
+    let err = String::from_utf8_lossy(
+        &rigidseg(&[
+            "farm",
+            "openjd",
+            "--cache",
+            "c",
+            "--mesh",
+            "m",
+            "--frames",
+            "1-10",
+            "--chunk",
+            "5",
+            "--out",
+            "x",
+            "--segments",
+            "0",
+        ])
+        .stderr,
+    )
+    .to_string();
+    assert!(err.contains("--segments 0"), "{err}");
 }
