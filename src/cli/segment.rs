@@ -132,8 +132,11 @@ pub fn run(args: Args) -> Result<()> {
         }
         return Ok(());
     }
-    let (mesh, source) =
-        source::open::open_mesh_and_frames(&args.inputs, &input, args.mesh.as_deref())?;
+    // The mesh first: a --segments count it cannot have is refused before OBJ poses are read.
+    let mesh = source::open::input_mesh(&args.inputs, &input, args.mesh.as_deref())?;
+    pipeline::check_segments(&mesh, &opts)?;
+    let faces = source::open::with_faces(&input, &mesh);
+    let source = source::open::open_inputs_with(&args.inputs, &faces, mesh.vertex_count())?;
     let run = pipeline::segment(&mesh, source, &opts)?;
     let previous = crate::io::owned::Previous::scan(&args.output);
     let png;
