@@ -143,7 +143,7 @@ fn endless_and_special_inputs_are_refused_at_once() {
     ]);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(
-        err.contains("is a pc2 cache; caches are read one file at a time"),
+        err.contains("is a PC2 cache; caches are read one file at a time"),
         "{err}"
     );
     assert!(!out.exists());

@@ -40,6 +40,17 @@ impl Format {
             .map_or("?", |(n, _)| n)
     }
 
+    /// The format as a message names it, with its article ("an Alembic").
+    fn described(self) -> &'static str {
+        match self {
+            Format::Obj => "an OBJ",
+            Format::Pc2 => "a PC2",
+            Format::Mdd => "an MDD",
+            Format::Exr => "an OpenEXR vertex-texture",
+            Format::Abc => "an Alembic",
+        }
+    }
+
     pub fn parse(name: &str) -> Result<Format> {
         let lower = name.to_ascii_lowercase();
         Format::NAMES
@@ -353,8 +364,8 @@ pub fn open_inputs_with(
                     return Err(Error::file(
                         p,
                         format!(
-                            "is a {} cache; caches are read one file at a time (give one cache, or OBJ poses)",
-                            f.name()
+                            "is {} cache; caches are read one file at a time (give one cache, or OBJ poses)",
+                            f.described()
                         ),
                     ));
                 }
