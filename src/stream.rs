@@ -65,7 +65,8 @@ pub fn accumulate_sampled(
     let chosen = selection.select(source.name(), source.frame_numbers())?;
     // Only the chosen frames' numbers are kept (for messages and the report).
     let frames: Vec<f64> = chosen.iter().map(|&i| source.frame_numbers()[i]).collect();
-    let keep = frame_sample::chosen(&frames, budget);
+    let origin = frame_sample::origin_of(source.frame_numbers());
+    let keep = frame_sample::chosen(&frames, budget, origin);
     let mut sample = FrameSample::default();
     let threads = threads.max(1);
     crate::pipeline::check_threads(threads)?;
@@ -147,7 +148,11 @@ pub fn accumulate_sampled(
         seconds: start.elapsed().as_secs_f64(),
         notes: source.notes(),
     };
-    Ok((acc, report, FrameSample::merge(vec![sample], budget)))
+    Ok((
+        acc,
+        report,
+        FrameSample::merge(vec![sample], budget, origin),
+    ))
 }
 
 /// A NaN or infinite position is an error naming the frame and the vertex.

@@ -348,6 +348,98 @@ fn frames_are_numbered_as_the_cache_numbers_them() {
     );
 }
 
+#[test]
+fn a_shot_numbered_from_1001_gives_the_parts_it_gives_numbered_from_1() {
+    // More frames than the rigidity sample holds, so which ones it takes matters.
+    let fx = Fixture::new();
+    let frames = frames(&fx.anim, 80);
+    let (from_one, from_1001) = (fx.path("from-1.pc2"), fx.path("from-1001.pc2"));
+    w::pc2(&from_one, &frames, 1.0, 1.0);
+    w::pc2(&from_1001, &frames, 1001.0, 1.0);
+    let (one, one_report) = fx.cache_labels(&from_one, &[]);
+    let (shot, shot_report) = fx.cache_labels(&from_1001, &[]);
+    assert_eq!(shot, one);
+    let runs = |r: &Value| -> Vec<(f64, f64, f64)> {
+        let sampled = r["rigid"]["sampled_frames"].as_array().unwrap();
+        sampled
+            .iter()
+            .map(|run| {
+                let f = |k: &str| run[k].as_f64().unwrap();
+                (f("first"), f("last"), f("count"))
+            })
+            .collect()
+    };
+    assert_eq!(one_report["rigid"]["frames_sampled"], 32);
+    let shifted: Vec<(f64, f64, f64)> = runs(&shot_report)
+        .into_iter()
+        .map(|(a, b, n)| (a - 1000.0, b - 1000.0, n))
+        .collect();
+    assert_eq!(
+        shifted,
+        runs(&one_report),
+        "the same frames of the shot are sampled"
+    );
+
+    // Farm chunks of the shot merge to the same sample and labels.
+    let parts = fx.path("parts");
+    std::fs::create_dir(&parts).unwrap();
+    for (i, range) in ["1001-1030", "1031-1080"].iter().enumerate() {
+        let p = parts.join(format!("{i}.rsp"));
+        let r = rigidseg(&[
+            "map",
+            s(&from_1001),
+            "--mesh",
+            s(&fx.rest),
+            "--frames",
+            range,
+            "-q",
+            "-o",
+            s(&p),
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    }
+    let reduced = fx.path("reduced");
+    let r = rigidseg(&[
+        "reduce",
+        s(&parts),
+        "--mesh",
+        s(&fx.rest),
+        "-o",
+        s(&reduced),
+        "-q",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(read_labels(&reduced.join("face_labels.npy")), one);
+
+    // A chunk of the cache numbered from 1 does not belong with them.
+    let r = rigidseg(&[
+        "map",
+        s(&from_one),
+        "--mesh",
+        s(&fx.rest),
+        "--frames",
+        "1-30",
+        "-q",
+        "-o",
+        s(&parts.join("0.rsp")),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let refused = fx.path("refused");
+    assert_fails_cleanly(
+        &[
+            "reduce",
+            s(&parts),
+            "--mesh",
+            s(&fx.rest),
+            "-o",
+            s(&refused),
+            "-q",
+        ],
+        &refused,
+        &["frames start at", "the same cache"],
+    );
+}
+
 /// Runs a failing command; checks the one-line error and that OUTDIR holds nothing.
 fn fails(fx: &Fixture, cache: &Path, flags: &[&str], expect: &[&str]) {
     let out = fx.path("never");

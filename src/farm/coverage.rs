@@ -125,6 +125,7 @@ mod tests {
             } else {
                 f64::INFINITY
             },
+            sample_origin: 1.0,
             source_size: 0,
             source_format: String::new(),
             source_name: String::new(),

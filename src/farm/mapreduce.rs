@@ -123,6 +123,7 @@ pub fn map_source(
         frames: report.frames,
         before,
         after,
+        sample_origin: crate::method::frame_sample::origin_of(&numbers),
         source_size,
         source_format: report.format.to_string(),
         source_name: report.source,
@@ -199,6 +200,7 @@ pub fn reduce(
     let mut bytes_read = 0u64;
     // Samples are folded in as partials load, so memory holds at most two budgets of frames.
     let mut sample = FrameSample::default();
+    let mut sample_origin: Option<f64> = None;
     for path in paths {
         let mut p = Partial::load(&path)?;
         bytes_read += std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
@@ -215,8 +217,18 @@ pub fn reduce(
                 ));
             }
         }
+        let origin = *sample_origin.get_or_insert(p.sample_origin);
+        if p.sample_origin.to_bits() != origin.to_bits() {
+            return Err(Error::file(
+                &path,
+                format!(
+                    "comes from a cache whose frames start at {}, the other partials' at {origin}; map every chunk from the same cache",
+                    p.sample_origin
+                ),
+            ));
+        }
         let part = std::mem::take(&mut p.sample);
-        sample = FrameSample::merge(vec![sample, part], FRAME_BUDGET);
+        sample = FrameSample::merge(vec![sample, part], FRAME_BUDGET, origin);
         partials.push((path, p));
     }
     let refs: Vec<&Partial> = partials.iter().map(|(_, p)| p).collect();

@@ -6,7 +6,8 @@
 //! (to find gaps), the source, the diamond-angle extremes, the measured/degenerate flags and,
 //! per welded vertex pair, whether its copies moved apart (OR-merged: exact with welding).
 //! Version 2 added the pair count (header, after the frame count) and the apart bits; version 3
-//! the sample count (header, after the pair count) and the sampled frames (last).
+//! the sample count (header, after the pair count) and the sampled frames (last); version 5 the
+//! sample's origin (after `after`).
 //!
 //! Layout, little endian: magic, format version, then the header fields in the order of
 //! [`Partial`], the arrays, and an FNV-1a checksum of everything before it. Nothing depends on
@@ -21,8 +22,9 @@ use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"RSGPART\0";
 /// Version 2 added the welded pairs that moved apart; 3 the sampled frames (the rigid method's
-/// input); 4 the word-wise checksum (FNV-1a byte by byte was most of a reduce's parse time).
-pub const PARTIAL_VERSION: u32 = 4;
+/// input); 4 the word-wise checksum (FNV-1a byte by byte was most of a reduce's parse time);
+/// 5 the sample's origin (a shot numbered from 1001 samples as one numbered from 1).
+pub const PARTIAL_VERSION: u32 = 5;
 /// The extension `reduce` looks for when given a directory.
 pub const PARTIAL_EXTENSION: &str = "rsp";
 
@@ -40,6 +42,10 @@ pub struct Partial {
     pub before: f64,
     /// The cache's first frame after the last one read (+∞ when there is none).
     pub after: f64,
+    /// The cache's first frame, from which the rigidity sample counts frames
+    /// ([`frame_sample::origin_of`](crate::method::frame_sample::origin_of)): the same in every
+    /// chunk of one cache.
+    pub sample_origin: f64,
     /// Size in bytes of the source file(s).
     pub source_size: u64,
     pub source_format: String,
@@ -102,7 +108,7 @@ impl Partial {
         for &x in [self.range.0, self.range.1]
             .iter()
             .chain(&self.frames)
-            .chain([&self.before, &self.after])
+            .chain([&self.before, &self.after, &self.sample_origin])
         {
             b.extend_from_slice(&x.to_le_bytes());
         }
@@ -207,6 +213,7 @@ impl Partial {
             .collect();
         let before = r.f64().ok_or_else(damaged)?;
         let after = r.f64().ok_or_else(damaged)?;
+        let sample_origin = r.f64().ok_or_else(damaged)?;
         let source_size = r.u64().ok_or_else(damaged)?;
         let source_format = r.string().ok_or_else(damaged)?;
         let source_name = r.string().ok_or_else(damaged)?;
@@ -228,7 +235,10 @@ impl Partial {
             && sample.positions.iter().flatten().all(|x| x.is_finite());
         let ascending = frames.windows(2).all(|w| w[0] < w[1]);
         let framed = frames.first().is_some_and(|&f| before < f && range.0 <= f)
-            && frames.last().is_some_and(|&l| l < after && l <= range.1);
+            && frames.last().is_some_and(|&l| l < after && l <= range.1)
+            && sample_origin.is_finite()
+            && frames.first().is_some_and(|&f| sample_origin <= f)
+            && (before.is_finite() || sample_origin == frames[0]);
         let consistent = min
             .iter()
             .zip(&max)
@@ -252,6 +262,7 @@ impl Partial {
             frames,
             before,
             after,
+            sample_origin,
             source_size,
             source_format,
             source_name,
@@ -274,7 +285,7 @@ fn expected_len(bytes: &[u8]) -> Option<usize> {
     let frames = r.u64()? as usize;
     let pairs = r.u64()? as usize;
     let sampled = r.u64()? as usize;
-    r.at = r.at.checked_add(frames.checked_mul(8)?.checked_add(40)?)?;
+    r.at = r.at.checked_add(frames.checked_mul(8)?.checked_add(48)?)?;
     let format_len = r.u32()? as usize;
     r.at = r.at.checked_add(format_len)?;
     let name_len = r.u32()? as usize;
@@ -382,6 +393,7 @@ mod tests {
             frames: vec![5.0, 6.0, 7.0],
             before: 4.0,
             after: f64::INFINITY,
+            sample_origin: 1.0,
             source_size: 999,
             source_format: "obj".into(),
             source_name: "poses/a.obj (+2 more OBJ files)".into(),

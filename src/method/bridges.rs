@@ -407,12 +407,10 @@ fn vertex(mesh: &Mesh, v: u32) -> glam::Vec3 {
     glam::Vec3::from_slice(&mesh.positions[i..i + 3])
 }
 
-/// Face `f` as a fan of triangles from its first corner.
+/// Face `f` as the triangles the moments use ([`piece_sums::fan`](crate::method::piece_sums)),
+/// by their corners' rest positions.
 fn fan(mesh: &Mesh, f: usize) -> impl Iterator<Item = [glam::Vec3; 3]> + '_ {
-    let face = mesh.face(f);
-    let a = vertex(mesh, face[0]);
-    (1..face.len().saturating_sub(1))
-        .map(move |k| [a, vertex(mesh, face[k]), vertex(mesh, face[k + 1])])
+    crate::method::piece_sums::fan(mesh, f).map(move |t| t.map(|v| vertex(mesh, v)))
 }
 
 /// Squared distance from `p` to face `f`.

@@ -1,28 +1,38 @@
 //! The fixed budget of frames the rigidity measure sees, chosen so that the choice does not
 //! depend on how the frames arrive: in one run, in farm chunks, through a pipe.
 //!
-//! Every frame gets a key from its frame number alone: the bit-reversed integer frame number
-//! (sub-frame time codes at 1/1024 of a frame). The sample is the [`FRAME_BUDGET`] frames with
-//! the smallest keys. For integer frames 0..N that is every 2^k-th frame (the largest k that
-//! leaves at least the budget), topped up with the odd multiples of 2^(k−1) in van der Corput
-//! order: spread evenly over the animation. The smallest-B-keys set of a union is the
-//! smallest-B-keys set of the parts' samples, so chunks' samples merge exactly, and memory is B
-//! frames whatever the frame count.
+//! Every frame gets a key from its frame number counted from the source's first frame (which
+//! counts as frame 1, so a shot numbered from 1001 samples as the same shot numbered from 1):
+//! the bit-reversed integer count (sub-frame time codes at 1/1024 of a frame). The sample is the
+//! [`FRAME_BUDGET`] frames with the smallest keys. For integer frames 0..N that is every 2^k-th
+//! frame (the largest k that leaves at least the budget), topped up with the odd multiples of
+//! 2^(k−1) in van der Corput order: spread evenly over the animation. The smallest-B-keys set of
+//! a union is the smallest-B-keys set of the parts' samples, so chunks' samples merge exactly
+//! (every chunk of one cache has the same first frame), and memory is B frames whatever the
+//! frame count.
 
 /// Frames the rigidity measure keeps: B × vertices × 12 bytes of memory (30 MB for 80,000
 /// vertices), and the merge's cost is linear in it.
 pub const FRAME_BUDGET: usize = 32;
 
-/// The sampling key of a frame number; ties (frames closer than 1/1024) fall back to the number.
-pub fn sample_key(frame: f64) -> (u64, u64) {
-    let ticks = (frame * 1024.0).round() as i64;
+/// The frame number counted as frame 1 for sampling: the first frame of the source (the whole
+/// cache, not the frames selected), so that every chunk of it keys its frames alike.
+pub fn origin_of(source_frames: &[f64]) -> f64 {
+    source_frames.first().copied().unwrap_or(1.0)
+}
+
+/// The sampling key of a frame number, counted from `origin` (as frame 1); ties (frames closer
+/// than 1/1024) fall back to the number.
+pub fn sample_key(frame: f64, origin: f64) -> (u64, u64) {
+    let ticks = ((frame - origin + 1.0) * 1024.0).round() as i64;
     ((ticks as u64).reverse_bits(), frame.to_bits())
 }
 
-/// Which of `frames` (frame numbers, any order) are in the sample of at most `budget`.
-pub fn chosen(frames: &[f64], budget: usize) -> Vec<bool> {
+/// Which of `frames` (frame numbers, any order; the source's first frame is `origin`) are in
+/// the sample of at most `budget`.
+pub fn chosen(frames: &[f64], budget: usize, origin: f64) -> Vec<bool> {
     let mut order: Vec<usize> = (0..frames.len()).collect();
-    order.sort_by_key(|&i| sample_key(frames[i]));
+    order.sort_by_key(|&i| sample_key(frames[i], origin));
     let mut keep = vec![false; frames.len()];
     for &i in order.iter().take(budget) {
         keep[i] = true;
@@ -38,9 +48,10 @@ pub struct FrameSample {
 }
 
 impl FrameSample {
-    /// The union of samples cut back to `budget` frames by key; a frame number that appears in
-    /// several (overlapping chunks) is kept once. Ascending by frame number.
-    pub fn merge(parts: Vec<FrameSample>, budget: usize) -> FrameSample {
+    /// The union of samples (of one source, whose first frame is `origin`) cut back to `budget`
+    /// frames by key; a frame number that appears in several (overlapping chunks) is kept once.
+    /// Ascending by frame number.
+    pub fn merge(parts: Vec<FrameSample>, budget: usize, origin: f64) -> FrameSample {
         let mut all: Vec<(f64, Vec<f32>)> = parts
             .into_iter()
             .flat_map(|s| s.numbers.into_iter().zip(s.positions))
@@ -48,7 +59,7 @@ impl FrameSample {
         all.sort_by(|a, b| a.0.total_cmp(&b.0));
         all.dedup_by(|a, b| a.0.to_bits() == b.0.to_bits());
         let numbers: Vec<f64> = all.iter().map(|f| f.0).collect();
-        let keep = chosen(&numbers, budget);
+        let keep = chosen(&numbers, budget, origin);
         let mut out = FrameSample::default();
         for ((n, p), k) in all.into_iter().zip(keep) {
             if k {
@@ -75,20 +86,21 @@ mod tests {
     #[test]
     fn integer_frames_are_sampled_at_a_power_of_two_stride() {
         let frames: Vec<f64> = (0..1000).map(|i| i as f64).collect();
-        let keep = chosen(&frames, 32);
+        // With origin 1 the numbers count as themselves.
+        let keep = chosen(&frames, 32, 1.0);
         let picked: Vec<usize> = (0..1000).filter(|&i| keep[i]).collect();
         assert_eq!(picked.len(), 32);
         // 1000 frames hold 16 multiples of 64; the other 16 are odd multiples of 32.
         assert!(picked.iter().all(|i| i % 32 == 0));
         assert_eq!(picked.iter().filter(|&&i| i % 64 == 0).count(), 16);
-        assert_eq!(chosen(&frames[..10], 32), vec![true; 10]);
+        assert_eq!(chosen(&frames[..10], 32, 1.0), vec![true; 10]);
     }
 
     #[test]
     fn chunks_merge_to_the_whole_sample() {
         let frames: Vec<f64> = (1..=777).map(|i| i as f64).collect();
         let sample_of = |fs: &[f64]| {
-            let keep = chosen(fs, 32);
+            let keep = chosen(fs, 32, 1.0);
             let mut s = FrameSample::default();
             for (&f, k) in fs.iter().zip(keep) {
                 if k {
@@ -105,7 +117,24 @@ mod tests {
             sample_of(&frames[0..120]),
             sample_of(&frames[100..310]),
         ];
-        assert_eq!(FrameSample::merge(parts, 32), whole);
+        assert_eq!(FrameSample::merge(parts, 32, 1.0), whole);
         assert_eq!(whole.len(), 32);
+    }
+
+    #[test]
+    fn a_shot_numbered_from_1001_samples_the_frames_it_would_from_1() {
+        let from_one: Vec<f64> = (1..=100).map(f64::from).collect();
+        let from_1001: Vec<f64> = from_one.iter().map(|f| f + 1000.0).collect();
+        let one = chosen(&from_one, 32, origin_of(&from_one));
+        assert_eq!(chosen(&from_1001, 32, origin_of(&from_1001)), one);
+        // Keyed on the bare numbers, 1001.. would sample other frames.
+        assert_ne!(chosen(&from_1001, 32, 1.0), one);
+        // Sub-frames keep their place too.
+        let halves: Vec<f64> = (0..80).map(|i| 101.0 + 0.5 * i as f64).collect();
+        let shifted: Vec<f64> = halves.iter().map(|f| f - 100.0).collect();
+        assert_eq!(
+            chosen(&halves, 32, origin_of(&halves)),
+            chosen(&shifted, 32, origin_of(&shifted))
+        );
     }
 }

@@ -181,10 +181,23 @@ pub(crate) fn point(points: &[f32], v: u32, centre: DVec3, scale: f64) -> DVec3 
     (DVec3::new(points[i] as f64, points[i + 1] as f64, points[i + 2] as f64) - centre) * scale
 }
 
-/// The triangles of every face (a fan from its first corner), as corner vertex triples.
+/// The triangles of face `f`, as corner vertex triples. A triangle is itself. A polygon is a
+/// fan from its lowest-numbered vertex, walking towards the lower-numbered of that corner's two
+/// neighbours: the same triangles, corners in the same order, whichever corner the face starts
+/// at and whichever way it is wound (Alembic winds faces the other way round from USD and OBJ,
+/// and a fan from the first corner would cut a quad along the other diagonal).
 pub(crate) fn fan(mesh: &Mesh, f: usize) -> impl Iterator<Item = [u32; 3]> + '_ {
     let c = mesh.face(f);
-    (1..c.len().saturating_sub(1)).map(move |i| [c[0], c[i], c[i + 1]])
+    let n = c.len();
+    let (start, step) = if n > 3 {
+        let start = (0..n).min_by_key(|&i| c[i]).unwrap_or(0);
+        let (next, prev) = (c[(start + 1) % n], c[(start + n - 1) % n]);
+        (start, if next < prev { 1 } else { n - 1 })
+    } else {
+        (0, 1)
+    };
+    let corner = move |k: usize| c[(start + k * step) % n];
+    (1..n.saturating_sub(1)).map(move |k| [corner(0), corner(k), corner(k + 1)])
 }
 
 /// Every triangle of the mesh (polygons as fans) with its piece and its share of the rest area,
@@ -494,4 +507,34 @@ pub fn parallel_map<T: Send>(n: usize, threads: usize, f: impl Fn(usize) -> T + 
             .collect();
         (0..n).filter_map(|i| parts[i % threads].next()).collect()
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_polygon_gives_the_same_triangles_from_any_corner_and_either_winding() {
+        let positions = vec![0.0; 3 * 12];
+        let polygon = [7u32, 3, 9, 11, 2];
+        let mut faces: Vec<Vec<u32>> = Vec::new();
+        for start in 0..polygon.len() {
+            let rotated: Vec<u32> = (0..polygon.len())
+                .map(|k| polygon[(start + k) % polygon.len()])
+                .collect();
+            let mut reversed = rotated.clone();
+            reversed.reverse();
+            faces.push(rotated);
+            faces.push(reversed);
+        }
+        let mesh = Mesh::from_polygons(positions, &faces).unwrap();
+        let first: Vec<[u32; 3]> = fan(&mesh, 0).collect();
+        assert_eq!(first, vec![[2, 7, 3], [2, 3, 9], [2, 9, 11]]);
+        for f in 1..faces.len() {
+            assert_eq!(fan(&mesh, f).collect::<Vec<_>>(), first, "face {f}");
+        }
+        // A triangle keeps its corners as stored.
+        let tri = Mesh::from_polygons(vec![0.0; 9], &[vec![2, 0, 1]]).unwrap();
+        assert_eq!(fan(&tri, 0).collect::<Vec<_>>(), vec![[2, 0, 1]]);
+    }
 }
