@@ -496,3 +496,218 @@ fn farm_command_writes_the_job_for_its_spec() {
     .to_string();
     assert!(err.contains("--segments 0"), "{err}");
 }
+
+/// A directory name holding what a shell or a job file could misread: blanks, `$(...)`,
+/// backticks, both quotes, a `#` and a `%`. A command it injected would create `marker`.
+fn awkward_dir(root: &Path, marker: &Path) -> PathBuf {
+    let m = s(marker);
+    root.join(format!("we ird $(touch {m}) `touch {m}` \"dq\" 'sq' #1 %a"))
+}
+
+/// Copies the poses and rest mesh into `dir`, returning (poses, mesh).
+fn copy_poses(p: &Poses, dir: &Path) -> (Vec<String>, String) {
+    std::fs::create_dir_all(dir).unwrap();
+    let poses = p
+        .poses
+        .iter()
+        .map(|f| {
+            let to = dir.join(Path::new(f).file_name().unwrap());
+            std::fs::copy(f, &to).unwrap();
+            s(&to)
+        })
+        .collect();
+    let mesh = dir.join("rest.obj");
+    std::fs::copy(&p.mesh, &mesh).unwrap();
+    (poses, s(&mesh))
+}
+
+fn farm_args<'a>(
+    engine: &'a str,
+    poses: &'a [String],
+    mesh: &'a str,
+    out: &'a str,
+) -> Vec<&'a str> {
+    let mut args = vec!["farm", engine, "--cache"];
+    args.extend(poses.iter().map(String::as_str));
+    args.extend([
+        "--mesh",
+        mesh,
+        "--frames",
+        "1-6",
+        "--chunk",
+        "4",
+        "--out",
+        out,
+        "--rigidseg",
+        env!("CARGO_BIN_EXE_rigidseg"),
+    ]);
+    args
+}
+
+#[test]
+fn slurm_scripts_quote_awkward_paths_and_run() {
+    let p = poses(6);
+    let marker = p.root.join("PWNED");
+    let dir = awkward_dir(&p.root, &marker);
+    let (poses, mesh) = copy_poses(&p, &dir.join("in put"));
+    let job = dir.join("job");
+    let job_s = s(&job);
+    let mut args = farm_args("slurm", &poses, &mesh, &job_s);
+    args.extend(["--name", "cat \"walk\" #2 'x' $(touch y)"]);
+    run_ok(&args);
+    let map = std::fs::read_to_string(job.join("map.sbatch")).unwrap();
+    assert!(
+        map.contains(r#"#SBATCH --job-name="cat \"walk\" #2 'x' $(touch y)-map""#),
+        "{map}"
+    );
+    for f in ["map.sbatch", "reduce.sbatch", "submit.sh"] {
+        let text = std::fs::read_to_string(job.join(f)).unwrap();
+        for line in text.lines().filter(|l| l.starts_with("#SBATCH")) {
+            assert!(
+                !line.contains("we ird"),
+                "no path in an #SBATCH line: {line}"
+            );
+        }
+        let check = Command::new("bash")
+            .arg("-n")
+            .arg(job.join(f))
+            .status()
+            .unwrap();
+        assert!(check.success(), "{f} parses");
+    }
+    // The script bodies as a node runs them, from another directory.
+    for task in ["0", "1"] {
+        let st = Command::new("bash")
+            .arg(job.join("map.sbatch"))
+            .env("SLURM_ARRAY_TASK_ID", task)
+            .current_dir(&p.root)
+            .status()
+            .unwrap();
+        assert!(st.success(), "map task {task}");
+    }
+    let mut parts: Vec<_> = std::fs::read_dir(job.join("partials"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    parts.sort();
+    assert_eq!(parts, ["chunk-1.rsp", "chunk-5.rsp"]);
+    let st = Command::new("bash")
+        .arg(job.join("reduce.sbatch"))
+        .current_dir(&p.root)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(st.success(), "reduce");
+    assert!(job.join("result/face_labels.npy").is_file());
+    assert!(!marker.exists(), "no injected command ran");
+    assert!(!p.root.join("y").exists(), "no injected command ran");
+    let mut top: Vec<_> = std::fs::read_dir(&p.root)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    top.sort();
+    assert_eq!(top.len(), 3, "nothing written beside the job: {top:?}");
+}
+
+#[test]
+fn opencue_and_openjd_commands_keep_awkward_paths_whole() {
+    let p = poses(6);
+    let marker = p.root.join("PWNED");
+    let dir = awkward_dir(&p.root, &marker);
+    let (poses, mesh) = copy_poses(&p, &dir.join("in put"));
+    // OpenCue: the command is run by a shell, chunk by chunk, with the tokens replaced.
+    let cue = dir.join("cue");
+    let cue_s = s(&cue);
+    run_ok(&farm_args("opencue", &poses, &mesh, &cue_s));
+    let xml = std::fs::read_to_string(cue.join("job.cjsl.xml")).unwrap();
+    let cmds: Vec<String> = xml
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("<cmd>")?.strip_suffix("</cmd>"))
+        .map(|c| {
+            c.replace("&quot;", "\"")
+                .replace("&lt;", "<")
+                .replace("&gt;", ">")
+                .replace("&amp;", "&")
+        })
+        .collect();
+    assert_eq!(cmds.len(), 2, "{xml}");
+    for (a, b) in [("1", "4"), ("5", "8")] {
+        let cmd = cmds[0]
+            .replace("#FRAME_START#", a)
+            .replace("#FRAME_END#", b);
+        let st = Command::new("sh")
+            .args(["-c", &cmd])
+            .current_dir(&p.root)
+            .status()
+            .unwrap();
+        assert!(st.success(), "{cmd}");
+    }
+    let st = Command::new("sh")
+        .args(["-c", &format!("{} -q", cmds[1])])
+        .current_dir(&p.root)
+        .status()
+        .unwrap();
+    assert!(st.success(), "{}", cmds[1]);
+    assert!(cue.join("partials/chunk-5.rsp").is_file());
+    assert!(cue.join("result/face_labels.npy").is_file());
+    assert!(!marker.exists(), "no injected command ran");
+    // Open Job Description passes arguments without a shell: each is one JSON string.
+    let jd = dir.join("openjd");
+    let jd_s = s(&jd);
+    run_ok(&farm_args("openjd", &poses, &mesh, &jd_s));
+    let yaml = std::fs::read_to_string(jd.join("job.template.yaml")).unwrap();
+    let args: Vec<String> = yaml
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("args: "))
+        .map(|a| serde_json::from_str::<Vec<String>>(a).unwrap().join("\n"))
+        .collect();
+    assert!(args[0].lines().any(|a| a == poses[0]), "{}", args[0]);
+    let result = s(&jd.join("result"));
+    assert!(args[1].lines().any(|a| a == result), "{}", args[1]);
+}
+
+#[test]
+fn values_a_job_file_cannot_hold_are_refused_with_nothing_written() {
+    let p = poses(6);
+    let out = p.root.join("job");
+    let out_s = s(&out);
+    for engine in ["slurm", "openjd", "opencue", "deadline"] {
+        let mut args = farm_args(engine, &p.poses, &p.mesh, &out_s);
+        args.extend(["--name", "n\ntouch /tmp/x"]);
+        let err = run_err(&args);
+        assert!(
+            err.contains(r#"--name "n\ntouch /tmp/x": a newline cannot go into a farm job file"#),
+            "{engine}: {err}"
+        );
+        let tab = s(&p.root.join("a\tb"));
+        let err = run_err(&farm_args(engine, &p.poses, &p.mesh, &tab));
+        assert!(
+            err.contains("--out ") && err.contains("a tab"),
+            "{engine}: {err}"
+        );
+        assert!(
+            !out.exists() && !p.root.join("a\tb").exists(),
+            "{engine}: nothing written"
+        );
+    }
+    // Deadline's CommandLine plugin has no way to pass a `"` inside a quoted argument.
+    let quoted = s(&p.root.join("job \"q\""));
+    let err = run_err(&farm_args("deadline", &p.poses, &p.mesh, &quoted));
+    assert!(
+        err.contains("--out ") && err.contains("the character `\"`"),
+        "{err}"
+    );
+    assert!(!Path::new(&quoted).exists());
+    // A path with a blank is one <QUOTE>d argument.
+    let spaced = p.root.join("dead line");
+    run_ok(&farm_args("deadline", &p.poses, &p.mesh, &s(&spaced)));
+    let plugin = std::fs::read_to_string(spaced.join("reduce.plugin_info.job")).unwrap();
+    assert!(
+        plugin.contains(&format!("<QUOTE>{}<QUOTE>", s(&spaced.join("result")))),
+        "{plugin}"
+    );
+    // OpenCue would replace a #TOKEN# in a path.
+    let token = s(&p.root.join("#JOB#"));
+    let err = run_err(&farm_args("opencue", &p.poses, &p.mesh, &token));
+    assert!(err.contains("the token #JOB#"), "{err}");
+}

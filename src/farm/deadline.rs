@@ -79,14 +79,18 @@ pub fn files(spec: &JobSpec) -> Vec<JobFile> {
     ]
 }
 
-/// CommandLine plugin arguments: words with spaces wrapped in `<QUOTE>`, Deadline's token for `"`.
+/// CommandLine plugin arguments: a word with anything but plainly safe characters is wrapped in
+/// `<QUOTE>`, Deadline's token for `"`. The characters a quoted word still cannot hold there
+/// (`"`, `'`, `\`, `<`, `>`) are refused before (`JobSpec::check_values`); the `<STARTFRAME>`
+/// and `<ENDFRAME>` tags are ours.
 fn arguments(args: &[String]) -> String {
+    let safe = |c: char| c.is_ascii_alphanumeric() || "_./:=@%+,-<>".contains(c);
     args.iter()
         .map(|a| {
-            if a.contains(char::is_whitespace) {
-                format!("<QUOTE>{a}<QUOTE>")
-            } else {
+            if !a.is_empty() && a.chars().all(safe) {
                 a.clone()
+            } else {
+                format!("<QUOTE>{a}<QUOTE>")
             }
         })
         .collect::<Vec<_>>()

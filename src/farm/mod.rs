@@ -177,9 +177,133 @@ impl JobSpec {
     }
 }
 
+/// What an engine does with a value: it goes into a command's arguments, or it names the job
+/// (or its show, shot, user).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Role {
+    Argument,
+    Label,
+}
+
+impl JobSpec {
+    /// The values the user gave, each with its flag and role; paths must be UTF-8 so the job
+    /// names exactly the file given.
+    fn user_values(&self, engine: Engine) -> Result<Vec<(&'static str, &str, Role)>> {
+        let path = |flag: &str, p: &'_ Path| -> Result<String> {
+            p.to_str().map(str::to_string).ok_or_else(|| {
+                Error::msg(format!(
+                    "{flag} {}: the path is not valid UTF-8, so a job file cannot name it",
+                    p.display()
+                ))
+            })
+        };
+        // Checked up front so the borrows below can all be &str.
+        path("--rigidseg", &self.rigidseg)?;
+        path("--mesh", &self.mesh)?;
+        path("--out", &self.jobdir)?;
+        for c in &self.cache {
+            path("--cache", c)?;
+        }
+        fn s(p: &Path) -> &str {
+            p.to_str().unwrap_or_default()
+        }
+        let mut v = vec![
+            ("--name", self.name.as_str(), Role::Label),
+            ("--rigidseg", s(&self.rigidseg), Role::Argument),
+        ];
+        v.extend(self.cache.iter().map(|c| ("--cache", s(c), Role::Argument)));
+        v.push(("--mesh", s(&self.mesh), Role::Argument));
+        if let Some(o) = &self.object {
+            v.push(("--object", o.as_str(), Role::Argument));
+        }
+        v.push(("--out", s(&self.jobdir), Role::Argument));
+        if engine == Engine::Opencue {
+            v.extend([
+                ("--show", self.show.as_str(), Role::Label),
+                ("--shot", self.shot.as_str(), Role::Label),
+                ("--user", self.user.as_str(), Role::Label),
+            ]);
+        }
+        Ok(v)
+    }
+
+    /// Refuses, naming the flag and the character, a value `engine`'s files cannot hold as
+    /// given. Shell commands quote every value (`sh_quote`), so only what a format reads before
+    /// or besides the shell is refused: control characters anywhere (they would end a line of a
+    /// job file or an `#SBATCH` block); in Deadline arguments the quotes, backslash and `<>` its
+    /// CommandLine plugin parses; in OpenCue commands a `#TOKEN#` Cuebot would replace; in
+    /// Open Job Description a `{{`, which starts an expression.
+    pub fn check_values(&self, engine: Engine) -> Result<()> {
+        for (flag, value, role) in self.user_values(engine)? {
+            let refuse = |what: String, why: &str| {
+                Err(Error::msg(format!(
+                    "{flag} {value:?}: {what} {why}; nothing was written"
+                )))
+            };
+            if let Some(c) = value.chars().find(|c| c.is_control()) {
+                return refuse(char_name(c), "cannot go into a farm job file");
+            }
+            match (engine, role) {
+                (Engine::Deadline, Role::Argument) => {
+                    if let Some(c) = value.chars().find(|c| "\"'\\<>".contains(*c)) {
+                        return refuse(
+                            char_name(c),
+                            "cannot be passed through Deadline's CommandLine plugin arguments",
+                        );
+                    }
+                }
+                (Engine::Opencue, Role::Argument) => {
+                    if let Some(t) = cue_token(value) {
+                        return refuse(
+                            format!("the token {t}"),
+                            "would be replaced by OpenCue in the command",
+                        );
+                    }
+                }
+                (Engine::Openjd, _) if value.contains("{{") => {
+                    return refuse(
+                        "`{{`".into(),
+                        "starts an expression in Open Job Description",
+                    );
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A character as an error message names it.
+fn char_name(c: char) -> String {
+    match c {
+        '\n' => "a newline".into(),
+        '\r' => "a carriage return".into(),
+        '\t' => "a tab".into(),
+        c if c.is_control() => format!("the control character U+{:04X}", c as u32),
+        c => format!("the character `{c}`"),
+    }
+}
+
+/// The first `#WORD#` (capitals, digits, `_`) in `s`: Cuebot replaces such tokens (`#JOB#`,
+/// `#IFRAME#`, `#FRAME_START#`, ...) in a layer's command.
+fn cue_token(s: &str) -> Option<&str> {
+    let b = s.as_bytes();
+    for (i, _) in s.match_indices('#') {
+        let len = b[i + 1..]
+            .iter()
+            .take_while(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || **c == b'_')
+            .count();
+        if len > 0 && b.get(i + 1 + len) == Some(&b'#') {
+            return Some(&s[i..i + len + 2]);
+        }
+    }
+    None
+}
+
 /// The files of the job for `engine`.
 pub fn job_files(engine: Engine, spec: &JobSpec) -> Result<Vec<JobFile>> {
     spec.validate()?;
+    spec.check_values(engine)?;
     Ok(match engine {
         Engine::Openjd => openjd::files(spec),
         Engine::Slurm => slurm::files(spec),
@@ -222,13 +346,39 @@ fn make_executable(_path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// A word for a POSIX shell: as is when it is plainly safe, else single-quoted.
+/// A word for a POSIX shell: as is when it is plainly safe, else single-quoted (a `'` inside
+/// becomes `'\''`). The one quoting of every value that goes into a shell command.
 pub fn sh_quote(word: &str) -> String {
     let safe = |c: char| c.is_ascii_alphanumeric() || "_./:=@%+-,".contains(c);
     if !word.is_empty() && word.chars().all(safe) {
         word.to_string()
     } else {
         format!("'{}'", word.replace('\'', r"'\''"))
+    }
+}
+
+/// A shell word of literal text and variables: each `(marker, var)` in `vars` marks where
+/// `"$var"` is expanded; the literal runs between are quoted by `sh_quote`. Markers should hold
+/// a NUL, which no argument or path can, so a literal never reads as one.
+pub fn sh_word_with_vars(word: &str, vars: &[(&str, &str)]) -> String {
+    let mut out = String::new();
+    let mut rest = word;
+    loop {
+        let next = vars
+            .iter()
+            .filter_map(|&(m, v)| rest.find(m).map(|i| (i, m, v)))
+            .min_by_key(|&(i, _, _)| i);
+        let Some((i, marker, var)) = next else {
+            if !rest.is_empty() || out.is_empty() {
+                out.push_str(&sh_quote(rest));
+            }
+            return out;
+        };
+        if i > 0 {
+            out.push_str(&sh_quote(&rest[..i]));
+        }
+        out.push_str(&format!("\"${var}\""));
+        rest = &rest[i + marker.len()..];
     }
 }
 
@@ -330,5 +480,56 @@ mod tests {
         assert_eq!(sh_quote("cat walk.pc2"), "'cat walk.pc2'");
         assert_eq!(sh_quote("it's"), r"'it'\''s'");
         assert_eq!(sh_quote(""), "''");
+        assert_eq!(sh_quote("$(x) `y` \"z\""), "'$(x) `y` \"z\"'");
+        let vars = [("\0s\0", "start"), ("\0e\0", "end")];
+        assert_eq!(
+            sh_word_with_vars("--frames=\0s\0-\0e\0", &vars),
+            r#"--frames="$start"-"$end""#
+        );
+        assert_eq!(
+            sh_word_with_vars("/j $start'/chunk-\0s\0.rsp", &vars),
+            r#"'/j $start'\''/chunk-'"$start".rsp"#
+        );
+        assert_eq!(sh_word_with_vars("\0s\0", &vars), r#""$start""#);
+        assert_eq!(sh_word_with_vars("", &vars), "''");
+    }
+
+    #[test]
+    fn values_a_format_cannot_hold_are_refused_naming_the_flag() {
+        let err = |engine, s: JobSpec| s.check_values(engine).unwrap_err().to_string();
+        let named = JobSpec {
+            name: "n\ntouch x".into(),
+            ..spec()
+        };
+        for engine in [
+            Engine::Slurm,
+            Engine::Openjd,
+            Engine::Opencue,
+            Engine::Deadline,
+        ] {
+            let e = err(engine, named.clone());
+            assert!(e.starts_with("--name \"n\\ntouch x\": a newline "), "{e}");
+            assert!(!e.contains('\n'), "{e}");
+        }
+        let quoted = JobSpec {
+            jobdir: "/farm/a\"b".into(),
+            ..spec()
+        };
+        assert!(err(Engine::Deadline, quoted.clone())
+            .contains("--out \"/farm/a\\\"b\": the character `\"`"));
+        for engine in [Engine::Slurm, Engine::Openjd, Engine::Opencue] {
+            assert!(quoted.check_values(engine).is_ok());
+        }
+        let token = JobSpec {
+            cache: vec!["/shots/#JOB#/c.pc2".into()],
+            ..spec()
+        };
+        assert!(err(Engine::Opencue, token).contains("the token #JOB#"));
+        assert!(cue_token("/a#b/c#1").is_none());
+        let braces = JobSpec {
+            mesh: "/m/{{x}}.obj".into(),
+            ..spec()
+        };
+        assert!(err(Engine::Openjd, braces).starts_with("--mesh "));
     }
 }
