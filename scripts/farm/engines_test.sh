@@ -2,7 +2,8 @@
 # Real farm engines end to end. From one small articulated animation (OBJ poses):
 #   - the Open Job Description template, validated by `openjd check` and run by `openjd run`;
 #   - the OpenCue spec, compared with the spec pyoutline serialises for the same job;
-#   - the Slurm job, on a single-node Slurm started for the test (scripts/farm/slurm.sh);
+#   - the Slurm job, on a single-node Slurm started for the test (scripts/farm/slurm.sh), in a
+#     job directory whose name holds a blank and a quote;
 #   - every shell script written by `rigidseg farm`, parsed by `bash -n`.
 # The OpenJD and Slurm jobs must give the labels, t1 and t2 of one `rigidseg segment` run.
 set -euo pipefail
@@ -41,5 +42,5 @@ scripts/farm/same_labels.sh "$work/segment" "$work/openjd/result" openjd
 for f in "$work"/deadline/submit.sh; do bash -n "$f"; done
 
 scripts/farm/slurm.sh "$exe" "$work"
-for f in "$work"/slurm/*.sbatch "$work"/slurm/submit.sh; do bash -n "$f"; done
+for f in "$work"/slurm/*/*.sbatch "$work"/slurm/*/submit.sh; do bash -n "$f"; done
 echo "farm engines: openjd, opencue, slurm and deadline jobs pass"

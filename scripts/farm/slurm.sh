@@ -32,7 +32,7 @@ stop_daemons() {
 }
 
 show_logs() {
-    for f in "$state"/*.log "$work"/slurm/logs/*.log; do
+    for f in "$state"/*.log "$work"/slurm/*/logs/*.log; do
         [ -f "$f" ] && { echo "--- $f"; tail -n 20 "$f"; }
     done
 }
@@ -113,7 +113,8 @@ if [ -z "$idle" ]; then
     exit 1
 fi
 
-job=$work/slurm
+# A blank and a quote in the job directory: sbatch, the array tasks and the reduce must keep it whole.
+job="$work/slurm/a job's dir"
 "$exe" farm slurm --cache "$work"/poses/pose-*.obj --mesh "$work/poses/rest.obj" --frames 1-24 --chunk 5 \
     --threads 1 --out "$job" --rigidseg "$exe" >/dev/null
 ids=$(bash "$job/submit.sh")
