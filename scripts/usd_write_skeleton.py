@@ -6,7 +6,9 @@
 FOLDER holds what `rigidseg motion --usd-out` hands over: motion.npy (float32 frames x segments x
 4 x 4, row-major M with q = M [p; 1]), frames.npy (time codes), vertex_labels.npy, rest.npy
 (vertices x 3), counts.npy and indices.npy (the topology) and skeleton.json ({"parents": parent
-segment per segment, -1 for the root; "order": segments with parents first}).
+segment per segment, -1 for the root; "order": segments with parents first; "stage": for a stage
+of its own, "orientation" of the faces, "up_axis", "meters_per_unit" and "frames_per_second" or
+null}).
 
 With --source the layer sublayers STAGE and holds, over the mesh at PATH:
     SkelBindingAPI, rel skel:skeleton, primvars:skel:jointIndices / jointWeights (elementSize 1:
@@ -18,7 +20,8 @@ identity) with a SkelAnimation "RigidMotion" (translations and rotations per tim
 scales). The mesh's parent becomes a SkelRoot unless the mesh already is inside one. The
 skeleton copies the mesh's own local transform, so skeleton space is the mesh's space.
 Without --source the layer is a stage of its own: /Rigidseg (SkelRoot) holding Mesh, Skeleton
-and its animation.
+and its animation, with upAxis, metersPerUnit, the mesh's orientation and, when the cache states a
+frame rate, timeCodesPerSecond and framesPerSecond from skeleton.json's "stage".
 
 Joint k is segment order[k], named seg<label>, its path the chain of names from the root. A joint's
 local transform is parent^-1 * M (segment-to-frame matrices of the segment and its parent).
@@ -236,12 +239,24 @@ def standalone(layer, data, joints, joint_of_vertex, local_t, local_q):
     frames = data["frames"]
     stage.SetStartTimeCode(float(frames[0]))
     stage.SetEndTimeCode(float(frames[-1]))
+    meta = data["skeleton"].get("stage") or {}
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if meta.get("up_axis") == "Z" else UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, float(meta.get("meters_per_unit") or 1.0))
+    fps = meta.get("frames_per_second")
+    if fps:
+        # Time codes are the cache's frame numbers: a frame per time code at its rate.
+        stage.SetTimeCodesPerSecond(float(fps))
+        stage.SetFramesPerSecond(float(fps))
     root = UsdSkel.Root.Define(stage, "/Rigidseg")
     stage.SetDefaultPrim(root.GetPrim())
     mesh = UsdGeom.Mesh.Define(stage, "/Rigidseg/Mesh")
     mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(data["counts"].astype(np.int32)))
     mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(data["indices"].astype(np.int32)))
     mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    # Faces as segmented: an Alembic's are wound clockwise (leftHanded), as usd-core's own
+    # Alembic plugin reads them; labels and points keep their order.
+    mesh.CreateOrientationAttr(UsdGeom.Tokens.leftHanded if meta.get("orientation") == "leftHanded"
+                               else UsdGeom.Tokens.rightHanded)
     skel = author_skeleton(stage, Sdf.Path("/Rigidseg/Skeleton"), joints, frames, local_t, local_q)
     bind(mesh.GetPrim(), skel, joints, joint_of_vertex, data["rest"])
     return mesh.GetPath()

@@ -221,3 +221,73 @@ fn usd_mistakes_fail_with_one_line_and_no_layer() {
     );
     assert!(!out.join("motion.npy").exists());
 }
+
+/// A stage of its own (an Alembic source): the mesh faces outward under its orientation (the
+/// archive's faces are wound clockwise), and the stage says its up axis, units and frame rate.
+#[test]
+fn a_stage_of_its_own_from_an_alembic_faces_outward_at_the_archives_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    // Blender's twisted cube (closed, outward), 30 fps with 2 samples per frame.
+    let abc = crate_dir().join("tests/fixtures/alembic/subframes.abc");
+    let out = dir.path().join("out");
+    ok(&run(args!["segment", &abc, "-o", &out, "-q"]));
+    let layer = dir.path().join("rigid.usda");
+    ok(&run(args!["motion", &out, &abc, "--usd-out", &layer, "-q"]));
+    let check = r#"
+import json, sys
+import numpy as np
+from pxr import Usd, UsdGeom
+s = Usd.Stage.Open(sys.argv[1])
+m = UsdGeom.Mesh(s.GetPrimAtPath("/Rigidseg/Mesh"))
+p = np.array(m.GetPointsAttr().Get(), dtype=np.float64)
+counts, idx = m.GetFaceVertexCountsAttr().Get(), m.GetFaceVertexIndicesAttr().Get()
+v, o = 0.0, 0
+for n in counts:
+    f = idx[o:o + n]; o += n
+    for k in range(1, n - 1):
+        v += np.dot(p[f[0]], np.cross(p[f[k]], p[f[k + 1]])) / 6
+orientation = m.GetOrientationAttr().Get()
+root = s.GetRootLayer().pseudoRoot
+print(json.dumps({
+    "volume": v if orientation == UsdGeom.Tokens.rightHanded else -v,
+    "orientation": orientation,
+    "authored": [k for k in ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond") if root.HasInfo(k)],
+    "up": UsdGeom.GetStageUpAxis(s), "mpu": UsdGeom.GetStageMetersPerUnit(s),
+    "tcps": s.GetTimeCodesPerSecond(), "fps": s.GetFramesPerSecond(),
+    "times": list(s.GetPrimAtPath("/Rigidseg/Skeleton/RigidMotion").GetAttribute("rotations").GetTimeSamples()),
+}))
+"#;
+    let got = Command::new(python())
+        .args(["-c", check])
+        .arg(&layer)
+        .output()
+        .unwrap();
+    assert!(
+        got.status.success(),
+        "{}",
+        String::from_utf8_lossy(&got.stderr)
+    );
+    let v: Value = serde_json::from_slice(&got.stdout).unwrap();
+    assert_eq!(v["orientation"], "leftHanded", "{v}");
+    // The cube is 2 units wide: inside out would be -8.
+    let volume = v["volume"].as_f64().unwrap();
+    assert!((volume - 8.0).abs() < 1e-3, "{v}");
+    assert_eq!(
+        v["authored"],
+        serde_json::json!([
+            "upAxis",
+            "metersPerUnit",
+            "timeCodesPerSecond",
+            "framesPerSecond"
+        ])
+    );
+    assert_eq!(
+        (v["up"].as_str(), v["mpu"].as_f64()),
+        (Some("Y"), Some(1.0))
+    );
+    assert_eq!(
+        (v["tcps"].as_f64(), v["fps"].as_f64()),
+        (Some(30.0), Some(30.0))
+    );
+    assert_eq!(v["times"][1].as_f64(), Some(101.5), "{v}");
+}

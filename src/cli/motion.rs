@@ -87,6 +87,8 @@ pub fn run(args: Args) -> Result<()> {
     let usd_run = args.dump.is_some()
         || args.prim.is_some()
         || args.inputs.iter().any(|p| super::usd::is_stage(p));
+    // The frame rate a cache states, for the time metadata of a stage of its own.
+    let mut fps = None;
     let (run, stage) = if usd_run {
         if args.mesh.is_some() {
             return Err(Error::msg(
@@ -105,6 +107,7 @@ pub fn run(args: Args) -> Result<()> {
             lab.check_topology(&first.display().to_string(), &mesh)?;
         }
         let src = source::open_inputs_with(&args.inputs, &input, lab.mesh.vertex_count())?;
+        fps = src.frames_per_second();
         (motion::fit(&lab, src, &opts)?, None)
     };
     let layer_bytes = match &args.usd_out {
@@ -113,6 +116,7 @@ pub fn run(args: Args) -> Result<()> {
             &lab,
             &run,
             stage.as_ref(),
+            fps,
             layer,
             &python,
         )?),
@@ -303,6 +307,7 @@ fn write_layer(
     lab: &Labelled,
     run: &MotionRun,
     stage: Option<&StageJob>,
+    fps: Option<f64>,
     layer: &Path,
     python: &Path,
 ) -> Result<u64> {
@@ -335,6 +340,7 @@ fn write_layer(
         "parents": run.segments.iter().map(|s| s.parent).collect::<Vec<_>>(),
         "order": run.order,
         "max_residual": run.max,
+        "stage": standalone_metadata(&lab.report, fps),
     });
     files.add("skeleton.json", skeleton.to_string().as_bytes())?;
     files.commit()?;
@@ -353,6 +359,20 @@ fn write_layer(
     std::fs::metadata(layer)
         .map(|m| m.len())
         .map_err(|e| Error::io(layer, &e))
+}
+
+/// What a stage of its own (a source that is not USD) says about its mesh: the winding of the
+/// segmented faces (an Alembic's are clockwise, as stored: `leftHanded`), the up axis and units
+/// (Y-up and metres, the convention of Alembic and of Blender's OBJ export), and the cache's frame
+/// rate when it states one (time codes are its frame numbers).
+fn standalone_metadata(report: &serde_json::Value, fps: Option<f64>) -> serde_json::Value {
+    let alembic = report["source"]["format"].as_str() == Some("abc");
+    json!({
+        "orientation": if alembic { "leftHanded" } else { "rightHanded" },
+        "up_axis": "Y",
+        "meters_per_unit": 1.0,
+        "frames_per_second": fps,
+    })
 }
 
 struct RemoveDir(PathBuf);

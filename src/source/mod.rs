@@ -88,6 +88,10 @@ pub trait FrameSource: Send {
     fn notes(&self) -> Vec<String> {
         Vec::new()
     }
+    /// The frame rate the file states (an Alembic time sampling's), None when it has none.
+    fn frames_per_second(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// A source whose first selected frame was read ahead (for a stream with no rest pose, whose
@@ -147,6 +151,9 @@ impl FrameSource for Peeked {
     }
     fn notes(&self) -> Vec<String> {
         self.inner.notes()
+    }
+    fn frames_per_second(&self) -> Option<f64> {
+        self.inner.frames_per_second()
     }
 }
 

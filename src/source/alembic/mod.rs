@@ -153,6 +153,7 @@ impl AlembicFile {
     pub fn open_mesh(self: &Arc<Self>, m: &MeshInfo) -> Result<(Mesh, AlembicSource)> {
         let mesh = self.mesh(m)?;
         let (frames, notes) = frame_numbers(&self.archive, &m.p);
+        let fps = self.archive.time_samplings[m.p.time_sampling as usize].fps();
         Ok((
             mesh,
             AlembicSource {
@@ -163,6 +164,7 @@ impl AlembicFile {
                 vertices: m.vertices,
                 frames,
                 notes,
+                fps,
                 bytes_read: 0,
             },
         ))
@@ -181,6 +183,8 @@ pub struct AlembicSource {
     vertices: usize,
     frames: Vec<f64>,
     notes: Vec<String>,
+    /// Frames per second of the points' time sampling (None: acyclic).
+    fps: Option<f64>,
     bytes_read: u64,
 }
 
@@ -253,5 +257,8 @@ impl FrameSource for AlembicSource {
     }
     fn notes(&self) -> Vec<String> {
         self.notes.clone()
+    }
+    fn frames_per_second(&self) -> Option<f64> {
+        self.fps
     }
 }
