@@ -30,8 +30,9 @@ leaves some joints where they are (a game character's legs while it looks around
 pose, like the rest OBJ given with OBJ poses, still shows them as parts. --no-bind-pose leaves
 it out (rigidseg then takes the first frame as the rest pose, as it does for baked points).
 
---all-meshes leaves out meshes whose points (or skeleton) have no time samples and says so, one
-line each on stderr: "usd_dump.py: skipped PRIM: why". --check-layer (rigidseg segment --usd-out)
+--all-meshes leaves out meshes whose points (or skeleton) have no time samples, and meshes whose
+faces change over time, and says so, one line each on stderr: "usd_dump.py: skipped PRIM: why"
+(none is printed when no mesh is left: the error says why). --check-layer (rigidseg segment --usd-out)
 checks, before a byte is written, that the labels layer can be written there over this stage: a
 .usda/.usdc/.usd name in a writable folder, not one of the stage's layers, and with --subsets no
 child of a mesh already named like a subset (rigidSegment_<k>).
@@ -182,6 +183,13 @@ def select_times(name, times, frames):
     return chosen
 
 
+# The same face counts with other indices: most often a triangulated export that splits each quad
+# along its shorter diagonal, which flips as the mesh moves (Blender's default quad_method).
+TRIANGULATED_HINT = ("; if it was exported triangulated, the quads' diagonals flip between frames: export "
+                     "without triangulation (rigidseg reads quads and n-gons), or split them the same way "
+                     "in every frame, e.g. bpy.ops.wm.usd_export(..., triangulate_meshes=True, quad_method='FIXED')")
+
+
 class MeshJob:
     """One mesh to stream: its topology (read at the first frame) and the time codes to read."""
 
@@ -254,7 +262,8 @@ class MeshJob:
                     value = np.zeros(0, "<i4") if value is None else np.asarray(value, dtype="<i4")
                     if not np.array_equal(value, first):
                         raise DumpError(f"{self.name}: {self.path}: topology changes over time ({what} at time "
-                                        f"{t:g} differs from time {lo:g}); rigidseg needs one connectivity for all frames")
+                                        f"{t:g} differs from time {lo:g}); rigidseg needs one connectivity for all frames"
+                                        + (TRIANGULATED_HINT if what == "faceVertexIndices" else ""))
         if len(self.counts) == 0:
             raise DumpError(f"{self.name}: {self.path} has no faces")
         if int(self.counts.sum()) != len(self.indices):
@@ -333,18 +342,29 @@ def _chain(head, rest):
 
 def animated_meshes(stage, name, frames, bind_pose=True):
     """Every Mesh with animated points (or an animated skeleton), in traversal order."""
-    jobs = []
+    jobs, skipped = [], []
     for path in mesh_paths(stage):
         try:
             jobs.append(MeshJob(stage, name, stage.GetPrimAtPath(path), frames, bind_pose))
         except DumpError as e:
             marker = f"{path} is not animated: "
-            if marker not in str(e):
+            changes = f"{path}: topology changes over time ("
+            if marker in str(e):
+                why = f"not animated ({str(e).split(marker, 1)[1]})"
+            elif changes in str(e):
+                # One mesh whose faces change does not stop the others.
+                why = "topology changes over time (" + str(e).split(changes, 1)[1].split(")", 1)[0] + ")"
+            else:
                 raise
-            why = str(e).split(marker, 1)[1]
-            sys.stderr.write(f"usd_dump.py: skipped {path}: not animated ({why})\n")
+            skipped.append((path, why))
     if not jobs:
+        changing = [f"{p}: {why}" for p, why in skipped if not why.startswith("not animated")]
+        if changing:
+            raise DumpError(f"{name}: no mesh left to segment: {'; '.join(changing)}"
+                            + (f"; {len(skipped) - len(changing)} not animated" if len(changing) < len(skipped) else ""))
         raise DumpError(f"{name}: no animated Mesh in the stage ({some_meshes(stage)})")
+    for path, why in skipped:
+        sys.stderr.write(f"usd_dump.py: skipped {path}: {why}\n")
     return jobs
 
 

@@ -703,3 +703,61 @@ fn subframe_samples_keep_the_scenes_frame_numbers() {
         (Some(102.0), Some(103.0), Some(0.5))
     );
 }
+
+#[test]
+fn all_meshes_skips_static_meshes_and_changing_topology() {
+    let abc = fixture("mixed.abc");
+    let abc = abc.to_str().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = rigidseg(&[
+        "segment",
+        abc,
+        "--all-meshes",
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let grow =
+        "topology changes over time (.faceCounts differs from frame 1 at frame 2 (sample 1))";
+    assert!(
+        stderr(&run).contains(&format!("rigidseg: skipped /Grow/Grow: {grow}")),
+        "{}",
+        stderr(&run)
+    );
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("meshes.json")).unwrap()).unwrap();
+    assert_eq!(index["meshes"].as_array().unwrap().len(), 1, "{index}");
+    assert_eq!(index["meshes"][0]["prim"], "/BarRig/Bar/Bar");
+    assert!(out.join("BarRig/Bar/Bar/face_labels.npy").is_file());
+    let skipped: Vec<(&str, &str)> = index["skipped"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| (s["prim"].as_str().unwrap(), s["why"].as_str().unwrap()))
+        .collect();
+    assert_eq!(
+        skipped,
+        [
+            ("/Box/Box", "not animated (its points have one sample)"),
+            ("/Grow/Grow", grow),
+        ]
+    );
+    // No mesh left: one line, nothing written.
+    let growing = fixture("growing.abc");
+    let out2 = dir.path().join("out2");
+    let run = rigidseg(&[
+        "segment",
+        growing.to_str().unwrap(),
+        "--all-meshes",
+        "-o",
+        out2.to_str().unwrap(),
+    ]);
+    assert_clean_failure(
+        &run,
+        "growing.abc",
+        &out2,
+        "no mesh left to segment: /Grow/Grow: topology changes over time",
+    );
+}

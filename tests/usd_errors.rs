@@ -77,6 +77,41 @@ fn bad_prims_unanimated_meshes_and_changing_topology() {
         run,
         &["topology changes over time", "faceVertexCounts"],
     );
+    // --all-meshes with no mesh left: one line naming the mesh and why, nothing written.
+    let run = rigidseg(args![&changing, "--all-meshes", "-o", &out]);
+    let text = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert_eq!(text.trim_end().lines().count(), 1, "{text}");
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[
+            "no mesh left to segment",
+            BODY,
+            "topology changes over time (faceVertexCounts",
+        ],
+    );
+    // Same counts, other indices (a triangulated export's flipped diagonals): the message
+    // says how to export it so that it reads.
+    let turned = mesh_stage(
+        dir.path(),
+        "turned.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--turned-face"],
+    );
+    let run = rigidseg(args![&turned, "--prim", BODY, "-o", &out]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[
+            "faceVertexIndices at time 112 differs from time 101",
+            "export without triangulation",
+            "bpy.ops.wm.usd_export(..., triangulate_meshes=True, quad_method='FIXED')",
+        ],
+    );
 }
 
 /// A skin binding UsdSkel cannot evaluate (fewer joint indices than points) is named, not baked

@@ -302,6 +302,60 @@ fn all_meshes_writes_one_folder_and_one_over_per_animated_prim() {
 /// by the bind pose, the rest pose of a UsdSkel mesh; with the first frame as the rest pose
 /// (`usd_dump.py --no-bind-pose`) it moves with its parent.
 #[test]
+fn all_meshes_skips_a_mesh_whose_topology_changes_and_segments_the_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    let stage = mesh_stage(
+        dir.path(),
+        "three.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--second", "--static-prop", "--changing-topology"],
+    );
+    let out = dir.path().join("out");
+    let run = rigidseg(args![&stage, "--all-meshes", "-o", &out, "-q"]);
+    ok(&run);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        err.contains(&format!(
+            "usd_dump.py: skipped {BODY}: topology changes over time (faceVertexCounts at time 112 differs from time 101)"
+        )),
+        "{err}"
+    );
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("meshes.json")).unwrap()).unwrap();
+    let prims: Vec<&str> = index["meshes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["prim"].as_str().unwrap())
+        .collect();
+    assert_eq!(prims, vec![TWIN]);
+    let skipped: Vec<(&str, &str)> = index["skipped"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| (m["prim"].as_str().unwrap(), m["why"].as_str().unwrap()))
+        .collect();
+    assert_eq!(
+        skipped,
+        vec![
+            (
+                BODY,
+                "topology changes over time (faceVertexCounts at time 112 differs from time 101)"
+            ),
+            (
+                "/World/Prop",
+                "not animated (its points have no time samples)"
+            ),
+        ]
+    );
+    assert!(out.join("World/Char/Twin/face_labels.npy").is_file());
+    assert!(!out.join("World/Char/Body").exists());
+}
+
+#[test]
 fn a_joint_the_clip_holds_still_is_a_part_by_the_bind_pose() {
     let dir = tempfile::tempdir().unwrap();
     let (stage, face_joint) = skel_stage_with(dir.path(), "held.usda", &["--held"]);

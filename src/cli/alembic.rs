@@ -7,7 +7,7 @@ use crate::pipeline::{self, SegmentOptions};
 use crate::source::alembic::AlembicFile;
 use crate::source::open::{self, Format};
 use crate::source::InputOptions;
-use crate::usd::{self, MeshResult};
+use crate::usd::{self, MeshResult, Skipped, UsdRun};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -25,14 +25,15 @@ pub fn applies(inputs: &[PathBuf], input: &InputOptions) -> Result<bool> {
 const REST_IS_FIRST_SAMPLE: &str =
     "rest pose: the archive's first sample (give the bind pose with --mesh REST.obj if the clip leaves joints still)";
 
-/// Segments the chosen mesh (or every animated one) of the archive.
+/// Segments the chosen mesh (or every animated one) of the archive; with `--all-meshes`, meshes
+/// not animated or whose topology changes are skipped (an error when none is left).
 pub fn run(
     archive: &Path,
     usd_args: &super::usd::UsdArgs,
     input: &InputOptions,
     mesh: Option<&Path>,
     opts: &SegmentOptions,
-) -> Result<Vec<MeshResult>> {
+) -> Result<UsdRun> {
     if usd_args.dump.is_some() || usd_args.usd_out.is_some() {
         return Err(Error::file(
             archive,
@@ -61,13 +62,16 @@ pub fn run(
             Some(m) => format!("rest pose: {}", m.display()),
             None => REST_IS_FIRST_SAMPLE.to_string(),
         });
-        return Ok(vec![MeshResult {
-            prim: input.object.unwrap_or_default(),
-            mesh: own,
-            run,
-            subdir: PathBuf::new(),
-            usd: serde_json::Value::Null,
-        }]);
+        return Ok(UsdRun {
+            results: vec![MeshResult {
+                prim: input.object.unwrap_or_default(),
+                mesh: own,
+                run,
+                subdir: PathBuf::new(),
+                usd: serde_json::Value::Null,
+            }],
+            skipped: Vec::new(),
+        });
     }
     if mesh.is_some() {
         return Err(Error::msg(
@@ -79,10 +83,35 @@ pub fn run(
     if animated.is_empty() {
         file.choose(None)?; // the "no animated mesh" message
     }
+    // As for a USD stage: static meshes, and meshes whose faces change, are listed, not read.
+    let mut skipped: Vec<Skipped> = file
+        .meshes
+        .iter()
+        .filter(|m| !m.is_animated())
+        .map(|m| Skipped {
+            prim: m.path.clone(),
+            why: "not animated (its points have one sample)".to_string(),
+        })
+        .collect();
     let mut results = Vec::new();
     for m in &animated {
-        let (own, source) = file.open_mesh(m)?;
-        let mut run = pipeline::segment(&own, Box::new(source), opts)?;
+        let segmented = file.open_mesh(m).and_then(|(own, source)| {
+            let run = pipeline::segment(&own, Box::new(source), opts)?;
+            Ok((own, run))
+        });
+        let (own, mut run) = match segmented {
+            Ok(r) => r,
+            Err(e) => match topology_change(&e) {
+                Some(why) => {
+                    skipped.push(Skipped {
+                        prim: m.path.clone(),
+                        why,
+                    });
+                    continue;
+                }
+                None => return Err(e),
+            },
+        };
         run.stream.notes.push(REST_IS_FIRST_SAMPLE.to_string());
         results.push(MeshResult {
             prim: m.path.clone(),
@@ -92,5 +121,25 @@ pub fn run(
             usd: serde_json::Value::Null,
         });
     }
-    Ok(results)
+    if results.is_empty() {
+        let why: Vec<String> = skipped
+            .iter()
+            .filter(|s| !s.why.starts_with("not animated"))
+            .map(|s| format!("{}: {}", s.prim, s.why))
+            .collect();
+        return Err(Error::file(
+            archive,
+            format!("no mesh left to segment: {}", why.join("; ")),
+        ));
+    }
+    Ok(UsdRun { results, skipped })
+}
+
+/// The reason to skip a mesh whose faces or point count change over time (as usd_dump.py words
+/// it), None for any other error.
+fn topology_change(e: &Error) -> Option<String> {
+    const MARK: &str = "the topology changes over time: ";
+    let detail = e.message().split_once(MARK)?.1;
+    let detail = detail.split("; rigidseg needs").next().unwrap_or(detail);
+    Some(format!("topology changes over time ({detail})"))
 }

@@ -89,17 +89,17 @@ pub fn run(args: Args) -> Result<()> {
             ));
         }
         let usd_run = if alembic {
-            let run = crate::usd::UsdRun {
-                results: super::alembic::run(
-                    &args.inputs[0],
-                    &args.usd,
-                    &input,
-                    args.mesh.as_deref(),
-                    &opts,
-                )?,
-                skipped: Vec::new(),
-            };
+            let run = super::alembic::run(
+                &args.inputs[0],
+                &args.usd,
+                &input,
+                args.mesh.as_deref(),
+                &opts,
+            )?;
             crate::usd::write_results(&args.output, &run)?;
+            for s in &run.skipped {
+                eprintln!("rigidseg: skipped {}: {}", s.prim, s.why);
+            }
             run
         } else {
             super::usd::run(

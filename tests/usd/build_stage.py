@@ -2,12 +2,15 @@
 
     build_stage.py mesh OUT --counts C.npy --indices I.npy --frames P.npy [--holes H.npy]
                    [--start T0] [--tcps N] [--second] [--static-prop] [--changing-topology]
+                   [--turned-face]
     build_stage.py skel OUT [--held] [--placed] [--bad-influences] [--z-up]
 
 `mesh`: /World/Char/Body with the given topology and one points time sample per frame
 (P.npy is frames x vertices x 3 float32) at time codes T0, T0+1, ...; --second adds
 /World/Char/Twin, the same animation moved 5 units along z; --static-prop adds /World/Prop, an
-unanimated mesh; --changing-topology time-samples faceVertexCounts with a change at the last frame.
+unanimated mesh; --changing-topology time-samples faceVertexCounts with a change at the last frame;
+--turned-face time-samples faceVertexIndices with the first face's indices turned by one at the
+last frame (same counts, other indices: a triangulated export's flipped diagonal looks like this).
 `skel`: /World/Rig (SkelRoot) with a three-joint Skeleton, a SkelAnimation bending it over 12
 time codes, and /World/Rig/Body, a tube rigidly bound ring by ring to the joints. Prints the
 joint each face is bound to, as JSON, on stdout. --held: the last joint stays bent at 0.9 rad
@@ -70,6 +73,12 @@ def build_mesh(args):
         changed = counts.astype(np.int32).copy()
         changed[0], changed[1] = changed[0] + 1, changed[1] - 1
         attr.Set(Vt.IntArray.FromNumpy(changed), Usd.TimeCode(args.start + len(frames) - 1))
+    if args.turned_face:
+        attr = mesh.GetFaceVertexIndicesAttr()
+        attr.Set(Vt.IntArray.FromNumpy(indices.astype(np.int32)), Usd.TimeCode(args.start))
+        turned = indices.astype(np.int32).copy()
+        turned[:counts[0]] = np.roll(turned[:counts[0]], 1)
+        attr.Set(Vt.IntArray.FromNumpy(turned), Usd.TimeCode(args.start + len(frames) - 1))
     stage.GetRootLayer().Save()
 
 
@@ -158,6 +167,7 @@ def main():
     parser.add_argument("--second", action="store_true")
     parser.add_argument("--static-prop", action="store_true")
     parser.add_argument("--changing-topology", action="store_true")
+    parser.add_argument("--turned-face", action="store_true")
     parser.add_argument("--held", action="store_true")
     parser.add_argument("--placed", action="store_true")
     parser.add_argument("--bad-influences", action="store_true")

@@ -127,8 +127,15 @@ impl AlembicFile {
                 let frame = frames.get(i).map_or(format!("sample {i}"), |f| {
                     format!("frame {} (sample {i})", fmt_frame(*f))
                 });
+                // Same face counts, other indices: most often a triangulated export splitting
+                // each quad along its shorter diagonal, which flips as the mesh moves.
+                let hint = if p.name == ".faceIndices" {
+                    "; if it was exported triangulated, the quads' diagonals flip between frames: export without triangulation (rigidseg reads quads and n-gons), or split them the same way in every frame, e.g. bpy.ops.wm.alembic_export(..., triangulate=True, quad_method='FIXED')"
+                } else {
+                    ""
+                };
                 return Err(format!(
-                    "the topology changes over time: {} differs from frame {} at {frame}; rigidseg needs one mesh through the animation",
+                    "the topology changes over time: {} differs from frame {} at {frame}; rigidseg needs one mesh through the animation{hint}",
                     p.name,
                     frames.first().map_or("?".into(), |f| fmt_frame(*f))
                 ));
