@@ -761,3 +761,79 @@ fn all_meshes_skips_static_meshes_and_changing_topology() {
         "no mesh left to segment: /Grow/Grow: topology changes over time",
     );
 }
+
+/// Writes the archive's mesh as OBJ poses, one per sample, with `faces` as the face records.
+fn poses_of(archive: &Path, dir: &Path, faces: &[Vec<u32>]) -> Vec<String> {
+    let file = Arc::new(AlembicFile::open(archive).unwrap());
+    let m = file.choose(None).unwrap().clone();
+    let (_, mut source) = file.open_mesh(&m).unwrap();
+    let mut buf = FrameBuf::default();
+    let records: String = faces
+        .iter()
+        .map(|f| {
+            let f: Vec<String> = f.iter().map(|v| (v + 1).to_string()).collect();
+            format!("f {}\n", f.join(" "))
+        })
+        .collect();
+    std::fs::create_dir_all(dir).unwrap();
+    (0..source.frame_numbers().len())
+        .map(|i| {
+            source.read_frame(i, &mut buf).unwrap();
+            let mut obj = String::new();
+            for v in buf.as_slice().chunks(3) {
+                obj += &format!("v {} {} {}\n", v[0], v[1], v[2]);
+            }
+            let p = dir.join(format!("pose-{i:02}.obj"));
+            std::fs::write(&p, obj + &records).unwrap();
+            p.to_str().unwrap().to_string()
+        })
+        .collect()
+}
+
+#[test]
+fn motion_checks_an_archives_faces_against_outdir() {
+    let abc = fixture("tube.abc");
+    let dir = tempfile::tempdir().unwrap();
+    let file = AlembicFile::open(&abc).unwrap();
+    let mesh = file.mesh(file.choose(None).unwrap()).unwrap();
+    let faces: Vec<Vec<u32>> = (0..mesh.face_count())
+        .map(|f| mesh.face(f).to_vec())
+        .collect();
+    let motion = |poses: &[String], name: &str| {
+        let out = dir.path().join(name);
+        let mut args = vec!["segment".to_string()];
+        args.extend(poses.iter().cloned());
+        args.extend(["-o".into(), out.to_str().unwrap().into(), "-q".into()]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let run = rigidseg(&args);
+        assert!(run.status.success(), "{}", stderr(&run));
+        let run = rigidseg(&["motion", out.to_str().unwrap(), abc.to_str().unwrap(), "-q"]);
+        (out, run)
+    };
+    // The same faces wound the other way (Blender's OBJ of its Alembic): accepted.
+    let reversed: Vec<Vec<u32>> = faces
+        .iter()
+        .map(|f| f.iter().rev().copied().collect())
+        .collect();
+    let (out, run) = motion(
+        &poses_of(&abc, &dir.path().join("rev"), &reversed),
+        "rev-out",
+    );
+    assert!(run.status.success(), "{}", stderr(&run));
+    assert!(out.join("motion.npy").is_file());
+    // Two faces in the other order: the labels would land on other faces; refused, one line.
+    let mut swapped = faces.clone();
+    swapped.swap(0, 1);
+    let (out, run) = motion(
+        &poses_of(&abc, &dir.path().join("swap"), &swapped),
+        "swap-out",
+    );
+    let err = stderr(&run);
+    assert!(!run.status.success(), "succeeded: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("tube.abc: /TubeRig/Tube/Tube: its faces differ from the mesh segmented in OUTDIR (face 0 has other vertices)"),
+        "{err}"
+    );
+    assert!(!out.join("motion.npy").exists());
+}

@@ -106,6 +106,9 @@ pub fn run(args: Args) -> Result<()> {
             let mesh = crate::io::obj::read_mesh(&first)?;
             lab.check_topology(&first.display().to_string(), &mesh)?;
         }
+        if super::alembic::applies(&args.inputs, &input)? {
+            check_alembic_faces(&args.inputs[0], &input, &lab)?;
+        }
         let src = source::open_inputs_with(&args.inputs, &input, lab.mesh.vertex_count())?;
         fps = src.frames_per_second();
         (motion::fit(&lab, src, &opts)?, None)
@@ -146,6 +149,37 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// An Alembic archive's mesh must have the faces segmented in OUTDIR, each either way round (as
+/// `segment --mesh` takes an OBJ for an archive: Blender winds the two the other way round).
+fn check_alembic_faces(archive: &Path, input: &source::InputOptions, lab: &Labelled) -> Result<()> {
+    let file = crate::source::alembic::AlembicFile::open(archive)?;
+    let m = file.choose(input.object.as_deref())?;
+    let own = file.mesh(m)?;
+    let (a, b) = (&lab.mesh, &own);
+    if a.vertex_count() != b.vertex_count() || a.face_count() != b.face_count() {
+        return Err(Error::file(
+            archive,
+            format!(
+                "{}: {} vertices and {} faces, but the mesh segmented in OUTDIR has {} and {}",
+                m.path,
+                b.vertex_count(),
+                b.face_count(),
+                a.vertex_count(),
+                a.face_count()
+            ),
+        ));
+    }
+    source::open::same_mesh(a, b).map_err(|p| {
+        Error::file(
+            archive,
+            format!(
+                "{}: its faces differ from the mesh segmented in OUTDIR ({p})",
+                m.path
+            ),
+        )
+    })
 }
 
 /// The layer's name and folder are checked before any frame is read.
