@@ -415,6 +415,16 @@ fn bad_requests_fail_cleanly_and_write_nothing() {
             vec!["view", s(&out), "-o", s(&html), "--animation", s(&tiny)],
             vec!["tiny.obj"],
         ),
+        // A USD stage (need not exist): not read here, and the message says what to do.
+        (
+            vec!["view", s(&out), "-o", s(&html), "--animation", "anim.usdc"],
+            vec![
+                "anim.usdc",
+                "does not read USD stages",
+                "--usd-out",
+                "Alembic",
+            ],
+        ),
     ];
     for (args, expect) in cases {
         assert_fails_cleanly(&args, &pics, &expect);

@@ -40,6 +40,12 @@ pub fn run(args: Args) -> Result<()> {
     let frames = if args.animation.is_empty() {
         Vec::new()
     } else {
+        if let Some(stage) = args.animation.iter().find(|p| super::usd::is_stage(p)) {
+            return Err(crate::Error::file(
+                stage,
+                "--animation does not read USD stages (it plays OBJ poses or one PC2, MDD, EXR or Alembic cache of the mesh); to see the parts move, write a labels layer over the stage (`rigidseg segment STAGE --prim PATH -o OUT --usd-out labels.usda`) and play it in usdview, or export the frames as an Alembic cache or OBJ poses and give those",
+            ));
+        }
         let input = args.input.options()?;
         let source =
             crate::source::open_inputs_with(&args.animation, &input, scene.mesh.vertex_count())?;
