@@ -703,3 +703,137 @@ fn subframe_samples_keep_the_scenes_frame_numbers() {
         (Some(102.0), Some(103.0), Some(0.5))
     );
 }
+
+#[test]
+fn all_meshes_skips_static_meshes_and_changing_topology() {
+    let abc = fixture("mixed.abc");
+    let abc = abc.to_str().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = rigidseg(&[
+        "segment",
+        abc,
+        "--all-meshes",
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let grow =
+        "topology changes over time (.faceCounts differs from frame 1 at frame 2 (sample 1))";
+    assert!(
+        stderr(&run).contains(&format!("rigidseg: skipped /Grow/Grow: {grow}")),
+        "{}",
+        stderr(&run)
+    );
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("meshes.json")).unwrap()).unwrap();
+    assert_eq!(index["meshes"].as_array().unwrap().len(), 1, "{index}");
+    assert_eq!(index["meshes"][0]["prim"], "/BarRig/Bar/Bar");
+    assert!(out.join("BarRig/Bar/Bar/face_labels.npy").is_file());
+    let skipped: Vec<(&str, &str)> = index["skipped"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| (s["prim"].as_str().unwrap(), s["why"].as_str().unwrap()))
+        .collect();
+    assert_eq!(
+        skipped,
+        [
+            ("/Box/Box", "not animated (its points have one sample)"),
+            ("/Grow/Grow", grow),
+        ]
+    );
+    // No mesh left: one line, nothing written.
+    let growing = fixture("growing.abc");
+    let out2 = dir.path().join("out2");
+    let run = rigidseg(&[
+        "segment",
+        growing.to_str().unwrap(),
+        "--all-meshes",
+        "-o",
+        out2.to_str().unwrap(),
+    ]);
+    assert_clean_failure(
+        &run,
+        "growing.abc",
+        &out2,
+        "no mesh left to segment: /Grow/Grow: topology changes over time",
+    );
+}
+
+/// Writes the archive's mesh as OBJ poses, one per sample, with `faces` as the face records.
+fn poses_of(archive: &Path, dir: &Path, faces: &[Vec<u32>]) -> Vec<String> {
+    let file = Arc::new(AlembicFile::open(archive).unwrap());
+    let m = file.choose(None).unwrap().clone();
+    let (_, mut source) = file.open_mesh(&m).unwrap();
+    let mut buf = FrameBuf::default();
+    let records: String = faces
+        .iter()
+        .map(|f| {
+            let f: Vec<String> = f.iter().map(|v| (v + 1).to_string()).collect();
+            format!("f {}\n", f.join(" "))
+        })
+        .collect();
+    std::fs::create_dir_all(dir).unwrap();
+    (0..source.frame_numbers().len())
+        .map(|i| {
+            source.read_frame(i, &mut buf).unwrap();
+            let mut obj = String::new();
+            for v in buf.as_slice().chunks(3) {
+                obj += &format!("v {} {} {}\n", v[0], v[1], v[2]);
+            }
+            let p = dir.join(format!("pose-{i:02}.obj"));
+            std::fs::write(&p, obj + &records).unwrap();
+            p.to_str().unwrap().to_string()
+        })
+        .collect()
+}
+
+#[test]
+fn motion_checks_an_archives_faces_against_outdir() {
+    let abc = fixture("tube.abc");
+    let dir = tempfile::tempdir().unwrap();
+    let file = AlembicFile::open(&abc).unwrap();
+    let mesh = file.mesh(file.choose(None).unwrap()).unwrap();
+    let faces: Vec<Vec<u32>> = (0..mesh.face_count())
+        .map(|f| mesh.face(f).to_vec())
+        .collect();
+    let motion = |poses: &[String], name: &str| {
+        let out = dir.path().join(name);
+        let mut args = vec!["segment".to_string()];
+        args.extend(poses.iter().cloned());
+        args.extend(["-o".into(), out.to_str().unwrap().into(), "-q".into()]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let run = rigidseg(&args);
+        assert!(run.status.success(), "{}", stderr(&run));
+        let run = rigidseg(&["motion", out.to_str().unwrap(), abc.to_str().unwrap(), "-q"]);
+        (out, run)
+    };
+    // The same faces wound the other way (Blender's OBJ of its Alembic): accepted.
+    let reversed: Vec<Vec<u32>> = faces
+        .iter()
+        .map(|f| f.iter().rev().copied().collect())
+        .collect();
+    let (out, run) = motion(
+        &poses_of(&abc, &dir.path().join("rev"), &reversed),
+        "rev-out",
+    );
+    assert!(run.status.success(), "{}", stderr(&run));
+    assert!(out.join("motion.npy").is_file());
+    // Two faces in the other order: the labels would land on other faces; refused, one line.
+    let mut swapped = faces.clone();
+    swapped.swap(0, 1);
+    let (out, run) = motion(
+        &poses_of(&abc, &dir.path().join("swap"), &swapped),
+        "swap-out",
+    );
+    let err = stderr(&run);
+    assert!(!run.status.success(), "succeeded: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(
+        err.contains("tube.abc: /TubeRig/Tube/Tube: its faces differ from the mesh segmented in OUTDIR (face 0 has other vertices)"),
+        "{err}"
+    );
+    assert!(!out.join("motion.npy").exists());
+}

@@ -87,6 +87,8 @@ pub fn run(args: Args) -> Result<()> {
     let usd_run = args.dump.is_some()
         || args.prim.is_some()
         || args.inputs.iter().any(|p| super::usd::is_stage(p));
+    // The frame rate a cache states, for the time metadata of a stage of its own.
+    let mut fps = None;
     let (run, stage) = if usd_run {
         if args.mesh.is_some() {
             return Err(Error::msg(
@@ -104,7 +106,11 @@ pub fn run(args: Args) -> Result<()> {
             let mesh = crate::io::obj::read_mesh(&first)?;
             lab.check_topology(&first.display().to_string(), &mesh)?;
         }
+        if super::alembic::applies(&args.inputs, &input)? {
+            check_alembic_faces(&args.inputs[0], &input, &lab)?;
+        }
         let src = source::open_inputs_with(&args.inputs, &input, lab.mesh.vertex_count())?;
+        fps = src.frames_per_second();
         (motion::fit(&lab, src, &opts)?, None)
     };
     let layer_bytes = match &args.usd_out {
@@ -113,6 +119,7 @@ pub fn run(args: Args) -> Result<()> {
             &lab,
             &run,
             stage.as_ref(),
+            fps,
             layer,
             &python,
         )?),
@@ -142,6 +149,37 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// An Alembic archive's mesh must have the faces segmented in OUTDIR, each either way round (as
+/// `segment --mesh` takes an OBJ for an archive: Blender winds the two the other way round).
+fn check_alembic_faces(archive: &Path, input: &source::InputOptions, lab: &Labelled) -> Result<()> {
+    let file = crate::source::alembic::AlembicFile::open(archive)?;
+    let m = file.choose(input.object.as_deref())?;
+    let own = file.mesh(m)?;
+    let (a, b) = (&lab.mesh, &own);
+    if a.vertex_count() != b.vertex_count() || a.face_count() != b.face_count() {
+        return Err(Error::file(
+            archive,
+            format!(
+                "{}: {} vertices and {} faces, but the mesh segmented in OUTDIR has {} and {}",
+                m.path,
+                b.vertex_count(),
+                b.face_count(),
+                a.vertex_count(),
+                a.face_count()
+            ),
+        ));
+    }
+    source::open::same_mesh(a, b).map_err(|p| {
+        Error::file(
+            archive,
+            format!(
+                "{}: its faces differ from the mesh segmented in OUTDIR ({p})",
+                m.path
+            ),
+        )
+    })
 }
 
 /// The layer's name and folder are checked before any frame is read.
@@ -303,6 +341,7 @@ fn write_layer(
     lab: &Labelled,
     run: &MotionRun,
     stage: Option<&StageJob>,
+    fps: Option<f64>,
     layer: &Path,
     python: &Path,
 ) -> Result<u64> {
@@ -335,6 +374,7 @@ fn write_layer(
         "parents": run.segments.iter().map(|s| s.parent).collect::<Vec<_>>(),
         "order": run.order,
         "max_residual": run.max,
+        "stage": standalone_metadata(&lab.report, fps),
     });
     files.add("skeleton.json", skeleton.to_string().as_bytes())?;
     files.commit()?;
@@ -353,6 +393,20 @@ fn write_layer(
     std::fs::metadata(layer)
         .map(|m| m.len())
         .map_err(|e| Error::io(layer, &e))
+}
+
+/// What a stage of its own (a source that is not USD) says about its mesh: the winding of the
+/// segmented faces (an Alembic's are clockwise, as stored: `leftHanded`), the up axis and units
+/// (Y-up and metres, the convention of Alembic and of Blender's OBJ export), and the cache's frame
+/// rate when it states one (time codes are its frame numbers).
+fn standalone_metadata(report: &serde_json::Value, fps: Option<f64>) -> serde_json::Value {
+    let alembic = report["source"]["format"].as_str() == Some("abc");
+    json!({
+        "orientation": if alembic { "leftHanded" } else { "rightHanded" },
+        "up_axis": "Y",
+        "meters_per_unit": 1.0,
+        "frames_per_second": fps,
+    })
 }
 
 struct RemoveDir(PathBuf);
