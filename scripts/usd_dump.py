@@ -13,7 +13,10 @@ The stream (every number little-endian), one record per mesh, records back to ba
     8 bytes   magic b"RSEGDUMP"
     u32       version (2; version 1 is the same without flag bits 1 and 2)
     u32       flags: bit 0 set when the dump came from --all-meshes, bit 1 when a rest pose follows
-                the hole indices, bit 2 when the stage's upAxis is Z (else Y)
+                the hole indices, bit 2 when the mesh's own Z axis points up in the stage, bit 3 when
+                its X axis does (else its Y axis: the stage's upAxis through the inverse of the
+                mesh's local-to-world rotation, so a Z-up mesh under a parent turned Y-up is drawn
+                upright)
     u32, u32  index of this mesh, number of meshes in the stream
     u32, ...  prim path: byte length, then UTF-8 bytes
     u64 x 5   vertex count V, face count F, face-vertex index count I, hole count H, frame count N
@@ -56,6 +59,7 @@ VERSION = 2
 FLAG_ALL_MESHES = 1
 FLAG_REST = 2
 FLAG_Z_UP = 4
+FLAG_X_UP = 8
 # Time codes baked per UsdSkel.BakeSkinning call: bounds the baked points held in memory.
 SKEL_CHUNK = 32
 
@@ -379,13 +383,25 @@ def dump(args, out):
         jobs, flags = [MeshJob(stage, args.stage, prim, frames, args.bind_pose)], 0
     if args.check_layer:
         check_layer(stage, jobs, args)
-    from pxr import UsdGeom
-    if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z:
-        flags |= FLAG_Z_UP
     for i, job in enumerate(jobs):
-        write_mesh(out, job, i, len(jobs), flags)
+        write_mesh(out, job, i, len(jobs), flags | up_flag(stage, job))
     if stage.GetRootLayer().dirty and not root_was_dirty:
         raise DumpError(f"{args.stage}: internal error: the source layer was edited in memory")
+
+
+def up_flag(stage, job):
+    """The flag naming the mesh's own axis that points up in the stage (its points are in the
+    mesh's space; Blender's "convert orientation" keeps them Z-up under a parent turned Y-up)."""
+    from pxr import Gf, Usd, UsdGeom
+    up = Gf.Vec3d(0, 0, 1) if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else Gf.Vec3d(0, 1, 0)
+    time = Usd.TimeCode(job.times[0]) if len(job.times) else Usd.TimeCode.Default()
+    to_world = UsdGeom.Xformable(job.prim).ComputeLocalToWorldTransform(time)
+    if abs(to_world.GetDeterminant()) < 1e-12:
+        local = up
+    else:
+        local = to_world.GetInverse().TransformDir(up)
+    axis = max(range(3), key=lambda i: abs(local[i]))
+    return (FLAG_X_UP, 0, FLAG_Z_UP)[axis]
 
 
 def check_layer(stage, jobs, args):

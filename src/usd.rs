@@ -9,7 +9,7 @@ use crate::io::fingerprint::topology_fingerprint;
 use crate::io::owned::{Previous, SEGMENT_FILES};
 use crate::mesh::Mesh;
 use crate::pipeline::{self, SegmentOptions, SegmentRun};
-use crate::source::dump::{self, DumpSource, DumpStream, FLAG_ALL_MESHES, FLAG_Z_UP};
+use crate::source::dump::{self, DumpSource, DumpStream, FLAG_ALL_MESHES, FLAG_X_UP, FLAG_Z_UP};
 use crate::source::{FrameSource, Peeked};
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Read};
@@ -269,7 +269,13 @@ pub fn segment_stream(
             "stage": stage.as_ref().map(|s| s.to_string_lossy().into_owned()),
             "prim": header.prim,
             "topology": topology,
-            "up_axis": if header.flags & FLAG_Z_UP != 0 { "Z" } else { "Y" },
+            "up_axis": if header.flags & FLAG_Z_UP != 0 {
+                "Z"
+            } else if header.flags & FLAG_X_UP != 0 {
+                "X"
+            } else {
+                "Y"
+            },
         });
         results.push(MeshResult {
             prim: header.prim,

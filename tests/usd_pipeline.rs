@@ -441,8 +441,37 @@ fn the_bind_pose_is_in_the_baked_frames_space() {
     assert!(moved > 0.1, "{moved}");
 }
 
+/// Blender's "convert orientation" export keeps the points Z-up and turns a parent Y-up: the
+/// mesh's own Z axis is the one drawn upright (it was drawn lying on its side).
+#[test]
+fn a_z_up_mesh_under_a_parent_turned_y_up_is_drawn_upright() {
+    let dir = tempfile::tempdir().unwrap();
+    let (stage, _) = skel_stage_with(dir.path(), "turned.usda", &["--turned-up"]);
+    let out = dir.path().join("out");
+    ok(&rigidseg(args![
+        &stage,
+        "--prim",
+        "/World/Rig/Body",
+        "-o",
+        &out,
+        "-q"
+    ]));
+    assert_eq!(report(&out)["usd"]["up_axis"], "Z");
+    let (plain, _) = skel_stage_with(dir.path(), "plain.usda", &[]);
+    let plain_out = dir.path().join("plain-out");
+    ok(&rigidseg(args![
+        &plain,
+        "--prim",
+        "/World/Rig/Body",
+        "-o",
+        &plain_out,
+        "-q"
+    ]));
+    assert_eq!(report(&plain_out)["usd"]["up_axis"], "Y");
+}
+
 /// A Z-up stage (Blender's exports) is drawn Z-up by `preview` and `view` without `--up`: the
-/// report names the stage's upAxis.
+/// report names the mesh's axis that points up in the stage.
 #[test]
 fn a_z_up_stage_is_drawn_z_up() {
     let dir = tempfile::tempdir().unwrap();

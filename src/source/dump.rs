@@ -19,8 +19,10 @@ pub const VERSION: u32 = 2;
 pub const FLAG_ALL_MESHES: u32 = 1;
 /// Header flag (version 2): the rest pose follows the hole indices (a skinned mesh's bind pose).
 pub const FLAG_REST: u32 = 2;
-/// Header flag (version 2): the stage's upAxis is Z (else Y), for pictures.
+/// Header flag (version 2): the mesh's Z axis points up in the stage, for pictures.
 pub const FLAG_Z_UP: u32 = 4;
+/// Header flag (version 2): the mesh's X axis points up in the stage (neither flag: its Y axis).
+pub const FLAG_X_UP: u32 = 8;
 /// Corrupt headers must not make us allocate the machine away: limits far above any real mesh.
 const MAX_COUNT: u64 = 1 << 31;
 const MAX_PATH: u32 = 1 << 16;
@@ -338,7 +340,7 @@ impl DumpStream {
         let known = if version == 1 {
             FLAG_ALL_MESHES
         } else {
-            FLAG_ALL_MESHES | FLAG_REST | FLAG_Z_UP
+            FLAG_ALL_MESHES | FLAG_REST | FLAG_Z_UP | FLAG_X_UP
         };
         if flags & !known != 0 {
             return Err(Error::file(

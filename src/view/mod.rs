@@ -117,12 +117,14 @@ fn checked_labels(raw: &[i64], faces: usize) -> std::result::Result<Vec<u32>, St
 }
 
 impl Scene {
-    /// The stage's upAxis of a USD run (report.json's `usd.up_axis`), drawn upright by default.
+    /// The mesh's axis that points up in its USD stage (report.json's `usd.up_axis`), drawn
+    /// upright by default.
     pub fn up_axis(&self) -> Option<glam::DVec3> {
         let axis = self.report.as_ref()?["usd"]["up_axis"].as_str()?;
         match axis {
             "Z" => Some(glam::DVec3::Z),
             "Y" => Some(glam::DVec3::Y),
+            "X" => Some(glam::DVec3::X),
             _ => None,
         }
     }

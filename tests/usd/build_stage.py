@@ -3,7 +3,7 @@
     build_stage.py mesh OUT --counts C.npy --indices I.npy --frames P.npy [--holes H.npy]
                    [--start T0] [--tcps N] [--second] [--static-prop] [--changing-topology]
                    [--turned-face]
-    build_stage.py skel OUT [--held] [--placed] [--bad-influences] [--z-up]
+    build_stage.py skel OUT [--held] [--placed] [--bad-influences] [--z-up] [--turned-up]
 
 `mesh`: /World/Char/Body with the given topology and one points time sample per frame
 (P.npy is frames x vertices x 3 float32) at time codes T0, T0+1, ...; --second adds
@@ -17,7 +17,8 @@ joint each face is bound to, as JSON, on stdout. --held: the last joint stays be
 against the middle one at every time code (bind pose straight), as a game character's planted leg;
 --placed: the Skeleton and the mesh have transforms of their own (the skeleton scaled by 2), the
 binding a geomBindTransform, and time code 1 is the bind pose exactly; --bad-influences: fewer
-jointIndices than points; --z-up: the stage's upAxis is Z.
+jointIndices than points; --z-up: the stage's upAxis is Z; --turned-up: the points stay Z-up and
+/World turns them Y-up (Blender's "convert orientation" export).
 """
 
 import argparse
@@ -89,6 +90,8 @@ def build_skel(args):
     stage = new_stage(args.out, 1, 12, 24)
     if args.z_up:
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    if args.turned_up:
+        UsdGeom.Xformable(stage.GetPrimAtPath("/World")).AddRotateXOp().Set(-90.0)
     root = UsdSkel.Root.Define(stage, "/World/Rig")
     skel = UsdSkel.Skeleton.Define(stage, "/World/Rig/Skel")
     joints = ["a", "a/b", "a/b/c"]
@@ -172,6 +175,7 @@ def main():
     parser.add_argument("--placed", action="store_true")
     parser.add_argument("--bad-influences", action="store_true")
     parser.add_argument("--z-up", action="store_true")
+    parser.add_argument("--turned-up", action="store_true")
     args = parser.parse_args()
     (build_mesh if args.kind == "mesh" else build_skel)(args)
 
