@@ -235,3 +235,98 @@ fn a_reader_that_goes_away_ends_the_run_quietly_and_a_full_disk_is_one_line() {
         );
     }
 }
+
+fn is_root() -> bool {
+    // SAFETY: geteuid has no preconditions.
+    unsafe { libc::geteuid() == 0 }
+}
+
+/// A FIFO, and when root a private character device (1, 3: what /dev/null is), in `dir`.
+fn special_files(dir: &Path) -> Vec<PathBuf> {
+    use std::os::unix::ffi::OsStrExt;
+    let fifo = dir.join("fifo");
+    let c = std::ffi::CString::new(fifo.as_os_str().as_bytes()).unwrap();
+    // SAFETY: a NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o666) }, 0);
+    let mut v = vec![fifo];
+    if is_root() {
+        let dev = dir.join("null");
+        let c = std::ffi::CString::new(dev.as_os_str().as_bytes()).unwrap();
+        // SAFETY: a NUL-terminated path; makedev(1, 3).
+        let rc = unsafe { libc::mknod(c.as_ptr(), libc::S_IFCHR | 0o666, libc::makedev(1, 3)) };
+        assert_eq!(rc, 0, "mknod as root");
+        v.push(dev);
+    } else {
+        eprintln!("skipping the character-device case: needs root for mknod");
+    }
+    v
+}
+
+fn still_special(p: &Path) -> bool {
+    use std::os::unix::fs::FileTypeExt;
+    let t = std::fs::symlink_metadata(p).unwrap().file_type();
+    t.is_fifo() || t.is_char_device()
+}
+
+#[test]
+fn single_file_outputs_onto_a_device_or_fifo_are_refused_before_the_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = poses(dir.path(), 2, 4);
+    let out = dir.path().join("out");
+    assert!(rigidseg(&segment_args(&p, &out)).status.success());
+    let missing = dir.path().join("missing");
+    let link = dir.path().join("link-to-fifo");
+    for target in special_files(dir.path()) {
+        let _ = std::fs::remove_file(&link);
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        for o in [&target, &link] {
+            let o = s(o);
+            // Inputs that do not exist: a check after the long work would report them instead.
+            for args in [
+                vec!["preview", s(&missing), "-o", o, "-q"],
+                vec!["view", s(&missing), "-o", o, "-q"],
+                vec!["map", s(&missing), "--mesh", s(&p[0]), "-o", o, "-q"],
+            ] {
+                let e = err_line(&args);
+                assert!(
+                    e.starts_with(&format!(
+                        "rigidseg: error: {o}: exists and is not a regular file"
+                    )),
+                    "{args:?}: {e}"
+                );
+            }
+            assert!(still_special(&target), "{o} was replaced");
+        }
+        // A farm job whose last file is one: refused, and its other files not written.
+        let job = dir.path().join("job");
+        std::fs::create_dir_all(&job).unwrap();
+        let _ = std::fs::remove_file(job.join("submit.sh"));
+        std::os::unix::fs::symlink(&target, job.join("submit.sh")).unwrap();
+        let e = err_line(&[
+            "farm",
+            "slurm",
+            "--cache",
+            s(&p[0]),
+            "--mesh",
+            s(&p[0]),
+            "--frames",
+            "1-4",
+            "--chunk",
+            "2",
+            "--out",
+            s(&job),
+        ]);
+        assert!(
+            e.contains("submit.sh: exists and is not a regular file"),
+            "{e}"
+        );
+        assert_eq!(names(&job), ["submit.sh"]);
+        assert!(still_special(&target));
+    }
+    // A symbolic link to a regular file is still written through (the link is replaced).
+    std::fs::write(dir.path().join("old.png"), "x").unwrap();
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(dir.path().join("old.png"), &link).unwrap();
+    let r = rigidseg(&["preview", s(&out), "-o", s(&link), "-q"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+}

@@ -90,6 +90,7 @@ fn check_partial_path(path: &std::path::Path) -> Result<()> {
             "is a directory; -o names the partial file",
         ));
     }
+    crate::io::output::check_output_file(path)?;
     if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) && !path.exists() {
         return Err(Error::file(path, "is a symbolic link to a missing target"));
     }

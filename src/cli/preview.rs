@@ -40,7 +40,8 @@ pub fn display_name(outdir: &Path) -> String {
         .unwrap_or_else(|| outdir.display().to_string())
 }
 
-/// Refuses an output whose folder does not exist, before any work.
+/// Refuses an output whose folder does not exist, or that is a directory, a device or a FIFO,
+/// before any work.
 pub fn check_output(path: &Path) -> Result<()> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -52,10 +53,7 @@ pub fn check_output(path: &Path) -> Result<()> {
             "the folder to write it in does not exist",
         ));
     }
-    if path.is_dir() {
-        return Err(Error::file(path, "is a directory; give a file name"));
-    }
-    Ok(())
+    crate::io::output::check_output_file(path)
 }
 
 /// The preview PNG of a scene.

@@ -191,6 +191,10 @@ pub fn job_files(engine: Engine, spec: &JobSpec) -> Result<Vec<JobFile>> {
 /// Writes the job into its directory (atomically) and makes the directories its tasks write to.
 pub fn write_job(engine: Engine, spec: &JobSpec) -> Result<Vec<PathBuf>> {
     let files = job_files(engine, spec)?;
+    // Every target first: one that is a device or a FIFO must not leave the others written.
+    for f in &files {
+        crate::io::output::check_output_file(&spec.jobdir.join(f.name))?;
+    }
     for dir in [spec.partials_dir(), spec.logs_dir()] {
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, &e))?;
     }

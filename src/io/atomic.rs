@@ -571,6 +571,42 @@ fn fault_pause() {
     }
 }
 
+/// Refuses a single-file output that exists and is not a regular file (symbolic links are
+/// followed): the new file is renamed over the path, which would replace a device or a FIFO
+/// (as root, `-o /dev/null` would have replaced the system's /dev/null). Commands call it
+/// before their long work; [`write_atomic`] checks again.
+pub fn check_output_file(path: &Path) -> Result<()> {
+    let Ok(meta) = fs::metadata(path) else {
+        return Ok(());
+    };
+    let ty = meta.file_type();
+    if ty.is_file() {
+        return Ok(());
+    }
+    if ty.is_dir() {
+        return Err(Error::file(path, "is a directory; give a file name"));
+    }
+    Err(Error::file(
+        path,
+        format!("exists and is not a regular file ({}); rigidseg would replace it with the output: give the name of a regular file or of a new one", special_kind(&ty)),
+    ))
+}
+
+fn special_kind(ty: &fs::FileType) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    if ty.is_fifo() {
+        "a FIFO"
+    } else if ty.is_char_device() {
+        "a character device"
+    } else if ty.is_block_device() {
+        "a block device"
+    } else if ty.is_socket() {
+        "a socket"
+    } else {
+        "a special file"
+    }
+}
+
 /// Writes one file atomically: a temporary name beside it, fsync, rename, fsync the directory.
 /// Temporary files of dead runs for the same name are removed first.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -588,9 +624,7 @@ pub fn write_atomic_then(path: &Path, bytes: &[u8], before_rename: impl FnOnce()
         .ok_or_else(|| Error::file(path, "not a file name"))?
         .to_string_lossy()
         .into_owned();
-    if path.is_dir() {
-        return Err(Error::file(path, "is a directory; give a file name"));
-    }
+    check_output_file(path)?;
     fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, &e))?;
     remove_stale_temps(&dir, Some(&name));
     let temp = dir.join(format!(".{name}.tmp-{}", std::process::id()));

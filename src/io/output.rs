@@ -127,7 +127,7 @@ pub fn parse_npy_ints(bytes: &[u8]) -> std::result::Result<Vec<i64>, String> {
         .collect())
 }
 
-pub use super::atomic::{claim_output, release_all, write_atomic, AtomicFiles};
+pub use super::atomic::{check_output_file, claim_output, release_all, write_atomic, AtomicFiles};
 
 #[cfg(test)]
 mod tests {
