@@ -330,3 +330,208 @@ fn single_file_outputs_onto_a_device_or_fifo_are_refused_before_the_work() {
     let r = rigidseg(&["preview", s(&out), "-o", s(&link), "-q"]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
 }
+
+fn mode(p: &Path) -> u32 {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::symlink_metadata(p).unwrap().mode() & 0o7777
+}
+
+fn owner(p: &Path) -> (u32, u32) {
+    use std::os::unix::fs::MetadataExt;
+    let m = std::fs::symlink_metadata(p).unwrap();
+    (m.uid(), m.gid())
+}
+
+fn chmod(p: &Path, mode: u32) {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(p, std::fs::Permissions::from_mode(mode)).unwrap();
+}
+
+/// Hidden entries beside OUTDIR: staging trees, locks.
+fn hidden(dir: &Path) -> Vec<String> {
+    names(dir)
+        .into_iter()
+        .filter(|n| n.starts_with('.'))
+        .collect()
+}
+
+#[test]
+fn rerunning_into_an_outdir_keeps_its_folders_modes_and_owners() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = poses(dir.path(), 2, 4);
+    let out = dir.path().join("out");
+    for sub in ["secret", "pub", "shared", "pub/inner"] {
+        std::fs::create_dir_all(out.join(sub)).unwrap();
+    }
+    std::fs::write(out.join("secret/key"), "s").unwrap();
+    let modes = [
+        ("", 0o750),
+        ("secret", 0o700),
+        ("pub", 0o1777),
+        ("shared", 0o2770),
+        ("pub/inner", 0o711),
+    ];
+    if is_root() {
+        std::os::unix::fs::lchown(&out, Some(4321), Some(4322)).unwrap();
+        std::os::unix::fs::lchown(out.join("pub/inner"), Some(1234), Some(1235)).unwrap();
+    } else {
+        eprintln!("skipping the owner case: needs root");
+    }
+    for (sub, m) in modes {
+        chmod(&out.join(sub), m);
+    }
+    let r = rigidseg(&segment_args(&p, &out));
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(out.join("face_labels.npy").exists());
+    assert_eq!(
+        std::fs::read_to_string(out.join("secret/key")).unwrap(),
+        "s"
+    );
+    for (sub, m) in modes {
+        assert_eq!(
+            mode(&out.join(sub)),
+            m,
+            "{sub:?}: {:o}",
+            mode(&out.join(sub))
+        );
+    }
+    if is_root() {
+        assert_eq!(owner(&out), (4321, 4322));
+        assert_eq!(owner(&out.join("pub/inner")), (1234, 1235));
+    }
+    assert!(hidden(dir.path()).is_empty(), "{:?}", names(dir.path()));
+}
+
+#[test]
+fn an_outdir_holding_a_mount_is_refused_before_reading_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = poses(dir.path(), 2, 4);
+    let out = dir.path().join("out");
+    let data = out.join("data");
+    std::fs::create_dir_all(&data).unwrap();
+    let mounted = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=1m", "tmpfs"])
+        .arg(&data)
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        eprintln!("skipping: mount -t tmpfs is not permitted here");
+        return;
+    }
+    std::fs::write(data.join("precious"), "p").unwrap();
+    // A missing pose: a check after reading would report it instead.
+    let missing = dir.path().join("missing.obj");
+    let r = rigidseg(&["segment", "-o", s(&out), "-q", s(&p[0]), s(&missing)]);
+    let kept = std::fs::read_to_string(data.join("precious"));
+    let left = hidden(dir.path());
+    let _ = std::process::Command::new("umount").arg(&data).status();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success());
+    assert_eq!(
+        err.trim(),
+        format!("rigidseg: error: {}: is a mount point inside the output directory; rigidseg replaces the output directory as a whole and would leave that filesystem behind: unmount it or move it out of the output directory, or give another -o", s(&data))
+    );
+    assert_eq!(kept.unwrap(), "p");
+    assert!(left.is_empty(), "{left:?}");
+}
+
+/// Runs rigidseg as a user without privileges: this one when not root, else `nobody` through
+/// setpriv; None (the test skips) when root and setpriv is missing.
+fn rigidseg_unprivileged(args: &[&str]) -> Option<std::process::Output> {
+    if !is_root() {
+        return Some(rigidseg(args));
+    }
+    let r = std::process::Command::new("setpriv")
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups"])
+        .arg(env!("CARGO_BIN_EXE_rigidseg"))
+        .args(args)
+        .output();
+    match r {
+        Ok(r) => Some(r),
+        Err(_) => {
+            eprintln!("skipping: running as root without setpriv to drop privileges");
+            None
+        }
+    }
+}
+
+/// A directory the unprivileged user of [`rigidseg_unprivileged`] may use, with poses in it.
+fn unprivileged_place() -> (tempfile::TempDir, Vec<PathBuf>) {
+    let dir = tempfile::tempdir().unwrap();
+    chmod(dir.path(), 0o777);
+    let p = poses(dir.path(), 2, 4);
+    (dir, p)
+}
+
+/// A directory made as the unprivileged user would have made it.
+fn their_dir(p: &Path) {
+    std::fs::create_dir_all(p).unwrap();
+    if is_root() {
+        std::os::unix::fs::lchown(p, Some(65534), Some(65534)).unwrap();
+    }
+}
+
+#[test]
+fn an_outdir_or_folder_in_it_the_user_cannot_write_is_refused_before_reading_frames() {
+    let (dir, p) = unprivileged_place();
+    let missing = dir.path().join("missing.obj");
+    let out = dir.path().join("ro");
+    their_dir(&out);
+    their_dir(&out.join("sub"));
+    std::fs::write(out.join("sub/notes.txt"), "keep").unwrap();
+    for (read_only, shown) in [
+        (out.join("sub"), out.join("sub")),
+        (out.clone(), out.clone()),
+    ] {
+        chmod(&read_only, 0o555);
+        let Some(r) =
+            rigidseg_unprivileged(&["segment", "-o", s(&out), "-q", s(&p[0]), s(&missing)])
+        else {
+            return;
+        };
+        chmod(&read_only, 0o755);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success());
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.starts_with(&format!(
+                "rigidseg: error: {}: is not writable (permission denied)",
+                s(&shown)
+            )) && err.contains("make it writable"),
+            "{err}"
+        );
+        assert_eq!(names(&out), ["sub"]);
+        assert!(hidden(dir.path()).is_empty(), "{:?}", names(dir.path()));
+    }
+}
+
+#[test]
+fn a_fifo_of_another_user_in_the_outdir_is_one_line_not_a_hang() {
+    let (dir, p) = unprivileged_place();
+    let out = dir.path().join("fo");
+    their_dir(&out);
+    let pipe = out.join("pipe");
+    let fifo = std::process::Command::new("mkfifo").arg(&pipe).status();
+    assert!(fifo.is_ok_and(|s| s.success()));
+    if !is_root() {
+        // Our own FIFO can be hard-linked; the case needs one owned by someone else.
+        eprintln!("skipping: needs root to make a FIFO another user owns");
+        return;
+    }
+    let mut args = segment_args(&p, &out);
+    args.push("--threads");
+    args.push("1");
+    // Before the fix, fs::copy blocked in open() for ever: this test hung.
+    let Some(r) = rigidseg_unprivileged(&args) else {
+        return;
+    };
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success());
+    assert_eq!(
+        err.trim(),
+        format!("rigidseg: error: {}: is a FIFO in the output directory that cannot be carried over into the new set (hard links to another user's files are not permitted here; only regular files are copied): move it out of the output directory", s(&pipe))
+    );
+    assert_eq!(names(&out), ["pipe"]);
+    assert!(hidden(dir.path()).is_empty(), "{:?}", names(dir.path()));
+}

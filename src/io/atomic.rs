@@ -11,11 +11,17 @@
 //! Writers of one OUTDIR exclude each other with an flock on `.NAME.rigidseg-lock` beside it
 //! (taken before any frame is read, removed when the run ends): a second run fails at once with
 //! one line naming the running one.
+//!
+//! Carried-over directories keep their mode and (as root) owner; only regular files are copied
+//! where a hard link is refused, and nothing crosses into another filesystem. The claim refuses
+//! what the commit could not replace whole (a mount inside OUTDIR, a directory the user cannot
+//! write) before the long work.
 
 use crate::error::{Error, Result};
 use std::ffi::OsString;
 use std::fs::{self, File};
 use std::io::{Read, Seek, Write};
+use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -221,8 +227,88 @@ fn acquire_inner(dir: &Path, created: &mut Vec<PathBuf>) -> Result<Claim> {
         created: std::mem::take(created),
     };
     recover(&claim);
+    if let Err(e) = check_replaceable(dir, &claim.outdir()) {
+        claim.release();
+        return Err(e);
+    }
     let _ = &claim.lock;
     Ok(claim)
+}
+
+/// Refuses, before the long work, an existing OUTDIR the commit could not replace whole: one
+/// holding a mount (carried over, then emptied with the old tree), a directory this user cannot
+/// read or write (the old tree could not be removed and stayed as a hidden sibling), or an
+/// entry that can be neither hard-linked nor copied into the new set. `shown` is OUTDIR as given.
+fn check_replaceable(shown: &Path, outdir: &Path) -> Result<()> {
+    match fs::symlink_metadata(outdir) {
+        Ok(meta) if meta.is_dir() => check_tree(shown, outdir, meta.dev(), protected_hardlinks()),
+        _ => Ok(()),
+    }
+}
+
+fn check_tree(shown: &Path, dir: &Path, device: u64, protected: bool) -> Result<()> {
+    if let Err(e) = access(dir, libc::R_OK | libc::X_OK) {
+        return Err(Error::file(shown, format!("cannot be read ({}): what the new output set does not replace is carried over from it; make it readable (chmod u+rx) or give another -o", Error::reason(&e))));
+    }
+    if let Err(e) = access(dir, libc::W_OK) {
+        return Err(Error::file(shown, format!("is not writable ({}): the old output set is removed from it once the new one is in place; make it writable (chmod u+w) or give another -o", Error::reason(&e))));
+    }
+    let entries = fs::read_dir(dir).map_err(|e| Error::io(shown, &e))?;
+    for e in entries {
+        let e = e.map_err(|e| Error::io(shown, &e))?;
+        let (path, shown) = (e.path(), shown.join(e.file_name()));
+        let meta = e.metadata().map_err(|e| Error::io(&shown, &e))?;
+        let ty = meta.file_type();
+        if ty.is_dir() {
+            // Directories only: overlayfs may give files their lower layer's device.
+            if meta.dev() != device {
+                return Err(mount_inside_error(&shown));
+            }
+            check_tree(&shown, &path, device, protected)?;
+        } else if !ty.is_symlink() && !may_hard_link(&path, &meta, protected) {
+            if !ty.is_file() {
+                return Err(not_carried_error(
+                    &shown,
+                    &meta,
+                    &"hard links to another user's files are not permitted here",
+                ));
+            }
+            if access(&path, libc::R_OK).is_err() {
+                return Err(Error::file(&shown, "is another user's file in the output directory that this user may neither hard-link nor read, so it cannot be carried over into the new set: move it out of the output directory"));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// access(2) for the real user: root passes (but not on a read-only filesystem).
+fn access(path: &Path, mode: libc::c_int) -> std::io::Result<()> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(path.as_os_str().as_bytes())?;
+    // SAFETY: a NUL-terminated path; access only reads it.
+    if unsafe { libc::access(c.as_ptr(), mode) } == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Linux's fs.protected_hardlinks (on unless it reads 0): only owners may hard-link a file,
+/// or those who may read and write a regular one.
+fn protected_hardlinks() -> bool {
+    fs::read_to_string("/proc/sys/fs/protected_hardlinks").map_or(true, |v| v.trim() != "0")
+}
+
+/// Whether the kernel lets this user hard-link `path` (the rules of may_linkat).
+fn may_hard_link(path: &Path, meta: &fs::Metadata, protected: bool) -> bool {
+    // SAFETY: geteuid has no preconditions.
+    if !protected || is_root() || meta.uid() == unsafe { libc::geteuid() } {
+        return true;
+    }
+    let mode = meta.mode();
+    let set_id =
+        mode & libc::S_ISUID != 0 || (mode & libc::S_ISGID != 0 && mode & libc::S_IXGRP != 0);
+    meta.is_file() && !set_id && access(path, libc::R_OK | libc::W_OK).is_ok()
 }
 
 /// Cleans up after dead runs (we hold the lock, so no live writer owns these): puts back an
@@ -242,7 +328,7 @@ fn recover(claim: &Claim) {
             continue;
         };
         if rest.starts_with(NEW_TAG) {
-            let _ = fs::remove_dir_all(e.path());
+            let _ = remove_tree(&e.path());
         } else if rest.starts_with(OLD_TAG) {
             olds.push(e.path());
         }
@@ -251,7 +337,7 @@ fn recover(claim: &Claim) {
         if !outdir.exists() {
             let _ = fs::rename(&old, &outdir);
         } else {
-            let _ = fs::remove_dir_all(&old);
+            let _ = remove_tree(&old);
         }
     }
     remove_stale_temps(&outdir, None);
@@ -377,8 +463,9 @@ impl AtomicFiles {
     /// Carries the rest of the old OUTDIR over, fsyncs, and swaps the set into place.
     pub fn commit(mut self) -> Result<()> {
         let outdir = self.claim.outdir();
-        if outdir.is_dir() {
-            carry_over(&outdir, &self.staging).map_err(|e| self.write_error(&e))?;
+        if let Some(old) = fs::metadata(&outdir).ok().filter(|m| m.is_dir()) {
+            carry_over(&outdir, &self.staging, old.dev())?;
+            keep_metadata(&old, &self.staging).map_err(|e| self.write_error(&e))?;
         }
         sync_tree(&self.staging).map_err(|e| self.write_error(&e))?;
         fault_pause();
@@ -386,7 +473,7 @@ impl AtomicFiles {
             .map_err(|e| Error::file(&outdir, format!("cannot replace the outputs: {e}")))?;
         self.committed = true;
         // After the exchange the staging path holds the old set.
-        let _ = fs::remove_dir_all(&self.staging);
+        let _ = remove_tree(&self.staging);
         Ok(())
     }
 }
@@ -394,7 +481,7 @@ impl AtomicFiles {
 impl Drop for AtomicFiles {
     fn drop(&mut self) {
         if !self.committed {
-            let _ = fs::remove_dir_all(&self.staging);
+            let _ = remove_tree(&self.staging);
         }
         if self.owns_claim {
             self.claim.release();
@@ -402,34 +489,213 @@ impl Drop for AtomicFiles {
     }
 }
 
-/// Hard-links (or copies, where links fail) every entry of `old` the staged set lacks.
-fn carry_over(old: &Path, staged: &Path) -> std::io::Result<()> {
-    for e in fs::read_dir(old)? {
-        let e = e?;
+/// Hard-links every entry of `old` the staged set lacks into it (copies a regular file where
+/// the link is refused), and gives each directory the old one's mode and, as root, its owner.
+/// Never enters another filesystem: the claim refused a mount inside OUTDIR, so one here was
+/// mounted since, and carrying it over would let the removal of the old tree empty it.
+fn carry_over(old: &Path, staged: &Path, device: u64) -> Result<()> {
+    let fail = |path: &Path, e: std::io::Error| {
+        Error::file(
+            path,
+            format!(
+                "cannot carry it over into the new output set: {}",
+                Error::reason(&e)
+            ),
+        )
+    };
+    for e in fs::read_dir(old).map_err(|e| fail(old, e))? {
+        let e = e.map_err(|e| fail(old, e))?;
         let name = e.file_name();
         if is_temp_name(&name.to_string_lossy()) {
             continue;
         }
         let (from, to) = (e.path(), staged.join(&name));
-        let ty = e.file_type()?;
+        let meta = e.metadata().map_err(|e| fail(&from, e))?;
+        let ty = meta.file_type();
+        if ty.is_dir() && meta.dev() != device {
+            return Err(mount_inside_error(&from));
+        }
         match fs::symlink_metadata(&to) {
-            Ok(m) if m.is_dir() && ty.is_dir() => carry_over(&from, &to)?,
+            Ok(m) if m.is_dir() && ty.is_dir() => {
+                carry_over(&from, &to, device)?;
+                keep_metadata(&meta, &to).map_err(|e| fail(&to, e))?;
+            }
             Ok(_) => {} // replaced by the new set
             Err(_) if ty.is_dir() => {
-                fs::create_dir(&to)?;
-                carry_over(&from, &to)?;
+                fs::create_dir(&to).map_err(|e| fail(&from, e))?;
+                carry_over(&from, &to, device)?;
+                keep_metadata(&meta, &to).map_err(|e| fail(&to, e))?;
             }
             Err(_) if ty.is_symlink() => {
-                std::os::unix::fs::symlink(fs::read_link(&from)?, &to)?;
+                let target = fs::read_link(&from).map_err(|e| fail(&from, e))?;
+                std::os::unix::fs::symlink(target, &to).map_err(|e| fail(&from, e))?;
+                keep_owner(&meta, &to).map_err(|e| fail(&to, e))?;
             }
             Err(_) => {
-                if fs::hard_link(&from, &to).is_err() {
-                    fs::copy(&from, &to)?;
+                if let Err(link_error) = fs::hard_link(&from, &to) {
+                    // Only a regular file may be copied: opening a FIFO blocks, a device is not
+                    // ours to read.
+                    if !ty.is_file() {
+                        return Err(not_carried_error(&from, &meta, &link_error));
+                    }
+                    fs::copy(&from, &to).map_err(|e| fail(&from, e))?;
+                    keep_metadata(&meta, &to).map_err(|e| fail(&to, e))?;
                 }
             }
         }
     }
     Ok(())
+}
+
+fn mount_inside_error(path: &Path) -> Error {
+    Error::file(
+        path,
+        "is a mount point inside the output directory; rigidseg replaces the output directory as a whole and would leave that filesystem behind: unmount it or move it out of the output directory, or give another -o",
+    )
+}
+
+/// An entry that is not a regular file and cannot be hard-linked into the new set.
+fn not_carried_error(path: &Path, meta: &fs::Metadata, why: &dyn std::fmt::Display) -> Error {
+    Error::file(
+        path,
+        format!(
+            "is {} in the output directory that cannot be carried over into the new set ({why}; only regular files are copied): move it out of the output directory",
+            special_kind(&meta.file_type())
+        ),
+    )
+}
+
+/// Gives `to` the owner (as root) and the permission bits, sticky and set-id bits included, of
+/// the entry `from` describes. The owner goes first: chown clears set-id bits.
+fn keep_metadata(from: &fs::Metadata, to: &Path) -> std::io::Result<()> {
+    use std::os::unix::fs::PermissionsExt;
+    keep_owner(from, to)?;
+    fs::set_permissions(to, fs::Permissions::from_mode(from.mode() & 0o7777))
+}
+
+/// As root, gives `to` (not followed when a symbolic link) the owner of `from`; others can only
+/// own what they create, which is the old owner already.
+fn keep_owner(from: &fs::Metadata, to: &Path) -> std::io::Result<()> {
+    if !is_root() {
+        return Ok(());
+    }
+    std::os::unix::fs::lchown(to, Some(from.uid()), Some(from.gid()))
+}
+
+fn is_root() -> bool {
+    // SAFETY: geteuid has no preconditions.
+    unsafe { libc::geteuid() == 0 }
+}
+
+/// Removes a directory tree without leaving its filesystem: a directory on another device (a
+/// filesystem mounted in the tree) is left, with its parents, and the removal reports EXDEV.
+/// Works through directory descriptors, as `fs::remove_dir_all` does, so that a directory
+/// swapped for a symbolic link meanwhile is not followed.
+fn remove_tree(path: &Path) -> std::io::Result<()> {
+    use std::os::unix::ffi::OsStrExt;
+    let meta = fs::symlink_metadata(path)?;
+    if !meta.is_dir() {
+        return fs::remove_file(path);
+    }
+    let c = std::ffi::CString::new(path.as_os_str().as_bytes())?;
+    let dir = open_dir_at(libc::AT_FDCWD, &c, meta.dev())?;
+    let emptied = remove_contents(&dir, meta.dev());
+    drop(dir);
+    emptied?;
+    fs::remove_dir(path)
+}
+
+fn open_dir_at(
+    parent: std::os::unix::io::RawFd,
+    name: &std::ffi::CStr,
+    device: u64,
+) -> std::io::Result<std::os::fd::OwnedFd> {
+    use std::os::fd::FromRawFd;
+    let flags = libc::O_RDONLY | libc::O_DIRECTORY | libc::O_NOFOLLOW | libc::O_CLOEXEC;
+    // SAFETY: a NUL-terminated name relative to a descriptor we hold (or the cwd).
+    let fd = unsafe { libc::openat(parent, name.as_ptr(), flags) };
+    if fd < 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // SAFETY: openat returned a new descriptor that nothing else owns.
+    let dir = unsafe { std::os::fd::OwnedFd::from_raw_fd(fd) };
+    if File::from(dir.try_clone()?).metadata()?.dev() != device {
+        return Err(std::io::Error::from_raw_os_error(libc::EXDEV));
+    }
+    Ok(dir)
+}
+
+fn remove_contents(dir: &std::os::fd::OwnedFd, device: u64) -> std::io::Result<()> {
+    use std::os::fd::AsRawFd;
+    let mut first_error = None;
+    for name in dir_names(dir)? {
+        let removed = (|| {
+            // SAFETY: a zeroed stat is a valid out-parameter for fstatat.
+            let mut st: libc::stat = unsafe { std::mem::zeroed() };
+            // SAFETY: a NUL-terminated name relative to our descriptor, `st` writable.
+            let rc = unsafe {
+                libc::fstatat(
+                    dir.as_raw_fd(),
+                    name.as_ptr(),
+                    &mut st,
+                    libc::AT_SYMLINK_NOFOLLOW,
+                )
+            };
+            if rc != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            let is_dir = st.st_mode & libc::S_IFMT == libc::S_IFDIR;
+            if is_dir {
+                if st.st_dev != device {
+                    return Err(std::io::Error::from_raw_os_error(libc::EXDEV));
+                }
+                remove_contents(&open_dir_at(dir.as_raw_fd(), &name, device)?, device)?;
+            }
+            let flag = if is_dir { libc::AT_REMOVEDIR } else { 0 };
+            // SAFETY: as above.
+            if unsafe { libc::unlinkat(dir.as_raw_fd(), name.as_ptr(), flag) } != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        })();
+        // Go on with the others: remove as much as may be removed.
+        if let Err(e) = removed {
+            first_error.get_or_insert(e);
+        }
+    }
+    first_error.map_or(Ok(()), Err)
+}
+
+/// The names in a directory, without `.` and `..`.
+fn dir_names(dir: &std::os::fd::OwnedFd) -> std::io::Result<Vec<std::ffi::CString>> {
+    use std::os::fd::IntoRawFd;
+    // fdopendir takes its descriptor over; give it a copy of ours.
+    let fd = dir.try_clone()?.into_raw_fd();
+    // SAFETY: a descriptor of an open directory, owned by the stream from here on.
+    let stream = unsafe { libc::fdopendir(fd) };
+    if stream.is_null() {
+        let e = std::io::Error::last_os_error();
+        // SAFETY: fdopendir failed, so the descriptor is still ours.
+        unsafe { libc::close(fd) };
+        return Err(e);
+    }
+    let mut names = Vec::new();
+    // A read error also ends the list; the entries missed then make the rmdir fail.
+    loop {
+        // SAFETY: a stream fdopendir opened and we have not closed.
+        let entry = unsafe { libc::readdir(stream) };
+        if entry.is_null() {
+            break;
+        }
+        // SAFETY: readdir's entry holds a NUL-terminated name, valid until the next call.
+        let name = unsafe { std::ffi::CStr::from_ptr((*entry).d_name.as_ptr()) };
+        if name.to_bytes() != b"." && name.to_bytes() != b".." {
+            names.push(name.to_owned());
+        }
+    }
+    // SAFETY: closes the stream and its descriptor, once.
+    unsafe { libc::closedir(stream) };
+    Ok(names)
 }
 
 fn write_synced(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
@@ -538,7 +804,6 @@ fn try_lock(f: &File) -> bool {
 }
 
 fn same_file(f: &File, path: &Path) -> bool {
-    use std::os::unix::fs::MetadataExt;
     match (f.metadata(), fs::metadata(path)) {
         (Ok(a), Ok(b)) => a.ino() == b.ino() && a.dev() == b.dev(),
         _ => false,
@@ -546,7 +811,6 @@ fn same_file(f: &File, path: &Path) -> bool {
 }
 
 fn is_mount_point(parent: &Path, dir: &Path) -> bool {
-    use std::os::unix::fs::MetadataExt;
     match (fs::metadata(parent), fs::metadata(dir)) {
         (Ok(p), Ok(d)) => p.dev() != d.dev(),
         _ => false,
@@ -725,6 +989,110 @@ mod tests {
             let err = acquire(p).err().unwrap().to_string();
             assert!(err.contains(want), "{p:?}: {err}");
         }
+    }
+
+    fn mkfifo(path: &Path) {
+        use std::os::unix::ffi::OsStrExt;
+        let c = std::ffi::CString::new(path.as_os_str().as_bytes()).unwrap();
+        // SAFETY: a NUL-terminated path.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o644) }, 0);
+    }
+
+    #[test]
+    fn carry_over_does_not_enter_another_device() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (old, staged) = (tmp.path().join("old"), tmp.path().join("staged"));
+        fs::create_dir_all(old.join("data")).unwrap();
+        fs::write(old.join("data/f"), "x").unwrap();
+        fs::create_dir(&staged).unwrap();
+        // As if old/data were a mount: its device differs from the one given.
+        let other = fs::metadata(&old).unwrap().dev() + 1;
+        let err = carry_over(&old, &staged, other).unwrap_err().to_string();
+        assert!(err.contains("data: is a mount point inside"), "{err}");
+        assert!(!staged.join("data/f").exists());
+    }
+
+    #[test]
+    fn what_cannot_be_hard_linked_is_copied_only_when_regular_keeping_mode_and_owner() {
+        use std::os::unix::fs::PermissionsExt;
+        // A staging directory on another filesystem: every hard link fails (EXDEV).
+        let tmp = tempfile::tempdir().unwrap();
+        let Ok(shm) = tempfile::tempdir_in("/dev/shm") else {
+            eprintln!("skipping: no /dev/shm");
+            return;
+        };
+        let old = tmp.path().join("old");
+        fs::create_dir(&old).unwrap();
+        if fs::metadata(&old).unwrap().dev() == fs::metadata(shm.path()).unwrap().dev() {
+            eprintln!("skipping: /dev/shm is on the temporary directory's filesystem");
+            return;
+        }
+        let device = fs::metadata(&old).unwrap().dev();
+        fs::write(old.join("notes"), "n").unwrap();
+        fs::set_permissions(old.join("notes"), fs::Permissions::from_mode(0o2751)).unwrap();
+        if is_root() {
+            std::os::unix::fs::lchown(old.join("notes"), Some(1234), Some(4321)).unwrap();
+            // chown cleared the set-id bit.
+            fs::set_permissions(old.join("notes"), fs::Permissions::from_mode(0o2751)).unwrap();
+        }
+        let staged = shm.path().join("staged");
+        fs::create_dir(&staged).unwrap();
+        carry_over(&old, &staged, device).unwrap();
+        let copied = fs::metadata(staged.join("notes")).unwrap();
+        assert_eq!(fs::read_to_string(staged.join("notes")).unwrap(), "n");
+        assert_eq!(copied.mode() & 0o7777, 0o2751);
+        if is_root() {
+            assert_eq!((copied.uid(), copied.gid()), (1234, 4321));
+        }
+        // A FIFO is never opened (fs::copy blocked there for ever): one line naming it.
+        mkfifo(&old.join("pipe"));
+        let staged = shm.path().join("staged2");
+        fs::create_dir(&staged).unwrap();
+        let err = carry_over(&old, &staged, device).unwrap_err().to_string();
+        assert!(
+            err.contains("pipe: is a FIFO in the output directory")
+                && err.contains("move it out of the output directory"),
+            "{err}"
+        );
+    }
+
+    /// Mounts a 1 MB tmpfs at `at`, or None when this machine does not let us.
+    fn mount_tmpfs(at: &Path) -> Option<()> {
+        let ok = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", "size=1m", "tmpfs"])
+            .arg(at)
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        if !ok {
+            eprintln!("skipping: mount -t tmpfs is not permitted here");
+        }
+        ok.then_some(())
+    }
+
+    fn umount(at: &Path) {
+        let _ = std::process::Command::new("umount").arg(at).status();
+    }
+
+    #[test]
+    fn removing_a_tree_leaves_a_filesystem_mounted_in_it() {
+        let tmp = tempfile::tempdir().unwrap();
+        let tree = tmp.path().join("tree");
+        fs::create_dir_all(tree.join("sub/mnt")).unwrap();
+        fs::write(tree.join("sub/mine"), "x").unwrap();
+        if mount_tmpfs(&tree.join("sub/mnt")).is_none() {
+            return;
+        }
+        fs::write(tree.join("sub/mnt/precious"), "p").unwrap();
+        let removed = remove_tree(&tree);
+        let kept = fs::read_to_string(tree.join("sub/mnt/precious"));
+        let mine_left = tree.join("sub/mine").exists();
+        umount(&tree.join("sub/mnt"));
+        assert_eq!(removed.unwrap_err().raw_os_error(), Some(libc::EXDEV));
+        assert_eq!(kept.unwrap(), "p");
+        assert!(!mine_left, "what was on our filesystem is removed");
+        remove_tree(&tree).unwrap();
+        assert!(!tree.exists());
     }
 
     #[test]
