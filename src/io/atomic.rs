@@ -9,7 +9,8 @@
 //! aside first and put back by the next run if the kill fell between the two renames.
 //!
 //! Writers of one OUTDIR exclude each other with an flock on `.NAME.rigidseg-lock` beside it
-//! (taken before any frame is read, removed when the run ends): a second run fails at once with
+//! (taken before any frame is read, the file removed when the run ends; a run killed by a signal
+//! leaves the file, unlocked, and the next run takes it over): a second run fails at once with
 //! one line naming the running one.
 //!
 //! Carried-over directories keep their mode and (as root) owner; only regular files are copied
