@@ -701,10 +701,13 @@ mod tests {
         let mut z_up = header(2);
         z_up.flags = FLAG_Z_UP;
         assert_eq!(stream(whole(&z_up)).next_header().unwrap().unwrap(), z_up);
+        let mut x_up = header(2);
+        x_up.flags = FLAG_X_UP;
+        assert_eq!(stream(whole(&x_up)).next_header().unwrap().unwrap(), x_up);
         let mut unknown = whole(&header(2));
-        unknown[12..16].copy_from_slice(&8u32.to_le_bytes());
+        unknown[12..16].copy_from_slice(&16u32.to_le_bytes());
         let err = stream(unknown).next_header().unwrap_err().to_string();
-        assert!(err.contains("unknown flags 0x8 for version 2"), "{err}");
+        assert!(err.contains("unknown flags 0x10 for version 2"), "{err}");
         let mut v3 = whole(&header(2));
         v3[8..12].copy_from_slice(&3u32.to_le_bytes());
         let err = stream(v3).next_header().unwrap_err().to_string();
