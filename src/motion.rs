@@ -44,7 +44,7 @@ pub fn load_outdir(outdir: &Path) -> Result<Labelled> {
     let mesh = state.mesh();
     let labels = |name: &str| -> Result<Vec<i64>> {
         let path = outdir.join(name);
-        if !path.is_file() {
+        if !path.exists() {
             return Err(Error::file(
                 &path,
                 "no such file; run `rigidseg segment -o` into this directory first",
@@ -90,7 +90,7 @@ pub fn load_outdir(outdir: &Path) -> Result<Labelled> {
         ));
     }
     let report_path = outdir.join("report.json");
-    let text = std::fs::read_to_string(&report_path).map_err(|e| Error::io(&report_path, &e))?;
+    let text = String::from_utf8_lossy(&crate::io::read_input(&report_path)?).into_owned();
     let report: Value = serde_json::from_str(&text)
         .map_err(|e| Error::file(&report_path, format!("not JSON: {e}")))?;
     Ok(Labelled {

@@ -349,7 +349,7 @@ pub fn open_dump(path: &Path) -> Result<DumpStream> {
     if path.as_os_str() == "-" {
         return Ok(DumpStream::new("stdin", Box::new(std::io::stdin())));
     }
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
+    let (file, _) = crate::io::open_regular(path)?;
     Ok(DumpStream::new(
         &path.display().to_string(),
         Box::new(BufReader::with_capacity(1 << 20, file)),
@@ -481,7 +481,9 @@ pub fn job_from_report(report: &Value, outdir: &Path, python: PathBuf) -> Result
         )
     })?;
     let stage = PathBuf::from(stage);
-    if !stage.is_file() {
+    if stage.exists() {
+        crate::io::check_regular(&stage)?;
+    } else {
         return Err(Error::file(
             &stage,
             format!(

@@ -279,3 +279,102 @@ fn a_state_whose_report_is_not_json_is_named() {
         "{err}"
     );
 }
+
+/// Runs rigidseg with a deadline: a run still going after 20 s is killed and the test fails
+/// (opening a FIFO blocked forever before the fix).
+fn run_with_deadline(args: &[&str], stdin: Option<&[u8]>) -> std::process::Output {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+        .args(args)
+        .stdin(if stdin.is_some() {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    if let Some(bytes) = stdin {
+        let _ = child.stdin.take().unwrap().write_all(bytes);
+    }
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(20) {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            panic!("rigidseg {args:?} hung (killed after 20 s)");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+fn mkfifo(path: &Path) {
+    let c = std::ffi::CString::new(path.to_str().unwrap()).unwrap();
+    // SAFETY: a NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o644) }, 0);
+}
+
+#[test]
+fn fifo_inputs_are_refused_without_being_opened() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (anim, f) = cache_frames(4);
+    let poses = write_poses(d, &anim, &f);
+    let pc2 = d.join("anim.pc2");
+    w::pc2(&pc2, &f, 1.0, 1.0);
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let (mesh, pose, cache) = (s(&poses[0]), s(&poses[1]), s(&pc2));
+    let run = d.join("run");
+    let runs = s(&run);
+    let r = rigidseg(&["segment", &mesh, &pose, "-o", &runs, "-q"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    // A run directory whose state file is a FIFO.
+    let fifo_run = d.join("fifo-run");
+    std::fs::create_dir(&fifo_run).unwrap();
+    for name in ["face_labels.npy", "vertex_labels.npy", "report.json"] {
+        std::fs::copy(run.join(name), fifo_run.join(name)).unwrap();
+    }
+    mkfifo(&fifo_run.join("state.rsg"));
+    let fifo_state = s(&fifo_run);
+    let fifo = d.join("pipe");
+    mkfifo(&fifo);
+    let stage = d.join("pipe.usda");
+    mkfifo(&stage);
+    let (fifo, stage) = (s(&fifo), s(&stage));
+    let out = d.join("out");
+    let outs = s(&out);
+    let partial = s(&d.join("p.rsp"));
+    for args in [
+        vec!["segment", &fifo, &pose, "-o", &outs, "-q"],
+        vec!["segment", &mesh, &fifo, "-o", &outs, "-q"],
+        vec!["segment", &cache, "--mesh", &fifo, "-o", &outs, "-q"],
+        vec!["segment", &fifo, "--mesh", &mesh, "-o", &outs, "-q"],
+        vec!["segment", &stage, "-o", &outs, "-q"],
+        vec!["segment", "--dump", &fifo, "-o", &outs, "-q"],
+        vec!["map", &fifo, "--mesh", &mesh, "-o", &partial, "-q"],
+        vec!["reduce", &fifo, "--mesh", &mesh, "-o", &outs, "-q"],
+        vec!["eval", &runs, "--truth", &fifo],
+        vec!["levels", &fifo_state],
+        vec!["relabel", &fifo_state, "--segments", "2", "-o", &outs, "-q"],
+    ] {
+        let r = run_with_deadline(&args, None);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(1), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+        assert!(
+            err.contains("is not a regular file but a named pipe (FIFO)"),
+            "{args:?}: {err}"
+        );
+        assert!(!out.exists() && !Path::new(&partial).exists(), "{args:?}");
+    }
+    // The documented exception: a dump on stdin is read (here, bytes that are not a dump).
+    let r = run_with_deadline(
+        &["segment", "--dump", "-", "-o", &outs, "-q"],
+        Some(b"NOTADUMP and more bytes"),
+    );
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("wrong magic"), "{err}");
+}

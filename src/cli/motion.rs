@@ -208,9 +208,7 @@ fn usd_motion(
             ))
         }
     };
-    if !stage.exists() {
-        return Err(Error::file(&stage, "no such file"));
-    }
+    crate::io::check_regular(&stage)?;
     let prim = match &args.prim {
         Some(p) => p.clone(),
         None => usd::only_animated_mesh(python, &stage, false)?,

@@ -147,7 +147,7 @@ pub fn run(args: Args) -> Result<()> {
 fn load_state(outdir: &Path) -> Result<State> {
     let index = outdir.join(usd::MESH_INDEX);
     if !outdir.join(STATE_FILE).exists() && index.is_file() {
-        let text = std::fs::read(&index).map_err(|e| Error::io(&index, &e))?;
+        let text = crate::io::read_input(&index)?;
         let value: serde_json::Value = serde_json::from_slice(&text).unwrap_or_default();
         let dirs: Vec<String> = value["meshes"]
             .as_array()

@@ -130,9 +130,8 @@ fn stage_job(usd_args: &UsdArgs, inputs: &[PathBuf], quiet: bool) -> Result<Stag
             "not a USD stage (expected .usd, .usda, .usdc or .usdz)",
         ));
     }
-    if !stage.exists() {
-        return Err(Error::file(&stage, "no such file"));
-    }
+    // The helper opens the stage: a FIFO there would hang it, so only a regular file goes on.
+    crate::io::check_regular(&stage)?;
     let python = usd::python(usd_args.python.as_deref());
     let prim = match (&usd_args.prim, usd_args.all_meshes) {
         (Some(p), false) => Some(p.clone()),

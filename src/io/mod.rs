@@ -17,19 +17,61 @@ use crate::error::{Error, Result};
 use std::io::Read;
 use std::path::Path;
 
-/// Opens an input that must be a regular file (a device or pipe could be endless) and returns
-/// it with its size.
+/// Checks, by `stat` and before anything opens it, that an input is a regular file, and returns
+/// its size. Opening a FIFO blocks until a writer comes (forever, for a pipe nobody feeds) and
+/// opening a device can act on it, so a pipe, socket or device is refused without being opened.
+pub fn check_regular(path: &Path) -> Result<u64> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, &e))?;
+    not_regular(path, &meta).map_or(Ok(meta.len()), Err)
+}
+
+fn not_regular(path: &Path, meta: &std::fs::Metadata) -> Option<Error> {
+    use std::os::unix::fs::FileTypeExt;
+    let kind = meta.file_type();
+    let what = if kind.is_file() {
+        return None;
+    } else if kind.is_dir() {
+        return Some(Error::file(path, "is a directory, not a file"));
+    } else if kind.is_fifo() {
+        "a named pipe (FIFO)"
+    } else if kind.is_socket() {
+        "a socket"
+    } else if kind.is_char_device() || kind.is_block_device() {
+        "a device"
+    } else {
+        "not a file"
+    };
+    Some(Error::file(
+        path,
+        format!(
+            "is not a regular file but {what}; give a regular file (copy a stream to a file first)"
+        ),
+    ))
+}
+
+/// Opens an input that must be a regular file (a device or pipe could be endless, and opening a
+/// FIFO blocks) and returns it with its size. The path is checked by `stat` first; the open is
+/// non-blocking and the opened file checked again, so a FIFO swapped in between cannot hang it.
 pub fn open_regular(path: &Path) -> Result<(std::fs::File, u64)> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
+    use std::os::unix::fs::OpenOptionsExt;
+    use std::os::unix::io::AsRawFd;
+    check_regular(path)?;
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)
+        .map_err(|e| Error::io(path, &e))?;
     let meta = file.metadata().map_err(|e| Error::io(path, &e))?;
-    if meta.is_dir() {
-        return Err(Error::file(path, "is a directory, not a file"));
+    if let Some(e) = not_regular(path, &meta) {
+        return Err(e);
     }
-    if !meta.is_file() {
-        return Err(Error::file(
-            path,
-            "is not a regular file (a device, pipe or socket); give a file",
-        ));
+    // Back to blocking reads (a no-op on regular files on Linux, but stated rather than relied on).
+    // SAFETY: fcntl on a descriptor this function owns; no memory is passed.
+    unsafe {
+        let flags = libc::fcntl(file.as_raw_fd(), libc::F_GETFL);
+        if flags >= 0 {
+            libc::fcntl(file.as_raw_fd(), libc::F_SETFL, flags & !libc::O_NONBLOCK);
+        }
     }
     Ok((file, meta.len()))
 }

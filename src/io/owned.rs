@@ -110,7 +110,7 @@ impl Previous {
 /// The `dir` entries of an earlier meshes.json that stay inside OUTDIR; an unreadable index
 /// lists nothing (its folders are then left alone).
 fn listed_mesh_dirs(index: &Path) -> Vec<PathBuf> {
-    let Ok(text) = std::fs::read(index) else {
+    let Ok(text) = crate::io::read_input(index) else {
         return Vec::new();
     };
     let Ok(value) = serde_json::from_slice::<serde_json::Value>(&text) else {

@@ -146,7 +146,11 @@ impl Partial {
     pub fn peek_topology_hash(path: &Path) -> Option<u64> {
         use std::io::Read;
         let mut head = [0u8; 20];
-        std::fs::File::open(path).ok()?.read_exact(&mut head).ok()?;
+        crate::io::open_regular(path)
+            .ok()?
+            .0
+            .read_exact(&mut head)
+            .ok()?;
         let version = u32::from_le_bytes([head[8], head[9], head[10], head[11]]);
         if &head[..8] != MAGIC || version != PARTIAL_VERSION {
             return None;

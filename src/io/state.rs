@@ -207,8 +207,8 @@ impl State {
     /// one allocation the size of the file: on a 10 MB state that saves a few thousand page
     /// faults, a good part of the load time.
     pub fn load(path: &Path) -> Result<State> {
-        let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
-        let len = file.metadata().map_err(|e| Error::io(path, &e))?.len() as usize;
+        let (file, len) = crate::io::open_regular(path)?;
+        let len = len as usize;
         let source = Source::File {
             file,
             buf: vec![0; CHUNK],

@@ -53,8 +53,7 @@ pub fn header_sizes(head: &[u8]) -> Option<(usize, usize, u64, u64)> {
 impl Mdd {
     pub fn open(path: &Path) -> Result<Mdd> {
         let name = path.display().to_string();
-        let file = File::open(path).map_err(|e| Error::io(path, &e))?;
-        let size = file.metadata().map_err(|e| Error::io(path, &e))?.len();
+        let (file, size) = crate::io::open_regular(path)?;
         let mut head = [0u8; 8];
         read_at(&file, &mut head, 0).map_err(|_| {
             Error::file(

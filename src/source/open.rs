@@ -158,7 +158,7 @@ pub fn foreign_format(head: &[u8]) -> Option<String> {
 /// An error naming the file if it is a format rigidseg recognises but does not read.
 pub fn refuse_foreign(path: &Path) -> Result<()> {
     let mut head = Vec::with_capacity(512);
-    if let Ok(file) = std::fs::File::open(path) {
+    if let Ok((file, _)) = crate::io::open_regular(path) {
         let _ = file.take(512).read_to_end(&mut head);
     }
     match foreign_format(&head) {

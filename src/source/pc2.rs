@@ -31,8 +31,7 @@ pub struct Pc2 {
 
 impl Pc2 {
     pub fn open(path: &Path) -> Result<Pc2> {
-        let mut file = File::open(path).map_err(|e| Error::io(path, &e))?;
-        let size = file.metadata().map_err(|e| Error::io(path, &e))?.len();
+        let (mut file, size) = crate::io::open_regular(path)?;
         let mut header = [0u8; HEADER_BYTES];
         if file.read_exact(&mut header).is_err() {
             return Err(Error::file(

@@ -71,8 +71,7 @@ struct Candidate {
 impl Vat {
     pub fn open(path: &Path, opts: &VatOptions, mesh_vertices: usize) -> Result<Vat> {
         let err = |m: String| Error::file(path, m);
-        let mut file = File::open(path).map_err(|e| Error::io(path, &e))?;
-        let size = file.metadata().map_err(|e| Error::io(path, &e))?.len();
+        let (mut file, size) = crate::io::open_regular(path)?;
         super::exr_check::check_header(&mut BufReader::new(&mut file), size, mesh_vertices)
             .map_err(err)?;
         file.seek(SeekFrom::Start(0))

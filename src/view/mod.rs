@@ -79,9 +79,9 @@ pub fn load_scene(
         )));
     }
     let segments = face_labels.iter().max().map_or(0, |&m| m as usize + 1);
-    let report = std::fs::read_to_string(outdir.join("report.json"))
+    let report = crate::io::read_input(&outdir.join("report.json"))
         .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
+        .and_then(|t| serde_json::from_slice(&t).ok())
         .or_else(|| {
             state
                 .as_ref()

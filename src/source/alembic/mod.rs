@@ -41,7 +41,7 @@ pub struct AlembicFile {
 
 impl AlembicFile {
     pub fn open(path: &Path) -> Result<AlembicFile> {
-        let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
+        let (file, _) = crate::io::open_regular(path)?;
         // SAFETY: the file is only read; a cache rewritten while we read it can yield wrong
         // numbers (every offset is still checked), as with any reader.
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, &e))?;
