@@ -19,6 +19,7 @@ pub mod io;
 pub mod mesh;
 pub mod method;
 pub mod motion;
+pub mod oom;
 pub mod pipeline;
 pub mod progress;
 pub mod source;

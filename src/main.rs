@@ -1,5 +1,9 @@
 use clap::{CommandFactory, FromArgMatches};
 
+/// Out of memory is one line and exit 1, not SIGABRT (see `rigidseg::oom`).
+#[global_allocator]
+static ALLOCATOR: rigidseg::oom::Allocator = rigidseg::oom::Allocator;
+
 fn main() {
     let cli = match parse() {
         Ok(cli) => cli,

@@ -235,3 +235,70 @@ fn a_reader_that_goes_away_ends_the_run_quietly_and_a_full_disk_is_one_line() {
         );
     }
 }
+
+/// A folded grid of `n` × `n` quads (2n² triangles) as OBJ text, hinged at x = 0.5 by `angle`.
+fn folded_grid(n: usize, angle: f64) -> String {
+    use std::fmt::Write;
+    let mut text = String::new();
+    for j in 0..=n {
+        for i in 0..=n {
+            let (x, y) = (i as f64 / n as f64, j as f64 / n as f64);
+            let (x, z) = if x > 0.5 {
+                (0.5 + (x - 0.5) * angle.cos(), (x - 0.5) * angle.sin())
+            } else {
+                (x, 0.0)
+            };
+            writeln!(text, "v {x:.6} {y:.6} {z:.6}").unwrap();
+        }
+    }
+    for j in 0..n {
+        for i in 0..n {
+            let a = j * (n + 1) + i + 1;
+            let (b, c) = (a + 1, a + n + 1);
+            writeln!(text, "f {a} {b} {c}\nf {b} {} {c}", c + 1).unwrap();
+        }
+    }
+    text
+}
+
+#[test]
+fn out_of_memory_is_one_line_and_exit_1_not_sigabrt() {
+    let dir = tempfile::tempdir().unwrap();
+    // 320,000 triangles: about 150 MB to segment, against a 100 MB address space (the binary
+    // itself runs a small job in 40 MB).
+    let poses: Vec<PathBuf> = [0.0, 0.5]
+        .iter()
+        .enumerate()
+        .map(|(k, &a)| {
+            let p = dir.path().join(format!("pose-{k}.obj"));
+            std::fs::write(&p, folded_grid(400, a)).unwrap();
+            p
+        })
+        .collect();
+    let out = dir.path().join("out");
+    let r = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 100000 && exec \"$0\" segment \"$1\" \"$2\" -o \"$3\" -q --threads 1")
+        .arg(env!("CARGO_BIN_EXE_rigidseg"))
+        .args([&poses[0], &poses[1], &out])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "no signal, exit 1: {err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(
+        lines[0].starts_with("rigidseg: error: out of memory (")
+            && lines[0].contains(" bytes more were needed); give the job more memory"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("panicked") && !err.contains("backtrace"),
+        "{err}"
+    );
+    assert!(
+        names(&out).is_empty(),
+        "nothing in OUTDIR: {:?}",
+        names(&out)
+    );
+}
