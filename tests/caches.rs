@@ -494,6 +494,38 @@ fn bad_caches_fail_with_one_line_naming_file_and_problem() {
     );
 }
 
+/// Frame numbers the sampler cannot tell apart (closer than 1/1024 of a frame) or no animation
+/// has were accepted: every frame got one number, one frame was sampled, 1 segment came out.
+#[test]
+fn header_frame_numbers_the_sampler_cannot_tell_apart_are_refused() {
+    let fx = Fixture::new();
+    let frames = frames(&fx.anim, 4);
+    let pc2 = fx.path("anim.pc2");
+    for (start, rate, expect) in [
+        (
+            1.0,
+            1e-30,
+            "sample rate 1e-30 gives frames closer than 1/1024 of a frame (frames 1 and 2 of 4: both 1)",
+        ),
+        (1.0, 1.0 / 2048.0, "sample rate 0.00048828125 gives frames closer than 1/1024 of a frame"),
+        (3e38, 1.0, "start frame 3e38 and sample rate 1 give frame number 3e38 for frame 1 of 4, beyond ±1e9"),
+        (-3e38, 1.0, "start frame -3e38 and sample rate 1 give"),
+        (1.0, 1e38, "start frame 1 and sample rate 1e38 give frame number 1e38 for frame 2 of 4"),
+    ] {
+        w::pc2(&pc2, &frames, start, rate);
+        fails(&fx, &pc2, &[], &["anim.pc2: ", expect, "re-export the cache"]);
+    }
+    // Still read: sub-frame samples down to 1/1024, and large but plausible start frames.
+    for (start, rate) in [(-5.0, 1.0 / 1024.0), (1e8, 1.0), (0.5, 0.25)] {
+        w::pc2(&pc2, &frames, start, rate);
+        let (_, report) = fx.cache_labels(&pc2, &[]);
+        assert_eq!(
+            report["source"]["frames"][0]["first"], start as f64,
+            "{report}"
+        );
+    }
+}
+
 #[test]
 fn long_pc2_read_through_many_map_windows_equals_the_frames_in_memory() {
     use rigidseg::method::accumulate::ArcTable;

@@ -15,8 +15,16 @@ pub const FRAME_BUDGET: usize = 32;
 
 /// The sampling key of a frame number; ties (frames closer than 1/1024) fall back to the number.
 pub fn sample_key(frame: f64) -> (u64, u64) {
-    let ticks = (frame * 1024.0).round() as i64;
-    ((ticks as u64).reverse_bits(), frame.to_bits())
+    ((ticks(frame) as u64).reverse_bits(), frame.to_bits())
+}
+
+/// Ticks per frame of the sampling key: frames must be at least one tick apart
+/// ([`crate::source::frame_number_problem`]).
+pub const TICKS_PER_FRAME: f64 = 1024.0;
+
+/// A frame number in sampling ticks (1/1024 of a frame).
+pub fn ticks(frame: f64) -> i64 {
+    (frame * TICKS_PER_FRAME).round() as i64
 }
 
 /// Which of `frames` (frame numbers, any order) are in the sample of at most `budget`.

@@ -382,6 +382,15 @@ impl DumpStream {
                 format!("{prim}: the dump's time codes are not finite and ascending"),
             ));
         }
+        if let Some(problem) = super::frame_number_problem(&time_codes) {
+            return Err(Error::file(
+                &self.name,
+                format!(
+                    "{prim}: the dump's time codes give {} (give the stage's samples whole or sub-frame time codes)",
+                    problem.describe(time_codes.len())
+                ),
+            ));
+        }
         let mut header = DumpHeader {
             flags: flags & !FLAG_REST,
             mesh_index,

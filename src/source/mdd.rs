@@ -90,6 +90,20 @@ impl Mdd {
             .map(|b| f32::from_be_bytes([b[0], b[1], b[2], b[3]]))
             .collect();
         let (numbers, numbering) = frame_numbers(&times);
+        if let Some(problem) = super::frame_number_problem(&numbers) {
+            let (t0, tn) = (times[0], times[times.len() - 1]);
+            let short = |x: f32| super::short_number(x.to_string().parse().unwrap_or(x as f64));
+            return Err(Error::file(
+                path,
+                format!(
+                    "the stored times ({} to {} s, {} frames) give {} (the time table is damaged or was written wrong: re-export the cache)",
+                    short(t0),
+                    short(tn),
+                    times.len(),
+                    problem.describe(times.len())
+                ),
+            ));
+        }
         Ok(Mdd {
             path: path.to_path_buf(),
             name,

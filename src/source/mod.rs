@@ -70,6 +70,88 @@ fn mapped_f32(bytes: &[u8]) -> &[f32] {
     floats
 }
 
+/// Frame numbers beyond ± this are refused: no animation is a billion frames long (at 24 fps,
+/// 16 months), and a header that gives such numbers is damaged or misread.
+pub const MAX_FRAME_NUMBER: f64 = 1e9;
+
+/// What is wrong with the frame numbers a header gives, if anything ([`frame_number_problem`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FrameProblem {
+    /// Frame `index` (from 0) would be numbered `number`: not finite, or beyond
+    /// ±[`MAX_FRAME_NUMBER`].
+    Implausible { index: usize, number: f64 },
+    /// Frames `index` and `index + 1` are closer than 1/1024 of a frame (the frame sampler's
+    /// resolution), or not increasing.
+    TooClose { index: usize, a: f64, b: f64 },
+}
+
+impl FrameProblem {
+    /// The problem in words, after "HEADER FIELD gives ".
+    pub fn describe(&self, frames: usize) -> String {
+        match *self {
+            FrameProblem::Implausible { index, number } => format!(
+                "frame number {} for frame {} of {frames}, beyond ±1e9",
+                short_number(number),
+                index + 1
+            ),
+            FrameProblem::TooClose { index, a, b } if b >= a => format!(
+                "frames closer than 1/1024 of a frame (frames {} and {} of {frames}: {})",
+                index + 1,
+                index + 2,
+                if a == b {
+                    format!("both {}", short_number(a))
+                } else {
+                    format!("{} and {}", short_number(a), short_number(b))
+                }
+            ),
+            FrameProblem::TooClose { index, a, b } => format!(
+                "frame numbers that do not increase (frames {} and {} of {frames}: {} and {})",
+                index + 1,
+                index + 2,
+                short_number(a),
+                short_number(b)
+            ),
+        }
+    }
+}
+
+/// A number as a message shows it: 24, 0.5, 3e38, 1e-30 (not 39 digits).
+pub fn short_number(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-4..1e9).contains(&x.abs()) {
+        // Through f32 where it fits: the headers' numbers are f32, and 3e38 reads better than
+        // its f64 widening 3.0000000054977558e38.
+        match x as f32 {
+            y if y.is_finite() && y != 0.0 => format!("{y:e}"),
+            _ => format!("{x:e}"),
+        }
+    } else {
+        format!("{x}")
+    }
+}
+
+/// Checks the frame numbers a source computed from its header: each finite and within
+/// ±[`MAX_FRAME_NUMBER`], each at least 1/1024 of a frame after the one before (the frame
+/// sampler keys frames in 1/1024-frame ticks, so closer frames would be one frame to it: a PC2
+/// with a sample rate of 1e-30 numbered every frame alike, and one frame was sampled).
+pub fn frame_number_problem(numbers: &[f64]) -> Option<FrameProblem> {
+    use crate::method::frame_sample::ticks;
+    if let Some((index, &number)) = numbers
+        .iter()
+        .enumerate()
+        .find(|(_, n)| !n.is_finite() || n.abs() > MAX_FRAME_NUMBER)
+    {
+        return Some(FrameProblem::Implausible { index, number });
+    }
+    numbers
+        .windows(2)
+        .position(|w| ticks(w[1]) <= ticks(w[0]))
+        .map(|index| FrameProblem::TooClose {
+            index,
+            a: numbers[index],
+            b: numbers[index + 1],
+        })
+}
+
 /// A source of frames over one mesh's vertices.
 pub trait FrameSource: Send {
     /// The file (or "stdin") frames come from, for messages.
@@ -282,5 +364,38 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("outside"));
+    }
+
+    #[test]
+    fn frame_numbers_must_be_plausible_and_a_sampler_tick_apart() {
+        use super::{frame_number_problem as problem, FrameProblem as P};
+        assert_eq!(problem(&[1.0, 2.0, 3.0]), None);
+        assert_eq!(problem(&[-5.0, -5.0 + 1.0 / 1024.0, 1e9]), None);
+        assert_eq!(problem(&[]), None);
+        let close = problem(&[1.0, 1.0 + 1e-30]);
+        assert_eq!(
+            close,
+            Some(P::TooClose {
+                index: 0,
+                a: 1.0,
+                b: 1.0
+            })
+        );
+        assert!(close
+            .unwrap()
+            .describe(2)
+            .contains("closer than 1/1024 of a frame"));
+        let back = problem(&[1.0, 2.0, 1.5]).unwrap();
+        assert!(back
+            .describe(3)
+            .contains("do not increase (frames 2 and 3 of 3: 2 and 1.5)"));
+        for bad in [f64::NAN, f64::INFINITY, -2e9, 3e38] {
+            let p = problem(&[0.0, bad]).unwrap();
+            assert!(matches!(p, P::Implausible { index: 1, .. }), "{bad}: {p:?}");
+        }
+        assert!(problem(&[3e38])
+            .unwrap()
+            .describe(1)
+            .contains("frame number 3e38 for frame 1 of 1, beyond ±1e9"));
     }
 }

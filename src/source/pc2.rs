@@ -86,14 +86,38 @@ impl Pc2 {
                 super::size_mismatch(size, expected, points, samples),
             ));
         }
+        let numbers: Vec<f64> = (0..samples)
+            .map(|i| start as f64 + i as f64 * rate as f64)
+            .collect();
+        if let Some(problem) = super::frame_number_problem(&numbers) {
+            // The header's f32 as written (1e-30, not its f64 widening 1.0000000031710769e-30).
+            let short = |x: f32| super::short_number(x.to_string().parse().unwrap_or(x as f64));
+            let field = match problem {
+                super::FrameProblem::Implausible { .. } => {
+                    format!(
+                        "start frame {} and sample rate {} give",
+                        short(start),
+                        short(rate)
+                    )
+                }
+                super::FrameProblem::TooClose { .. } => {
+                    format!("sample rate {} gives", short(rate))
+                }
+            };
+            return Err(Error::file(
+                path,
+                format!(
+                    "{field} {} (the header is damaged or was written wrong: re-export the cache, or set the header's start frame and sample rate, e.g. to 1 and 1)",
+                    problem.describe(samples)
+                ),
+            ));
+        }
         Ok(Pc2 {
             path: path.to_path_buf(),
             name: path.display().to_string(),
             file,
             points,
-            numbers: (0..samples)
-                .map(|i| start as f64 + i as f64 * rate as f64)
-                .collect(),
+            numbers,
             size,
             bytes_read: HEADER_BYTES as u64,
         })

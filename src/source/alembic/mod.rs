@@ -153,6 +153,16 @@ impl AlembicFile {
     pub fn open_mesh(self: &Arc<Self>, m: &MeshInfo) -> Result<(Mesh, AlembicSource)> {
         let mesh = self.mesh(m)?;
         let (frames, notes) = frame_numbers(&self.archive, &m.p);
+        if let Some(problem) = crate::source::frame_number_problem(&frames) {
+            return Err(Error::file(
+                &self.name,
+                format!(
+                    "{}: the time sampling of its points gives {} (re-export the archive with a frame rate and start time the DCC shows)",
+                    m.path,
+                    problem.describe(frames.len())
+                ),
+            ));
+        }
         Ok((
             mesh,
             AlembicSource {
