@@ -62,6 +62,27 @@ impl Error {
     }
 }
 
+/// Text from a file as a message quotes it: plain, in double quotes, without Rust's Debug
+/// escaping (`"\\"` for a backslash, `"\u{feff}0"`); control characters become `?` so the message
+/// stays one line, and more than 40 characters are cut with "…".
+pub fn quoted(bytes: &[u8]) -> String {
+    let text = String::from_utf8_lossy(bytes);
+    let mut out = String::from("\"");
+    for (i, c) in text.chars().enumerate() {
+        if i == 40 {
+            out.push('…');
+            break;
+        }
+        out.push(if c.is_control() || c == '\u{feff}' {
+            '?'
+        } else {
+            c
+        });
+    }
+    out.push('"');
+    out
+}
+
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         // Keep it on one line whatever the cause said.

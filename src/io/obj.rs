@@ -1,7 +1,7 @@
 //! Wavefront OBJ as DCCs write it: `v` and `f` records, polygons of any size, `v/vt/vn` index
 //! forms, negative (relative) indices; comments and every other record are ignored.
 
-use crate::error::{Error, Result};
+use crate::error::{quoted, Error, Result};
 use crate::mesh::Mesh;
 use std::path::Path;
 
@@ -189,7 +189,9 @@ fn for_each_line(
     mut f: impl FnMut(usize, &[u8]) -> std::result::Result<(), String>,
 ) -> std::result::Result<(), String> {
     let mut line_no = 0;
-    let mut rest = bytes;
+    // A UTF-8 byte order mark (Notepad, some exporters on Windows) is not part of the first
+    // record: left in, it hid the first `v` line and shifted every face index by one.
+    let mut rest = bytes.strip_prefix(UTF8_BOM).unwrap_or(bytes);
     while !rest.is_empty() {
         line_no += 1;
         let end = memchr::memchr(b'\n', rest).unwrap_or(rest.len());
@@ -207,15 +209,19 @@ fn for_each_line(
     Ok(())
 }
 
-/// If `line` is a record of the given keyword, its arguments.
+/// The UTF-8 byte order mark, ignored at the start of a text input.
+pub const UTF8_BOM: &[u8] = b"\xef\xbb\xbf";
+
+/// If `line` is a record of the given keyword, its arguments, without a trailing `# comment`
+/// (DCCs write them after `v` and `f` records).
 fn record<'a>(line: &'a [u8], keyword: &[u8]) -> Option<&'a [u8]> {
     let line = trim_start(line);
     let rest = line.strip_prefix(keyword)?;
-    match rest.first() {
-        Some(b' ') | Some(b'\t') => Some(rest),
-        None => Some(rest),
-        _ => None,
-    }
+    let rest = match rest.first() {
+        Some(b' ') | Some(b'\t') | None => rest,
+        _ => return None,
+    };
+    Some(memchr::memchr(b'#', rest).map_or(rest, |at| &rest[..at]))
 }
 
 fn trim_start(s: &[u8]) -> &[u8] {
@@ -231,13 +237,13 @@ fn tokens(s: &[u8]) -> impl Iterator<Item = &[u8]> {
 fn parse_vertex(rest: &[u8], out: &mut Vec<f32>) -> std::result::Result<(), String> {
     let mut n = 0;
     for token in tokens(rest).take(3) {
-        let x = parse_f32(token)
-            .ok_or_else(|| format!("bad vertex coordinate {:?}", String::from_utf8_lossy(token)))?;
+        let x =
+            parse_f32(token).ok_or_else(|| format!("bad vertex coordinate {}", quoted(token)))?;
         if !x.is_finite() {
             return Err(format!(
-                "vertex {} has a non-finite coordinate {:?}",
+                "vertex {} has a non-finite coordinate {}",
                 out.len() / 3 + 1,
-                String::from_utf8_lossy(token)
+                quoted(token)
             ));
         }
         out.push(x);
@@ -300,8 +306,7 @@ fn parse_f32_slow(token: &[u8]) -> Option<f32> {
 /// Parses one face corner (`i`, `i/t`, `i//n`, `i/t/n`) to a zero-based vertex index.
 fn parse_index(token: &[u8], defined: usize) -> std::result::Result<u32, String> {
     let head = token.split(|c| *c == b'/').next().unwrap_or(token);
-    let i = parse_int(head)
-        .ok_or_else(|| format!("bad face index {:?}", String::from_utf8_lossy(head)))?;
+    let i = parse_int(head).ok_or_else(|| format!("bad face index {}", quoted(head)))?;
     if i > 0 {
         u32::try_from(i - 1).map_err(|_| format!("face index {i} out of range"))
     } else if i < 0 {
@@ -387,6 +392,42 @@ mod tests {
         assert_eq!(d.positions.len(), 12);
         assert_eq!(d.face_starts, vec![0, 4, 7]);
         assert_eq!(d.face_vertices, vec![0, 1, 2, 3, 0, 2, 3]);
+    }
+
+    #[test]
+    fn a_byte_order_mark_and_trailing_comments_are_ignored() {
+        let text = b"\xef\xbb\xbfv 0 0 0\nv 1 0 0 # tip\nv 0 1 0#no space\n\
+                     f 1 2 3 # a face\nf 3 2 1#\n";
+        let d = parse(text, true).unwrap();
+        assert_eq!(
+            d.positions,
+            vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]
+        );
+        assert_eq!(d.face_vertices, vec![0, 1, 2, 2, 1, 0]);
+        let mut out = Vec::new();
+        parse_positions(text, &mut out).unwrap();
+        assert_eq!(out.len(), 9);
+        let faces = Faces {
+            face_starts: d.face_starts.clone(),
+            face_vertices: d.face_vertices.clone(),
+        };
+        assert_eq!(parse_pose(text, &mut out, Some(&faces)), Ok(None));
+        // A BOM only counts at the very start; `v#` is not a vertex record.
+        let e = parse(b"v 0 0 0\n\xef\xbb\xbfv 1 0 0\nv 0 1 0\nf 1 2 3\n", true).unwrap_err();
+        assert!(e.contains("out of range (the file has 2 vertices)"), "{e}");
+        assert_eq!(parse(b"v#0 0 0\n", true).unwrap().positions.len(), 0);
+    }
+
+    #[test]
+    fn messages_quote_the_file_text_plainly() {
+        let e = parse(b"v 0 0 \\\n", true).unwrap_err();
+        assert!(e.ends_with("bad vertex coordinate \"\\\""), "{e}");
+        let e = parse(b"v 0 0 0\nf 1 \"x\" 1\n", true).unwrap_err();
+        assert!(e.ends_with("bad face index \"\"x\"\""), "{e}");
+        let e = parse(b"v 0 0 0\nf 1 a\tb\x01 1\n", true).unwrap_err();
+        assert!(e.ends_with("bad face index \"a\""), "{e}");
+        let e = parse(b"v 0 0 x\x01y\n", true).unwrap_err();
+        assert!(e.ends_with("bad vertex coordinate \"x?y\""), "{e}");
     }
 
     #[test]
