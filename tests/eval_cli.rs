@@ -318,6 +318,22 @@ fn bad_truth_files_fail_with_one_line_naming_the_file() {
     check("0\n-5\n1\n1\n", &[], "label -5");
     check("", &[], "no labels");
     check(
+        "-1\n-1\n-1\n-1\n",
+        &[],
+        "no labelled face to score: all 4 labels are −1 (unlabelled)",
+    );
+    check(
+        "-1\n-1\n-1\n-1\n",
+        &["--segments-from-truth"],
+        "no labelled face to score",
+    );
+    // Plain text in messages, not Rust's Debug escaping ("\\", "\u{...}").
+    check(
+        "0\na\\b\n1\n1\n",
+        &[],
+        "line 2: \"a\\b\" is not an integer label",
+    );
+    check(
         "0\n1\n2\n3\n4\n",
         &["--segments-from-truth", "--on", "face"],
         "--on face needs 4",
@@ -361,4 +377,99 @@ fn unlabelled_vertices_are_left_out() {
         ok && text.contains("segments: truth 2, predicted 2"),
         "{text}"
     );
+}
+
+/// NPY header for a 1-D array of `descr` holding `data`.
+fn npy(descr: &str, count: usize, data: &[u8]) -> Vec<u8> {
+    let header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': ({count},), }}");
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend(((header.len() + 1) as u16).to_le_bytes());
+    out.extend(header.as_bytes());
+    out.push(b'\n');
+    out.extend(data);
+    out
+}
+
+#[test]
+fn truth_of_any_integer_type_a_bom_and_odd_predictions() {
+    let tmp = tempfile::tempdir().unwrap();
+    tiny(tmp.path(), &[0, 0, 1, 1]);
+    let truth = tmp.path().join("t.npy");
+    let labels: [u64; 4] = [0, 0, 1, 1];
+    let score = |path: &Path| eval_json(&["eval", s(tmp.path()), "--truth", s(path), "--json"]);
+    let want = score(&{
+        let p = tmp.path().join("t.txt");
+        write_text(&p, labels.iter().map(|&l| l as i64));
+        p
+    });
+    assert_eq!(want["ari"], 1.0, "{want}");
+    for (descr, size) in [
+        ("|u1", 1),
+        ("|i1", 1),
+        ("<u2", 2),
+        (">i2", 2),
+        ("<u4", 4),
+        (">u4", 4),
+        ("<i8", 8),
+        ("<u8", 8),
+        (">u8", 8),
+    ] {
+        let data: Vec<u8> = labels
+            .iter()
+            .flat_map(|&l| {
+                let le = l.to_le_bytes();
+                let mut b = le[..size].to_vec();
+                if descr.starts_with('>') {
+                    b.reverse();
+                }
+                b
+            })
+            .collect();
+        std::fs::write(&truth, npy(descr, 4, &data)).unwrap();
+        assert_eq!(score(&truth)["ari"], want["ari"], "{descr}");
+    }
+    let fails = |path: &Path, extra: &[&str], want: &str| {
+        let mut args = vec!["eval", s(tmp.path()), "--truth", s(path)];
+        args.extend_from_slice(extra);
+        let (ok, _, err) = rigidseg(&args);
+        assert!(
+            !ok && err.lines().count() == 1 && err.contains(want),
+            "{want}: {err}"
+        );
+    };
+    // Values checked: a uint64 beyond int64, a negative other than −1, a wrong shape.
+    let mut data: Vec<u8> = [0u64, 0, 1].iter().flat_map(|l| l.to_le_bytes()).collect();
+    data.extend(u64::MAX.to_le_bytes());
+    std::fs::write(&truth, npy("<u8", 4, &data)).unwrap();
+    fails(
+        &truth,
+        &[],
+        "label 18446744073709551615 at position 3 is too large",
+    );
+    std::fs::write(&truth, npy("|i1", 4, &[0, 0xf9, 1, 1])).unwrap();
+    fails(
+        &truth,
+        &[],
+        "label -7 at position 1: labels are ≥ 0, or −1 for unlabelled",
+    );
+    std::fs::write(&truth, npy("|u1", 5, &[0, 0, 1, 1])).unwrap();
+    fails(&truth, &[], "the header's shape (5,) of |u1 needs 5");
+    std::fs::write(&truth, npy("<f4", 1, &[0; 4])).unwrap();
+    fails(&truth, &[], "NPY dtype \"<f4\" is not an integer type");
+    // A text file saved with a UTF-8 byte order mark (Notepad) reads as without it.
+    let bom = tmp.path().join("bom.txt");
+    std::fs::write(&bom, "\u{feff}0\n0\n1\n1\n").unwrap();
+    assert_eq!(score(&bom)["ari"], want["ari"]);
+    // Predictions: only −1 means unlabelled, in a --predicted file and in OUTDIR's labels.
+    let good = tmp.path().join("t.txt");
+    let predicted = tmp.path().join("p.txt");
+    std::fs::write(&predicted, "0\n-7\n1\n1\n").unwrap();
+    fails(
+        &good,
+        &["--predicted", s(&predicted)],
+        "p.txt: label -7 at position 1",
+    );
+    let own = tmp.path().join("face_labels.npy");
+    std::fs::write(&own, npy_i32([0, -7, 1, 1].into_iter())).unwrap();
+    fails(&good, &[], "face_labels.npy: label -7 at position 1");
 }

@@ -39,19 +39,29 @@ pub fn read_truth(path: &Path) -> Result<Vec<i64>> {
         parse_text_labels(&bytes)
     };
     let labels = labels.map_err(|e| Error::file(path, e))?;
-    if let Some(i) = labels.iter().position(|&l| l < -1) {
-        return Err(Error::file(
+    check_labels(path, &labels)?;
+    Ok(labels)
+}
+
+/// Labels are ≥ 0, or −1 for unlabelled: any other negative number is an error naming its
+/// position (from 0), in truth and predictions alike.
+fn check_labels(path: &Path, labels: &[i64]) -> Result<()> {
+    match labels.iter().position(|&l| l < -1) {
+        Some(i) => Err(Error::file(
             path,
             format!(
                 "label {} at position {i}: labels are ≥ 0, or −1 for unlabelled",
                 labels[i]
             ),
-        ));
+        )),
+        None => Ok(()),
     }
-    Ok(labels)
 }
 
 fn parse_text_labels(bytes: &[u8]) -> std::result::Result<Vec<i64>, String> {
+    let bytes = bytes
+        .strip_prefix(crate::io::obj::UTF8_BOM)
+        .unwrap_or(bytes);
     let text = std::str::from_utf8(bytes)
         .map_err(|_| "not UTF-8 text (expected one integer per line, or .npy)".to_string())?;
     let text = text.trim_end();
@@ -61,9 +71,13 @@ fn parse_text_labels(bytes: &[u8]) -> std::result::Result<Vec<i64>, String> {
     text.lines()
         .enumerate()
         .map(|(i, line)| {
-            line.trim()
-                .parse::<i64>()
-                .map_err(|_| format!("line {}: {:?} is not an integer label", i + 1, line.trim()))
+            line.trim().parse::<i64>().map_err(|_| {
+                format!(
+                    "line {}: {} is not an integer label",
+                    i + 1,
+                    crate::error::quoted(line.trim().as_bytes())
+                )
+            })
         })
         .collect()
 }
@@ -205,6 +219,16 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
             ),
         ));
     }
+    if truth.iter().all(|&l| l < 0) {
+        return Err(Error::file(
+            req.truth_path,
+            format!(
+                "no labelled {0} to score: all {1} labels are −1 (unlabelled); give labels ≥ 0 for the {0}s to score",
+                domain.name(),
+                truth.len()
+            ),
+        ));
+    }
     let (predicted, predicted_from, level) = if req.segments_from_truth {
         let mut distinct: Vec<i64> = truth.iter().copied().filter(|&l| l >= 0).collect();
         distinct.sort_unstable();
@@ -256,7 +280,9 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
         let labels = if req.predicted.is_some() {
             read_truth(&path)?
         } else {
-            read_npy_ints(&path)?
+            let labels = read_npy_ints(&path)?;
+            check_labels(&path, &labels)?;
+            labels
         };
         if labels.len() != expected {
             return Err(Error::file(
@@ -278,11 +304,21 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
         Domain::Face => face_areas(&state),
         Domain::Vertex => vec![1.0; vertices],
     };
+    let comparison = compare(&truth, &predicted, &weight);
+    if comparison.elements == 0 {
+        return Err(Error::file(
+            req.truth_path,
+            format!(
+                "no labelled {0} to score: every {0} the truth labels is unlabelled (−1) in the prediction",
+                domain.name()
+            ),
+        ));
+    }
     Ok(Evaluation {
         domain,
         predicted_from,
         level,
-        comparison: compare(&truth, &predicted, &weight),
+        comparison,
         predicted_not_connected: disconnected_segments(&state, domain, &predicted),
         truth_not_connected: disconnected_segments(&state, domain, &truth),
     })

@@ -84,30 +84,53 @@ pub fn parse_npy_ints(bytes: &[u8]) -> std::result::Result<Vec<i64>, String> {
         .get(header_start..data_start)
         .ok_or("truncated NPY header")?;
     let header = String::from_utf8_lossy(header);
-    let descr = [
-        "<i4", "<i8", ">i4", ">i8", "|i1", "<i2", "<u4", "<u2", "|u1",
-    ]
-    .into_iter()
-    .find(|d| header.contains(&format!("'{d}'")))
-    .ok_or_else(|| {
-        format!(
-            "NPY dtype must be an integer type; header is {}",
-            header.trim()
-        )
-    })?;
+    let header = header.trim();
+    let descr = dict_value(header, "descr")
+        .and_then(|v| v.strip_prefix('\'')?.split('\'').next())
+        .unwrap_or("");
+    let (order, kind, size) = match descr.as_bytes() {
+        [o @ (b'<' | b'>' | b'|' | b'='), k @ (b'i' | b'u'), n @ (b'1' | b'2' | b'4' | b'8')] => {
+            (*o, *k, (n - b'0') as usize)
+        }
+        _ => {
+            return Err(format!(
+                "NPY dtype {} is not an integer type (int8 to int64, uint8 to uint64); header is {header}",
+                crate::error::quoted(descr.as_bytes())
+            ))
+        }
+    };
     if header.contains("'fortran_order': True") {
         return Err("Fortran-ordered NPY arrays are not supported".into());
     }
-    let size: usize = descr[2..].parse().map_err(|_| "bad dtype")?;
-    let data = &bytes[data_start..];
-    if !data.len().is_multiple_of(size) {
-        return Err("NPY data is truncated".into());
+    let shape = dict_value(header, "shape").unwrap_or("");
+    let shape = shape.find(')').map_or(shape, |end| &shape[..=end]);
+    let dims: Vec<&str> = shape
+        .trim_start_matches('(')
+        .split(')')
+        .next()
+        .unwrap_or("")
+        .split(',')
+        .map(str::trim)
+        .filter(|d| !d.is_empty())
+        .collect();
+    let count = match dims.as_slice() {
+        [n] => n.parse::<u64>().ok(),
+        _ => None,
     }
-    let big = descr.starts_with('>');
-    let signed = descr.as_bytes()[1] == b'i';
-    Ok(data
-        .chunks_exact(size)
-        .map(|c| {
+    .ok_or_else(|| format!("NPY shape {shape} is not one-dimensional (one label per element)"))?;
+    let data = &bytes[data_start..];
+    if count.checked_mul(size as u64) != Some(data.len() as u64) {
+        return Err(format!(
+            "NPY data is {} bytes but the header's shape ({count},) of {descr} needs {}",
+            data.len(),
+            count as u128 * size as u128
+        ));
+    }
+    let big = order == b'>';
+    let signed = kind == b'i';
+    data.chunks_exact(size)
+        .enumerate()
+        .map(|(i, c)| {
             let mut b = [0u8; 8];
             if big {
                 for (i, &x) in c.iter().rev().enumerate() {
@@ -122,9 +145,23 @@ pub fn parse_npy_ints(bytes: &[u8]) -> std::result::Result<Vec<i64>, String> {
                     *x = 0xff;
                 }
             }
-            i64::from_le_bytes(b)
+            let v = i64::from_le_bytes(b);
+            if !signed && v < 0 {
+                return Err(format!(
+                    "label {} at position {i} is too large",
+                    u64::from_le_bytes(b)
+                ));
+            }
+            Ok(v)
         })
-        .collect())
+        .collect()
+}
+
+/// The text after `'key':` in an NPY header dict, up to the end of the dict.
+fn dict_value<'a>(header: &'a str, key: &str) -> Option<&'a str> {
+    let at = header.find(&format!("'{key}'"))?;
+    let rest = header[at + key.len() + 2..].trim_start();
+    Some(rest.strip_prefix(':')?.trim_start())
 }
 
 pub use super::atomic::{claim_output, release_all, write_atomic, AtomicFiles};
