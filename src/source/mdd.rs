@@ -53,8 +53,7 @@ pub fn header_sizes(head: &[u8]) -> Option<(usize, usize, u64, u64)> {
 impl Mdd {
     pub fn open(path: &Path) -> Result<Mdd> {
         let name = path.display().to_string();
-        let file = File::open(path).map_err(|e| Error::io(path, &e))?;
-        let size = file.metadata().map_err(|e| Error::io(path, &e))?.len();
+        let (file, size) = crate::io::open_regular(path)?;
         let mut head = [0u8; 8];
         read_at(&file, &mut head, 0).map_err(|_| {
             Error::file(
@@ -91,6 +90,20 @@ impl Mdd {
             .map(|b| f32::from_be_bytes([b[0], b[1], b[2], b[3]]))
             .collect();
         let (numbers, numbering) = frame_numbers(&times);
+        if let Some(problem) = super::frame_number_problem(&numbers) {
+            let (t0, tn) = (times[0], times[times.len() - 1]);
+            let short = |x: f32| super::short_number(x.to_string().parse().unwrap_or(x as f64));
+            return Err(Error::file(
+                path,
+                format!(
+                    "the stored times ({} to {} s, {} frames) give {} (the time table is damaged or was written wrong: re-export the cache)",
+                    short(t0),
+                    short(tn),
+                    times.len(),
+                    problem.describe(times.len())
+                ),
+            ));
+        }
         Ok(Mdd {
             path: path.to_path_buf(),
             name,

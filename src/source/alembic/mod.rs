@@ -41,7 +41,7 @@ pub struct AlembicFile {
 
 impl AlembicFile {
     pub fn open(path: &Path) -> Result<AlembicFile> {
-        let file = std::fs::File::open(path).map_err(|e| Error::io(path, &e))?;
+        let (file, _) = crate::io::open_regular(path)?;
         // SAFETY: the file is only read; a cache rewritten while we read it can yield wrong
         // numbers (every offset is still checked), as with any reader.
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, &e))?;
@@ -154,6 +154,16 @@ impl AlembicFile {
         let mesh = self.mesh(m)?;
         let (frames, notes) = frame_numbers(&self.archive, &m.p);
         let fps = self.archive.time_samplings[m.p.time_sampling as usize].fps();
+        if let Some(problem) = crate::source::frame_number_problem(&frames) {
+            return Err(Error::file(
+                &self.name,
+                format!(
+                    "{}: the time sampling of its points gives {} (re-export the archive with a frame rate and start time the DCC shows)",
+                    m.path,
+                    problem.describe(frames.len())
+                ),
+            ));
+        }
         Ok((
             mesh,
             AlembicSource {
