@@ -57,8 +57,9 @@ unsafe impl GlobalAlloc for Allocator {
 /// No allocation: digits are written into the caller's buffer.
 pub fn message(bytes: usize, buf: &mut [u8; 256]) -> usize {
     const HEAD: &[u8] = b"rigidseg: error: out of memory (";
-    const TAIL: &[u8] = b" bytes more were needed); give the job more memory, or read fewer \
-frames at once (--frames, --step; map/reduce splits a long cache) or use fewer --threads\n";
+    // Memory grows with the mesh (and the threads' buffers), not with the frame count.
+    const TAIL: &[u8] = b" bytes more were needed); give the job more memory (it grows with \
+the mesh, not the frames) or use fewer --threads\n";
     let mut digits = [0u8; 20];
     let mut n = bytes;
     let mut i = digits.len();
