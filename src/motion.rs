@@ -36,12 +36,16 @@ pub struct Labelled {
     pub vertex_labels: Vec<i32>,
     pub segments: usize,
     pub report: Value,
+    /// Each vertex's weld group (its lowest welded copy; itself when not welded), from the
+    /// state: an unwelded export's copies share their group's joint and its borders.
+    pub groups: Vec<u32>,
 }
 
 /// Reads OUTDIR's state, labels and report, checking they describe one mesh.
 pub fn load_outdir(outdir: &Path) -> Result<Labelled> {
     let state = State::load_dir(outdir)?;
     let mesh = state.mesh();
+    let groups = state.vertex_groups();
     let labels = |name: &str| -> Result<Vec<i64>> {
         let path = outdir.join(name);
         if !path.exists() {
@@ -99,10 +103,28 @@ pub fn load_outdir(outdir: &Path) -> Result<Labelled> {
         vertex_labels: vertices.iter().map(|&l| l as i32).collect(),
         segments: segments as usize,
         report,
+        groups,
     })
 }
 
+/// `mesh` with every face corner replaced by its vertex's weld group (positions unchanged: the
+/// copies coincide).
+fn welded_faces(mesh: &Mesh, groups: &[u32]) -> Mesh {
+    let mut welded = mesh.clone();
+    if groups.len() == mesh.vertex_count() {
+        for v in &mut welded.face_vertices {
+            *v = groups[*v as usize];
+        }
+    }
+    welded
+}
+
 impl Labelled {
+    /// The vertex fitted for `v`: its weld group's lowest copy.
+    fn group_of(&self, v: usize) -> usize {
+        self.groups.get(v).map_or(v, |&g| g as usize)
+    }
+
     /// A source mesh must have the segmented mesh's connectivity.
     pub fn check_topology(&self, name: &str, other: &Mesh) -> Result<()> {
         if other.vertex_count() != self.mesh.vertex_count() {
@@ -213,7 +235,17 @@ pub fn fit(
 ) -> Result<MotionRun> {
     let start = Instant::now();
     let n = lab.segments;
-    let parts = Parts::new(&lab.mesh, &lab.face_labels, &lab.vertex_labels, n);
+    // On the welded topology: a seam-split export (every glTF through Blender) shares no edge
+    // otherwise, so no vertex would be on a border and every segment would hang off the root.
+    // Each group is fitted once, by its lowest copy; the other copies follow it.
+    let welded = welded_faces(&lab.mesh, &lab.groups);
+    let group_labels: Vec<i32> = lab
+        .vertex_labels
+        .iter()
+        .enumerate()
+        .map(|(v, &l)| if lab.group_of(v) == v { l } else { -1 })
+        .collect();
+    let parts = Parts::new(&welded, &lab.face_labels, &group_labels, n);
     let candidates = parts.candidate_count();
     let numbers = selected_numbers(&*source, &opts.selection);
     let mut transforms = Vec::new();
@@ -280,11 +312,14 @@ pub fn fit(
             worst[s] = border_worst[best];
         }
     }
+    for v in 0..binding.len() {
+        binding[v] = binding[lab.group_of(v)];
+    }
     let mut face_counts = vec![0usize; n];
     for &l in &lab.face_labels {
         face_counts[l as usize] += 1;
     }
-    let borders = border_lengths(&lab.mesh, &lab.face_labels);
+    let borders = border_lengths(&welded, &lab.face_labels);
     let (parents, order) = joint_tree(&face_counts, &borders);
     let frames = stream.frames.clone();
     let count = frames.len() as f64;

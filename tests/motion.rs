@@ -37,6 +37,7 @@ fn truth_labels(a: &Articulated) -> Labelled {
         vertex_labels: a.vertex_part.iter().map(|&p| p as i32).collect(),
         segments: a.part_count(),
         report: serde_json::json!({}),
+        groups: Vec::new(),
     }
 }
 
@@ -97,6 +98,67 @@ fn rigid_parts_give_their_transforms_to_float_precision() {
     assert!(run.max < 5e-6);
     // The results do not depend on the thread count.
     assert_eq!(fit(&lab, frames, 1).transforms, run.transforms);
+}
+
+/// Every face given its own copies of its corners, as a glTF imported into Blender exports it;
+/// `groups` names each copy's lowest copy, as the weld records it.
+fn unwelded(lab: &Labelled, frames: &[Vec<f32>]) -> (Labelled, Vec<Vec<f32>>, Vec<u32>) {
+    let mesh = &lab.mesh;
+    let mut original = Vec::new();
+    let mut polygons = Vec::new();
+    for f in 0..mesh.face_count() {
+        let face = mesh.face(f);
+        polygons.push(
+            (0..face.len())
+                .map(|k| (original.len() + k) as u32)
+                .collect(),
+        );
+        original.extend(face.iter().map(|&v| v as usize));
+    }
+    let copy = |points: &[f32]| -> Vec<f32> {
+        original
+            .iter()
+            .flat_map(|&v| points[3 * v..3 * v + 3].to_vec())
+            .collect()
+    };
+    let mut lowest = vec![u32::MAX; mesh.vertex_count()];
+    for (c, &v) in original.iter().enumerate() {
+        lowest[v] = lowest[v].min(c as u32);
+    }
+    let split = Labelled {
+        mesh: rigidseg::mesh::Mesh::from_polygons(copy(&mesh.positions), &polygons).unwrap(),
+        face_labels: lab.face_labels.clone(),
+        vertex_labels: original.iter().map(|&v| lab.vertex_labels[v]).collect(),
+        segments: lab.segments,
+        report: lab.report.clone(),
+        groups: original.iter().map(|&v| lowest[v]).collect(),
+    };
+    let original = original.iter().map(|&v| v as u32).collect();
+    (split, frames.iter().map(|f| copy(f)).collect(), original)
+}
+
+#[test]
+fn an_unwelded_export_gets_the_joint_tree_and_binding_of_the_welded_mesh() {
+    let a = anim(0.2);
+    let lab = truth_labels(&a);
+    let frames = frames(&a, 20);
+    let welded = fit(&lab, frames.clone(), 2);
+    let (split, split_frames, original) = unwelded(&lab, &frames);
+    let run = fit(&split, split_frames, 2);
+    let parents = |r: &motion::MotionRun| r.segments.iter().map(|s| s.parent).collect::<Vec<_>>();
+    // A chain of three links, each hanging off the one before it.
+    assert_eq!(parents(&welded), [-1, 0, 1]);
+    assert_eq!(
+        parents(&run),
+        parents(&welded),
+        "not every part off the root"
+    );
+    assert!(welded.border_vertices > 0);
+    assert_eq!(run.border_vertices, welded.border_vertices);
+    // Every copy follows the joint its welded vertex follows: the seams stay closed.
+    for (c, &v) in original.iter().enumerate() {
+        assert_eq!(run.binding[c], welded.binding[v as usize], "copy {c}");
+    }
 }
 
 #[test]
