@@ -84,15 +84,34 @@ frames at once (--frames, --step; map/reduce splits a long cache) or use fewer -
 fn out_of_memory(bytes: usize) -> ! {
     let mut buf = [0u8; 256];
     let len = message(bytes, &mut buf);
-    // SAFETY: write(2) from a stack buffer and _exit(2); neither allocates or unwinds.
+    exit_with(&[&buf[..len]])
+}
+
+/// Set by the first thread to call [`exit_with`]: threads short of memory at once (the workers
+/// of one step) would each write their line.
+static EXITING: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Writes `parts` (one line) to standard error and exits with status 1, without allocating,
+/// unwinding or running destructors. Only the first caller writes; the others wait for its exit.
+pub fn exit_with(parts: &[&[u8]]) -> ! {
+    // SAFETY: pause(2), write(2) from the caller's buffers and _exit(2); none allocates or
+    // unwinds.
     unsafe {
-        let mut done = 0;
-        while done < len {
-            let n = libc::write(2, buf[done..].as_ptr().cast(), len - done);
-            if n <= 0 {
-                break;
+        if EXITING.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            // Another thread is writing its line; its _exit ends this one too.
+            loop {
+                libc::pause();
             }
-            done += n as usize;
+        }
+        for part in parts {
+            let mut done = 0;
+            while done < part.len() {
+                let n = libc::write(2, part[done..].as_ptr().cast(), part.len() - done);
+                if n <= 0 {
+                    break;
+                }
+                done += n as usize;
+            }
         }
         libc::_exit(1)
     }
