@@ -25,6 +25,7 @@ pub mod progress;
 pub mod source;
 pub mod stream;
 pub mod synth;
+pub mod threads;
 pub mod usd;
 pub mod view;
 

@@ -5,6 +5,7 @@ use clap::{CommandFactory, FromArgMatches};
 static ALLOCATOR: rigidseg::oom::Allocator = rigidseg::oom::Allocator;
 
 fn main() {
+    rigidseg::threads::hook_setup_failures();
     let cli = match parse() {
         Ok(cli) => cli,
         Err(e) => usage_error(e),

@@ -79,31 +79,13 @@ pub fn accumulate_sampled(
         let _ = free_tx.send(FrameBuf::default());
     }
 
-    let (read_result, accumulators) = std::thread::scope(|scope| {
-        let (chosen, frames, reader_free_rx) = (&chosen, &frames, free_rx.clone());
-        let (keep, sample) = (&keep, &mut sample);
-        let reader = scope.spawn(move || -> Result<Box<dyn FrameSource>> {
-            let free_rx = reader_free_rx;
-            let mut progress = Progress::new(progress, "reading frames", chosen.len());
-            for (done, &index) in chosen.iter().enumerate() {
-                let Ok(mut buf) = free_rx.recv() else { break };
-                source.read_frame(index, &mut buf)?;
-                check_finite(source.name(), frames[done], buf.as_slice())?;
-                if keep[done] {
-                    sample.numbers.push(frames[done]);
-                    sample.positions.push(buf.as_slice().to_vec());
-                }
-                if full_tx.send(buf).is_err() {
-                    break;
-                }
-                progress.update(done + 1, source.bytes_read());
-            }
-            Ok(source)
-        });
-        let workers: Vec<_> = (0..threads)
+    // The workers start first and the reader last: when a thread cannot be started, dropping
+    // the frames' sender (unsent, or with the reader's closure) ends the workers already running.
+    let (read_result, accumulators) = std::thread::scope(|scope| -> Result<_> {
+        let workers = (0..threads)
             .map(|_| {
                 let (full_rx, free_tx) = (full_rx.clone(), free_tx.clone());
-                scope.spawn(move || {
+                crate::threads::spawn_scoped(scope, move || {
                     let mut acc = Accumulator::new(table);
                     let mut batch = Vec::with_capacity(BATCH);
                     for first in full_rx.iter() {
@@ -123,15 +105,43 @@ pub fn accumulate_sampled(
                     acc
                 })
             })
-            .collect();
+            .collect::<Result<Vec<_>>>();
+        let workers = match workers {
+            Ok(workers) => workers,
+            Err(e) => {
+                drop(full_tx);
+                return Err(e);
+            }
+        };
+        let (chosen, frames, reader_free_rx) = (&chosen, &frames, free_rx.clone());
+        let (keep, sample) = (&keep, &mut sample);
+        let reader =
+            crate::threads::spawn_scoped(scope, move || -> Result<Box<dyn FrameSource>> {
+                let free_rx = reader_free_rx;
+                let mut progress = Progress::new(progress, "reading frames", chosen.len());
+                for (done, &index) in chosen.iter().enumerate() {
+                    let Ok(mut buf) = free_rx.recv() else { break };
+                    source.read_frame(index, &mut buf)?;
+                    check_finite(source.name(), frames[done], buf.as_slice())?;
+                    if keep[done] {
+                        sample.numbers.push(frames[done]);
+                        sample.positions.push(buf.as_slice().to_vec());
+                    }
+                    if full_tx.send(buf).is_err() {
+                        break;
+                    }
+                    progress.update(done + 1, source.bytes_read());
+                }
+                Ok(source)
+            })?;
         drop(full_rx);
         let read_result = reader
             .join()
             .unwrap_or_else(|_| Err(Error::msg("the reader thread panicked")));
         drop(free_rx);
         let accs: Vec<Accumulator> = workers.into_iter().filter_map(|w| w.join().ok()).collect();
-        (read_result, accs)
-    });
+        Ok((read_result, accs))
+    })?;
     let source = read_result?;
     if accumulators.len() != threads {
         return Err(Error::msg("an accumulator thread panicked"));
@@ -211,27 +221,13 @@ pub fn fold_frames<R: Send>(
     }
     let (done_tx, done_rx) = bounded::<(usize, R)>(buffers);
     let work = &work;
-    let (read_result, folded, workers_ok) = std::thread::scope(|scope| {
-        let (chosen, frames, reader_free_rx) = (&chosen, &frames, free_rx.clone());
-        let reader = scope.spawn(move || -> Result<Box<dyn FrameSource>> {
-            let free_rx = reader_free_rx;
-            let mut progress = Progress::new(progress, "reading frames", chosen.len());
-            for (done, &index) in chosen.iter().enumerate() {
-                let Ok(mut buf) = free_rx.recv() else { break };
-                source.read_frame(index, &mut buf)?;
-                check_finite(source.name(), frames[done], buf.as_slice())?;
-                if full_tx.send((done, buf)).is_err() {
-                    break;
-                }
-                progress.update(done + 1, source.bytes_read());
-            }
-            Ok(source)
-        });
-        let workers: Vec<_> = (0..threads)
+    // Workers first, reader last, as in [`accumulate_sampled`].
+    let (read_result, folded, workers_ok) = std::thread::scope(|scope| -> Result<_> {
+        let workers = (0..threads)
             .map(|_| {
                 let (full_rx, free_tx, done_tx) =
                     (full_rx.clone(), free_tx.clone(), done_tx.clone());
-                scope.spawn(move || {
+                crate::threads::spawn_scoped(scope, move || {
                     for (position, buf) in full_rx.iter() {
                         let r = work(buf.as_slice());
                         let _ = free_tx.send(buf);
@@ -241,7 +237,30 @@ pub fn fold_frames<R: Send>(
                     }
                 })
             })
-            .collect();
+            .collect::<Result<Vec<_>>>();
+        let workers = match workers {
+            Ok(workers) => workers,
+            Err(e) => {
+                drop(full_tx);
+                return Err(e);
+            }
+        };
+        let (chosen, frames, reader_free_rx) = (&chosen, &frames, free_rx.clone());
+        let reader =
+            crate::threads::spawn_scoped(scope, move || -> Result<Box<dyn FrameSource>> {
+                let free_rx = reader_free_rx;
+                let mut progress = Progress::new(progress, "reading frames", chosen.len());
+                for (done, &index) in chosen.iter().enumerate() {
+                    let Ok(mut buf) = free_rx.recv() else { break };
+                    source.read_frame(index, &mut buf)?;
+                    check_finite(source.name(), frames[done], buf.as_slice())?;
+                    if full_tx.send((done, buf)).is_err() {
+                        break;
+                    }
+                    progress.update(done + 1, source.bytes_read());
+                }
+                Ok(source)
+            })?;
         drop((full_rx, done_tx, free_rx));
         let mut pending = std::collections::BTreeMap::new();
         let mut next = 0;
@@ -256,8 +275,8 @@ pub fn fold_frames<R: Send>(
             .join()
             .unwrap_or_else(|_| Err(Error::msg("the reader thread panicked")));
         let workers_ok = workers.into_iter().all(|w| w.join().is_ok());
-        (read_result, next, workers_ok)
-    });
+        Ok((read_result, next, workers_ok))
+    })?;
     let source = read_result?;
     if !workers_ok {
         return Err(Error::msg("a worker thread panicked"));

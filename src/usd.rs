@@ -117,7 +117,7 @@ impl Helper {
         let stderr = child.stderr.take().map(BufReader::new);
         let prefix = format!("{script}: error: ");
         let skip_prefix = format!("{script}: skipped ");
-        let errors = std::thread::spawn(move || {
+        let errors = crate::threads::spawn(move || {
             let (mut kept, mut skipped) = (Vec::new(), Vec::new());
             for line in stderr
                 .into_iter()
@@ -140,6 +140,15 @@ impl Helper {
             }
             (kept, skipped)
         });
+        let errors = match errors {
+            Ok(errors) => errors,
+            Err(e) => {
+                // No one would read its stderr: stop it rather than leave it running.
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(e);
+            }
+        };
         Ok(Helper {
             child,
             script,

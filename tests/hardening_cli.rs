@@ -602,3 +602,58 @@ fn out_of_memory_is_one_line_and_exit_1_not_sigabrt() {
         names(&out)
     );
 }
+
+#[test]
+fn a_thread_the_system_refuses_is_one_line_and_exit_1_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = poses(dir.path(), 3, 4);
+    // Each thread reserves 2 MiB+ of address space for its stack: a small job with --threads 8
+    // starts in 10 MB but, below about 34 MB, cannot start all its threads (ulimit -u would be
+    // the other way, but root ignores it). Just above, memory itself runs out at random points
+    // (a line of its own, or an abort inside glibc, which no program can turn into a line), so
+    // the limits stay below; a run that does get its threads must succeed.
+    let mut refused = 0;
+    for mb in (12..=32).step_by(4) {
+        let out = dir.path().join(format!("out-{mb}"));
+        let r = std::process::Command::new("sh")
+            .arg("-c")
+            .arg(format!(
+                "ulimit -v {} && exec \"$0\" segment \"$@\" -q --threads 8",
+                mb * 1000
+            ))
+            .arg(env!("CARGO_BIN_EXE_rigidseg"))
+            .args(&p)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(
+            !err.contains("panicked") && !err.contains("backtrace"),
+            "{mb} MB: {err}"
+        );
+        if r.status.success() {
+            assert!(out.join("face_labels.npy").exists(), "{mb} MB: {err}");
+            continue;
+        }
+        assert_eq!(
+            r.status.code(),
+            Some(1),
+            "{mb} MB: no signal, exit 1: {err}"
+        );
+        let lines: Vec<&str> = err.lines().collect();
+        assert_eq!(lines.len(), 1, "{mb} MB: {err}");
+        assert!(lines[0].starts_with("rigidseg: error: "), "{mb} MB: {err}");
+        assert!(names(&out).is_empty(), "{mb} MB left {:?}", names(&out));
+        if lines[0].starts_with("rigidseg: error: cannot start a thread (") {
+            assert!(
+                lines[0].ends_with(
+                    "; give fewer --threads, or more memory (ulimit -v) or processes (ulimit -u)"
+                ),
+                "{err}"
+            );
+            refused += 1;
+        }
+    }
+    assert!(refused > 0, "no limit made a thread fail to start");
+}

@@ -486,24 +486,28 @@ pub(crate) fn rows_from_sums(sums: &[Vec<crate::method::rigid::RigidSums>]) -> P
     }
 }
 
-/// `f(0..n)` on up to `threads` scoped threads, results in index order.
+/// `f(0..n)` on up to `threads` scoped threads, results in index order. A share whose thread
+/// the system would not start is done on the calling thread: the same results, on fewer threads.
 pub fn parallel_map<T: Send>(n: usize, threads: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
     let threads = threads.clamp(1, n.max(1));
     if threads == 1 {
         return (0..n).map(f).collect();
     }
     let f = &f;
+    let share = move |t: usize| (t..n).step_by(threads).map(f).collect::<Vec<T>>();
+    let share = &share;
     std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)
-            .map(|t| scope.spawn(move || (t..n).step_by(threads).map(f).collect::<Vec<T>>()))
+            .map(|t| crate::threads::spawn_scoped(scope, move || share(t)).ok())
             .collect();
         let mut parts: Vec<std::vec::IntoIter<T>> = handles
             .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|e| std::panic::resume_unwind(e))
-                    .into_iter()
+            .enumerate()
+            .map(|(t, h)| match h {
+                Some(h) => h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)),
+                None => share(t),
             })
+            .map(Vec::into_iter)
             .collect();
         (0..n).filter_map(|i| parts[i % threads].next()).collect()
     })

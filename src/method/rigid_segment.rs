@@ -94,17 +94,15 @@ pub fn rigid_segmentation(
     // What depends on the pieces or the mesh alone (the pieces around every vertex, for the
     // finer levels; the vertex labels' setup) on the side: the merge is mostly one thread.
     let fitted = label_mesh(mesh, vertex_groups);
-    let (first, (around, setup)) = std::thread::scope(|scope| {
-        let side = scope.spawn(|| {
+    let ((around, setup), (first, _)) = crate::threads::beside(
+        || {
             (
                 VertexPieces::new(mesh, vertex_groups, &pieces.of_face),
                 LabelSetup::new(&fitted, sample, 1),
             )
-        });
-        let (first, _) = agglomerate(&mut sums, &links, None, &mut memo, threads);
-        let side = side.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
-        (first, side)
-    });
+        },
+        || agglomerate(&mut sums, &links, None, &mut memo, threads),
+    );
     let (stop, _, _) = automatic_count(&first, sample.len());
     // The parts at the automatic count, blend zones split among their neighbours; then the
     // merge again, inside those parts first, so that they are a level of the hierarchy.
@@ -161,21 +159,21 @@ pub fn rigid_segmentation(
     // levels are ordered (the merge above is mostly one thread). With rings the level is known
     // only from the order; it is labelled below.
     let ((mut joins, rigid_splits), base_vertex_labels) = if rings.is_empty() {
-        std::thread::scope(|scope| {
-            let order = scope.spawn(move || inside.order(rows, adjacency, threads));
-            let labels = fitted_labels_with(
-                &setup,
-                sample,
-                &base_labels,
-                vertex_groups,
-                nested.then_some(&base_rows),
-                threads,
-            );
-            let order = order
-                .join()
-                .unwrap_or_else(|e| std::panic::resume_unwind(e));
-            (order, Some(labels))
-        })
+        // The labels go on the side (`order` takes `inside`, so it runs here).
+        let (labels, order) = crate::threads::beside(
+            || {
+                fitted_labels_with(
+                    &setup,
+                    sample,
+                    &base_labels,
+                    vertex_groups,
+                    nested.then_some(&base_rows),
+                    threads,
+                )
+            },
+            move || inside.order(rows, adjacency, threads),
+        );
+        (order, Some(labels))
     } else {
         (inside.order(rows, adjacency, threads), None)
     };

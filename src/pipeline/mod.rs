@@ -372,14 +372,8 @@ fn segment_rigid(
     };
     let edges = || EdgeLinks::new(&mesh.face_starts, &mesh.face_vertices, vertex_groups);
     let (mut rigid, edges) = if opts.threads > 1 {
-        std::thread::scope(|scope| {
-            let links = scope.spawn(edges);
-            let rigid = segment();
-            let links = links
-                .join()
-                .unwrap_or_else(|e| std::panic::resume_unwind(e));
-            (rigid, links)
-        })
+        let (links, rigid) = crate::threads::beside(edges, segment);
+        (rigid, links)
     } else {
         (segment(), edges())
     };

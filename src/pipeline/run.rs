@@ -380,14 +380,14 @@ pub fn add_labels(
     let faces = npy_i32(face_labels.iter().map(|&l| l as i32));
     let vertices = npy_i32(vertex_labels.iter().copied());
     let staging = &*files;
-    let staged = std::thread::scope(|scope| {
-        let state = state.map(|state| {
-            scope.spawn(move || {
-                staging.stage(&format!("{prefix}{STATE_FILE}"), |f| {
-                    state.write_to(f).map(|_| ())
-                })
+    let write_state = || {
+        state.map(|state| {
+            staging.stage(&format!("{prefix}{STATE_FILE}"), |f| {
+                state.write_to(f).map(|_| ())
             })
-        });
+        })
+    };
+    let others = || {
         let bytes = |name: &str, bytes: &[u8]| {
             staging.stage(&format!("{prefix}{name}"), |f| {
                 std::io::Write::write_all(f, bytes)
@@ -396,9 +396,13 @@ pub fn add_labels(
         let faces = bytes("face_labels.npy", &faces);
         let vertices = bytes("vertex_labels.npy", &vertices);
         let report = bytes("report.json", text.as_bytes());
-        let state = state.map(|job| job.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
-        [Some(faces), Some(vertices), state, Some(report)]
-    });
+        (faces, vertices, report)
+    };
+    let (state, (faces, vertices, report)) = match state {
+        Some(_) => crate::threads::beside(write_state, others),
+        None => (None, others()),
+    };
+    let staged = [Some(faces), Some(vertices), state, Some(report)];
     // The first failure in the files' order is the one reported.
     for rel in staged.into_iter().flatten() {
         files.record(rel?);

@@ -1,7 +1,8 @@
 //! A sequence of OBJ files, one pose each, numbered 1..=k.
 //!
 //! Parsing text dominates on small meshes, so the next few files are parsed ahead on helper
-//! threads; frames still come out in order, so results do not change.
+//! threads; frames still come out in order, so results do not change. A file whose helper thread
+//! the system would not start is parsed when its frame is read.
 
 use super::{FrameBuf, FrameSource};
 use crate::error::{Error, Result};
@@ -60,16 +61,17 @@ impl ObjSequence {
         };
         // Start parsing now: it overlaps with building the topology.
         for i in 0..seq.ahead.min(seq.paths.len()) {
-            let job = seq.spawn(i);
+            let Some(job) = seq.spawn(i) else { break };
             seq.pending.push_back((i, job));
         }
         Ok(seq)
     }
 
-    fn spawn(&self, index: usize) -> JoinHandle<Parsed> {
+    /// A job parsing file `index`, or None when no thread could be started for it.
+    fn spawn(&self, index: usize) -> Option<JoinHandle<Parsed>> {
         let (path, n) = (self.paths[index].clone(), self.vertex_count);
         let faces = self.faces.clone();
-        std::thread::spawn(move || parse_pose(&path, n, faces.as_deref()))
+        crate::threads::spawn(move || parse_pose(&path, n, faces.as_deref())).ok()
     }
 }
 
@@ -115,7 +117,7 @@ impl FrameSource for ObjSequence {
         }
         let mut next = self.pending.back().map_or(index, |(i, _)| i + 1).max(index);
         while self.pending.len() < self.ahead && next < self.paths.len() {
-            let job = self.spawn(next);
+            let Some(job) = self.spawn(next) else { break };
             self.pending.push_back((next, job));
             next += 1;
         }
