@@ -332,7 +332,10 @@ fn segments_writes_the_level_relabel_would() {
                 report(&base)["d2"],
                 "the base is the automatic one"
             );
-            assert!(said.contains("the level asked for"), "{said}");
+            assert!(
+                said.contains(&format!("the level of {d} asked for")),
+                "{said}"
+            );
             assert!(
                 said.contains(&format!("the automatic count is {automatic}")),
                 "{said}"

@@ -213,7 +213,7 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
         return Err(Error::file(
             req.truth_path,
             format!(
-                "{} labels, but --on {} needs {expected} (one per {0})",
+                "{} labels, but --on {1} needs {expected}, one per {1} of the segmented mesh (a truth for a welded copy of an unwelded export, or the other way round, has another count)",
                 truth.len(),
                 domain.name()
             ),

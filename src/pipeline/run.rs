@@ -236,8 +236,9 @@ impl SegmentRun {
                 Some(r) => crate::method::labels::label_sizes(&r.face_labels).len(),
                 None => s.d2,
             };
+            let asked = level.detail["segments"].as_u64().unwrap_or(written as u64);
             let mut how = format!(
-                "{} method, {written} segments, the level asked for ({}; the automatic count is {automatic})",
+                "{} method, {written} segments, the level of {asked} asked for ({}; the automatic count is {automatic})",
                 self.method.name(),
                 level.detail["how"].as_str().unwrap_or_default()
             );

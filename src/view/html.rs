@@ -308,6 +308,9 @@ pub fn page(
         "vertices": mesh.vertex_count(),
         "min": h.min,
         "max": h.max,
+        // The slider's finest count is the t1 cut only on the paper's method (a rigid run
+        // offers finer levels than its cut).
+        "max_is_d1": scene.state.as_ref().is_some_and(|s| h.max == s.segmentation.d1),
         "automatic": h.automatic,
         "initial": start,
         "hierarchy": scene.state.is_some(),
