@@ -79,5 +79,7 @@ def subset_name_problem(prim, family):
     for child in prim.GetChildren():
         name = child.GetName()
         if name.startswith(prefix) and name[len(prefix):].isdigit():
-            return f"{child.GetPath()} already exists in the source; choose another --family"
+            return (f"{child.GetPath()} already exists in the source (is a labels layer with subsets "
+                    "already composed into it?); segment the stage without that layer, or write the "
+                    "subsets under another family with scripts/usd_write_labels.py --family NAME")
     return None

@@ -238,7 +238,9 @@ def author_subsets(spec, src_prim, m, family):
     for k in range(m.segments):
         name = f"{family}_{k}"
         if src_prim.GetChild(name):
-            raise LabelError(f"{m.path}/{name} already exists in the source; choose another --family")
+            raise LabelError(f"{m.path}/{name} already exists in the source (is a labels layer with "
+                             "subsets already composed into it?); write the subsets under another "
+                             "family with --family NAME")
         child = Sdf.PrimSpec(spec, name, Sdf.SpecifierDef, "GeomSubset")
         for attr_name, value in (("elementType", "face"), ("familyName", family)):
             a = Sdf.AttributeSpec(child, attr_name, Sdf.ValueTypeNames.Token, Sdf.VariabilityUniform)
