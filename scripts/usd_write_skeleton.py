@@ -6,7 +6,9 @@
 FOLDER holds what `rigidseg motion --usd-out` hands over: motion.npy (float32 frames x segments x
 4 x 4, row-major M with q = M [p; 1]), frames.npy (time codes), vertex_labels.npy, rest.npy
 (vertices x 3), counts.npy and indices.npy (the topology) and skeleton.json ({"parents": parent
-segment per segment, -1 for the root; "order": segments with parents first; "stage": for a stage
+segment per segment, -1 for the root; "pivots": where each segment's joint sits in the rest pose
+(the middle of its border with its parent; absent: the origin); "order": segments with parents
+first; "stage": for a stage
 of its own, "orientation" of the faces, "up_axis", "meters_per_unit" and "frames_per_second" or
 null}).
 
@@ -15,16 +17,18 @@ With --source the layer sublayers STAGE and holds, over the mesh at PATH:
     one joint per vertex, weight 1), skel:joints, an identity primvars:skel:geomBindTransform,
     skel:skinningMethod classicLinear, and points = the rest pose (a default, which outranks the
     source's time samples, so skinning starts from the rest pose);
-and beside the mesh a Skeleton "RigidSkeleton" (one joint per segment, bind and rest transforms
-identity) with a SkelAnimation "RigidMotion" (translations and rotations per time code, unit
+and beside the mesh a Skeleton "RigidSkeleton" (one joint per segment, each bound and at rest at
+its pivot, a translation: bones start at the joints) with a SkelAnimation "RigidMotion" (translations and rotations per time code, unit
 scales). The mesh's parent becomes a SkelRoot unless the mesh already is inside one. The
 skeleton copies the mesh's own local transform, so skeleton space is the mesh's space.
 Without --source the layer is a stage of its own: /Rigidseg (SkelRoot) holding Mesh, Skeleton
 and its animation, with upAxis, metersPerUnit, the mesh's orientation and, when the cache states a
 frame rate, timeCodesPerSecond and framesPerSecond from skeleton.json's "stage".
 
-Joint k is segment order[k], named seg<label>, its path the chain of names from the root. A joint's
-local transform is parent^-1 * M (segment-to-frame matrices of the segment and its parent).
+Joint k is segment order[k], named seg<label>, its path the chain of names from the root. Joint s
+at time t is W_s = M_s T(c_s) (M: the segment's rest-to-frame matrix, c: its pivot), so skinning
+W_s B_s^-1 with the bind transform B_s = T(c_s) moves its vertices by M_s; its local transform is
+W_parent^-1 W_s.
 
 The layer is written to a temporary name, opened and checked (every mesh point bound to a joint
 of the skeleton, joint order valid for UsdSkel), then renamed into place. Errors are one line on
@@ -103,8 +107,10 @@ def quaternions(r):
     return q.reshape(r.shape[:-2] + (4,))
 
 
-def local_transforms(motion, parents, order):
-    """Per frame, per joint (in `order`): local translation and rotation quaternion (x, y, z, w)."""
+def local_transforms(motion, parents, order, pivots):
+    """Per frame, per joint (in `order`): local translation and rotation quaternion (x, y, z, w)
+    of W_s = M_s T(c_s) under its parent's W_p: rotation R_p^T R_s, translation
+    R_p^T (R_s c_s + t_s - t_p) - c_p."""
     import numpy as np
     m = motion.astype(np.float64)
     rot, trans = m[:, :, :3, :3], m[:, :, :3, 3]
@@ -112,13 +118,26 @@ def local_transforms(motion, parents, order):
     local_t = np.empty((m.shape[0], len(order), 3))
     for k, s in enumerate(order):
         p = parents[s]
+        world_t = np.einsum("fij,j->fi", rot[:, s], pivots[s]) + trans[:, s]
         if p < 0:
-            local_r[:, k], local_t[:, k] = rot[:, s], trans[:, s]
+            local_r[:, k], local_t[:, k] = rot[:, s], world_t
         else:
             rp_t = np.transpose(rot[:, p], (0, 2, 1))
             local_r[:, k] = rp_t @ rot[:, s]
-            local_t[:, k] = np.einsum("fij,fj->fi", rp_t, trans[:, s] - trans[:, p])
+            local_t[:, k] = np.einsum("fij,fj->fi", rp_t, world_t - trans[:, p]) - pivots[p]
     return local_t, quaternions(local_r)
+
+
+def joint_pivots(data, segments):
+    """The pivots skeleton.json gives (segments x 3), or the origin for each joint."""
+    import numpy as np
+    pivots = data["skeleton"].get("pivots")
+    if pivots is None:
+        return np.zeros((segments, 3))
+    pivots = np.asarray(pivots, dtype=np.float64)
+    if pivots.shape != (segments, 3) or not np.isfinite(pivots).all():
+        raise SkelError(f"skeleton.json: pivots must be {segments} finite points")
+    return pivots
 
 
 def asset_path(target, layer_path):
@@ -127,15 +146,16 @@ def asset_path(target, layer_path):
     return rel if rel.startswith("../") else "./" + rel
 
 
-def author_skeleton(stage, skel_path, joints, frames, local_t, local_q):
+def author_skeleton(stage, skel_path, joints, frames, local_t, local_q, rest):
     from pxr import Gf, Sdf, Usd, UsdSkel, Vt
     import numpy as np
     skel = UsdSkel.Skeleton.Define(stage, skel_path)
     n = len(joints)
     skel.CreateJointsAttr(Vt.TokenArray(joints))
-    identity = Vt.Matrix4dArray([Gf.Matrix4d(1)] * n)
-    skel.CreateBindTransformsAttr(identity)
-    skel.CreateRestTransformsAttr(identity)
+    bind, local_rest = rest
+    at = lambda c: Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(*map(float, c)))  # noqa: E731
+    skel.CreateBindTransformsAttr(Vt.Matrix4dArray([at(c) for c in bind]))
+    skel.CreateRestTransformsAttr(Vt.Matrix4dArray([at(c) for c in local_rest]))
     anim = UsdSkel.Animation.Define(stage, skel_path.AppendChild(ANIMATION))
     anim.CreateJointsAttr(Vt.TokenArray(joints))
     anim.CreateScalesAttr(Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)] * n))
@@ -181,7 +201,7 @@ def copy_local_transform(mesh_prim, skel, frames):
         op.Set(Gf.Matrix4d(xf.GetLocalTransformation(tc)), tc)
 
 
-def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q):
+def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, rest):
     from pxr import Sdf, Tf, Usd, UsdGeom, UsdSkel
     if not os.path.isfile(args.source):
         raise SkelError(f"{args.source}: no such file")
@@ -223,7 +243,7 @@ def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q):
         ancestor = ancestor.GetParent()
     if not ancestor or ancestor.IsPseudoRoot():
         stage.GetPrimAtPath(parent).SetTypeName("SkelRoot")
-    skel = author_skeleton(stage, skel_path, joints, data["frames"], local_t, local_q)
+    skel = author_skeleton(stage, skel_path, joints, data["frames"], local_t, local_q, rest)
     mesh_prim = stage.GetPrimAtPath(prim_path)
     bind(mesh_prim, skel, joints, joint_of_vertex, data["rest"])
     copy_local_transform(mesh_prim, skel, data["frames"])
@@ -232,7 +252,7 @@ def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q):
     return prim_path
 
 
-def standalone(layer, data, joints, joint_of_vertex, local_t, local_q):
+def standalone(layer, data, joints, joint_of_vertex, local_t, local_q, rest):
     from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
     import numpy as np
     stage = Usd.Stage.Open(layer)
@@ -257,7 +277,7 @@ def standalone(layer, data, joints, joint_of_vertex, local_t, local_q):
     # Alembic plugin reads them; labels and points keep their order.
     mesh.CreateOrientationAttr(UsdGeom.Tokens.leftHanded if meta.get("orientation") == "leftHanded"
                                else UsdGeom.Tokens.rightHanded)
-    skel = author_skeleton(stage, Sdf.Path("/Rigidseg/Skeleton"), joints, frames, local_t, local_q)
+    skel = author_skeleton(stage, Sdf.Path("/Rigidseg/Skeleton"), joints, frames, local_t, local_q, rest)
     bind(mesh.GetPrim(), skel, joints, joint_of_vertex, data["rest"])
     return mesh.GetPath()
 
@@ -311,7 +331,11 @@ def write(args):
     labels = data["vertex_labels"].astype(np.int64)
     # A vertex on no face (label -1) follows the root joint.
     joint_of_vertex = np.where(labels >= 0, position[np.clip(labels, 0, segments - 1)], 0)
-    local_t, local_q = local_transforms(data["motion"], parents, order)
+    pivots = joint_pivots(data, segments)
+    local_t, local_q = local_transforms(data["motion"], parents, order, pivots)
+    # Joint order: bind transforms in skeleton space, rest transforms under the parent.
+    rest = ([pivots[s] for s in order],
+            [pivots[s] - (pivots[parents[s]] if parents[s] >= 0 else 0.0) for s in order])
     folder = os.path.dirname(os.path.abspath(args.output))
     temp = os.path.join(folder, f".{os.path.basename(args.output)}.tmp-{os.getpid()}{ext}")
     try:
@@ -320,9 +344,9 @@ def write(args):
         if not layer:
             raise SkelError(f"{args.output}: could not create the layer")
         if args.source:
-            mesh_path = over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q)
+            mesh_path = over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, rest)
         else:
-            mesh_path = standalone(layer, data, joints, joint_of_vertex, local_t, local_q)
+            mesh_path = standalone(layer, data, joints, joint_of_vertex, local_t, local_q, rest)
         if not layer.Save():
             raise SkelError(f"{args.output}: could not write the layer")
         verify(temp, mesh_path, joints, len(data["rest"]))

@@ -9,7 +9,7 @@ use crate::io::output::{npy_f32, npy_f64, npy_i32, read_npy_ints, AtomicFiles};
 use crate::io::state::State;
 use crate::mesh::Mesh;
 use crate::method::motion::Parts;
-use crate::method::skeleton::{border_lengths, joint_tree};
+use crate::method::skeleton::{border_lengths, joint_pivots, joint_tree};
 use crate::pipeline::frame_list;
 use crate::progress::ProgressMode;
 use crate::source::{FrameSelection, FrameSource};
@@ -172,6 +172,8 @@ pub struct SegmentMotion {
     pub worst_frame: f64,
     /// The joint tree: parent segment (−1 for the root).
     pub parent: i32,
+    /// Where the joint sits in the rest pose ([`joint_pivots`]).
+    pub pivot: [f64; 3],
 }
 
 impl SegmentMotion {
@@ -321,6 +323,7 @@ pub fn fit(
     }
     let borders = border_lengths(&welded, &lab.face_labels);
     let (parents, order) = joint_tree(&face_counts, &borders);
+    let pivots = joint_pivots(&welded, &lab.face_labels, &parents);
     let frames = stream.frames.clone();
     let count = frames.len() as f64;
     let segments: Vec<SegmentMotion> = (0..n)
@@ -336,6 +339,7 @@ pub fn fit(
             max: max[s],
             worst_frame: worst[s],
             parent: parents[s],
+            pivot: pivots[s].to_array(),
         })
         .collect();
     let bound: usize = counts.iter().sum();
@@ -395,6 +399,7 @@ impl MotionRun {
                     "worst_frame": s.worst_frame,
                     "kind": s.kind(),
                     "parent": s.parent,
+                    "pivot": s.pivot,
                 })
             })
             .collect();

@@ -88,6 +88,48 @@ fn the_skeleton_layer_bakes_back_to_the_animated_points() {
         std::fs::metadata(&layer).unwrap().len()
     );
     assert!(c["ratio"].as_f64().unwrap() > 1.0);
+    // Each joint is bound at its pivot, the middle of its border with its parent (the chain's
+    // joints lie between its links, not all at the origin), and the bake above still matches.
+    let binds = Command::new(python())
+        .arg("-c")
+        .arg(
+            "import sys, json\nfrom pxr import Usd, UsdSkel\n\
+             s = Usd.Stage.Open(sys.argv[1])\n\
+             k = [UsdSkel.Skeleton(p) for p in s.Traverse() if p.IsA(UsdSkel.Skeleton)][0]\n\
+             print(json.dumps({str(j).split('/')[-1]: list(m.ExtractTranslation()) \
+             for j, m in zip(k.GetJointsAttr().Get(), k.GetBindTransformsAttr().Get())}))",
+        )
+        .arg(&layer)
+        .output()
+        .unwrap();
+    assert!(
+        binds.status.success(),
+        "{}",
+        String::from_utf8_lossy(&binds.stderr)
+    );
+    let binds: Value = serde_json::from_slice(&binds.stdout).unwrap();
+    let segments = m["segments"].as_array().unwrap();
+    assert!(segments.len() >= 2);
+    for (label, seg) in segments.iter().enumerate() {
+        let bind = &binds[format!("seg{label}")];
+        for k in 0..3 {
+            let (got, want) = (bind[k].as_f64().unwrap(), seg["pivot"][k].as_f64().unwrap());
+            assert!(
+                (got - want).abs() < 1e-6 * size,
+                "seg{label}: {bind} vs {}",
+                seg["pivot"]
+            );
+        }
+    }
+    let child = segments
+        .iter()
+        .find(|s| s["parent"].as_i64() != Some(-1))
+        .unwrap();
+    assert!(child["pivot"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|x| x.as_f64().unwrap().abs() > 1e-3 * size));
     // The frame selection reaches usd_dump.py: only those time codes are fitted.
     ok(&run(args![
         "motion", &out, &stage, "--prim", BODY, "--frames", "103-108", "--step", "2", "-q"

@@ -370,6 +370,7 @@ fn write_layer(
     )?;
     let skeleton = json!({
         "parents": run.segments.iter().map(|s| s.parent).collect::<Vec<_>>(),
+        "pivots": run.segments.iter().map(|s| s.pivot).collect::<Vec<_>>(),
         "order": run.order,
         "max_residual": run.max,
         "stage": standalone_metadata(&lab.report, fps),

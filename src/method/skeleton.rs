@@ -56,6 +56,62 @@ pub fn border_lengths(mesh: &Mesh, face_labels: &[u32]) -> Vec<((u32, u32), f64)
     merged
 }
 
+/// Where each segment's joint sits in the rest pose: the middle of the border it shares with
+/// its parent (the mean of those edges' midpoints, weighted by length: a knee between thigh
+/// and shin); the root, and a segment sharing no edge with its parent, at the mean of its faces'
+/// corners. A rigger's bones then start at the joints instead of all at the origin.
+pub fn joint_pivots(mesh: &Mesh, face_labels: &[u32], parents: &[i32]) -> Vec<glam::DVec3> {
+    let n = parents.len();
+    let at = |v: u32| {
+        let i = 3 * v as usize;
+        glam::DVec3::new(
+            mesh.positions[i] as f64,
+            mesh.positions[i + 1] as f64,
+            mesh.positions[i + 2] as f64,
+        )
+    };
+    let mut edges: Vec<(u32, u32, u32)> = Vec::with_capacity(mesh.face_vertices.len());
+    let (mut corner_sum, mut corners) = (vec![glam::DVec3::ZERO; n], vec![0usize; n]);
+    for (f, &label) in face_labels.iter().enumerate().take(mesh.face_count()) {
+        let face = mesh.face(f);
+        for (i, &a) in face.iter().enumerate() {
+            let b = face[(i + 1) % face.len()];
+            edges.push((a.min(b), a.max(b), label));
+            if (label as usize) < n {
+                corner_sum[label as usize] += at(a);
+                corners[label as usize] += 1;
+            }
+        }
+    }
+    edges.sort_unstable();
+    let (mut border_sum, mut border_length) = (vec![glam::DVec3::ZERO; n], vec![0.0f64; n]);
+    for same in edges.chunk_by(|x, y| (x.0, x.1) == (y.0, y.1)) {
+        let (a, b) = (same[0].0, same[0].1);
+        let length = (at(a) - at(b)).length();
+        let middle = (at(a) + at(b)) / 2.0;
+        for x in same {
+            for y in same {
+                let (child, parent) = (x.2 as usize, y.2 as i32);
+                if child < n && x.2 != y.2 && parents[child] == parent {
+                    border_sum[child] += middle * length;
+                    border_length[child] += length;
+                }
+            }
+        }
+    }
+    (0..n)
+        .map(|s| {
+            if border_length[s] > 0.0 {
+                border_sum[s] / border_length[s]
+            } else if corners[s] > 0 {
+                corner_sum[s] / corners[s] as f64
+            } else {
+                glam::DVec3::ZERO
+            }
+        })
+        .collect()
+}
+
 /// The joint tree: `(parent, order)` with `parent[s]` = the parent segment (−1 for the root) and
 /// `order` every segment once, parents before children (the order USD joints need). Segments
 /// not connected to the root's part hang off the root directly.
@@ -174,5 +230,25 @@ mod tests {
         assert_eq!(b.len(), 1);
         assert_eq!(b[0].0, (0, 1));
         assert!((b[0].1 - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_joint_sits_in_the_middle_of_the_border_with_its_parent() {
+        // The same two squares: the right one hangs off the left across the edge x = 1.
+        let positions = vec![
+            0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 2.0, 1.0,
+            0.0,
+        ];
+        let polys = vec![vec![0, 1, 4], vec![0, 4, 3], vec![1, 2, 5], vec![1, 5, 4]];
+        let mesh = Mesh::from_polygons(positions, &polys).unwrap();
+        let pivots = joint_pivots(&mesh, &[0, 0, 1, 1], &[-1, 0]);
+        assert!(pivots[1].distance(glam::DVec3::new(1.0, 0.5, 0.0)) < 1e-12);
+        // The root sits at the mean of its faces' corners.
+        let mean = (glam::DVec3::new(0.0, 0.0, 0.0) * 2.0
+            + glam::DVec3::new(1.0, 0.0, 0.0)
+            + glam::DVec3::new(1.0, 1.0, 0.0) * 2.0
+            + glam::DVec3::new(0.0, 1.0, 0.0))
+            / 6.0;
+        assert!(pivots[0].distance(mean) < 1e-12, "{}", pivots[0]);
     }
 }
