@@ -182,6 +182,57 @@ fn one_pose_is_refused_unless_allowed() {
 }
 
 #[test]
+fn a_level_written_with_fewer_segments_names_the_level_that_writes_as_many() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    assert!(rigidseg(&["demo", "-o", s(&out), "-q"]).status.success());
+    // Levels finer than the creature's 12 parts split off blend slivers without vertices of
+    // their own.
+    let asked = [20, 30, 40, 60]
+        .into_iter()
+        .find_map(|d| {
+            let level = dir.path().join(format!("at-{d}"));
+            let d_text = d.to_string();
+            let r = rigidseg(&[
+                "relabel",
+                s(&out),
+                "--segments",
+                &d_text,
+                "-o",
+                s(&level),
+                "-q",
+            ]);
+            assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+            let relabel = report(&level)["relabel"].clone();
+            relabel["writes_that_many_at"]
+                .as_u64()
+                .map(|e| (d, e, relabel))
+        })
+        .expect("some level is written short and a finer one is not");
+    let (d, finer, relabel) = asked;
+    assert!(finer as usize > d, "{relabel}");
+    let note = relabel["note"].as_str().unwrap();
+    let said = format!("`--segments {finer}` writes ");
+    assert!(note.contains(&said), "{note}");
+    let promised: usize = note.split(&said).nth(1).unwrap().parse().unwrap();
+    assert!(promised >= d, "{note}");
+    // And it does.
+    let level = dir.path().join("finer");
+    let finer_text = finer.to_string();
+    let r = rigidseg(&[
+        "relabel",
+        s(&out),
+        "--segments",
+        &finer_text,
+        "-o",
+        s(&level),
+        "-q",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(report(&level)["segments"], promised);
+}
+
+#[test]
 fn segments_from_truth_says_when_small_segments_win_no_vertex() {
     let dir = tempfile::tempdir().unwrap();
     let anim = chain(4);

@@ -159,9 +159,32 @@ pub fn level_detail(state: &State, d: usize, written: usize) -> Map<String, Valu
         json!(describe_level(state.method, base.d1, base.d2, d)),
     );
     if written < d {
-        detail.insert("note".into(), json!(sliver_note(d, written)));
+        let mut note = sliver_note(d, written);
+        if let Some((finer, count)) = first_level_writing(state, d) {
+            note.push_str(&format!("; `--segments {finer}` writes {count}"));
+            detail.insert("writes_that_many_at".into(), json!(finer));
+        }
+        detail.insert("note".into(), json!(note));
     }
     detail
+}
+
+/// How far finer than the level asked for to look for one written with as many segments.
+const FINER_LEVELS_TRIED: usize = 16;
+
+/// The first level finer than `d` (within [`FINER_LEVELS_TRIED`]) written with at least `d`
+/// segments, and how many: what to ask for when the level of `d` writes fewer (a rigger who
+/// wants one part per bone).
+fn first_level_writing(state: &State, d: usize) -> Option<(usize, usize)> {
+    let fit = LevelFit::new(state)?;
+    let setup = fit.setup();
+    let (_, finest) = hierarchy::count_range(&state.segmentation);
+    (d + 1..=finest.min(d + FINER_LEVELS_TRIED)).find_map(|e| {
+        let cut = hierarchy::labels_at(&state.segmentation, &state.t1_labels, e).ok()?;
+        let (faces, _) = fit.labels(&setup, cut);
+        let count = crate::method::labels::label_sizes(&faces).len();
+        (count >= d).then_some((e, count))
+    })
 }
 
 /// Why a rigid level of `level` segments is written with fewer (`written`).
