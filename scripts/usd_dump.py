@@ -68,6 +68,15 @@ class DumpError(Exception):
     """A problem with the input, reported as one line naming the file."""
 
 
+class Unusable(DumpError):
+    """A mesh that cannot be segmented (not animated, or its faces change): --all-meshes skips it
+    and lists `why`."""
+
+    def __init__(self, message, why):
+        super().__init__(message)
+        self.why = why
+
+
 def import_usd():
     require_usd()
 
@@ -208,7 +217,7 @@ class MeshJob:
         if len(times) < 2:
             what = "its skeleton animation has" if self.skin else "its points have"
             count = "no time samples" if not times else "a single time sample"
-            raise DumpError(f"{name}: {self.path} is not animated: {what} {count}")
+            raise Unusable(f"{name}: {self.path} is not animated: {what} {count}", f"not animated ({what} {count})")
         self.times = select_times(f"{name}: {self.path}", times, frames)
         first = Usd.TimeCode(self.times[0])
         self.counts = self._array(self.mesh.GetFaceVertexCountsAttr(), first, "faceVertexCounts")
@@ -265,9 +274,9 @@ class MeshJob:
                     value = attr.Get(Usd.TimeCode(t))
                     value = np.zeros(0, "<i4") if value is None else np.asarray(value, dtype="<i4")
                     if not np.array_equal(value, first):
-                        raise DumpError(f"{self.name}: {self.path}: topology changes over time ({what} at time "
-                                        f"{t:g} differs from time {lo:g}); rigidseg needs one connectivity for all frames"
-                                        + (TRIANGULATED_HINT if what == "faceVertexIndices" else ""))
+                        change = f"topology changes over time ({what} at time {t:g} differs from time {lo:g})"
+                        raise Unusable(f"{self.name}: {self.path}: {change}; rigidseg needs one connectivity for all "
+                                       "frames" + (TRIANGULATED_HINT if what == "faceVertexIndices" else ""), change)
         if len(self.counts) == 0:
             raise DumpError(f"{self.name}: {self.path} has no faces")
         if int(self.counts.sum()) != len(self.indices):
@@ -350,17 +359,9 @@ def animated_meshes(stage, name, frames, bind_pose=True):
     for path in mesh_paths(stage):
         try:
             jobs.append(MeshJob(stage, name, stage.GetPrimAtPath(path), frames, bind_pose))
-        except DumpError as e:
-            marker = f"{path} is not animated: "
-            changes = f"{path}: topology changes over time ("
-            if marker in str(e):
-                why = f"not animated ({str(e).split(marker, 1)[1]})"
-            elif changes in str(e):
-                # One mesh whose faces change does not stop the others.
-                why = "topology changes over time (" + str(e).split(changes, 1)[1].split(")", 1)[0] + ")"
-            else:
-                raise
-            skipped.append((path, why))
+        except Unusable as e:
+            # One mesh that is not animated, or whose faces change, does not stop the others.
+            skipped.append((path, e.why))
     if not jobs:
         changing = [f"{p}: {why}" for p, why in skipped if not why.startswith("not animated")]
         if changing:

@@ -9,6 +9,9 @@ pub struct Error {
     message: String,
     /// Standard output's reader went away: nothing to report ([`Error::stdout_closed`]).
     stdout_closed: bool,
+    /// The mesh's topology changes over time, in these words ([`Error::topology_changes`]): a
+    /// run over several meshes skips that one instead of stopping.
+    topology_change: Option<String>,
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
@@ -19,6 +22,7 @@ impl Error {
         Error {
             message: message.into(),
             stdout_closed: false,
+            topology_change: None,
         }
     }
 
@@ -28,11 +32,23 @@ impl Error {
         Error {
             message: "standard output closed".to_string(),
             stdout_closed: true,
+            topology_change: None,
         }
     }
 
     pub fn is_stdout_closed(&self) -> bool {
         self.stdout_closed
+    }
+
+    /// This error, marked as the mesh's topology changing over time (`why`, a short phrase).
+    pub fn topology_changes(mut self, why: impl Into<String>) -> Error {
+        self.topology_change = Some(why.into());
+        self
+    }
+
+    /// How the topology changes, when that is what this error says.
+    pub fn topology_change(&self) -> Option<&str> {
+        self.topology_change.as_deref()
     }
 
     /// An error about one file: rendered as `path: problem`.

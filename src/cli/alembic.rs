@@ -101,11 +101,11 @@ pub fn run(
         });
         let (own, mut run) = match segmented {
             Ok(r) => r,
-            Err(e) => match topology_change(&e) {
+            Err(e) => match e.topology_change() {
                 Some(why) => {
                     skipped.push(Skipped {
                         prim: m.path.clone(),
-                        why,
+                        why: why.to_string(),
                     });
                     continue;
                 }
@@ -133,13 +133,4 @@ pub fn run(
         ));
     }
     Ok(UsdRun { results, skipped })
-}
-
-/// The reason to skip a mesh whose faces or point count change over time (as usd_dump.py words
-/// it), None for any other error.
-fn topology_change(e: &Error) -> Option<String> {
-    const MARK: &str = "the topology changes over time: ";
-    let detail = e.message().split_once(MARK)?.1;
-    let detail = detail.split("; rigidseg needs").next().unwrap_or(detail);
-    Some(format!("topology changes over time ({detail})"))
 }

@@ -51,8 +51,8 @@ impl AlembicFile {
         let a = &self.archive;
         let counts = self.ints(&m.counts, 0).map_err(fail)?;
         let indices = self.ints(&m.indices, 0).map_err(fail)?;
-        self.check_constant(&m.counts).map_err(fail)?;
-        self.check_constant(&m.indices).map_err(fail)?;
+        self.check_constant(&m.counts, &fail)?;
+        self.check_constant(&m.indices, &fail)?;
         // The other samples' sizes are checked as they are read: touching them all here would
         // map most of a long cache at once (the kernel maps pages around every fault).
         let r = a.stored_values(&m.p, 0).map_err(fail)?;
@@ -116,12 +116,13 @@ impl AlembicFile {
             .collect())
     }
 
-    /// A topology property must hold one value through the animation.
-    fn check_constant(&self, p: &Property) -> std::result::Result<(), String> {
+    /// A topology property must hold one value through the animation (`fail` words an error
+    /// about the mesh; a change is marked [`Error::topology_changes`]).
+    fn check_constant(&self, p: &Property, fail: &dyn Fn(String) -> Error) -> Result<()> {
         let a = &self.archive;
-        let first = a.container.bytes(a.stored_values(p, 0)?);
+        let first = a.container.bytes(a.stored_values(p, 0).map_err(fail)?);
         for s in 1..p.stored_samples() {
-            if a.container.bytes(a.stored_values(p, s)?) != first {
+            if a.container.bytes(a.stored_values(p, s).map_err(fail)?) != first {
                 let i = p.sample_of_stored(s);
                 let frames = frame_numbers(a, p).0;
                 let frame = frames.get(i).map_or(format!("sample {i}"), |f| {
@@ -134,11 +135,15 @@ impl AlembicFile {
                 } else {
                     ""
                 };
-                return Err(format!(
-                    "the topology changes over time: {} differs from frame {} at {frame}; rigidseg needs one mesh through the animation{hint}",
+                let change = format!(
+                    "{} differs from frame {} at {frame}",
                     p.name,
                     frames.first().map_or("?".into(), |f| fmt_frame(*f))
-                ));
+                );
+                return Err(fail(format!(
+                    "the topology changes over time: {change}; rigidseg needs one mesh through the animation{hint}"
+                ))
+                .topology_changes(format!("topology changes over time ({change})")));
             }
         }
         Ok(())

@@ -241,14 +241,16 @@ impl FrameSource for AlembicSource {
         let fail = |p: String| Error::file(&self.file.name, format!("{}: {p}", self.path));
         let r = a.stored_values(&self.p, s).map_err(fail)?;
         if r.len() != 12 * self.vertices {
-            return Err(fail(format!(
-                "the topology changes over time: frame {} (sample {index}) has {} bytes of points, not the {} of the {} vertices at frame {}",
+            let change = format!(
+                "frame {} (sample {index}) has {} bytes of points, not the {} of the {} vertices at frame {}",
                 fmt_frame(self.frames[index]),
                 r.len(),
                 12 * self.vertices,
                 self.vertices,
                 fmt_frame(self.frames[0])
-            )));
+            );
+            return Err(fail(format!("the topology changes over time: {change}"))
+                .topology_changes(format!("topology changes over time ({change})")));
         }
         let out = buf.owned();
         out.clear();
