@@ -7,8 +7,9 @@ use crate::mesh::Mesh;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-/// Per pair of segments (a < b), the summed rest length of the edges between their faces, sorted.
-pub fn border_lengths(mesh: &Mesh, face_labels: &[u32]) -> Vec<((u32, u32), f64)> {
+/// Every face edge as (lower vertex, higher vertex, the face's label), sorted: the faces
+/// around one edge are neighbours.
+fn labelled_edges(mesh: &Mesh, face_labels: &[u32]) -> Vec<(u32, u32, u32)> {
     let mut edges: Vec<(u32, u32, u32)> = Vec::with_capacity(mesh.face_vertices.len());
     for (f, &label) in face_labels.iter().enumerate().take(mesh.face_count()) {
         let face = mesh.face(f);
@@ -18,14 +19,23 @@ pub fn border_lengths(mesh: &Mesh, face_labels: &[u32]) -> Vec<((u32, u32), f64)
         }
     }
     edges.sort_unstable();
-    let at = |v: u32| {
-        let i = 3 * v as usize;
-        glam::DVec3::new(
-            mesh.positions[i] as f64,
-            mesh.positions[i + 1] as f64,
-            mesh.positions[i + 2] as f64,
-        )
-    };
+    edges
+}
+
+/// Vertex `v`'s rest position.
+fn rest_point(mesh: &Mesh, v: u32) -> glam::DVec3 {
+    let i = 3 * v as usize;
+    glam::DVec3::new(
+        mesh.positions[i] as f64,
+        mesh.positions[i + 1] as f64,
+        mesh.positions[i + 2] as f64,
+    )
+}
+
+/// Per pair of segments (a < b), the summed rest length of the edges between their faces, sorted.
+pub fn border_lengths(mesh: &Mesh, face_labels: &[u32]) -> Vec<((u32, u32), f64)> {
+    let edges = labelled_edges(mesh, face_labels);
+    let at = |v: u32| rest_point(mesh, v);
     let mut pairs: Vec<((u32, u32), f64)> = Vec::new();
     let mut i = 0;
     while i < edges.len() {
@@ -62,28 +72,17 @@ pub fn border_lengths(mesh: &Mesh, face_labels: &[u32]) -> Vec<((u32, u32), f64)
 /// corners. A rigger's bones then start at the joints instead of all at the origin.
 pub fn joint_pivots(mesh: &Mesh, face_labels: &[u32], parents: &[i32]) -> Vec<glam::DVec3> {
     let n = parents.len();
-    let at = |v: u32| {
-        let i = 3 * v as usize;
-        glam::DVec3::new(
-            mesh.positions[i] as f64,
-            mesh.positions[i + 1] as f64,
-            mesh.positions[i + 2] as f64,
-        )
-    };
-    let mut edges: Vec<(u32, u32, u32)> = Vec::with_capacity(mesh.face_vertices.len());
+    let at = |v: u32| rest_point(mesh, v);
     let (mut corner_sum, mut corners) = (vec![glam::DVec3::ZERO; n], vec![0usize; n]);
     for (f, &label) in face_labels.iter().enumerate().take(mesh.face_count()) {
-        let face = mesh.face(f);
-        for (i, &a) in face.iter().enumerate() {
-            let b = face[(i + 1) % face.len()];
-            edges.push((a.min(b), a.max(b), label));
-            if (label as usize) < n {
-                corner_sum[label as usize] += at(a);
+        if (label as usize) < n {
+            for &v in mesh.face(f) {
+                corner_sum[label as usize] += at(v);
                 corners[label as usize] += 1;
             }
         }
     }
-    edges.sort_unstable();
+    let edges = labelled_edges(mesh, face_labels);
     let (mut border_sum, mut border_length) = (vec![glam::DVec3::ZERO; n], vec![0.0f64; n]);
     for same in edges.chunk_by(|x, y| (x.0, x.1) == (y.0, y.1)) {
         let (a, b) = (same[0].0, same[0].1);
@@ -207,6 +206,16 @@ impl PartialOrd for Candidate {
 mod tests {
     use super::*;
 
+    /// Two unit squares side by side, as two triangles each (labelled left 0, right 1 below).
+    fn two_squares() -> Mesh {
+        let positions = vec![
+            0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 2.0, 1.0,
+            0.0,
+        ];
+        let polys = vec![vec![0, 1, 4], vec![0, 4, 3], vec![1, 2, 5], vec![1, 5, 4]];
+        Mesh::from_polygons(positions, &polys).unwrap()
+    }
+
     #[test]
     fn longest_borders_make_the_tree_from_the_largest_segment() {
         // 0 is largest; 1 touches 0 (border 1) and 2 (border 5); 2 touches 0 (border 3);
@@ -219,13 +228,7 @@ mod tests {
 
     #[test]
     fn borders_sum_rest_edge_lengths() {
-        // Two unit squares side by side, as two triangles each, labelled left 0, right 1.
-        let positions = vec![
-            0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 2.0, 1.0,
-            0.0,
-        ];
-        let polys = vec![vec![0, 1, 4], vec![0, 4, 3], vec![1, 2, 5], vec![1, 5, 4]];
-        let mesh = Mesh::from_polygons(positions, &polys).unwrap();
+        let mesh = two_squares();
         let b = border_lengths(&mesh, &[0, 0, 1, 1]);
         assert_eq!(b.len(), 1);
         assert_eq!(b[0].0, (0, 1));
@@ -234,13 +237,8 @@ mod tests {
 
     #[test]
     fn a_joint_sits_in_the_middle_of_the_border_with_its_parent() {
-        // The same two squares: the right one hangs off the left across the edge x = 1.
-        let positions = vec![
-            0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 2.0, 1.0,
-            0.0,
-        ];
-        let polys = vec![vec![0, 1, 4], vec![0, 4, 3], vec![1, 2, 5], vec![1, 5, 4]];
-        let mesh = Mesh::from_polygons(positions, &polys).unwrap();
+        // The right square hangs off the left across the edge x = 1.
+        let mesh = two_squares();
         let pivots = joint_pivots(&mesh, &[0, 0, 1, 1], &[-1, 0]);
         assert!(pivots[1].distance(glam::DVec3::new(1.0, 0.5, 0.0)) < 1e-12);
         // The root sits at the mean of its faces' corners.
