@@ -446,28 +446,21 @@ fn the_bind_pose_is_in_the_baked_frames_space() {
 #[test]
 fn a_z_up_mesh_under_a_parent_turned_y_up_is_drawn_upright() {
     let dir = tempfile::tempdir().unwrap();
-    let (stage, _) = skel_stage_with(dir.path(), "turned.usda", &["--turned-up"]);
-    let out = dir.path().join("out");
-    ok(&rigidseg(args![
-        &stage,
-        "--prim",
-        "/World/Rig/Body",
-        "-o",
-        &out,
-        "-q"
-    ]));
-    assert_eq!(report(&out)["usd"]["up_axis"], "Z");
-    let (plain, _) = skel_stage_with(dir.path(), "plain.usda", &[]);
-    let plain_out = dir.path().join("plain-out");
-    ok(&rigidseg(args![
-        &plain,
-        "--prim",
-        "/World/Rig/Body",
-        "-o",
-        &plain_out,
-        "-q"
-    ]));
-    assert_eq!(report(&plain_out)["usd"]["up_axis"], "Y");
+    let up_axis = |name: &str, flags: &[&str]| {
+        let (stage, _) = skel_stage_with(dir.path(), &format!("{name}.usda"), flags);
+        let out = dir.path().join(name);
+        ok(&rigidseg(args![
+            &stage,
+            "--prim",
+            "/World/Rig/Body",
+            "-o",
+            &out,
+            "-q"
+        ]));
+        report(&out)["usd"]["up_axis"].clone()
+    };
+    assert_eq!(up_axis("turned", &["--turned-up"]), "Z");
+    assert_eq!(up_axis("plain", &[]), "Y");
 }
 
 /// A Z-up stage (Blender's exports) is drawn Z-up by `preview` and `view` without `--up`: the
