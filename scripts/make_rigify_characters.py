@@ -3,7 +3,7 @@
 Rigify add-on, GPL-2.0-or-later, in bpy's scripts/addons_core/rigify): a human as a game
 character (no fingers, ~1.5k triangles) and at film resolution (five three-link fingers per
 hand, palm bones dropped), a horse at both resolutions (legs of five links down to the hoof, a
-four-link neck, a five-link tail, two-link ears; scapulae dropped), a wolf (hips, three back
+four-link neck, a five-link tail, two-link ears; scapulae dropped), a wolf (hips, four back
 links, two neck links, head and a four-link tail; scapulae, four-link legs), a bird (three-link
 wings, three tail links) and a shark (a nine-link body, two-link pectoral fins, a forked tail
 fin).
