@@ -167,3 +167,50 @@ fn the_adversarial_sets_give_what_the_readme_says() {
     let strip = labels("c-alone");
     assert_eq!(labels("c-far")[..strip.len()], strip[..]);
 }
+
+/// `scripts/weld_set.py` joins the copies that coincide in the rest pose and every pose (a
+/// glTF's flat-shaded corners), keeps the first copy's label, and leaves apart a copy that
+/// separates in some pose.
+#[test]
+fn weld_set_joins_only_copies_that_move_together() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let set = dir.path().join("set");
+    std::fs::create_dir_all(set.join("poses")).expect("poses dir");
+    // Two triangles sharing the edge 1–2, unwelded: corners 3 and 4 copy 1 and 2. In the pose,
+    // corner 4 comes off (a real cut), corner 3 follows its twin.
+    let faces = "f 1 2 3\nf 4 6 5\n";
+    let obj = |points: &[[f64; 3]]| -> String {
+        let v: String = points
+            .iter()
+            .map(|p| format!("v {} {} {}\n", p[0], p[1], p[2]))
+            .collect();
+        v + faces
+    };
+    let rest = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 1.0, 0.0],
+    ];
+    let mut pose = rest;
+    pose[4][2] = 0.5;
+    std::fs::write(set.join("rest.obj"), obj(&rest)).expect("rest");
+    std::fs::write(set.join("poses").join("000.obj"), obj(&pose)).expect("pose");
+    std::fs::write(set.join("gt_vertex_labels.txt"), "0\n0\n0\n7\n1\n1\n").expect("labels");
+    let out = dir.path().join("welded");
+    script(
+        "weld_set.py",
+        &[&set.to_string_lossy(), &out.to_string_lossy()],
+    );
+    let welded = std::fs::read_to_string(out.join("rest.obj")).expect("welded rest");
+    let vertices = welded.lines().filter(|l| l.starts_with("v ")).count();
+    let face_lines: Vec<&str> = welded.lines().filter(|l| l.starts_with("f ")).collect();
+    assert_eq!(vertices, 5, "{welded}");
+    assert_eq!(face_lines, ["f 1 2 3", "f 2 5 4"], "{welded}");
+    let labels = std::fs::read_to_string(out.join("gt_vertex_labels.txt")).expect("labels");
+    assert_eq!(labels, "0\n0\n0\n1\n1\n");
+    let pose = std::fs::read_to_string(out.join("poses").join("000.obj")).expect("pose");
+    assert!(pose.contains("v 0.000000 1.000000 0.500000"), "{pose}");
+}
