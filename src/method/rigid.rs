@@ -71,6 +71,21 @@ impl RigidSums {
         self.sum_pq += outer(w * p, q);
     }
 
+    /// The rest side of [`add_point`](Self::add_point) alone (the same for every frame).
+    pub fn add_rest_point(&mut self, w: f64, p: DVec3) {
+        self.weight += w;
+        self.sum_p += w * p;
+        self.sum_pp += w * p.length_squared();
+    }
+
+    /// The moving side of [`add_point`](Self::add_point) alone, `weighted_p` = `w * p`:
+    /// with [`add_rest_point`](Self::add_rest_point) the same bits as `add_point`.
+    pub fn add_moved_point(&mut self, w: f64, weighted_p: DVec3, q: DVec3) {
+        self.sum_q += w * q;
+        self.sum_qq += w * q.length_squared();
+        self.sum_pq += outer(weighted_p, q);
+    }
+
     /// A triangle of total weight `w` (e.g. its rest area) with uniform density, its corners moving
     /// from `p` to `q`: the exact integrals, so a mesh's sums do not depend on how finely it is
     /// triangulated (∫ p qᵀ = w/12 · (Σ p_i q_iᵀ + (Σ p_i)(Σ q_i)ᵀ), likewise for |p|²).

@@ -8,7 +8,7 @@
 
 use crate::mesh::Mesh;
 use crate::method::blend_weights::{convex_weights, largest, MAX_CANDIDATES};
-use crate::method::frame_sample::FrameSample;
+use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
 use crate::method::piece_sums::{frame_box, point, tri_area, used_vertices};
 use crate::method::rigid::{RigidFit, RigidSums};
 use glam::DVec3;
@@ -64,15 +64,18 @@ struct Trajectories<'a> {
 }
 
 impl<'a> Trajectories<'a> {
+    /// A sample holds at most [`FRAME_BUDGET`] frames (`FrameSample::merge`, the state's
+    /// check); were one to hold more, the first that many are the trajectories.
     fn new(mesh: &'a Mesh, sample: &'a FrameSample, threads: usize) -> Trajectories<'a> {
         let used = used_vertices(mesh);
         let (rest_centre, scale) = frame_box(&mesh.positions, used.as_deref());
+        let frames = &sample.positions[..sample.positions.len().min(FRAME_BUDGET)];
         Trajectories {
             rest: &mesh.positions,
-            frames: &sample.positions,
+            frames,
             rest_centre,
-            frame_centres: crate::method::piece_sums::parallel_map(sample.len(), threads, |k| {
-                frame_box(&sample.positions[k], used.as_deref()).0
+            frame_centres: crate::method::piece_sums::parallel_map(frames.len(), threads, |k| {
+                frame_box(&frames[k], used.as_deref()).0
             }),
             scale,
         }
@@ -89,9 +92,15 @@ impl<'a> Trajectories<'a> {
     /// Vertex `v`'s rest position and positions over the frames, converted once for the
     /// several motions it is tried against.
     fn track(&self, v: usize) -> Track {
+        let mut frames = [DVec3::ZERO; FRAME_BUDGET];
+        let count = self.frames.len();
+        for (f, q) in frames[..count].iter_mut().enumerate() {
+            *q = self.at(f, v);
+        }
         Track {
             rest: self.rest(v),
-            frames: (0..self.frames.len()).map(|f| self.at(f, v)).collect(),
+            frames,
+            count,
         }
     }
 }
@@ -99,29 +108,45 @@ impl<'a> Trajectories<'a> {
 /// The weighted least-squares rigid motion per frame of the vertices `tracks` (weights
 /// alongside).
 fn fit(tracks: &[Track], weights: &[f64], frames: usize) -> Vec<RigidFit> {
+    // The rest side of the sums is every frame's: added once, in the same order.
+    let mut rest = RigidSums::default();
+    for (t, &w) in tracks.iter().zip(weights) {
+        rest.add_rest_point(w, t.rest);
+    }
+    let weighted: Vec<DVec3> = tracks
+        .iter()
+        .zip(weights)
+        .map(|(t, &w)| w * t.rest)
+        .collect();
     (0..frames)
         .map(|f| {
-            let mut s = RigidSums::default();
-            for (t, &w) in tracks.iter().zip(weights) {
-                s.add_point(w, t.rest, t.frames[f]);
+            let mut s = rest;
+            for ((t, &w), &wp) in tracks.iter().zip(weights).zip(&weighted) {
+                s.add_moved_point(w, wp, t.frames()[f]);
             }
             s.fit()
         })
         .collect()
 }
 
-/// One vertex's rest position and its positions over the sampled frames.
+/// One vertex's rest position and its positions over the sampled frames (in place: a vertex
+/// is tracked many times, and the sample holds at most [`FRAME_BUDGET`] frames).
 struct Track {
     rest: DVec3,
-    frames: Vec<DVec3>,
+    frames: [DVec3; FRAME_BUDGET],
+    count: usize,
 }
 
 impl Track {
+    fn frames(&self) -> &[DVec3] {
+        &self.frames[..self.count]
+    }
+
     /// Mean over frames of |R p + t − q|² under `motion`.
     fn error(&self, motion: &[RigidFit]) -> f64 {
         let sum: f64 = motion
             .iter()
-            .zip(&self.frames)
+            .zip(self.frames())
             .map(|(m, &q)| (m.apply(self.rest) - q).length_squared())
             .sum();
         sum / motion.len().max(1) as f64
@@ -630,7 +655,7 @@ fn blend_label<'r>(
                 .collect()
         })
         .collect();
-    let mut weights = convex_weights(&predicted, &track.frames);
+    let mut weights = convex_weights(&predicted, track.frames());
     // Only its own label or a 1-ring's: the border moves a ring at a time.
     for (w, &l) in weights.iter_mut().zip(&candidates).skip(1) {
         if !neighbours(v).iter().any(|&u| old[u as usize] == l) {
