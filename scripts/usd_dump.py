@@ -34,11 +34,12 @@ pose, like the rest OBJ given with OBJ poses, still shows them as parts. --no-bi
 it out (rigidseg then takes the first frame as the rest pose, as it does for baked points).
 
 --all-meshes leaves out meshes whose points (or skeleton) have no time samples, and meshes whose
-faces change over time, and says so, one line each on stderr: "usd_dump.py: skipped PRIM: why"
-(none is printed when no mesh is left: the error says why). --check-layer (rigidseg segment --usd-out)
-checks, before a byte is written, that the labels layer can be written there over this stage: a
-.usda/.usdc/.usd name in a writable folder, not one of the stage's layers, and with --subsets no
-child of a mesh already named like a subset (rigidSegment_<k>).
+faces or point count change over time (it reads their points once before streaming them), and
+says so, one line each on stderr: "usd_dump.py: skipped PRIM: why" (none is printed when no mesh
+is left: the error says why). --check-layer (rigidseg segment --usd-out) checks, before a byte
+is written, that the labels layer can be written there over this stage: a .usda/.usdc/.usd name
+in a writable folder, not one of the stage's layers, and with --subsets no child of a mesh
+already named like a subset (rigidSegment_<k>).
 
 Errors are one line on stderr, "usd_dump.py: error: FILE: problem", with exit status 2. With -o FILE
 a regular file is written under a temporary name and renamed when complete; a device or pipe
@@ -69,8 +70,8 @@ class DumpError(Exception):
 
 
 class Unusable(DumpError):
-    """A mesh that cannot be segmented (not animated, or its faces change): --all-meshes skips it
-    and lists `why`."""
+    """A mesh that cannot be segmented (not animated, or its faces or point count change):
+    --all-meshes skips it and lists `why`."""
 
     def __init__(self, message, why):
         super().__init__(message)
@@ -206,7 +207,7 @@ TRIANGULATED_HINT = ("; if it was exported triangulated, the quads' diagonals fl
 class MeshJob:
     """One mesh to stream: its topology (read at the first frame) and the time codes to read."""
 
-    def __init__(self, stage, name, prim, frames, bind_pose=True):
+    def __init__(self, stage, name, prim, frames, bind_pose=True, check_points=False):
         from pxr import Usd, UsdGeom
         self.stage, self.name, self.prim = stage, name, prim
         self.path = str(prim.GetPath())
@@ -224,6 +225,8 @@ class MeshJob:
         self.indices = self._array(self.mesh.GetFaceVertexIndicesAttr(), first, "faceVertexIndices")
         self.holes = self._array(self.mesh.GetHoleIndicesAttr(), first, "holeIndices", required=False)
         self._check_topology()
+        if check_points:
+            self._check_point_counts()
         self.rest = self._bind_pose(first) if self.skin and bind_pose else None
 
     def _bind_pose(self, time):
@@ -282,6 +285,27 @@ class MeshJob:
         if int(self.counts.sum()) != len(self.indices):
             raise DumpError(f"{self.name}: {self.path}: faceVertexCounts sum to {int(self.counts.sum())} "
                             f"but faceVertexIndices holds {len(self.indices)}")
+
+    def _check_point_counts(self):
+        """Refuses points whose count changes over the frames, before a byte is written (--all-meshes:
+        once a mesh's record has started, the stream cannot skip it). Reads every time sample of the
+        points once more; a skinned mesh's points are seldom time-sampled, and its bake keeps their count."""
+        from pxr import Usd
+        attr = self.mesh.GetPointsAttr()
+        lo, hi = self.times[0], self.times[-1]
+        first = None
+        for t in attr.GetTimeSamples() if self.skin else self.times:
+            if not lo <= t <= hi:
+                continue
+            value = attr.Get(Usd.TimeCode(t))
+            count = 0 if value is None else len(value)
+            if first is None:
+                first = (t, count)
+            elif count != first[1]:
+                change = (f"topology changes over time ({count} points at time {t:g}, "
+                          f"{first[1]} at time {first[0]:g})")
+                raise Unusable(f"{self.name}: {self.path}: {change}; rigidseg needs one connectivity for all frames",
+                               change)
 
     def frames(self):
         """(time code, float32 points) per frame, baking skinning chunk by chunk."""
@@ -353,14 +377,16 @@ def _chain(head, rest):
     yield from rest
 
 
-def animated_meshes(stage, name, frames, bind_pose=True):
-    """Every Mesh with animated points (or an animated skeleton), in traversal order."""
+def animated_meshes(stage, name, frames, bind_pose=True, check_points=True):
+    """Every Mesh with animated points (or an animated skeleton), in traversal order; with
+    check_points, not those whose point count changes (listing skips that read)."""
     jobs, skipped = [], []
     for path in mesh_paths(stage):
         try:
-            jobs.append(MeshJob(stage, name, stage.GetPrimAtPath(path), frames, bind_pose))
+            jobs.append(MeshJob(stage, name, stage.GetPrimAtPath(path), frames, bind_pose, check_points))
         except Unusable as e:
-            # One mesh that is not animated, or whose faces change, does not stop the others.
+            # One mesh that is not animated, or whose faces or point count change, does not stop
+            # the others.
             skipped.append((path, e.why))
     if not jobs:
         changing = [f"{p}: {why}" for p, why in skipped if not why.startswith("not animated")]
@@ -436,7 +462,7 @@ def main():
         try:
             stage = open_stage(args.stage)
             frames = parse_frames(args.frames) if args.frames else None
-            for job in animated_meshes(stage, args.stage, frames, bind_pose=False):
+            for job in animated_meshes(stage, args.stage, frames, bind_pose=False, check_points=False):
                 print(job.path)
         except DumpError as e:
             fail(e)

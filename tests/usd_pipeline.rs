@@ -355,6 +355,56 @@ fn all_meshes_skips_a_mesh_whose_topology_changes_and_segments_the_others() {
     assert!(!out.join("World/Char/Body").exists());
 }
 
+/// A mesh whose point count changes part-way (a cache that grows a vertex at the last frame)
+/// is skipped by `--all-meshes` like one whose faces change, before a byte of it is streamed;
+/// on its own it fails with one line and nothing written.
+#[test]
+fn all_meshes_skips_a_mesh_whose_point_count_changes_and_segments_the_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    let stage = mesh_stage(
+        dir.path(),
+        "points.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--second", "--changing-points"],
+    );
+    let vertices = anim.mesh.vertex_count();
+    let why = format!(
+        "topology changes over time ({} points at time 112, {vertices} at time 101)",
+        vertices + 1
+    );
+    let out = dir.path().join("out");
+    let run = rigidseg(args![&stage, "--all-meshes", "-o", &out, "-q"]);
+    ok(&run);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        err.contains(&format!("usd_dump.py: skipped {BODY}: {why}")),
+        "{err}"
+    );
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("meshes.json")).unwrap()).unwrap();
+    assert_eq!(index["meshes"].as_array().unwrap().len(), 1, "{index}");
+    assert_eq!(index["meshes"][0]["prim"], TWIN, "{index}");
+    assert_eq!(
+        index["skipped"],
+        serde_json::json!([{ "prim": BODY, "why": why }]),
+        "{index}"
+    );
+    assert!(out.join("World/Char/Twin/face_labels.npy").is_file());
+    assert!(!out.join("World/Char/Body").exists());
+
+    // The mesh on its own: one line naming the stage, the mesh and the change; nothing written.
+    let alone = dir.path().join("alone");
+    let run = rigidseg(args![&stage, "--prim", BODY, "-o", &alone, "-q"]);
+    let line = error_line(&run);
+    for want in [stage.to_str().unwrap(), BODY, why.as_str()] {
+        assert!(line.contains(want), "{line:?} should mention {want:?}");
+    }
+    assert_nothing_written(&alone);
+}
+
 #[test]
 fn a_joint_the_clip_holds_still_is_a_part_by_the_bind_pose() {
     let dir = tempfile::tempdir().unwrap();

@@ -2,7 +2,7 @@
 
     build_stage.py mesh OUT --counts C.npy --indices I.npy --frames P.npy [--holes H.npy]
                    [--start T0] [--tcps N] [--second] [--static-prop] [--changing-topology]
-                   [--turned-face]
+                   [--turned-face] [--changing-points]
     build_stage.py skel OUT [--held] [--placed] [--bad-influences] [--z-up] [--turned-up]
 
 `mesh`: /World/Char/Body with the given topology and one points time sample per frame
@@ -10,7 +10,8 @@
 /World/Char/Twin, the same animation moved 5 units along z; --static-prop adds /World/Prop, an
 unanimated mesh; --changing-topology time-samples faceVertexCounts with a change at the last frame;
 --turned-face time-samples faceVertexIndices with the first face's indices turned by one at the
-last frame (same counts, other indices: a triangulated export's flipped diagonal looks like this).
+last frame (same counts, other indices: a triangulated export's flipped diagonal looks like this);
+--changing-points gives the last frame's points one extra (unused) point, the faces unchanged.
 `skel`: /World/Rig (SkelRoot) with a three-joint Skeleton, a SkelAnimation bending it over 12
 time codes, and /World/Rig/Body, a tube rigidly bound ring by ring to the joints. Prints the
 joint each face is bound to, as JSON, on stdout. --held: the last joint stays bent at 0.9 rad
@@ -80,6 +81,9 @@ def build_mesh(args):
         turned = indices.astype(np.int32).copy()
         turned[:counts[0]] = np.roll(turned[:counts[0]], 1)
         attr.Set(Vt.IntArray.FromNumpy(turned), Usd.TimeCode(args.start + len(frames) - 1))
+    if args.changing_points:
+        last = np.concatenate([frames[-1], frames[-1][:1]])
+        mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(last), Usd.TimeCode(args.start + len(frames) - 1))
     stage.GetRootLayer().Save()
 
 
@@ -171,6 +175,7 @@ def main():
     parser.add_argument("--static-prop", action="store_true")
     parser.add_argument("--changing-topology", action="store_true")
     parser.add_argument("--turned-face", action="store_true")
+    parser.add_argument("--changing-points", action="store_true")
     parser.add_argument("--held", action="store_true")
     parser.add_argument("--placed", action="store_true")
     parser.add_argument("--bad-influences", action="store_true")
