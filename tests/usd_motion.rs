@@ -333,3 +333,85 @@ print(json.dumps({
     );
     assert_eq!(v["times"][1].as_f64(), Some(101.5), "{v}");
 }
+
+/// The time metadata of a stage of its own from a cache: `(authored keys, tcps, fps)`.
+fn stage_rate(layer: &Path) -> (Value, Option<f64>, Option<f64>) {
+    let check = r#"
+import json, sys
+from pxr import Usd
+s = Usd.Stage.Open(sys.argv[1])
+root = s.GetRootLayer().pseudoRoot
+print(json.dumps({
+    "authored": [k for k in ("timeCodesPerSecond", "framesPerSecond") if root.HasInfo(k)],
+    "tcps": s.GetTimeCodesPerSecond(), "fps": s.GetFramesPerSecond(),
+}))
+"#;
+    let got = Command::new(python())
+        .args(["-c", check])
+        .arg(layer)
+        .output()
+        .unwrap();
+    assert!(
+        got.status.success(),
+        "{}",
+        String::from_utf8_lossy(&got.stderr)
+    );
+    let v: Value = serde_json::from_slice(&got.stdout).unwrap();
+    (v["authored"].clone(), v["tcps"].as_f64(), v["fps"].as_f64())
+}
+
+/// An MDD's stored times are seconds (Blender writes frame / fps): a stage of its own runs at
+/// the rate they imply, as for an Alembic. A PC2 states frames only, so its stage states no
+/// rate (USD's default, 24, applies).
+#[test]
+fn a_stage_of_its_own_from_an_mdd_runs_at_the_rate_of_its_stored_times() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    let rest = dir.path().join("rest.obj");
+    std::fs::write(&rest, anim.obj_text(&anim.mesh.positions)).unwrap();
+    let frames: Vec<Vec<f32>> = (0..FRAMES).map(|t| anim.frame(t)).collect();
+    // 30 frames per second from frame 1: times 1/30, 2/30, ... (not USD's default 24).
+    let mdd = dir.path().join("anim.mdd");
+    let mut bytes = Vec::new();
+    bytes.extend((FRAMES as i32).to_be_bytes());
+    bytes.extend((anim.mesh.vertex_count() as i32).to_be_bytes());
+    for i in 0..FRAMES {
+        bytes.extend(((i + 1) as f32 / 30.0).to_be_bytes());
+    }
+    for f in &frames {
+        bytes.extend(f.iter().flat_map(|x| x.to_be_bytes()));
+    }
+    std::fs::write(&mdd, bytes).unwrap();
+    let out = dir.path().join("out");
+    ok(&run(args![
+        "segment", &mdd, "--mesh", &rest, "-o", &out, "-q"
+    ]));
+    let layer = dir.path().join("rigid.usda");
+    ok(&run(args!["motion", &out, &mdd, "--usd-out", &layer, "-q"]));
+    assert_eq!(
+        stage_rate(&layer),
+        (
+            serde_json::json!(["timeCodesPerSecond", "framesPerSecond"]),
+            Some(30.0),
+            Some(30.0)
+        )
+    );
+
+    let pc2 = dir.path().join("anim.pc2");
+    let mut bytes = b"POINTCACHE2\0".to_vec();
+    bytes.extend(1i32.to_le_bytes());
+    bytes.extend((anim.mesh.vertex_count() as i32).to_le_bytes());
+    bytes.extend(1f32.to_le_bytes());
+    bytes.extend(1f32.to_le_bytes());
+    bytes.extend((FRAMES as i32).to_le_bytes());
+    for f in &frames {
+        bytes.extend(f.iter().flat_map(|x| x.to_le_bytes()));
+    }
+    std::fs::write(&pc2, bytes).unwrap();
+    let layer = dir.path().join("rigid-pc2.usda");
+    ok(&run(args!["motion", &out, &pc2, "--usd-out", &layer, "-q"]));
+    assert_eq!(
+        stage_rate(&layer),
+        (serde_json::json!([]), Some(24.0), Some(24.0))
+    );
+}

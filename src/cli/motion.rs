@@ -49,7 +49,10 @@ pub struct Args {
     #[arg(long, value_name = "PATH")]
     pub prim: Option<String>,
     /// Write the motion as a UsdSkel layer (.usda or .usdc): over the stage for a USD source,
-    /// else a stage of its own holding the mesh.
+    /// else a stage of its own holding the mesh, its time codes the cache's frame numbers at the
+    /// rate the file states (an Alembic's time sampling; an MDD's stored times, seconds apart).
+    /// PC2 (start and rate in frames), EXR and OBJ poses state no rate: the stage then authors
+    /// none and USD's default of 24 per second applies (set timeCodesPerSecond in the layer).
     #[arg(long, value_name = "LAYER")]
     pub usd_out: Option<PathBuf>,
     /// Python with usd-core for the helper scripts (default: $RIGIDSEG_PYTHON, else python3).

@@ -23,6 +23,8 @@ pub struct Mdd {
     data_start: u64,
     rest_frame: bool,
     numbering: String,
+    /// The frame rate the stored times imply ([`frame_rate`]), None when they imply none.
+    fps: Option<f64>,
     bytes: Vec<u8>,
     bytes_read: u64,
 }
@@ -90,6 +92,7 @@ impl Mdd {
             .map(|b| f32::from_be_bytes([b[0], b[1], b[2], b[3]]))
             .collect();
         let (numbers, numbering) = frame_numbers(&times);
+        let fps = frame_rate(&times);
         if let Some(problem) = super::frame_number_problem(&numbers) {
             let (t0, tn) = (times[0], times[times.len() - 1]);
             let short = |x: f32| super::short_number(x.to_string().parse().unwrap_or(x as f64));
@@ -113,6 +116,7 @@ impl Mdd {
             data_start,
             rest_frame,
             numbering,
+            fps,
             bytes: Vec::new(),
             bytes_read: first,
         })
@@ -169,6 +173,10 @@ impl FrameSource for Mdd {
         }
         notes
     }
+
+    fn frames_per_second(&self) -> Option<f64> {
+        self.fps
+    }
 }
 
 /// Frame numbers from the stored times, and a note saying how they were chosen: uniformly
@@ -180,20 +188,13 @@ pub fn frame_numbers(times: &[f32]) -> (Vec<f64>, String) {
     if n < 2 {
         return (counted(), "one frame: numbered 1".to_string());
     }
-    let (t0, tn) = (times[0] as f64, times[n - 1] as f64);
-    let dt = (tn - t0) / (n - 1) as f64;
-    let uniform = dt > 0.0
-        && times.iter().all(|t| t.is_finite())
-        && times
-            .iter()
-            .enumerate()
-            .all(|(i, &t)| ((t as f64 - t0) / dt - i as f64).abs() < 1e-3);
-    if !uniform {
+    let Some(dt) = uniform_spacing(times) else {
         return (
             counted(),
             "stored times are not uniformly spaced: frames numbered 1..N".to_string(),
         );
-    }
+    };
+    let t0 = times[0] as f64;
     let rate = 1.0 / dt;
     let snap = |x: f64| {
         let r = x.round();
@@ -215,6 +216,36 @@ pub fn frame_numbers(times: &[f32]) -> (Vec<f64>, String) {
     (numbers, note)
 }
 
+/// The frame rate uniformly spaced stored times imply, in frames per second (1 / spacing, to
+/// 1e-3 of a frame per second, as the note prints it), for a stage of its own
+/// (`motion --usd-out`). None when the times are not uniformly spaced (numbered 1..N), or are
+/// 1 s or more apart: those are frame numbers written as times, not seconds, and state no rate.
+pub fn frame_rate(times: &[f32]) -> Option<f64> {
+    let rate = (1e3 / uniform_spacing(times)?).round() / 1e3;
+    (rate > 1.0 && rate <= MAX_FRAME_RATE).then_some(rate)
+}
+
+/// Frame rates above this are not a DCC's (a damaged time table, or times in another unit).
+const MAX_FRAME_RATE: f64 = 1e5;
+
+/// The spacing of two or more finite, increasing, uniformly spaced times (each within 1e-3 of
+/// a step of its place), else None.
+fn uniform_spacing(times: &[f32]) -> Option<f64> {
+    let n = times.len();
+    if n < 2 {
+        return None;
+    }
+    let (t0, tn) = (times[0] as f64, times[n - 1] as f64);
+    let dt = (tn - t0) / (n - 1) as f64;
+    let uniform = dt > 0.0
+        && times.iter().all(|t| t.is_finite())
+        && times
+            .iter()
+            .enumerate()
+            .all(|(i, &t)| ((t as f64 - t0) / dt - i as f64).abs() < 1e-3);
+    uniform.then_some(dt)
+}
+
 /// Positioned read (no shared cursor, no page-cache pages counted against this process).
 fn read_at(file: &File, buf: &mut [u8], offset: u64) -> std::io::Result<()> {
     #[cfg(unix)]
@@ -232,7 +263,20 @@ fn read_at(file: &File, buf: &mut [u8], offset: u64) -> std::io::Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::frame_numbers;
+    use super::{frame_numbers, frame_rate};
+
+    #[test]
+    fn seconds_apart_state_a_rate_and_frame_numbers_or_uneven_times_do_not() {
+        let blender: Vec<f32> = (0..29).map(|f| f as f32 / 24.0).collect();
+        assert_eq!(frame_rate(&blender), Some(24.0));
+        let ntsc: Vec<f32> = (1..50).map(|f| f as f32 * 1001.0 / 30000.0).collect();
+        assert_eq!(frame_rate(&ntsc), Some(29.97));
+        // Times that are frame numbers (1 apart), uneven times, one frame: no rate.
+        assert_eq!(frame_rate(&[10.0, 11.0, 12.0]), None);
+        assert_eq!(frame_rate(&[0.0, 0.1, 0.5]), None);
+        assert_eq!(frame_rate(&[0.5]), None);
+        assert_eq!(frame_rate(&[1e-38, 2e-38, 3e-38]), None);
+    }
 
     #[test]
     fn blender_times_number_from_zero_and_uneven_ones_count() {
