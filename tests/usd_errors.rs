@@ -169,6 +169,54 @@ fn cut_streams_and_wrong_magic_write_nothing() {
     let run = rigidseg(args!["--dump", &cut, "-o", &out]);
     fails_cleanly(dir.path(), "out", run, &["cut.dump", "wrong magic"]);
 
+    // A frame whose time code is not the header's is named in a few digits (before: 1e-300
+    // printed as 300 digits).
+    let mut odd = bytes.clone();
+    let at = bytes.len() - 11 * frame;
+    odd[at..at + 8].copy_from_slice(&1e-300f64.to_le_bytes());
+    std::fs::write(&cut, &odd).unwrap();
+    let run = rigidseg(args!["--dump", &cut, "-o", &out]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[
+            "cut.dump",
+            "frame 2 has time code 1e-300 but the header lists 102;",
+        ],
+    );
+
+    // A dump of two meshes cut where the second would begin: before, the first was segmented
+    // and the run said nothing of the other; now the missing mesh is an error.
+    let two = mesh_stage(
+        dir.path(),
+        "two.usdc",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--second"],
+    );
+    let status = std::process::Command::new(python())
+        .arg(crate_dir().join("scripts/usd_dump.py"))
+        .arg(&two)
+        .args(["--all-meshes", "-o"])
+        .arg(&dump)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let both = std::fs::read(&dump).unwrap();
+    std::fs::write(&cut, &both[..both.len() / 2]).unwrap();
+    let run = rigidseg(args!["--dump", &cut, "-o", &out]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[
+            "cut.dump",
+            &format!("ends after mesh 1 of 2 ({BODY}): the other meshes are missing"),
+        ],
+    );
+
     let obj = dir.path().join("pose.obj");
     std::fs::write(&obj, anim.obj_text(&anim.frame(0))).unwrap();
     let run = rigidseg(args!["--dump", "-", &obj, "-o", &out]);

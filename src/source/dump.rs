@@ -295,13 +295,26 @@ impl DumpStream {
         let mut magic = [0u8; 8];
         match self.read_full(&mut magic)? {
             Ok(()) => {}
-            Err(0) if self.header.is_some() => return Ok(None),
-            Err(0) => {
-                return Err(Error::file(
-                    &self.name,
-                    "the dump stream is empty (did usd_dump.py fail?)",
-                ))
-            }
+            Err(0) => match &self.header {
+                Some(h) if h.mesh_index + 1 < h.mesh_count => {
+                    return Err(Error::file(
+                        &self.name,
+                        format!(
+                            "the dump stream ends after mesh {} of {} ({}): the other meshes are missing (did usd_dump.py fail? run it again)",
+                            h.mesh_index + 1,
+                            h.mesh_count,
+                            h.prim
+                        ),
+                    ))
+                }
+                Some(_) => return Ok(None),
+                None => {
+                    return Err(Error::file(
+                        &self.name,
+                        "the dump stream is empty (did usd_dump.py fail?)",
+                    ))
+                }
+            },
             Err(_) => {
                 return Err(Error::file(
                     &self.name,
@@ -525,7 +538,15 @@ impl DumpStream {
         self.read_exact_or(&mut tc, cut)?;
         let t = f64::from_le_bytes(tc);
         if t != times[i] {
-            return Err(Error::file(name, format!("{prim}: frame {} has time code {t} but the header lists {}; the stream is corrupt", i + 1, times[i])));
+            return Err(Error::file(
+                name,
+                format!(
+                    "{prim}: frame {} has time code {} but the header lists {}; the stream is corrupt",
+                    i + 1,
+                    super::short_number(t),
+                    super::short_number(times[i])
+                ),
+            ));
         }
         let len = n
             .checked_mul(12)
