@@ -81,6 +81,84 @@ fn huge_thread_counts_and_chunk_counts_are_refused() {
     assert!(e.contains("map tasks; a job may have at most"), "{e}");
 }
 
+/// A single-file output that is one of the command's inputs is refused before anything is
+/// read: before, `map anim.pc2 -o anim.pc2` replaced the cache with the partial, and `preview
+/// OUT -o OUT/state.rsg` the state with a PNG (every later command then failed on the folder).
+#[test]
+fn an_output_that_is_one_of_the_inputs_is_refused_and_left_as_it_was() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = poses(dir.path(), 2, 4);
+    let out = dir.path().join("out");
+    assert!(rigidseg(&segment_args(&p, &out)).status.success());
+    let state = out.join("state.rsg");
+    let labels = out.join("face_labels.npy");
+    // Spelt another way (through a link to OUTDIR), the same file.
+    let link = dir.path().join("link");
+    std::os::unix::fs::symlink(&out, &link).unwrap();
+    let also_state = link.join("state.rsg");
+    let pose = s(&p[1]);
+    let cases: Vec<(Vec<&str>, &Path)> = vec![
+        (vec!["map", s(&p[0]), pose, "-o", pose, "-q"], &p[1]),
+        (
+            vec!["map", pose, "--mesh", s(&p[0]), "-o", s(&p[0]), "-q"],
+            &p[0],
+        ),
+        (vec!["preview", s(&out), "-o", s(&state), "-q"], &state),
+        (vec!["preview", s(&out), "-o", s(&also_state), "-q"], &state),
+        (vec!["preview", s(&out), "-o", s(&labels), "-q"], &labels),
+        (
+            vec!["preview", s(&out), "--mesh", pose, "-o", pose, "-q"],
+            &p[1],
+        ),
+        (vec!["view", s(&out), "-o", s(&state), "-q"], &state),
+        (
+            vec!["view", s(&out), "--mesh", pose, "-o", pose, "-q"],
+            &p[1],
+        ),
+        (
+            vec![
+                "view",
+                s(&out),
+                "--animation",
+                s(&p[0]),
+                pose,
+                "-o",
+                pose,
+                "-q",
+            ],
+            &p[1],
+        ),
+    ];
+    for (args, input) in cases {
+        let before = std::fs::read(input).unwrap();
+        let e = err_line(&args);
+        assert!(
+            e.contains("is one of this command's inputs")
+                && e.contains("give the output another name"),
+            "{args:?}: {e}"
+        );
+        assert_eq!(
+            std::fs::read(input).unwrap(),
+            before,
+            "{args:?} changed {input:?}"
+        );
+    }
+    let e = err_line(&["preview", s(&out), "-o", s(&also_state), "-q"]);
+    assert!(e.contains(&format!("(as {})", state.display())), "{e}");
+    // Their own files beside the inputs are still written.
+    for args in [
+        vec!["preview", s(&out), "-o", s(&out.join("preview.png")), "-q"],
+        vec!["view", s(&out), "-o", s(&out.join("view.html")), "-q"],
+    ] {
+        let r = rigidseg(&args);
+        assert!(
+            r.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+    }
+}
+
 #[test]
 fn bad_output_paths_fail_before_reading_frames() {
     let dir = tempfile::tempdir().unwrap();

@@ -52,6 +52,10 @@ pub fn run(args: Args) -> Result<()> {
         .map(FrameSelection::parse_range)
         .transpose()?;
     check_partial_path(&args.output)?;
+    crate::io::output::check_output_not_input(
+        &args.output,
+        args.inputs.iter().chain(&args.mesh).map(PathBuf::as_path),
+    )?;
     let input = args.input.options()?;
     let mesh = crate::source::open::input_mesh(&args.inputs, &input, args.mesh.as_deref())?;
     let prepared = pipeline::prepare_with(&mesh, !args.no_weld);

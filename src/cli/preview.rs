@@ -56,6 +56,26 @@ pub fn check_output(path: &Path) -> Result<()> {
     crate::io::output::check_output_file(path)
 }
 
+/// Refuses an output that is a file the picture is drawn from: OUTDIR's state, labels or report,
+/// or one of `others` (--mesh, --animation).
+pub fn check_not_an_input<'a>(
+    path: &Path,
+    outdir: &Path,
+    others: impl IntoIterator<Item = &'a PathBuf>,
+) -> Result<()> {
+    let mut read: Vec<PathBuf> = [
+        crate::io::state::STATE_FILE,
+        "face_labels.npy",
+        "vertex_labels.npy",
+        "report.json",
+    ]
+    .iter()
+    .map(|f| outdir.join(f))
+    .collect();
+    read.extend(others.into_iter().cloned());
+    crate::io::output::check_output_not_input(path, read.iter().map(PathBuf::as_path))
+}
+
 /// The preview PNG of a scene.
 pub fn png(
     scene: &crate::view::Scene,
@@ -72,6 +92,7 @@ pub fn run(args: Args) -> Result<()> {
     let (w, h) = Layout::parse_size(&args.size)?;
     let layout = Layout::new(w, h, args.views)?.with_up(args.up.as_deref())?;
     check_output(&args.output)?;
+    check_not_an_input(&args.output, &args.outdir, args.mesh.iter())?;
     let scene = crate::view::load_scene(&args.outdir, args.mesh.as_deref(), args.segments)?;
     let layout = Layout {
         up: layout.up.or_else(|| scene.up_axis()),

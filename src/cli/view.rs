@@ -35,6 +35,11 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     super::preview::check_output(&args.output)?;
+    super::preview::check_not_an_input(
+        &args.output,
+        &args.outdir,
+        args.mesh.iter().chain(&args.animation),
+    )?;
     let scene = crate::view::load_scene(&args.outdir, args.mesh.as_deref(), None)?;
     let name = super::preview::display_name(&args.outdir);
     let frames = if args.animation.is_empty() {

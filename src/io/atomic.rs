@@ -857,6 +857,36 @@ pub fn check_output_file(path: &Path) -> Result<()> {
     ))
 }
 
+/// Refuses a single-file output that is one of the command's inputs (the same file by device
+/// and inode, however it is spelt): the output would be renamed over what is being read (before,
+/// `map anim.pc2 -o anim.pc2` replaced the cache with the partial, and `preview OUT -o
+/// OUT/state.rsg` the state with a PNG). Inputs that do not exist are skipped (they fail
+/// elsewhere, naming themselves).
+pub fn check_output_not_input<'a>(
+    path: &Path,
+    inputs: impl IntoIterator<Item = &'a Path>,
+) -> Result<()> {
+    let Ok(out) = fs::metadata(path) else {
+        return Ok(());
+    };
+    for input in inputs {
+        if fs::metadata(input).is_ok_and(|m| m.dev() == out.dev() && m.ino() == out.ino()) {
+            let spelt = if input == path {
+                String::new()
+            } else {
+                format!(" (as {})", input.display())
+            };
+            return Err(Error::file(
+                path,
+                format!(
+                    "is one of this command's inputs{spelt}; writing the output there would replace it: give the output another name"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn special_kind(ty: &fs::FileType) -> &'static str {
     use std::os::unix::fs::FileTypeExt;
     if ty.is_fifo() {

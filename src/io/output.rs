@@ -164,7 +164,9 @@ fn dict_value<'a>(header: &'a str, key: &str) -> Option<&'a str> {
     Some(rest.strip_prefix(':')?.trim_start())
 }
 
-pub use super::atomic::{check_output_file, claim_output, release_all, write_atomic, AtomicFiles};
+pub use super::atomic::{
+    check_output_file, check_output_not_input, claim_output, release_all, write_atomic, AtomicFiles,
+};
 
 #[cfg(test)]
 mod tests {
