@@ -79,6 +79,15 @@ fn huge_thread_counts_and_chunk_counts_are_refused() {
         s(&dir.path().join("job")),
     ]);
     assert!(e.contains("map tasks; a job may have at most"), "{e}");
+    // motion had no cap: 100000 threads were started until the machine said no ("cannot start
+    // a thread (out of memory or processes)"); now the cap segment and map have.
+    assert!(rigidseg(&segment_args(&p, &out)).status.success());
+    let before = std::fs::read(out.join("report.json")).unwrap();
+    let mut args = vec!["motion", s(&out), "-q", "--threads", "100000"];
+    args.extend(p.iter().map(|x| s(x)));
+    let e = err_line(&args);
+    assert!(e.contains("--threads 100000: at most 1024"), "{e}");
+    assert_eq!(std::fs::read(out.join("report.json")).unwrap(), before);
 }
 
 /// A single-file output that is one of the command's inputs is refused before anything is

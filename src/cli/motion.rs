@@ -66,8 +66,8 @@ pub fn run(args: Args) -> Result<()> {
     if args.step == 0 {
         return Err(Error::msg("--step 0: the step must be at least 1"));
     }
-    if args.threads == Some(0) {
-        return Err(Error::msg("--threads 0: need at least one thread"));
+    if let Some(t) = args.threads {
+        pipeline::check_threads(t)?;
     }
     let range = args
         .frames
