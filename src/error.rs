@@ -69,6 +69,11 @@ impl Error {
             (_, Some(libc::ENOSPC)) => "no space left on the device".to_string(),
             (_, Some(libc::EDQUOT)) => "disk quota exceeded".to_string(),
             (_, Some(libc::EROFS)) => "read-only file system".to_string(),
+            (_, Some(libc::ENOTDIR)) => {
+                "not a directory (a part of the path is a file)".to_string()
+            }
+            (_, Some(libc::ENAMETOOLONG)) => "the file name is too long".to_string(),
+            (_, Some(libc::ELOOP)) => "too many levels of symbolic links".to_string(),
             _ => err.to_string(),
         }
     }

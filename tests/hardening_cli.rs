@@ -190,6 +190,25 @@ fn bad_output_paths_fail_before_reading_frames() {
         );
     }
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
+    // A farm job folder under a file: plain words, not "Not a directory (os error 20)".
+    let e = err_line(&[
+        "farm",
+        "slurm",
+        "--cache",
+        s(&p[1]),
+        "--mesh",
+        s(&p[0]),
+        "--frames",
+        "1-4",
+        "--chunk",
+        "2",
+        "--out",
+        s(&p[0]),
+    ]);
+    assert!(
+        e.contains("not a directory (a part of the path is a file)") && !e.contains("os error"),
+        "{e}"
+    );
 }
 
 #[test]
