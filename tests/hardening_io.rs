@@ -207,6 +207,75 @@ fn exr_attribute_errors_are_words_not_debug_text() {
     assert!(!err.contains("Text(") && !err.contains('{'), "{err}");
 }
 
+/// EXR mistakes name what is wrong: bounds whose span overflows float32 (before: "frame 1:
+/// vertex 0 has a non-finite coordinate (NaN)"), a file that is not EXR given `--format exr`
+/// (before: an attribute of its bytes "claims 6815744 bytes"), and a damaged attribute name
+/// quoted plainly (before: Rust escapes such as `\u{10}`).
+#[test]
+fn exr_mistakes_name_the_real_problem() {
+    use exr::prelude::AttributeValue;
+    let dir = tempfile::tempdir().unwrap();
+    let (anim, f) = cache_frames(3);
+    let path = dir.path().join("anim.exr");
+    let layout = w::Vat {
+        attributes: vec![
+            ("vatBoundsMin", AttributeValue::F32(-3e38)),
+            ("vatBoundsMax", AttributeValue::F32(3e38)),
+        ],
+        ..Default::default()
+    };
+    w::vat(&path, &f, &layout);
+    let err = open_inputs(std::slice::from_ref(&path), anim.mesh.vertex_count())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("anim.exr: bounds -3e38 3e38: MAX − MIN overflows float32"),
+        "{err}"
+    );
+
+    let rest = dir.path().join("rest.obj");
+    std::fs::write(&rest, anim.obj_text(&anim.mesh.positions)).unwrap();
+    let pc2 = dir.path().join("anim.pc2");
+    w::pc2(&pc2, &f, 1.0, 1.0);
+    let out = dir.path().join("out");
+    let (p, r, o) = (
+        pc2.to_str().unwrap(),
+        rest.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    let run = rigidseg(&["segment", p, "--mesh", r, "--format", "exr", "-o", o, "-q"]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        !run.status.success() && err.contains("anim.pc2: not an OpenEXR file"),
+        "{err}"
+    );
+    assert!(!out.exists());
+
+    let layout = w::Vat {
+        attributes: vec![("vatFrameCount", AttributeValue::I32(3))],
+        ..Default::default()
+    };
+    w::vat(&path, &f, &layout);
+    let mut bytes = std::fs::read(&path).unwrap();
+    let key = b"vatFrameCount\0int\0";
+    let at = bytes.windows(key.len()).position(|w| w == key).unwrap();
+    bytes[at] = 0x10;
+    bytes[at + 1] = 0x1b;
+    let size = at + key.len();
+    bytes[size..size + 4].copy_from_slice(&i32::MAX.to_le_bytes());
+    std::fs::write(&path, &bytes).unwrap();
+    let err = open_inputs(std::slice::from_ref(&path), anim.mesh.vertex_count())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("EXR header attribute \"??tFrameCount\" claims 2147483647 bytes"),
+        "{err}"
+    );
+    assert!(!err.contains("\\u{"), "{err}");
+}
+
 /// A valid state whose bytes are changed at `at` and re-checksummed, as a tool that patched it
 /// would leave it.
 fn patched_state(dir: &Path, patch: impl Fn(&mut Vec<u8>)) -> std::path::PathBuf {

@@ -35,9 +35,11 @@ impl InputArgs {
             None => None,
             Some(&[lo, hi]) if lo.is_finite() && hi.is_finite() && lo < hi => Some((lo, hi)),
             Some(v) => {
+                let given: Vec<String> = v.iter().map(|x| x.to_string()).collect();
                 return Err(Error::msg(format!(
-                    "--vat-bounds {v:?}: need two finite numbers MIN < MAX"
-                )))
+                    "--vat-bounds {}: need two finite numbers MIN < MAX",
+                    given.join(" ")
+                )));
             }
         };
         Ok(InputOptions {

@@ -40,7 +40,8 @@ pub fn check_header(reader: &mut impl Read, file_size: u64, vertices: usize) -> 
             let size = i32::from_le_bytes(r.array()?);
             if size < 0 || size as u64 > file_size {
                 return Err(format!(
-                    "EXR header attribute {name:?} claims {size} bytes; the file has {file_size}"
+                    "EXR header attribute {} claims {size} bytes; the file has {file_size}",
+                    crate::error::quoted(name.as_bytes())
                 ));
             }
             let value = r.take(size as usize)?;

@@ -72,6 +72,16 @@ impl Vat {
     pub fn open(path: &Path, opts: &VatOptions, mesh_vertices: usize) -> Result<Vat> {
         let err = |m: String| Error::file(path, m);
         let (mut file, size) = crate::io::open_regular(path)?;
+        let mut magic = [0u8; 4];
+        let is_exr = file.read_exact(&mut magic).is_ok() && magic == MAGIC;
+        if !is_exr {
+            return Err(err(
+                "not an OpenEXR file (it does not start with the EXR magic number 76 2f 31 01)"
+                    .into(),
+            ));
+        }
+        file.seek(SeekFrom::Start(0))
+            .map_err(|e| Error::io(path, &e))?;
         super::exr_check::check_header(&mut BufReader::new(&mut file), size, mesh_vertices)
             .map_err(err)?;
         file.seek(SeekFrom::Start(0))
@@ -352,6 +362,15 @@ impl Layout {
         if let Some((lo, hi)) = bounds {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return Err(format!("bounds {lo} {hi}: need finite MIN < MAX"));
+            }
+            // Positions are MIN + texel × (MAX − MIN) in f32: a span that overflows would make
+            // every texel NaN, reported as a bad frame instead of bad bounds.
+            if !(hi - lo).is_finite() {
+                return Err(format!(
+                    "bounds {} {}: MAX − MIN overflows float32 (at most about 3.4e38); give bounds that enclose the mesh",
+                    super::short_number(lo as f64),
+                    super::short_number(hi as f64)
+                ));
             }
         }
         Ok(Layout {
