@@ -320,7 +320,13 @@ fn bad_truth_files_fail_with_one_line_naming_the_file() {
     check(
         "-1\n-1\n-1\n-1\n",
         &[],
-        "no labelled face to score: all 4 labels are −1 (unlabelled)",
+        "no labelled face to score: all 4 labels are −1 (unlabelled); give labels ≥ 0 for the faces to score",
+    );
+    // The plural is a word ("vertexs" before).
+    check(
+        "-1\n-1\n-1\n-1\n-1\n-1\n-1\n",
+        &[],
+        "give labels ≥ 0 for the vertices to score",
     );
     check(
         "-1\n-1\n-1\n-1\n",

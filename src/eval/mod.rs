@@ -28,6 +28,14 @@ impl Domain {
             Domain::Vertex => "vertex",
         }
     }
+
+    /// The plural, for messages: "faces", "vertices".
+    pub fn plural(self) -> &'static str {
+        match self {
+            Domain::Face => "faces",
+            Domain::Vertex => "vertices",
+        }
+    }
 }
 
 /// Ground-truth labels: an NPY integer array, or text with one integer per line; −1 = unlabelled.
@@ -223,9 +231,10 @@ pub fn evaluate(req: &EvalRequest) -> Result<Evaluation> {
         return Err(Error::file(
             req.truth_path,
             format!(
-                "no labelled {0} to score: all {1} labels are −1 (unlabelled); give labels ≥ 0 for the {0}s to score",
+                "no labelled {0} to score: all {1} labels are −1 (unlabelled); give labels ≥ 0 for the {2} to score",
                 domain.name(),
-                truth.len()
+                truth.len(),
+                domain.plural()
             ),
         ));
     }
