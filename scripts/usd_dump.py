@@ -377,9 +377,11 @@ def _chain(head, rest):
     yield from rest
 
 
-def animated_meshes(stage, name, frames, bind_pose=True, check_points=True):
+def animated_meshes(stage, name, frames, bind_pose=True, check_points=True, report=True):
     """Every Mesh with animated points (or an animated skeleton), in traversal order; with
-    check_points, not those whose point count changes (listing skips that read)."""
+    check_points, not those whose point count changes (listing skips that read). With report,
+    each mesh left out is named on stderr (a listing does not: rigidseg asks for it to find the
+    only animated mesh, and a failure must stay one line)."""
     jobs, skipped = [], []
     for path in mesh_paths(stage):
         try:
@@ -394,7 +396,7 @@ def animated_meshes(stage, name, frames, bind_pose=True, check_points=True):
             raise DumpError(f"{name}: no mesh left to segment: {'; '.join(changing)}"
                             + (f"; {len(skipped) - len(changing)} not animated" if len(changing) < len(skipped) else ""))
         raise DumpError(f"{name}: no animated Mesh in the stage ({some_meshes(stage)})")
-    for path, why in skipped:
+    for path, why in skipped if report else []:
         sys.stderr.write(f"usd_dump.py: skipped {path}: {why}\n")
     return jobs
 
@@ -462,7 +464,8 @@ def main():
         try:
             stage = open_stage(args.stage)
             frames = parse_frames(args.frames) if args.frames else None
-            for job in animated_meshes(stage, args.stage, frames, bind_pose=False, check_points=False):
+            for job in animated_meshes(stage, args.stage, frames, bind_pose=False, check_points=False,
+                                       report=False):
                 print(job.path)
         except DumpError as e:
             fail(e)

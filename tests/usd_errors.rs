@@ -358,6 +358,12 @@ fn without_prim_the_only_animated_mesh_is_read_and_several_are_listed() {
     // It says which mesh it read.
     assert!(String::from_utf8_lossy(&run.stderr)
         .contains(&format!("reading {BODY}, the stage's only animated mesh")));
+    // Quiet is quiet: before, the listing that finds the mesh added "usd_dump.py: skipped
+    // /World/Prop: not animated (...)" even with -q (and before the error line of a failure).
+    let quiet = dir.path().join("quiet");
+    let run = rigidseg(args![&one, "-o", &quiet, "-q"]);
+    ok(&run);
+    assert_eq!(String::from_utf8_lossy(&run.stderr), "");
     // Two animated meshes: the error lists both and says how to choose; nothing is written.
     let two = mesh_stage(
         dir.path(),
@@ -368,6 +374,8 @@ fn without_prim_the_only_animated_mesh_is_read_and_several_are_listed() {
         &["--second", "--static-prop"],
     );
     let run = rigidseg(args![&two, "-o", &dir.path().join("two"), "-q"]);
+    let text = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert_eq!(text.lines().count(), 1, "{text}");
     fails_cleanly(
         dir.path(),
         "two",
