@@ -12,6 +12,17 @@ def fail(message):
     sys.exit(2)
 
 
+def one_line(text):
+    """`text` (an exception, usually usd-core's) on one line. A damaged file's bytes can make
+    usd-core's own message undecodable (str() raises UnicodeDecodeError): then say so instead of
+    dying with a traceback."""
+    try:
+        text = str(text)
+    except Exception:  # noqa: BLE001 - any failure to render the message
+        text = "usd-core's message about it is not readable text (the file is damaged or is not USD)"
+    return " ".join(text.split())
+
+
 def require_usd():
     """Exit with the pip command that fixes it when usd-core or numpy is missing."""
     try:

@@ -52,7 +52,7 @@ import struct
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from usd_common import (PIP_HINT, fail, layer_path_problem, require_usd,  # noqa: E402,F401
+from usd_common import (PIP_HINT, fail, layer_path_problem, one_line, require_usd,  # noqa: E402,F401
                         source_layer_problem, subset_name_problem)
 
 MAGIC = b"RSEGDUMP"
@@ -94,10 +94,6 @@ def parse_frames(text):
                 return a, b
             break
     fail(f"--frames {text!r}: expected START-END, e.g. 1-100")
-
-
-def one_line(text):
-    return " ".join(str(text).split())
 
 
 def open_stage(path):

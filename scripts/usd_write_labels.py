@@ -35,7 +35,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from usd_common import (PIP_HINT, fail, layer_path_problem, require_usd,  # noqa: E402,F401
+from usd_common import (PIP_HINT, fail, one_line, layer_path_problem, require_usd,  # noqa: E402,F401
                         source_layer_problem, subset_name_problem, topology_fingerprint)
 
 GOLDEN = 0.618033988749895
@@ -328,10 +328,6 @@ def write(args):
     total = sum(m.segments for m in meshes)
     if not args.quiet:
         print(f"usd_write_labels.py: wrote {args.output}: {len(meshes)} mesh(es), {total} segments over {source}")
-
-
-def one_line(text):
-    return " ".join(str(text).split())
 
 
 def usd_reason(error):

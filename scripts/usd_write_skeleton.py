@@ -41,7 +41,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from usd_common import fail, require_usd  # noqa: E402
+from usd_common import fail, one_line, require_usd  # noqa: E402
 
 SKELETON = "RigidSkeleton"
 ANIMATION = "RigidMotion"
@@ -208,7 +208,7 @@ def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, re
     try:
         source = Usd.Stage.Open(args.source)
     except Tf.ErrorException as e:
-        raise SkelError(f"{args.source}: cannot open the stage: {' '.join(str(e).split())}")
+        raise SkelError(f"{args.source}: cannot open the stage: {one_line(e)}")
     out_real = os.path.realpath(args.output)
     if any(lyr.realPath and os.path.realpath(lyr.realPath) == out_real for lyr in source.GetUsedLayers()):
         raise SkelError(f"{args.output}: is a layer of the source stage; refusing to overwrite it")

@@ -389,3 +389,30 @@ fn without_prim_the_only_animated_mesh_is_read_and_several_are_listed() {
         ],
     );
 }
+
+/// A damaged .usda whose bytes are not UTF-8 where usd-core quotes them: usd-core's own error
+/// message cannot be turned into text. Before, usd_dump.py died on it with a 20-line Python
+/// traceback and rigidseg said "usd_dump.py failed (exit status: 1) without saying why".
+#[test]
+fn a_stage_usd_core_cannot_even_describe_is_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let stage = dir.path().join("bad.usda");
+    std::fs::write(
+        &stage,
+        b"#usda 1.0\n\ndef Mesh \"Body\"\n{\n    point3f[] points = [(0, 0, 1.5\xb1)]\n}\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let run = rigidseg(args![&stage, "--prim", "/Body", "-o", &out, "-q"]);
+    let text = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert_eq!(text.lines().count(), 1, "{text}");
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[
+            stage.to_str().unwrap(),
+            "cannot open the stage: usd-core's message about it is not readable text",
+        ],
+    );
+}
