@@ -319,6 +319,27 @@ fn missing_chunks_are_listed_and_allow_gaps_proceeds() {
         "{err}"
     );
     assert_eq!(report(&out)["poses"], 6);
+    // A folder with no partials in it is named (before: "no partials given (directories hold
+    // no .rsp files)", which did not say which folder).
+    let empty = p.root.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    std::fs::write(empty.join("notes.txt"), "x").unwrap();
+    let err = run_err(&[
+        "reduce",
+        &s(&empty),
+        "--mesh",
+        &p.mesh,
+        "--frames",
+        "1-12",
+        "-o",
+        &s(&p.root.join("none")),
+    ]);
+    assert!(
+        err.contains(&format!("{}: no partials there (no .rsp files;", s(&empty)))
+            && err.contains("frames 1-12 are missing"),
+        "{err}"
+    );
+    assert!(!p.root.join("none").exists());
 }
 
 fn golden_spec() -> JobSpec {

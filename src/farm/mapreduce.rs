@@ -185,6 +185,7 @@ pub fn reduce(
     opts: &ReduceOptions,
 ) -> Result<Reduced> {
     let start = Instant::now();
+    let given: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
     let paths = partial_paths(paths)?;
     if paths.is_empty() {
         let missing = opts
@@ -192,7 +193,8 @@ pub fn reduce(
             .map(|r| format!("; frames {} are missing", format_spans(&[r])))
             .unwrap_or_default();
         return Err(Error::msg(format!(
-            "no partials given (directories hold no .{PARTIAL_EXTENSION} files){missing}"
+            "{}: no partials there (no .{PARTIAL_EXTENSION} files; `rigidseg map -o DIR/NAME.{PARTIAL_EXTENSION}` writes them){missing}",
+            given.join(", ")
         )));
     }
     let hash = mesh.topology_hash();
