@@ -319,6 +319,29 @@ fn missing_chunks_are_listed_and_allow_gaps_proceeds() {
         "{err}"
     );
     assert_eq!(report(&out)["poses"], 6);
+    // A job range past the cache's own ends (before: accepted, and the report said nothing of
+    // frames 13-20) is refused as segment and map refuse it.
+    map(&p, "10-12", &parts.join("d.rsp"), &[]);
+    map(&p, "4-6", &parts.join("b.rsp"), &[]);
+    for (frames, end) in [("1-20", "ends at frame 12"), ("0-12", "starts at frame 1")] {
+        let err = run_err(&[
+            "reduce",
+            &s(&parts),
+            "--mesh",
+            &p.mesh,
+            "--frames",
+            frames,
+            "-o",
+            &s(&p.root.join("past")),
+        ]);
+        assert!(
+            err.contains(&format!(
+                "--frames {frames} runs past the cache, which {end}"
+            )),
+            "{err}"
+        );
+        assert!(!p.root.join("past").exists());
+    }
     // A folder with no partials in it is named (before: "no partials given (directories hold
     // no .rsp files)", which did not say which folder).
     let empty = p.root.join("empty");

@@ -136,6 +136,37 @@ pub fn map_source(
     Ok(Partial::from_accumulator(&acc, header))
 }
 
+/// Refuses a job range that runs past the cache's own first or last frame (a partial that read
+/// it has no cache frame before or after): those frames are no gap a re-run could fill, and
+/// `segment` and `map` refuse such a range too. Before, `reduce --frames 1-100` over a cache of
+/// frames 1-8 segmented them and said nothing.
+fn check_within_cache((a, b): Span, parts: &[&Partial]) -> Result<()> {
+    let first = parts
+        .iter()
+        .filter(|p| p.before == f64::NEG_INFINITY)
+        .map(|p| p.first_frame())
+        .reduce(f64::min);
+    let last = parts
+        .iter()
+        .filter(|p| p.after == f64::INFINITY)
+        .map(|p| p.last_frame())
+        .reduce(f64::max);
+    let short = crate::source::short_number;
+    let outside = match (first, last) {
+        (Some(f), _) if a < f => Some(format!("starts at frame {}", short(f))),
+        (_, Some(l)) if b > l => Some(format!("ends at frame {}", short(l))),
+        _ => None,
+    };
+    match outside {
+        Some(end) => Err(Error::msg(format!(
+            "--frames {}-{} runs past the cache, which {end}; give the frames the cache holds",
+            short(a),
+            short(b)
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// The partial files named by `paths`: files as given, directories as their `*.rsp` files
 /// (hidden ones, such as an interrupted map's temporary file, skipped), sorted by name.
 pub fn partial_paths(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
@@ -234,6 +265,9 @@ pub fn reduce(
         partials.push((path, p));
     }
     let refs: Vec<&Partial> = partials.iter().map(|(_, p)| p).collect();
+    if let Some(range) = opts.expected {
+        check_within_cache(range, &refs)?;
+    }
     let cov = coverage(&refs, opts.expected);
     let mut notes = vec![format!(
         "{} partials cover frames {} ({} frames)",
