@@ -260,14 +260,15 @@ pub fn segment_stream(
         // for welding, the fits, and the one the state keeps (face areas for `eval`). A single
         // pose is refused before it is read.
         pipeline::check_pose_count(source.as_ref(), opts)?;
+        let of_mesh = |e: Error| naming_the_mesh(e, &name, &header.prim, header.mesh_count);
         let source: Box<dyn FrameSource> = if header.rest.is_some() {
             source
         } else {
-            let (source, first) = Peeked::new(source, &opts.selection)?;
+            let (source, first) = Peeked::new(source, &opts.selection).map_err(of_mesh)?;
             mesh.positions = first;
             Box::new(source)
         };
-        let run = pipeline::segment(&mesh, source, opts)?;
+        let run = pipeline::segment(&mesh, source, opts).map_err(of_mesh)?;
         dump::lock(&stream).finish_mesh()?;
         let subdir = if header.flags & FLAG_ALL_MESHES != 0 {
             prim_dir(&header.prim)
@@ -293,6 +294,19 @@ pub fn segment_stream(
             subdir,
             usd,
         });
+    }
+}
+
+/// In a stream of several meshes, an error about the stream ("NAME: frame 8: vertex 54 has a
+/// non-finite coordinate") also names the mesh it is about ("NAME: /World/Char/Twin: frame 8:
+/// ..."), unless it already does.
+fn naming_the_mesh(e: Error, name: &str, prim: &str, mesh_count: u32) -> Error {
+    let prefix = format!("{name}: ");
+    match e.message().strip_prefix(&prefix) {
+        Some(rest) if mesh_count > 1 && !e.is_stdout_closed() && !rest.starts_with(prim) => {
+            Error::file(name, format!("{prim}: {rest}"))
+        }
+        _ => e,
     }
 }
 

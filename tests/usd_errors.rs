@@ -205,6 +205,21 @@ fn cut_streams_and_wrong_magic_write_nothing() {
         .unwrap();
     assert!(status.success());
     let both = std::fs::read(&dump).unwrap();
+    // A NaN in the second mesh's last frame: the error names that mesh (before: only the file
+    // and the frame, so with many meshes the user could not tell which).
+    let mut nan = both.clone();
+    let at = both.len() - 12 * anim.mesh.vertex_count() + 4;
+    nan[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    std::fs::write(&cut, &nan).unwrap();
+    let run = rigidseg(args!["--dump", &cut, "-o", &out]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[&format!(
+            "cut.dump: {TWIN}: frame 112: vertex 0 has a non-finite coordinate (NaN)"
+        )],
+    );
     std::fs::write(&cut, &both[..both.len() / 2]).unwrap();
     let run = rigidseg(args!["--dump", &cut, "-o", &out]);
     fails_cleanly(
