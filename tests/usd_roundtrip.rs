@@ -418,6 +418,27 @@ fn all_meshes_names_what_it_skipped_and_a_run_owns_its_folder() {
             && err.contains("World/Char/Body"),
         "{err}"
     );
+    // So do levels, motion, preview and view, which read a run's state the same way.
+    let exe = env!("CARGO_BIN_EXE_rigidseg");
+    let png = d.join("p.png");
+    let html = d.join("v.html");
+    let runs: Vec<Vec<&std::ffi::OsStr>> = vec![
+        args!["levels", &out].to_vec(),
+        args!["motion", &out, &stage].to_vec(),
+        args!["preview", &out, "-o", &png].to_vec(),
+        args!["view", &out, "-o", &html].to_vec(),
+    ];
+    for a in runs {
+        let run = std::process::Command::new(exe).args(&a).output().unwrap();
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(
+            !run.status.success()
+                && err.contains("holds one folder per mesh")
+                && err.contains("World/Char/Body"),
+            "{a:?}: {err}"
+        );
+    }
+    assert!(!png.exists() && !html.exists());
 }
 
 /// Item 6: customData names the labels folder relative to the layer, as it does the source.

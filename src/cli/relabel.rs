@@ -1,7 +1,7 @@
 use crate::error::{Error, Result};
 use crate::hierarchy::relabel::{relabel, Request};
 use crate::io::owned::{written_by_segment, Previous};
-use crate::io::state::{State, STATE_FILE};
+use crate::io::state::State;
 use crate::pipeline::write_labels;
 use crate::usd;
 use std::path::{Path, PathBuf};
@@ -145,24 +145,8 @@ pub fn run(args: Args) -> Result<()> {
 
 /// The state of OUTDIR; an `--all-meshes` folder is pointed at its per-mesh folders.
 fn load_state(outdir: &Path) -> Result<State> {
-    let index = outdir.join(usd::MESH_INDEX);
-    if !outdir.join(STATE_FILE).exists() && index.is_file() {
-        let text = crate::io::read_input(&index)?;
-        let value: serde_json::Value = serde_json::from_slice(&text).unwrap_or_default();
-        let dirs: Vec<String> = value["meshes"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|m| m["dir"].as_str())
-            .map(|d| outdir.join(d).display().to_string())
-            .collect();
-        return Err(Error::file(
-            outdir,
-            format!(
-                "holds one folder per mesh (meshes.json); relabel one of them: {}",
-                dirs.join(", ")
-            ),
-        ));
+    if let Some(e) = crate::io::state::per_mesh_folders(outdir, "relabel one of them") {
+        return Err(e);
     }
     State::load_dir(outdir)
 }

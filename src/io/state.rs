@@ -231,9 +231,13 @@ impl State {
         parse(r, len).map_err(|e| Error::file(path, e))
     }
 
-    /// The state of OUTDIR, with a message pointing at `segment` when there is none.
+    /// The state of OUTDIR, with a message pointing at `segment` when there is none (or at the
+    /// per-mesh folders of an `--all-meshes` run).
     pub fn load_dir(outdir: &Path) -> Result<State> {
         let path = outdir.join(STATE_FILE);
+        if let Some(e) = per_mesh_folders(outdir, "give one of them") {
+            return Err(e);
+        }
         if !path.exists() {
             let what = if outdir.is_dir() {
                 "no state file; run `rigidseg segment -o` into this directory first"
@@ -666,6 +670,34 @@ impl Reader<'_> {
         let v = self.bytes(8)?;
         Some(f64::from_le_bytes(v.try_into().ok()?))
     }
+}
+
+/// An `--all-meshes` folder (meshes.json, no state of its own): the error naming its per-mesh
+/// folders, `what_to_do` with them ("relabel one of them"); None for any other folder.
+pub fn per_mesh_folders(outdir: &Path, what_to_do: &str) -> Option<Error> {
+    let index = outdir.join(crate::usd::MESH_INDEX);
+    if outdir.join(STATE_FILE).exists() || !index.is_file() {
+        return None;
+    }
+    let text = match crate::io::read_input(&index) {
+        Ok(text) => text,
+        Err(e) => return Some(e),
+    };
+    let value: serde_json::Value = serde_json::from_slice(&text).unwrap_or_default();
+    let dirs: Vec<String> = value["meshes"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|m| m["dir"].as_str())
+        .map(|d| outdir.join(d).display().to_string())
+        .collect();
+    Some(Error::file(
+        outdir,
+        format!(
+            "holds one folder per mesh (meshes.json); {what_to_do}: {}",
+            dirs.join(", ")
+        ),
+    ))
 }
 
 #[cfg(test)]

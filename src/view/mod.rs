@@ -34,6 +34,9 @@ pub fn load_scene(
     if !outdir.is_dir() {
         return Err(Error::file(outdir, "no such directory"));
     }
+    if let Some(e) = crate::io::state::per_mesh_folders(outdir, "give one of them") {
+        return Err(e);
+    }
     let state = if outdir.join(STATE_FILE).exists() {
         Some(State::load_dir(outdir)?)
     } else {
