@@ -169,6 +169,69 @@ fn cut_streams_and_wrong_magic_write_nothing() {
     let run = rigidseg(args!["--dump", &cut, "-o", &out]);
     fails_cleanly(dir.path(), "out", run, &["cut.dump", "wrong magic"]);
 
+    // A frame whose time code is not the header's is named in a few digits (before: 1e-300
+    // printed as 300 digits).
+    let mut odd = bytes.clone();
+    let at = bytes.len() - 11 * frame;
+    odd[at..at + 8].copy_from_slice(&1e-300f64.to_le_bytes());
+    std::fs::write(&cut, &odd).unwrap();
+    let run = rigidseg(args!["--dump", &cut, "-o", &out]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[
+            "cut.dump",
+            "frame 2 has time code 1e-300 but the header lists 102;",
+        ],
+    );
+
+    // A dump of two meshes cut where the second would begin: before, the first was segmented
+    // and the run said nothing of the other; now the missing mesh is an error.
+    let two = mesh_stage(
+        dir.path(),
+        "two.usdc",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--second"],
+    );
+    let status = std::process::Command::new(python())
+        .arg(crate_dir().join("scripts/usd_dump.py"))
+        .arg(&two)
+        .args(["--all-meshes", "-o"])
+        .arg(&dump)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let both = std::fs::read(&dump).unwrap();
+    // A NaN in the second mesh's last frame: the error names that mesh (before: only the file
+    // and the frame, so with many meshes the user could not tell which).
+    let mut nan = both.clone();
+    let at = both.len() - 12 * anim.mesh.vertex_count() + 4;
+    nan[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    std::fs::write(&cut, &nan).unwrap();
+    let run = rigidseg(args!["--dump", &cut, "-o", &out]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[&format!(
+            "cut.dump: {TWIN}: frame 112: vertex 0 has a non-finite coordinate (NaN)"
+        )],
+    );
+    std::fs::write(&cut, &both[..both.len() / 2]).unwrap();
+    let run = rigidseg(args!["--dump", &cut, "-o", &out]);
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[
+            "cut.dump",
+            &format!("ends after mesh 1 of 2 ({BODY}): the other meshes are missing"),
+        ],
+    );
+
     let obj = dir.path().join("pose.obj");
     std::fs::write(&obj, anim.obj_text(&anim.frame(0))).unwrap();
     let run = rigidseg(args!["--dump", "-", &obj, "-o", &out]);
@@ -310,6 +373,12 @@ fn without_prim_the_only_animated_mesh_is_read_and_several_are_listed() {
     // It says which mesh it read.
     assert!(String::from_utf8_lossy(&run.stderr)
         .contains(&format!("reading {BODY}, the stage's only animated mesh")));
+    // Quiet is quiet: before, the listing that finds the mesh added "usd_dump.py: skipped
+    // /World/Prop: not animated (...)" even with -q (and before the error line of a failure).
+    let quiet = dir.path().join("quiet");
+    let run = rigidseg(args![&one, "-o", &quiet, "-q"]);
+    ok(&run);
+    assert_eq!(String::from_utf8_lossy(&run.stderr), "");
     // Two animated meshes: the error lists both and says how to choose; nothing is written.
     let two = mesh_stage(
         dir.path(),
@@ -320,6 +389,8 @@ fn without_prim_the_only_animated_mesh_is_read_and_several_are_listed() {
         &["--second", "--static-prop"],
     );
     let run = rigidseg(args![&two, "-o", &dir.path().join("two"), "-q"]);
+    let text = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert_eq!(text.lines().count(), 1, "{text}");
     fails_cleanly(
         dir.path(),
         "two",
@@ -330,6 +401,33 @@ fn without_prim_the_only_animated_mesh_is_read_and_several_are_listed() {
             "/World/Char/Twin",
             "--prim PATH or --all-meshes",
             two.to_str().unwrap(),
+        ],
+    );
+}
+
+/// A damaged .usda whose bytes are not UTF-8 where usd-core quotes them: usd-core's own error
+/// message cannot be turned into text. Before, usd_dump.py died on it with a 20-line Python
+/// traceback and rigidseg said "usd_dump.py failed (exit status: 1) without saying why".
+#[test]
+fn a_stage_usd_core_cannot_even_describe_is_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let stage = dir.path().join("bad.usda");
+    std::fs::write(
+        &stage,
+        b"#usda 1.0\n\ndef Mesh \"Body\"\n{\n    point3f[] points = [(0, 0, 1.5\xb1)]\n}\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let run = rigidseg(args![&stage, "--prim", "/Body", "-o", &out, "-q"]);
+    let text = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert_eq!(text.lines().count(), 1, "{text}");
+    fails_cleanly(
+        dir.path(),
+        "out",
+        run,
+        &[
+            stage.to_str().unwrap(),
+            "cannot open the stage: usd-core's message about it is not readable text",
         ],
     );
 }
