@@ -83,3 +83,17 @@ def subset_name_problem(prim, family):
                     "already composed into it?); segment the stage without that layer, or write the "
                     "subsets under another family with scripts/usd_write_labels.py --family NAME")
     return None
+
+
+def instance_problem(source, prim):
+    """None unless `prim` lies inside an instanceable prim (an instance proxy): a layer cannot
+    override anything there, so its primvars, subsets or skeleton binding would not compose."""
+    if not prim.IsInstanceProxy():
+        return None
+    instance = prim.GetParent()
+    while instance and not instance.IsInstance():
+        instance = instance.GetParent()
+    where = instance.GetPath() if instance else "an instanceable ancestor"
+    return (f"{source}: {prim.GetPath()} is inside the instance {where} (instanceable = true), whose "
+            f"meshes no layer can override; author instanceable = false on {where} (in the asset or a "
+            "layer of your own), or leave out --usd-out (the labels stay in the output folder)")

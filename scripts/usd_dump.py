@@ -51,8 +51,8 @@ import struct
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from usd_common import (PIP_HINT, fail, layer_path_problem, require_usd,  # noqa: E402,F401
-                        source_layer_problem, subset_name_problem)
+from usd_common import (PIP_HINT, fail, instance_problem, layer_path_problem,  # noqa: E402,F401
+                        require_usd, source_layer_problem, subset_name_problem)
 
 MAGIC = b"RSEGDUMP"
 VERSION = 2
@@ -408,8 +408,10 @@ def up_flag(stage, job):
 def check_layer(stage, jobs, args):
     """The checks usd_write_labels.py will make of the layer, done before the frames are read."""
     problem = layer_path_problem(args.check_layer) or source_layer_problem(stage, args.check_layer)
-    for job in jobs if args.subsets else []:
-        problem = problem or subset_name_problem(job.prim, args.family)
+    for job in jobs:
+        problem = problem or instance_problem(args.stage, job.prim)
+        if args.subsets:
+            problem = problem or subset_name_problem(job.prim, args.family)
     if problem:
         raise DumpError(problem)
 

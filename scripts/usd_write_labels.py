@@ -35,8 +35,8 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from usd_common import (PIP_HINT, fail, layer_path_problem, require_usd,  # noqa: E402,F401
-                        source_layer_problem, subset_name_problem, topology_fingerprint)
+from usd_common import (PIP_HINT, fail, instance_problem, layer_path_problem,  # noqa: E402,F401
+                        require_usd, source_layer_problem, subset_name_problem, topology_fingerprint)
 
 GOLDEN = 0.618033988749895
 
@@ -122,10 +122,9 @@ class Mesh:
         if not prim or not prim.IsA(UsdGeom.Mesh):
             what = "no prim" if not prim else f"a {prim.GetTypeName() or 'typeless prim'}, not a Mesh,"
             raise LabelError(f"{source}: {what} at {prim_path}")
-        if args.subsets:
-            problem = subset_name_problem(prim, args.family)
-            if problem:
-                raise LabelError(problem)
+        problem = instance_problem(source, prim) or (args.subsets and subset_name_problem(prim, args.family))
+        if problem:
+            raise LabelError(problem)
         # `record`: where the labels live once committed (what customData names).
         self.path, self.folder, self.record = prim_path, folder, record
         self.faces, self.vertices, self.report = load_labels(folder, prim_path)

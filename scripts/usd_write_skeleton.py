@@ -41,7 +41,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from usd_common import fail, require_usd  # noqa: E402
+from usd_common import fail, instance_problem, require_usd  # noqa: E402
 
 SKELETON = "RigidSkeleton"
 ANIMATION = "RigidMotion"
@@ -216,6 +216,9 @@ def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, re
     src_prim = source.GetPrimAtPath(prim_path)
     if not src_prim or not src_prim.IsA(UsdGeom.Mesh):
         raise SkelError(f"{args.source}: no Mesh at {args.prim}")
+    problem = instance_problem(args.source, src_prim)
+    if problem:
+        raise SkelError(problem)
     points = UsdGeom.Mesh(src_prim).GetPointsAttr()
     samples = points.GetTimeSamples()
     value = points.Get(Usd.TimeCode(samples[0]) if samples else Usd.TimeCode.Default())

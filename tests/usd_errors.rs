@@ -333,3 +333,159 @@ fn without_prim_the_only_animated_mesh_is_read_and_several_are_listed() {
         ],
     );
 }
+
+/// A stage given where OBJ poses or a cache go (map, reduce --mesh, farm --cache, and --mesh of
+/// preview and view) is named as a USD stage with what to do, in one line; before, map
+/// said "no vertices (`v` records); is this an OBJ file?" and farm wrote a job every task of
+/// which failed that way.
+#[test]
+fn map_reduce_farm_and_mesh_flags_name_a_usd_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    let polys = polygons(&anim);
+    let usda = mesh_stage(dir.path(), "s.usda", &anim, &polys, &[], &[]);
+    let usdc = mesh_stage(dir.path(), "s.usdc", &anim, &polys, &[], &[]);
+    let seg = dir.path().join("seg");
+    ok(&rigidseg(args![&usda, "--prim", BODY, "-o", &seg, "-q"]));
+    let exe = env!("CARGO_BIN_EXE_rigidseg");
+    for (stage, kind) in [(&usda, "(usda)"), (&usdc, "(usdc)")] {
+        let out = dir.path().join("out");
+        let s = stage.to_str().unwrap();
+        let part = out.join("p.rsp");
+        let html = out.join("v.html");
+        let png = out.join("p.png");
+        let runs: Vec<Vec<&std::ffi::OsStr>> = vec![
+            args!["map", s, "--frames", "101-104", "-o", &part].to_vec(),
+            args!["reduce", &seg, "--mesh", s, "-o", &out].to_vec(),
+            args!["preview", &seg, "--mesh", s, "-o", &png].to_vec(),
+            args!["view", &seg, "--mesh", s, "-o", &html].to_vec(),
+        ];
+        for a in runs {
+            let run = std::process::Command::new(exe)
+                .args(&a)
+                .env("RIGIDSEG_PYTHON", python())
+                .output()
+                .unwrap();
+            let line = error_line(&run);
+            for want in [s, "a USD stage", "rigidseg segment STAGE --prim PATH"] {
+                assert!(
+                    line.contains(want),
+                    "{a:?}: {line:?} should mention {want:?}"
+                );
+            }
+            assert!(line.contains(kind), "{a:?}: {line:?}");
+            assert!(line.contains("alembic_export"), "{a:?}: {line:?}");
+            assert_nothing_written(&out);
+        }
+        let job = dir.path().join("job");
+        let run = std::process::Command::new(exe)
+            .args(args![
+                "farm", "slurm", "--cache", s, "--mesh", s, "--frames", "101-112", "--chunk", "4",
+                "--out", &job
+            ])
+            .output()
+            .unwrap();
+        let line = error_line(&run);
+        assert!(
+            line.contains("a USD stage") && line.contains("alembic_export"),
+            "{line:?}"
+        );
+        assert!(!job.exists(), "farm wrote a job for a USD stage");
+    }
+}
+
+/// A mesh inside an instanceable prim (an instance proxy) cannot take a layer's overrides:
+/// `segment --usd-out` (one mesh or --all-meshes), `motion --usd-out` and usd_write_labels.py say
+/// so in one line naming the instance, before any frame is read, and write nothing. Before,
+/// segment read every frame and then failed with "primvars:rigidSegment on /World/Char/Body did
+/// not compose as N uniform values", and motion printed a Python traceback ("authoring to an
+/// instance proxy is not allowed") and "failed without saying why".
+#[test]
+fn meshes_inside_an_instance_are_refused_for_layers() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    let stage = mesh_stage(
+        dir.path(),
+        "inst.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--instanced", "--second"],
+    );
+    let s = stage.to_str().unwrap();
+    let want = [
+        s,
+        "is inside the instance /World/Char (instanceable = true)",
+        "instanceable = false",
+        "leave out --usd-out",
+    ];
+    let layer = dir.path().join("labels.usda");
+    let out = dir.path().join("out");
+    for which in [&["--prim", BODY][..], &["--all-meshes"][..]] {
+        let mut a: Vec<&std::ffi::OsStr> = args![&stage, "-o", &out, "--usd-out", &layer].to_vec();
+        a.extend(which.iter().map(std::ffi::OsStr::new));
+        let run = rigidseg(&a);
+        let text = String::from_utf8_lossy(&run.stderr).into_owned();
+        assert!(
+            !text.contains("reading frames"),
+            "{which:?}: frames read first: {text}"
+        );
+        let mut w = want.to_vec();
+        w.push(if which.len() == 2 {
+            BODY
+        } else {
+            "/World/Char/"
+        });
+        fails_cleanly(dir.path(), "out", run, &w);
+        assert!(!layer.exists());
+    }
+    // Without a layer the instance's meshes are segmented as any other.
+    let seg = dir.path().join("seg");
+    ok(&rigidseg(args![&stage, "--prim", BODY, "-o", &seg, "-q"]));
+    assert_eq!(
+        labels(&seg, "face_labels.npy").len(),
+        anim.mesh.face_count()
+    );
+
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+        .args(args![
+            "motion",
+            &seg,
+            &stage,
+            "--prim",
+            BODY,
+            "--usd-out",
+            &layer
+        ])
+        .env("RIGIDSEG_PYTHON", python())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert!(
+        !text.contains("Traceback") && !text.contains("reading frames"),
+        "{text}"
+    );
+    let line = error_line(&run);
+    for w in want {
+        assert!(line.contains(w), "{line:?} should mention {w:?}");
+    }
+    assert!(!layer.exists());
+
+    let run = std::process::Command::new(python())
+        .arg(crate_dir().join("scripts/usd_write_labels.py"))
+        .arg(&seg)
+        .arg("--source")
+        .arg(&stage)
+        .args(["--prim", BODY, "-o"])
+        .arg(&layer)
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    let text = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert_eq!(text.trim_end().lines().count(), 1, "{text}");
+    assert!(
+        text.contains("is inside the instance /World/Char"),
+        "{text}"
+    );
+    assert!(!layer.exists());
+}

@@ -15,6 +15,8 @@ use std::sync::Arc;
 pub fn applies(inputs: &[PathBuf], input: &InputOptions) -> Result<bool> {
     match (inputs, input.format) {
         ([_], Some(f)) => Ok(f == Format::Abc),
+        // A stage (by its name) goes to the USD reader, which opens it with usd-core.
+        ([one], None) if super::usd::is_stage(one) => Ok(false),
         ([one], None) if one.exists() => Ok(open::sniff(one)? == Some(Format::Abc)),
         _ => Ok(false),
     }

@@ -73,6 +73,20 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(t) = args.threads {
         crate::pipeline::check_threads(t)?;
     }
+    if let Some(stage) = args
+        .cache
+        .iter()
+        .chain([&args.mesh])
+        .find(|p| super::usd::is_stage(p))
+    {
+        return Err(Error::file(
+            stage,
+            format!(
+                "a USD stage: farm tasks run map and reduce, which read OBJ poses and animation caches; {}",
+                crate::source::open::USD_HINT
+            ),
+        ));
+    }
     let rigidseg = match args.rigidseg {
         Some(p) => absolute(&p)?,
         None => std::env::current_exe()

@@ -260,10 +260,16 @@ fn usd_motion(
         selection: opts.selection,
         ..SegmentOptions::default()
     };
+    let no_subsets = usd::LayerOptions::default();
     let mut helper = Helper::spawn(
         python,
         usd::DUMP_SCRIPT,
-        &job.dump_args(&seg_opts, None),
+        // With --usd-out, the stage-side checks of the layer (an instance's mesh cannot take
+        // one) run before the frames are read.
+        &job.dump_args(
+            &seg_opts,
+            args.usd_out.as_deref().map(|layer| (layer, &no_subsets)),
+        ),
         true,
     )?;
     let stdout = helper

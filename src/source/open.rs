@@ -134,7 +134,12 @@ pub fn foreign_format(head: &[u8]) -> Option<String> {
             .unwrap_or(t.len())..];
         t.starts_with(prefix)
     };
-    let what = if head.starts_with(b"glTF") {
+    let what = if let Some(kind) = usd_kind(head) {
+        format!(
+            "a USD stage ({kind}), not an OBJ or animation cache; {}",
+            USD_HINT
+        )
+    } else if head.starts_with(b"glTF") {
         format!(
             "a binary glTF (.glb) file, not an animation cache; {}",
             via_usd("import_scene.gltf", "glb")
@@ -153,6 +158,32 @@ pub fn foreign_format(head: &[u8]) -> Option<String> {
         return None;
     };
     Some(what)
+}
+
+/// What to do with a USD stage given where OBJ poses or a cache go (map, reduce, farm, --mesh).
+pub const USD_HINT: &str = "only `rigidseg segment` and `rigidseg motion` read stages, named .usd, .usda, .usdc or .usdz (`rigidseg segment STAGE --prim PATH -o OUT`); to split its frames across a farm, export the mesh as an Alembic cache (bpy.ops.wm.alembic_export) and give that to map, reduce and farm";
+
+/// What kind of USD layer `head` starts: crate ("PXR-USDC"), text ("#usda") or a USDZ package
+/// (a zip whose first file is a .usd, .usda or .usdc layer); None for anything else.
+fn usd_kind(head: &[u8]) -> Option<&'static str> {
+    if head.starts_with(b"PXR-USDC") {
+        return Some("usdc");
+    }
+    let t = head.strip_prefix(b"\xef\xbb\xbf").unwrap_or(head);
+    if t.starts_with(b"#usda ") || t.starts_with(b"#usda\n") {
+        return Some("usda");
+    }
+    if head.starts_with(b"PK\x03\x04") && head.len() >= 30 {
+        let name_len = u16::from_le_bytes([head[26], head[27]]) as usize;
+        let name = head.get(30..30 + name_len)?.to_ascii_lowercase();
+        if [&b".usd"[..], b".usda", b".usdc"]
+            .iter()
+            .any(|ext| name.ends_with(ext))
+        {
+            return Some("usdz");
+        }
+    }
+    None
 }
 
 /// An error naming the file if it is a format rigidseg recognises but does not read.

@@ -40,7 +40,10 @@ pub fn load_scene(
         None
     };
     let mesh = match (mesh_path, &state) {
-        (Some(path), _) => crate::io::obj::read_mesh(path)?,
+        (Some(path), _) => {
+            crate::source::open::refuse_foreign(path)?;
+            crate::io::obj::read_mesh(path)?
+        }
         (None, Some(s)) => s.mesh(),
         (None, None) => {
             return Err(Error::file(

@@ -2,7 +2,7 @@
 
     build_stage.py mesh OUT --counts C.npy --indices I.npy --frames P.npy [--holes H.npy]
                    [--start T0] [--tcps N] [--second] [--static-prop] [--changing-topology]
-                   [--turned-face]
+                   [--turned-face] [--instanced]
     build_stage.py skel OUT [--held] [--placed] [--bad-influences] [--z-up] [--turned-up]
 
 `mesh`: /World/Char/Body with the given topology and one points time sample per frame
@@ -10,7 +10,9 @@
 /World/Char/Twin, the same animation moved 5 units along z; --static-prop adds /World/Prop, an
 unanimated mesh; --changing-topology time-samples faceVertexCounts with a change at the last frame;
 --turned-face time-samples faceVertexIndices with the first face's indices turned by one at the
-last frame (same counts, other indices: a triangulated export's flipped diagonal looks like this).
+last frame (same counts, other indices: a triangulated export's flipped diagonal looks like this);
+--instanced authors the meshes under the class /Proto and makes /World/Char an instanceable
+reference to it, so /World/Char/Body (and Twin) are instance proxies.
 `skel`: /World/Rig (SkelRoot) with a three-joint Skeleton, a SkelAnimation bending it over 12
 time codes, and /World/Rig/Body, a tube rigidly bound ring by ring to the joints. Prints the
 joint each face is bound to, as JSON, on stdout. --held: the last joint stays bent at 0.9 rad
@@ -57,12 +59,20 @@ def build_mesh(args):
     counts, indices = np.load(args.counts), np.load(args.indices)
     frames = np.load(args.frames).astype(np.float32)
     stage = new_stage(args.out, args.start, args.start + len(frames) - 1, args.tcps)
-    UsdGeom.Xform.Define(stage, "/World/Char")
-    mesh = animated_mesh(stage, "/World/Char/Body", counts, indices, frames, args.start)
+    if args.instanced:
+        # /World/Char is an instance of /Proto: its Body (and Twin) are instance proxies.
+        stage.CreateClassPrim("/Proto")
+        char = UsdGeom.Xform.Define(stage, "/World/Char").GetPrim()
+        char.GetReferences().AddInternalReference("/Proto")
+        char.SetInstanceable(True)
+    else:
+        UsdGeom.Xform.Define(stage, "/World/Char")
+    char_path = "/Proto" if args.instanced else "/World/Char"
+    mesh = animated_mesh(stage, f"{char_path}/Body", counts, indices, frames, args.start)
     if args.holes:
         mesh.CreateHoleIndicesAttr(Vt.IntArray.FromNumpy(np.load(args.holes).astype(np.int32)))
     if args.second:
-        animated_mesh(stage, "/World/Char/Twin", counts, indices, frames, args.start, (0.0, 0.0, 5.0))
+        animated_mesh(stage, f"{char_path}/Twin", counts, indices, frames, args.start, (0.0, 0.0, 5.0))
     if args.static_prop:
         prop = UsdGeom.Mesh.Define(stage, "/World/Prop")
         prop.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (0, 1, 0)])
@@ -171,6 +181,7 @@ def main():
     parser.add_argument("--static-prop", action="store_true")
     parser.add_argument("--changing-topology", action="store_true")
     parser.add_argument("--turned-face", action="store_true")
+    parser.add_argument("--instanced", action="store_true")
     parser.add_argument("--held", action="store_true")
     parser.add_argument("--placed", action="store_true")
     parser.add_argument("--bad-influences", action="store_true")
