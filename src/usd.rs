@@ -318,16 +318,22 @@ pub fn prim_dir(prim: &str) -> PathBuf {
 /// Writes every mesh's labels, report and state (and the index of a multi-mesh dump) under
 /// `outdir` as one set, then removes the outputs of an earlier run that this one did not write
 /// ([`crate::io::owned`]).
-pub fn write_results(outdir: &Path, run: &UsdRun) -> Result<()> {
+pub fn write_results(outdir: &Path, run: &UsdRun, preview: bool) -> Result<()> {
     let previous = Previous::scan(outdir);
-    let written = write_files(outdir, run, true)?;
+    let written = write_files(outdir, run, true, preview)?;
     previous.remove_stale(outdir, &written)?;
     Ok(())
 }
 
-/// The files of [`write_results`] (the state only `with_state`), as one set; returns their
-/// paths relative to `outdir`.
-fn write_files(outdir: &Path, run: &UsdRun, with_state: bool) -> Result<Vec<PathBuf>> {
+/// The files of [`write_results`] (the state only `with_state`; `preview`: each mesh's
+/// preview.png, upright along its stage's up axis), as one set; returns their paths relative
+/// to `outdir`.
+fn write_files(
+    outdir: &Path,
+    run: &UsdRun,
+    with_state: bool,
+    preview: bool,
+) -> Result<Vec<PathBuf>> {
     let mut files = crate::io::output::AtomicFiles::new(outdir)?;
     let mut written = Vec::new();
     for r in &run.results {
@@ -350,6 +356,12 @@ fn write_files(outdir: &Path, run: &UsdRun, with_state: bool) -> Result<Vec<Path
         }
         let count = if with_state { 4 } else { 3 };
         written.extend(SEGMENT_FILES[..count].iter().map(|f| r.subdir.join(f)));
+        if preview {
+            let up = r.usd["up_axis"].as_str().and_then(crate::view::up_vector);
+            let png = crate::view::preview::run_preview(&r.mesh, &r.run, up);
+            files.add(&format!("{prefix}preview.png"), &png)?;
+            written.push(r.subdir.join("preview.png"));
+        }
     }
     if run.results.iter().any(|r| !r.subdir.as_os_str().is_empty()) {
         let meshes: Vec<_> = run
@@ -583,7 +595,7 @@ pub fn write_layer_staged(
     opts: &LayerOptions,
 ) -> Result<()> {
     let staging = Staging::new()?;
-    write_files(staging.path(), run, false)?;
+    write_files(staging.path(), run, false, false)?;
     write_layer(job, staging.path(), outdir, layer, opts)
 }
 

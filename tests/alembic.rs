@@ -837,3 +837,33 @@ fn motion_checks_an_archives_faces_against_outdir() {
     );
     assert!(!out.join("motion.npy").exists());
 }
+
+/// `segment --preview` on an archive writes the picture `preview` draws from the folder (was
+/// refused: "not with USD stages or Alembic archives").
+#[test]
+fn segment_preview_of_an_archive_is_the_folders_preview() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let (o, again) = (out.to_str().unwrap(), dir.path().join("again.png"));
+    let abc = fixture("tube.abc");
+    let run = rigidseg(&["segment", abc.to_str().unwrap(), "-o", o, "-q", "--preview"]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let run = rigidseg(&["preview", o, "-o", again.to_str().unwrap(), "-q"]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let pixels = |path: &Path| {
+        let bytes = std::fs::read(path).unwrap();
+        let mut reader = png::Decoder::new(&bytes[..]).read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        buf.truncate(info.buffer_size());
+        (info.width, info.height, buf)
+    };
+    let (w, h, written) = pixels(&out.join("preview.png"));
+    assert_eq!((w, h), (1600, 600));
+    let panels = 3
+        * 1600
+        * rigidseg::view::preview::Layout::new(1600, 600, 3)
+            .unwrap()
+            .panel_height();
+    assert_eq!(written[..panels], pixels(&again).2[..panels]);
+}

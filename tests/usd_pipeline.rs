@@ -557,3 +557,85 @@ fn a_z_up_stage_is_drawn_z_up() {
         "the page turns about z"
     );
 }
+
+/// The RGB pixels of a PNG and its size.
+fn decode(bytes: &[u8]) -> (usize, usize, Vec<u8>) {
+    let mut reader = png::Decoder::new(bytes).read_info().expect("a PNG");
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).expect("PNG data");
+    buf.truncate(info.buffer_size());
+    (info.width as usize, info.height as usize, buf)
+}
+
+/// `segment --preview` on a stage writes the picture `preview` draws from the folder, upright
+/// along the stage's axis (was refused: "not with USD stages"); with --all-meshes one in each
+/// mesh's folder, and a run without --preview removes them with the other stale outputs.
+#[test]
+fn segment_preview_of_a_stage_is_the_folders_preview() {
+    let dir = tempfile::tempdir().unwrap();
+    let exe = env!("CARGO_BIN_EXE_rigidseg");
+    let (stage, _) = skel_stage_with(dir.path(), "z.usda", &["--z-up"]);
+    let out = dir.path().join("out");
+    let prim = "/World/Rig/Body";
+    ok(&rigidseg(args![
+        &stage,
+        "--prim",
+        prim,
+        "-o",
+        &out,
+        "-q",
+        "--preview"
+    ]));
+    let picture = |name: &str, up: &[&str]| {
+        let png = dir.path().join(name);
+        let mut cmd = Command::new(exe);
+        cmd.args(["preview", "-q", "-o"])
+            .arg(&png)
+            .arg(&out)
+            .args(up);
+        ok(&cmd.output().unwrap());
+        decode(&std::fs::read(png).unwrap())
+    };
+    let (w, h, written) = decode(&std::fs::read(out.join("preview.png")).unwrap());
+    assert_eq!((w, h), (1600, 600));
+    let panels = 3
+        * 1600
+        * rigidseg::view::preview::Layout::new(1600, 600, 3)
+            .unwrap()
+            .panel_height();
+    assert_eq!(written[..panels], picture("again.png", &[]).2[..panels]);
+    assert_ne!(
+        written[..panels],
+        picture("y.png", &["--up", "y"]).2[..panels],
+        "drawn Z-up, as the stage is"
+    );
+
+    let anim = quad_anim();
+    let two = mesh_stage(
+        dir.path(),
+        "two.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--second"],
+    );
+    let all = dir.path().join("all");
+    ok(&rigidseg(args![
+        &two,
+        "--all-meshes",
+        "-o",
+        &all,
+        "-q",
+        "--preview"
+    ]));
+    for sub in ["World/Char/Body", "World/Char/Twin"] {
+        let (w, h, _) = decode(&std::fs::read(all.join(sub).join("preview.png")).unwrap());
+        assert_eq!((w, h), (1600, 600), "{sub}");
+    }
+    assert!(!all.join("preview.png").exists());
+    ok(&rigidseg(args![&two, "--all-meshes", "-o", &all, "-q"]));
+    for sub in ["World/Char/Body", "World/Char/Twin"] {
+        assert!(!all.join(sub).join("preview.png").exists(), "stale {sub}");
+        assert!(all.join(sub).join("face_labels.npy").exists());
+    }
+}

@@ -32,7 +32,8 @@ pub struct Args {
     /// Print report.json to stdout instead of a summary.
     #[arg(long)]
     pub json: bool,
-    /// Also write preview.png (3 views, 1600x600; see `rigidseg preview`) with the labels.
+    /// Also write preview.png (3 views, 1600x600; see `rigidseg preview`) with the labels; for a
+    /// USD stage or Alembic archive, one in each mesh's folder, upright along the stage's up axis.
     #[arg(long)]
     pub preview: bool,
     /// Segment a single pose (refused by default: one pose cannot show motion).
@@ -83,11 +84,6 @@ pub fn run(args: Args) -> Result<()> {
     let input = args.input.options()?;
     let alembic = super::alembic::applies(&args.inputs, &input)?;
     if alembic || args.usd.applies(&args.inputs) {
-        if args.preview {
-            return Err(Error::msg(
-                "--preview: not with USD stages or Alembic archives; run `rigidseg preview OUTDIR/<mesh path> -o preview.png` afterwards",
-            ));
-        }
         let usd_run = if alembic {
             let run = super::alembic::run(
                 &args.inputs[0],
@@ -96,7 +92,7 @@ pub fn run(args: Args) -> Result<()> {
                 args.mesh.as_deref(),
                 &opts,
             )?;
-            crate::usd::write_results(&args.output, &run)?;
+            crate::usd::write_results(&args.output, &run, args.preview)?;
             for s in &run.skipped {
                 eprintln!("rigidseg: skipped {}: {}", s.prim, s.why);
             }
@@ -108,6 +104,7 @@ pub fn run(args: Args) -> Result<()> {
                 args.mesh.as_deref(),
                 &args.output,
                 &opts,
+                args.preview,
             )?
         };
         let results = &usd_run.results;
@@ -142,11 +139,7 @@ pub fn run(args: Args) -> Result<()> {
     let png;
     let extra: &[(&str, &[u8])] = if args.preview {
         // Captioned as `preview` captions a folder's labels.
-        let source = match opts.segments {
-            Some(d) => crate::view::preview::level_source(d, run.segmentation.d2),
-            None => "automatic".to_string(),
-        };
-        png = crate::view::preview::segment_preview(&mesh, run.face_labels(), &source);
+        png = crate::view::preview::run_preview(&mesh, &run, None);
         &[("preview.png", &png)]
     } else {
         &[]

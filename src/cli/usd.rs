@@ -62,6 +62,7 @@ pub fn run(
     mesh: Option<&Path>,
     outdir: &Path,
     opts: &SegmentOptions,
+    preview: bool,
 ) -> Result<usd::UsdRun> {
     if mesh.is_some() {
         return Err(Error::msg(
@@ -89,7 +90,7 @@ pub fn run(
             results: usd::segment_stream(stream, opts, None)?,
             skipped: Vec::new(),
         };
-        usd::write_results(outdir, &run)?;
+        usd::write_results(outdir, &run, preview)?;
         return Ok(run);
     }
     let job = stage_job(
@@ -110,7 +111,7 @@ pub fn run(
     if let Some(layer) = layer {
         usd::write_layer_staged(&job, &run, outdir, layer, &layer_opts)?;
     }
-    usd::write_results(outdir, &run)?;
+    usd::write_results(outdir, &run, preview)?;
     Ok(run)
 }
 

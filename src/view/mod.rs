@@ -126,13 +126,7 @@ impl Scene {
     /// The mesh's axis that points up in its USD stage (report.json's `usd.up_axis`), drawn
     /// upright by default.
     pub fn up_axis(&self) -> Option<glam::DVec3> {
-        let axis = self.report.as_ref()?["usd"]["up_axis"].as_str()?;
-        match axis {
-            "Z" => Some(glam::DVec3::Z),
-            "Y" => Some(glam::DVec3::Y),
-            "X" => Some(glam::DVec3::X),
-            _ => None,
-        }
+        up_vector(self.report.as_ref()?["usd"]["up_axis"].as_str()?)
     }
 
     /// Faces in each segment, by label.
@@ -155,4 +149,14 @@ pub fn segment_colours(mesh: &Mesh, face_labels: &[u32], sizes: &[u32]) -> Vec<[
         .into_iter()
         .map(|c| palette::PALETTE[c as usize])
         .collect()
+}
+
+/// The axis report.json's `usd.up_axis` names ("X", "Y" or "Z").
+pub fn up_vector(axis: &str) -> Option<glam::DVec3> {
+    match axis {
+        "Z" => Some(glam::DVec3::Z),
+        "Y" => Some(glam::DVec3::Y),
+        "X" => Some(glam::DVec3::X),
+        _ => None,
+    }
 }

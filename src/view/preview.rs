@@ -359,6 +359,19 @@ pub fn level_source(d: usize, automatic: usize) -> String {
     format!("--segments {d}; automatic {automatic}")
 }
 
+/// [`segment_preview`] of a run's written labels, captioned with the level it was asked for.
+pub fn run_preview(mesh: &Mesh, run: &crate::pipeline::SegmentRun, up: Option<DVec3>) -> Vec<u8> {
+    let asked = run
+        .level
+        .as_ref()
+        .and_then(|l| l.detail["segments"].as_u64());
+    let source = match asked {
+        Some(d) => level_source(d as usize, run.segmentation.d2),
+        None => "automatic".to_string(),
+    };
+    segment_preview(mesh, run.face_labels(), &source, up)
+}
+
 /// The count `segment --segments` wrote the scene's labels at (its report says so).
 fn level_asked(scene: &super::Scene) -> Option<u64> {
     scene
@@ -406,13 +419,19 @@ pub fn caption(name: &str, scene: &super::Scene, requested: Option<usize>) -> St
 }
 
 /// `segment --preview`: the labels as written (`face_labels`), the caption saying where they
-/// come from (`source`: "automatic", or the level asked for).
-pub fn segment_preview(mesh: &Mesh, face_labels: &[u32], source: &str) -> Vec<u8> {
+/// come from (`source`: "automatic", or the level asked for), the mesh's `up` axis (a USD
+/// stage's, as report.json records it) drawn upright.
+pub fn segment_preview(
+    mesh: &Mesh,
+    face_labels: &[u32],
+    source: &str,
+    up: Option<DVec3>,
+) -> Vec<u8> {
     let layout = Layout {
         width: 1600,
         height: 600,
         views: 3,
-        up: None,
+        up,
     };
     let sizes = crate::method::labels::label_sizes(face_labels);
     let colours = super::segment_colours(mesh, face_labels, &sizes);
