@@ -364,13 +364,19 @@ def write(args):
 
 def main():
     parser = argparse.ArgumentParser(prog="usd_write_skeleton.py", description=__doc__.split("\n")[0])
-    parser.add_argument("folder", help="what rigidseg motion --usd-out hands over")
-    parser.add_argument("-o", "--output", required=True, help="the layer to write (.usda or .usdc)")
+    parser.add_argument("folder", nargs="?", help="what rigidseg motion --usd-out hands over")
+    parser.add_argument("-o", "--output", help="the layer to write (.usda or .usdc)")
     parser.add_argument("--source", help="the stage to compose over (never modified)")
     parser.add_argument("--prim", help="the Mesh prim the motion is for")
     parser.add_argument("-q", "--quiet", action="store_true", help="no summary line")
+    parser.add_argument("--check", action="store_true",
+                        help="only check that usd-core and numpy import (motion --usd-out, before it reads frames)")
     args = parser.parse_args()
+    if not args.check and (args.folder is None or args.output is None):
+        parser.error("give FOLDER and -o LAYER (or --check)")
     require_usd()
+    if args.check:
+        return
     try:
         write(args)
     except SkelError as e:

@@ -414,4 +414,39 @@ fn a_stage_of_its_own_from_an_mdd_runs_at_the_rate_of_its_stored_times() {
         stage_rate(&layer),
         (serde_json::json!([]), Some(24.0), Some(24.0))
     );
+
+    // A Python without usd-core (site-packages off: -S) is found before the cache's frames are
+    // read (before, after every frame was fitted), and nothing is written.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let bare = dir.path().join("bare-python");
+        std::fs::write(
+            &bare,
+            format!("#!/bin/sh\nexec '{}' -S \"$@\"\n", python().display()),
+        )
+        .unwrap();
+        std::fs::set_permissions(&bare, std::fs::Permissions::from_mode(0o755)).unwrap();
+        let motion_before = std::fs::read(out.join("motion.npy")).ok();
+        let layer = dir.path().join("never.usda");
+        let failed = Command::new(env!("CARGO_BIN_EXE_rigidseg"))
+            .args(args!["motion", &out, &pc2, "--usd-out", &layer])
+            .env("RIGIDSEG_PYTHON", &bare)
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&failed.stderr);
+        assert!(!failed.status.success(), "{text}");
+        assert!(
+            text.contains("usd-core is not installed") && text.contains("pip install usd-core"),
+            "{text}"
+        );
+        assert!(
+            !text.contains("reading frames"),
+            "frames read first: {text}"
+        );
+        assert_eq!(text.trim_end().lines().count(), 1, "{text}");
+        assert!(!layer.exists());
+        assert_eq!(std::fs::read(out.join("motion.npy")).ok(), motion_before);
+    }
 }

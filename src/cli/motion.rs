@@ -90,6 +90,11 @@ pub fn run(args: Args) -> Result<()> {
     let usd_run = args.dump.is_some()
         || args.prim.is_some()
         || args.inputs.iter().any(|p| super::usd::is_stage(p));
+    if args.usd_out.is_some() && !usd_run {
+        // A cache's frames are read here, not by a helper: that the layer can be written
+        // (usd-core there) is known before they are.
+        Helper::spawn(&python, SKELETON_SCRIPT, &["--check".into()], false)?.wait()?;
+    }
     // The frame rate a cache states, for the time metadata of a stage of its own.
     let mut fps = None;
     let (run, stage) = if usd_run {
