@@ -122,10 +122,23 @@ def main():
             peers = json.load(f)
     if not os.access(EXE, os.X_OK):
         sys.exit("quality.py: build first: cargo build --release")
+    # A glob over a data folder also matches its README: anything that is not a set is named
+    # and left out; a folder without the files of a set is an error.
+    sets = []
+    for folder in args.sets:
+        if not os.path.isdir(folder):
+            print(f"quality.py: skipped {folder}: not a folder", file=sys.stderr)
+            continue
+        missing = [f for f in ("rest.obj", "gt_vertex_labels.txt", "poses")
+                   if not os.path.exists(os.path.join(folder, f))]
+        if missing:
+            sys.exit(f"quality.py: {folder}: not a set (no {', '.join(missing)}); "
+                     "a set holds rest.obj, poses/*.obj and gt_vertex_labels.txt")
+        sets.append(folder)
     results = {}
     print("| set | faces | bones | method | ARI | coverage | purity | segments | face ARI | seconds |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for folder in args.sets:
+    for folder in sets:
         name = os.path.basename(os.path.normpath(folder))
         with tempfile.TemporaryDirectory() as work:
             r = one_set(folder, work, None if args.peers else args.dembones_python)
