@@ -867,3 +867,32 @@ fn segment_preview_of_an_archive_is_the_folders_preview() {
             .panel_height();
     assert_eq!(written[..panels], pixels(&again).2[..panels]);
 }
+
+/// `--usd-out` and `--dump` on an archive say what to do instead, in one line, before anything
+/// is read or written.
+#[test]
+fn usd_flags_on_an_archive_say_what_to_do() {
+    let abc = fixture("tube.abc");
+    let abc = abc.to_str().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let layer = dir.path().join("labels.usda");
+    let run = rigidseg(&[
+        "segment",
+        abc,
+        "-o",
+        o,
+        "--usd-out",
+        layer.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&run, abc, &out, "segment it without --usd-out");
+    assert!(
+        stderr(&run).contains("bpy.ops.wm.usd_export"),
+        "{}",
+        stderr(&run)
+    );
+    assert!(!layer.exists());
+    let run = rigidseg(&["segment", abc, "-o", o, "--dump", "-"]);
+    assert_clean_failure(&run, abc, &out, "drop --dump");
+}

@@ -36,10 +36,16 @@ pub fn run(
     mesh: Option<&Path>,
     opts: &SegmentOptions,
 ) -> Result<UsdRun> {
-    if usd_args.dump.is_some() || usd_args.usd_out.is_some() {
+    if usd_args.dump.is_some() {
         return Err(Error::file(
             archive,
-            "--dump and --usd-out are for USD stages; an Alembic archive is read directly",
+            "--dump is for USD stages; an Alembic archive is read directly: drop --dump",
+        ));
+    }
+    if usd_args.usd_out.is_some() {
+        return Err(Error::file(
+            archive,
+            "--usd-out writes a layer over a USD stage, and this is an Alembic archive: segment it without --usd-out (the labels go to OUTDIR's .npy files), or export the scene as USD (bpy.ops.wm.usd_export) and segment that stage with --usd-out",
         ));
     }
     let mut input = input.clone();
