@@ -107,18 +107,6 @@ pub fn load_outdir(outdir: &Path) -> Result<Labelled> {
     })
 }
 
-/// `mesh` with every face corner replaced by its vertex's weld group (positions unchanged: the
-/// copies coincide).
-fn welded_faces(mesh: &Mesh, groups: &[u32]) -> Mesh {
-    let mut welded = mesh.clone();
-    if groups.len() == mesh.vertex_count() {
-        for v in &mut welded.face_vertices {
-            *v = groups[*v as usize];
-        }
-    }
-    welded
-}
-
 impl Labelled {
     /// The vertex fitted for `v`: its weld group's lowest copy.
     fn group_of(&self, v: usize) -> usize {
@@ -240,7 +228,9 @@ pub fn fit(
     // On the welded topology: a seam-split export (every glTF through Blender) shares no edge
     // otherwise, so no vertex would be on a border and every segment would hang off the root.
     // Each group is fitted once, by its lowest copy; the other copies follow it.
-    let welded = welded_faces(&lab.mesh, &lab.groups);
+    // Groups of another length (none, for a `Labelled` built in code) leave the faces as they are.
+    let groups = (lab.groups.len() == lab.mesh.vertex_count()).then_some(&lab.groups[..]);
+    let welded = crate::method::reassign::label_mesh(&lab.mesh, groups);
     let group_labels: Vec<i32> = lab
         .vertex_labels
         .iter()

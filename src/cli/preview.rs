@@ -63,15 +63,10 @@ pub fn check_not_an_input<'a>(
     outdir: &Path,
     others: impl IntoIterator<Item = &'a PathBuf>,
 ) -> Result<()> {
-    let mut read: Vec<PathBuf> = [
-        crate::io::state::STATE_FILE,
-        "face_labels.npy",
-        "vertex_labels.npy",
-        "report.json",
-    ]
-    .iter()
-    .map(|f| outdir.join(f))
-    .collect();
+    let mut read: Vec<PathBuf> = crate::io::owned::SEGMENT_FILES
+        .iter()
+        .map(|f| outdir.join(f))
+        .collect();
     read.extend(others.into_iter().cloned());
     crate::io::output::check_output_not_input(path, read.iter().map(PathBuf::as_path))
 }
