@@ -2,7 +2,9 @@
 """A quality set with truth from any skinned, animated asset Blender imports (glTF/.glb, FBX):
 rest.obj (the bind pose), poses/NNN.obj (K frames evenly over one action) and
 gt_vertex_labels.txt (each vertex's largest skin weight), as in ../shared/data/gt. Every mesh
-bound to the armature goes in, in import order, unwelded as imported.
+bound to the armature goes in, in import order, unwelded as imported; so does every mesh
+parented to one of its bones (how game and mechanical rigs attach rigid pieces: the robot's
+head, torso and limbs), its truth that bone.
 
     PY=python-with-bpy   # pip install bpy==4.5.4 (Python 3.11); not used by CI
     $PY scripts/asset_to_set.py ASSET.glb OUTDIR ACTION [K=14]
@@ -29,11 +31,13 @@ def main():
         bpy.ops.import_scene.fbx(filepath=path)
     else:
         bpy.ops.import_scene.gltf(filepath=path)
-    meshes = [o for o in bpy.data.objects
-              if o.type == "MESH" and any(m.type == "ARMATURE" and m.object for m in o.modifiers)]
-    if not meshes:
+    skinned = [o for o in bpy.data.objects
+               if o.type == "MESH" and any(m.type == "ARMATURE" and m.object for m in o.modifiers)]
+    if not skinned:
         sys.exit(f"asset_to_set.py: {path}: no mesh bound to an armature")
-    rig = next(m.object for m in meshes[0].modifiers if m.type == "ARMATURE")
+    rig = next(m.object for m in skinned[0].modifiers if m.type == "ARMATURE")
+    meshes = [o for o in bpy.data.objects if o in skinned or (
+        o.type == "MESH" and o.parent is rig and o.parent_type == "BONE" and o.parent_bone)]
     if action not in bpy.data.actions:
         sys.exit(f"asset_to_set.py: {path}: no action {action!r}; it has "
                  + ", ".join(a.name for a in bpy.data.actions))
@@ -47,7 +51,9 @@ def main():
     faces, labels, offset = [], [], 0
     for o in meshes:
         group = {g.index: g.name for g in o.vertex_groups}
-        for v in o.data.vertices:
+        if o not in skinned:  # rigid on its parent bone
+            labels += [bones.index(o.parent_bone)] * len(o.data.vertices)
+        for v in (o.data.vertices if o in skinned else []):
             w = [(g.weight, bones.index(group[g.group])) for g in v.groups
                  if group.get(g.group) in bones and g.weight > 0]
             if not w:

@@ -526,3 +526,49 @@ fn a_face_with_zero_area_is_counted_as_degenerate() {
     let hinge = run.weights.iter().cloned().fold(0.0f32, f32::max);
     assert!((hinge - 1.0).abs() < 1e-5, "hinge weight {hinge}");
 }
+
+#[test]
+fn a_clip_that_barely_moves_is_split_with_a_warning() {
+    // The chain bending by a tenth of a degree (a clip keyed on two nearly equal frames): the
+    // rigid method still splits it, and says the motion is too small to trust.
+    let barely = |amplitude: f64| {
+        Articulated::new(
+            vec![TubeChain {
+                links: 3,
+                amplitude,
+                ..Default::default()
+            }],
+            20,
+        )
+    };
+    let warned = |anim: &Articulated| {
+        let run = segment_frames(&anim.mesh, frames(anim, 8), &SegmentOptions::default());
+        let misfit = run.rigid.as_ref().map_or(f64::NAN, |r| r.misfit_as_one);
+        let warned = run
+            .warnings
+            .iter()
+            .any(|w| w.starts_with("the frames barely move"));
+        (run.segmentation.d2, misfit, warned)
+    };
+    let (segments, misfit, warning) = warned(&barely(0.002));
+    assert!(
+        segments > 1 && misfit < 1e-3 && warning,
+        "{segments} {misfit} {warning}"
+    );
+    let (segments, misfit, warning) = warned(&barely(0.7));
+    assert!(
+        segments > 1 && misfit > 1e-2 && !warning,
+        "{segments} {misfit} {warning}"
+    );
+    // One small limb moving alone (a jaw, a finger) hardly moves the whole, but its joint bends.
+    let mut finger_only = Articulated::limbs(6);
+    for (i, c) in finger_only.chains.iter_mut().enumerate() {
+        c.amplitude = if i == 2 { 0.3 } else { 0.0 };
+    }
+    let finger_only = Articulated::new(finger_only.chains, 16);
+    let (segments, misfit, warning) = warned(&finger_only);
+    assert!(
+        segments > 1 && misfit < 1e-3 && !warning,
+        "{segments} {misfit} {warning}"
+    );
+}

@@ -313,6 +313,22 @@ fn segment_links(links: &[(u32, u32, u32)], of_piece: &[u32]) -> Vec<(u32, u32, 
         .collect()
 }
 
+/// How far the whole mesh is from moving as one rigid body: the RMS distance, as a fraction of
+/// the rest diagonal, between its points and their best single rigid motion, over the sampled
+/// frames (area-weighted, so independent of the triangulation).
+pub fn misfit_as_one(rows: &PieceSums) -> f64 {
+    if rows.frames == 0 || rows.count == 0 {
+        return 0.0;
+    }
+    let whole = group_sums(rows, &vec![0; rows.count]);
+    let weight = whole.row(0)[0];
+    if weight <= 0.0 {
+        return 0.0;
+    }
+    let e = crate::method::piece_sums::residual(whole.row(0), None, rows.frames);
+    (e.max(0.0) / (weight * rows.frames as f64)).sqrt()
+}
+
 /// The rows of `sums` added by group (row `i` into row `group[i]`).
 pub fn group_sums(sums: &PieceSums, group: &[u32]) -> PieceSums {
     let count = group.iter().max().map_or(0, |&m| m as usize + 1);

@@ -8,7 +8,7 @@ use crate::method::bridges::bridge_arcs;
 use crate::method::face_labels::{faces_following_vertices, EdgeLinks};
 use crate::method::float_scale::{diagonal_of, measured_vertices};
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
-use crate::method::rigid_segment::rigid_segmentation;
+use crate::method::rigid_segment::{misfit_as_one, rigid_segmentation};
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
 use crate::method::topology::{dual_graph_welded, DualGraph};
 use crate::method::tree::{minimum_spanning_forest, TreeArc};
@@ -26,7 +26,7 @@ mod warnings;
 pub use run::{
     add_labels, frame_list, write_labels, RigidFacts, SegmentRun, WeldReport, WrittenLevel,
 };
-use warnings::degenerate_warnings;
+use warnings::{barely_moves_warning, degenerate_warnings};
 
 /// Weights below this many radians (about 0.006°) are float noise on a rigid part, not motion.
 pub const DEFAULT_NOISE_FLOOR: f32 = 1e-4;
@@ -391,7 +391,7 @@ fn segment_rigid(
     );
     let label_seconds = start.elapsed().as_secs_f64();
     let linked = (!bridges.is_empty()).then_some(prepared.graph.components);
-    let warnings = degenerate_warnings(
+    let mut warnings = degenerate_warnings(
         &rigid.segmentation,
         &live_weights,
         stream.frames.len(),
@@ -400,6 +400,13 @@ fn segment_rigid(
         prepared,
         opts,
     );
+    let misfit = misfit_as_one(&rigid.piece_rows);
+    warnings.extend(barely_moves_warning(
+        misfit,
+        &live_weights,
+        rigid.segmentation.d2,
+        sample.len(),
+    ));
     let stored_pieces = StoredPieces {
         of_face: std::mem::take(&mut rigid.piece_of_face),
         rows: std::mem::take(&mut rigid.piece_rows.data),
@@ -436,6 +443,7 @@ fn segment_rigid(
             bridges: bridges.len(),
             separate_pieces: prepared.graph.components,
             far_vertices: prepared.far_vertices,
+            misfit_as_one: misfit,
             face_labels,
         }),
         level: None,

@@ -75,6 +75,9 @@ pub struct RigidFacts {
     pub separate_pieces: usize,
     /// Vertices far from the rest, left out of the boxes that centre and scale the fits.
     pub far_vertices: usize,
+    /// The whole mesh's RMS distance from one rigid motion over the sample, as a fraction of
+    /// the rest diagonal ([`crate::method::rigid_segment::misfit_as_one`]).
+    pub misfit_as_one: f64,
     /// The faces' labels as written: they follow the fitted vertex labels
     /// ([`crate::method::face_labels`]); the segmentation keeps the hierarchy's cut.
     pub face_labels: Vec<u32>,
@@ -219,6 +222,7 @@ impl SegmentRun {
                 "separate_pieces": r.separate_pieces,
                 "bridges": r.bridges,
                 "far_vertices": r.far_vertices,
+                "misfit_as_one": r.misfit_as_one,
                 "frame_budget": FRAME_BUDGET,
                 "frames_sampled": r.sample.len(),
                 "sampled_frames": frame_list(&r.sample.numbers),

@@ -86,3 +86,29 @@ pub(super) fn degenerate_warnings(
     }
     out
 }
+
+/// A whole-mesh misfit (RMS, fraction of the rest diagonal) under this, with no edge bending
+/// by a degree, means the frames barely move: parts found there may be noise, not joints.
+/// Every articulated clip we have sits at 1–5 %; a glTF clip keyed on two frames at 0.04 %.
+const BARELY_MOVES: f64 = 1e-3;
+/// ... and no arc's weight above this (radians, 1°): a small part moving alone (a jaw) still
+/// bends the edges at its border by degrees while the whole mesh hardly departs from one motion.
+const HARDLY_BENDS: f32 = std::f32::consts::PI / 180.0;
+
+/// A warning when the rigid method split a mesh that barely moves (`misfit`:
+/// [`crate::method::rigid_segment::misfit_as_one`]; `weights`: the live arcs').
+pub(super) fn barely_moves_warning(
+    misfit: f64,
+    weights: &[f32],
+    segments: usize,
+    frames: usize,
+) -> Option<String> {
+    let bends = weights.iter().fold(0.0f32, |m, &w| m.max(w));
+    (segments > 1 && frames > 1 && misfit < BARELY_MOVES && bends < HARDLY_BENDS).then(|| {
+        format!(
+            "the frames barely move: the whole mesh follows one rigid motion within {:.3} % of its size (RMS over {frames} sampled frames) and no edge bends by more than {:.2}°, so these {segments} segments rest on motion too small to tell joints from noise; check that the frames read are the animation (`--frames`; a clip keyed on one or two frames, or a cache of the rest pose, reads like this)",
+            misfit * 100.0,
+            bends.to_degrees()
+        )
+    })
+}
