@@ -525,3 +525,63 @@ fn bad_input_fails_with_one_line_and_writes_nothing() {
         &["nan.pc2", "frame 4", "non-finite"],
     );
 }
+
+/// The labels' mesh with every part a separate piece: a vertex used by faces of several parts
+/// gets a copy for each (as rigid meshes parented to bones are exported), and `frames` to match.
+fn pieces_apart(lab: &Labelled, frames: &[Vec<f32>]) -> (Labelled, Vec<Vec<f32>>) {
+    let mut copy_of = std::collections::HashMap::new();
+    let (mut original, mut part_of) = (Vec::new(), Vec::new());
+    let polygons: Vec<Vec<u32>> = (0..lab.mesh.face_count())
+        .map(|f| {
+            let part = lab.face_labels[f];
+            lab.mesh
+                .face(f)
+                .iter()
+                .map(|&v| {
+                    *copy_of.entry((v, part)).or_insert_with(|| {
+                        original.push(v as usize);
+                        part_of.push(part as i32);
+                        original.len() as u32 - 1
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    let copy = |points: &[f32]| -> Vec<f32> {
+        original
+            .iter()
+            .flat_map(|&v| points[3 * v..3 * v + 3].to_vec())
+            .collect()
+    };
+    let apart = Labelled {
+        mesh: rigidseg::mesh::Mesh::from_polygons(copy(&lab.mesh.positions), &polygons).unwrap(),
+        face_labels: lab.face_labels.clone(),
+        vertex_labels: part_of,
+        segments: lab.segments,
+        report: lab.report.clone(),
+        groups: Vec::new(),
+    };
+    (apart, frames.iter().map(|f| copy(f)).collect())
+}
+
+#[test]
+fn rigid_pieces_hang_off_the_piece_they_turn_about() {
+    // A chain of three rigid links as separate meshes (a robot's limbs): no shared edge says
+    // which hangs off which, but each turns about a joint with its neighbour, not with the
+    // link beyond. Before, every piece hung off the root.
+    let a = anim(0.0);
+    let lab = truth_labels(&a);
+    let (apart, frames) = pieces_apart(&lab, &frames(&a, 20));
+    assert!(apart.mesh.vertex_count() > lab.mesh.vertex_count());
+    let run = fit(&apart, frames, 2);
+    let parents: Vec<i32> = run.segments.iter().map(|s| s.parent).collect();
+    assert_eq!(parents, vec![-1, 0, 1]);
+    // The joints sit where the links meet (x = 1 and 2 along the chain's axis).
+    for (s, x) in [(1, 1.0), (2, 2.0)] {
+        let p = run.segments[s].pivot;
+        assert!(
+            (p[0] - x).abs() < 0.05 && p[1].hypot(p[2]) < 0.05,
+            "{s}: {p:?}"
+        );
+    }
+}

@@ -1,7 +1,9 @@
 //! The segments as a joint tree: root = the largest segment; the rest hang off the maximum
 //! spanning tree of the segment adjacency weighted by shared border length (rest pose), grown
 //! from the root, so each segment's parent is a neighbour it shares a long border with (where
-//! the adjacency is itself a tree, the tree is that adjacency).
+//! the adjacency is itself a tree, the tree is that adjacency). Segments on pieces that share no
+//! edge (a robot's rigid meshes, eyes) hang off the segment they touch most: the bridges that
+//! linked the pieces for the merge ([`crate::method::bridges`]) are their contacts.
 
 use crate::mesh::Mesh;
 use std::cmp::Ordering;
@@ -66,11 +68,122 @@ pub fn border_lengths(mesh: &Mesh, face_labels: &[u32]) -> Vec<((u32, u32), f64)
     merged
 }
 
+/// Contacts between segments that share no edge: per pair (a < b), sorted, the number of
+/// `bridges` (face pairs of separate pieces lying near each other) between their faces and the
+/// sum of the bridges' midpoints (each halfway between the two faces' centroids).
+pub fn bridge_contacts(
+    mesh: &Mesh,
+    face_labels: &[u32],
+    bridges: &[[u32; 2]],
+) -> Vec<((u32, u32), usize, glam::DVec3)> {
+    let centroid = |f: u32| {
+        let face = mesh.face(f as usize);
+        face.iter()
+            .map(|&v| rest_point(mesh, v))
+            .sum::<glam::DVec3>()
+            / face.len().max(1) as f64
+    };
+    let mut pairs: Vec<((u32, u32), glam::DVec3)> = bridges
+        .iter()
+        .filter_map(|&[f, g]| {
+            let (a, b) = (*face_labels.get(f as usize)?, *face_labels.get(g as usize)?);
+            (a != b).then(|| ((a.min(b), a.max(b)), (centroid(f) + centroid(g)) / 2.0))
+        })
+        .collect();
+    pairs.sort_by_key(|x| x.0);
+    let mut merged: Vec<((u32, u32), usize, glam::DVec3)> = Vec::new();
+    for (key, middle) in pairs {
+        match merged.last_mut() {
+            Some((k, count, sum)) if *k == key => {
+                *count += 1;
+                *sum += middle;
+            }
+            _ => merged.push((key, 1, middle)),
+        }
+    }
+    merged
+}
+
+/// The point two segments' motions keep together best, and how well: `x` minimising
+/// Σ_f |M_a,f x − M_b,f x|² over the frames (`transforms`: per frame, `n` row-major 4 × 4
+/// matrices taking the rest pose to the frame), held towards `near` along any direction the
+/// motions leave free (a hinge's axis; parts that hardly turn against each other), and the RMS
+/// of that distance over the frames. A ball joint keeps it near 0; two parts with no joint
+/// between them (an upper arm and the head beside it) drift apart wherever the point is put.
+/// Also how far they turn against each other (RMS angle over the frames, radians).
+pub fn joint_between(
+    transforms: &[f32],
+    n: usize,
+    (a, b): (u32, u32),
+    near: glam::DVec3,
+) -> (glam::DVec3, f64, f64) {
+    use glam::{DMat3, DVec3};
+    let parts = |m: &[f32]| {
+        let at = |r: usize, c: usize| m[4 * r + c] as f64;
+        let rotation = DMat3::from_cols(
+            DVec3::new(at(0, 0), at(1, 0), at(2, 0)),
+            DVec3::new(at(0, 1), at(1, 1), at(2, 1)),
+            DVec3::new(at(0, 2), at(1, 2), at(2, 2)),
+        );
+        (rotation, DVec3::new(at(0, 3), at(1, 3), at(2, 3)))
+    };
+    let frames: Vec<(DMat3, DVec3)> = transforms
+        .chunks_exact(16 * n.max(1))
+        .filter_map(|frame| {
+            let ma = frame.get(16 * a as usize..16 * a as usize + 16)?;
+            let mb = frame.get(16 * b as usize..16 * b as usize + 16)?;
+            let ((ra, ta), (rb, tb)) = (parts(ma), parts(mb));
+            Some((ra - rb, ta - tb))
+        })
+        .collect();
+    if frames.is_empty() {
+        return (near, 0.0, 0.0);
+    }
+    let (mut normal, mut rhs) = (DMat3::ZERO, DVec3::ZERO);
+    for (d, t) in &frames {
+        normal += d.transpose() * *d;
+        rhs -= d.transpose() * *t;
+    }
+    // A prior on where the joint is, a thousandth of the motions' own weight: it fixes the
+    // directions they leave free and, where two parts turn too little against each other to
+    // place a joint, keeps it between them (so the drift of an unlikely pair, a thumb against
+    // the upper arm, is not hidden by a joint put at the elbow). It moves a real joint by about
+    // 1e-3 of its distance from `near`.
+    let trace = normal.x_axis.x + normal.y_axis.y + normal.z_axis.z;
+    let hold = 1e-3 * trace / 3.0;
+    let x = if hold > 0.0 && hold.is_finite() {
+        let held = normal + DMat3::from_diagonal(DVec3::splat(hold));
+        let det = held.determinant();
+        if det.is_finite() && det.abs() > 0.0 {
+            held.inverse() * (rhs + hold * near)
+        } else {
+            near
+        }
+    } else {
+        near
+    };
+    let sum: f64 = frames
+        .iter()
+        .map(|(d, t)| (*d * x + *t).length_squared())
+        .sum();
+    let count = frames.len() as f64;
+    // |R_a − R_b|_F = 2√2 sin(θ/2) ≈ √2 θ for a relative turn by θ.
+    let turn = (trace.max(0.0) / (2.0 * count)).sqrt();
+    (x, (sum / count).sqrt(), turn)
+}
+
 /// Where each segment's joint sits in the rest pose: the middle of the border it shares with
 /// its parent (the mean of those edges' midpoints, weighted by length: a knee between thigh
-/// and shin); the root, and a segment sharing no edge with its parent, at the mean of its faces'
-/// corners. A rigger's bones then start at the joints instead of all at the origin.
-pub fn joint_pivots(mesh: &Mesh, face_labels: &[u32], parents: &[i32]) -> Vec<glam::DVec3> {
+/// and shin); a segment sharing no edge with its parent, the point their motions keep together
+/// (`joints`, per pair a < b, sorted: [`joint_between`]); the root, and a segment with
+/// neither, at the mean of its faces' corners. A rigger's bones then start at the joints
+/// instead of all at the origin.
+pub fn joint_pivots(
+    mesh: &Mesh,
+    face_labels: &[u32],
+    parents: &[i32],
+    joints: &[((u32, u32), glam::DVec3)],
+) -> Vec<glam::DVec3> {
     let n = parents.len();
     let at = |v: u32| rest_point(mesh, v);
     let (mut corner_sum, mut corners) = (vec![glam::DVec3::ZERO; n], vec![0usize; n]);
@@ -98,10 +211,18 @@ pub fn joint_pivots(mesh: &Mesh, face_labels: &[u32], parents: &[i32]) -> Vec<gl
             }
         }
     }
+    let contact_with_parent = |s: usize| {
+        let p = u32::try_from(parents[s]).ok()?;
+        let key = ((s as u32).min(p), (s as u32).max(p));
+        let i = joints.binary_search_by_key(&key, |j| j.0).ok()?;
+        Some(joints[i].1)
+    };
     (0..n)
         .map(|s| {
             if border_length[s] > 0.0 {
                 border_sum[s] / border_length[s]
+            } else if let Some(middle) = contact_with_parent(s) {
+                middle
             } else if corners[s] > 0 {
                 corner_sum[s] / corners[s] as f64
             } else {
@@ -111,21 +232,46 @@ pub fn joint_pivots(mesh: &Mesh, face_labels: &[u32], parents: &[i32]) -> Vec<gl
         .collect()
 }
 
+/// How two segments may be joined in the joint tree, in order of preference.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum LinkKind {
+    /// On separate pieces that hardly turn against each other (two feet planted side by side
+    /// keep every point between them together): no joint is seen; nearest centres first.
+    Still,
+    /// On separate pieces: by how well a joint fits their motions, touching or not (a shin
+    /// piece may touch the hips it does not hang from).
+    Pieces,
+    /// Sharing a border of edges.
+    Border,
+}
+
+/// A possible joint between segments `pair` (a < b); within a kind the larger `weight` wins
+/// (border length; minus the joint residual of [`joint_between`] across pieces).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Link {
+    pub pair: (u32, u32),
+    pub kind: LinkKind,
+    pub weight: f64,
+}
+
 /// The joint tree: `(parent, order)` with `parent[s]` = the parent segment (−1 for the root) and
-/// `order` every segment once, parents before children (the order USD joints need). Segments
-/// not connected to the root's part hang off the root directly.
-pub fn joint_tree(face_counts: &[usize], borders: &[((u32, u32), f64)]) -> (Vec<i32>, Vec<u32>) {
+/// `order` every segment once, parents before children (the order USD joints need). Grown from
+/// the largest segment by the best link from the tree to a segment outside it: shared borders
+/// first (longest), then links across pieces (the joint their motions keep best); segments no
+/// link reaches hang off the root directly.
+pub fn joint_tree(face_counts: &[usize], links: &[Link]) -> (Vec<i32>, Vec<u32>) {
     let n = face_counts.len();
     let mut parent = vec![-1i32; n];
     let mut order = Vec::with_capacity(n);
     if n == 0 {
         return (parent, order);
     }
-    let mut neighbours: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n];
-    for &((a, b), len) in borders {
-        if (a as usize) < n && (b as usize) < n {
-            neighbours[a as usize].push((b, len));
-            neighbours[b as usize].push((a, len));
+    let mut neighbours: Vec<Vec<(u32, LinkKind, f64)>> = vec![Vec::new(); n];
+    for link in links {
+        let (a, b) = link.pair;
+        if (a as usize) < n && (b as usize) < n && a != b {
+            neighbours[a as usize].push((b, link.kind, link.weight));
+            neighbours[b as usize].push((a, link.kind, link.weight));
         }
     }
     // Largest by faces; ties to the lower label.
@@ -141,10 +287,11 @@ pub fn joint_tree(face_counts: &[usize], borders: &[((u32, u32), f64)]) -> (Vec<
     let mut visit = |s: usize, heap: &mut BinaryHeap<Candidate>, joined: &mut Vec<bool>| {
         joined[s] = true;
         order.push(s as u32);
-        for &(t, len) in &neighbours[s] {
+        for &(t, kind, weight) in &neighbours[s] {
             if !joined[t as usize] {
                 heap.push(Candidate {
-                    length: len,
+                    kind,
+                    weight,
                     child: t,
                     parent: s as u32,
                 });
@@ -177,10 +324,11 @@ pub fn joint_tree(face_counts: &[usize], borders: &[((u32, u32), f64)]) -> (Vec<
     (parent, order)
 }
 
-/// A border from the tree to a segment outside it; the longest first, ties to lower labels.
+/// A link from the tree to a segment outside it: by kind, then weight, ties to lower labels.
 #[derive(Debug, PartialEq)]
 struct Candidate {
-    length: f64,
+    kind: LinkKind,
+    weight: f64,
     child: u32,
     parent: u32,
 }
@@ -189,8 +337,9 @@ impl Eq for Candidate {}
 
 impl Ord for Candidate {
     fn cmp(&self, o: &Self) -> Ordering {
-        self.length
-            .total_cmp(&o.length)
+        self.kind
+            .cmp(&o.kind)
+            .then(self.weight.total_cmp(&o.weight))
             .then(o.child.cmp(&self.child))
             .then(o.parent.cmp(&self.parent))
     }
@@ -220,10 +369,68 @@ mod tests {
     fn longest_borders_make_the_tree_from_the_largest_segment() {
         // 0 is largest; 1 touches 0 (border 1) and 2 (border 5); 2 touches 0 (border 3);
         // 3 touches nothing.
-        let borders = vec![((0, 1), 1.0), ((0, 2), 3.0), ((1, 2), 5.0)];
+        let border = |a, b, weight| Link {
+            pair: (a, b),
+            kind: LinkKind::Border,
+            weight,
+        };
+        let borders = vec![border(0, 1, 1.0), border(0, 2, 3.0), border(1, 2, 5.0)];
         let (parent, order) = joint_tree(&[10, 4, 6, 2], &borders);
         assert_eq!(parent, vec![-1, 2, 0, 0]);
         assert_eq!(order, vec![0, 2, 1, 3]);
+        // 3 is a separate piece: it hangs off the segment whose joint with it fits best, once
+        // no border is left.
+        let mut links = borders.clone();
+        for (pair, weight) in [((1, 3), -0.2), ((2, 3), -0.1), ((0, 3), -0.3)] {
+            let kind = LinkKind::Pieces;
+            links.push(Link { pair, kind, weight });
+        }
+        let (parent, order) = joint_tree(&[10, 4, 6, 2], &links);
+        assert_eq!(parent, vec![-1, 2, 0, 2]);
+        assert_eq!(order, vec![0, 2, 1, 3]);
+        // A border wins over any link across pieces.
+        links.push(Link {
+            pair: (0, 1),
+            kind: LinkKind::Pieces,
+            weight: 50.0,
+        });
+        let (parent, _) = joint_tree(&[10, 4, 6, 2], &links);
+        assert_eq!(parent[1], 2);
+    }
+
+    #[test]
+    fn the_joint_between_two_parts_is_the_point_their_motions_keep_together() {
+        // b turns about (1, 2, 0) against a still a: the joint is that point, residual 0; a
+        // hinge about z leaves z free, held at `near`'s.
+        let pivot = glam::DVec3::new(1.0, 2.0, 0.0);
+        let mut transforms = Vec::new();
+        for k in 0..6 {
+            let turn = glam::DMat4::from_translation(pivot)
+                * glam::DMat4::from_rotation_z(0.2 * k as f64)
+                * glam::DMat4::from_translation(-pivot);
+            for m in [glam::DMat4::IDENTITY, turn] {
+                transforms.extend(m.transpose().to_cols_array().map(|x| x as f32));
+            }
+        }
+        let near = glam::DVec3::new(1.5, 1.5, 0.25);
+        let (x, rms, turn) = joint_between(&transforms, 2, (0, 1), near);
+        assert!(turn > 0.3 && turn < 0.7, "{turn}");
+        assert!(x.truncate().distance(pivot.truncate()) < 1e-3, "{x}");
+        assert!((x.z - 0.25).abs() < 1e-4 && rms < 1e-3, "{x} {rms}");
+        // Two parts that only slide apart have no joint: the residual is their drift.
+        let mut sliding = Vec::new();
+        for k in 0..4 {
+            let m = glam::DMat4::from_translation(glam::DVec3::new(0.1 * k as f64, 0.0, 0.0));
+            for m in [glam::DMat4::IDENTITY, m] {
+                sliding.extend(m.transpose().to_cols_array().map(|x| x as f32));
+            }
+        }
+        let (x, rms, turn) = joint_between(&sliding, 2, (0, 1), near);
+        assert_eq!(turn, 0.0);
+        assert!(
+            x == near && (rms - (0.14f64 / 4.0).sqrt()).abs() < 1e-6,
+            "{x} {rms}"
+        );
     }
 
     #[test]
@@ -239,7 +446,7 @@ mod tests {
     fn a_joint_sits_in_the_middle_of_the_border_with_its_parent() {
         // The right square hangs off the left across the edge x = 1.
         let mesh = two_squares();
-        let pivots = joint_pivots(&mesh, &[0, 0, 1, 1], &[-1, 0]);
+        let pivots = joint_pivots(&mesh, &[0, 0, 1, 1], &[-1, 0], &[]);
         assert!(pivots[1].distance(glam::DVec3::new(1.0, 0.5, 0.0)) < 1e-12);
         // The root sits at the mean of its faces' corners.
         let mean = (glam::DVec3::new(0.0, 0.0, 0.0) * 2.0
