@@ -383,7 +383,7 @@ fn bad_requests_fail_cleanly_and_write_nothing() {
         ),
         (
             vec!["preview", s(&out), "-o", s(&png), "--up", "w"],
-            vec!["--up w", "x, y or z"],
+            vec!["--up w", "x, y or z", "-y"],
         ),
         (
             vec!["preview", s(&out), "-o", s(&png), "--segments", "1"],
@@ -459,4 +459,29 @@ fn preview_draws_the_axis_it_is_given_upright() {
     let found = png("found.png", None);
     assert_eq!(found, png("y.png", Some("y")));
     assert_ne!(found, png("z.png", Some("z")));
+    // `--up -y` stands a mesh modelled upside down on its feet: the creature drawn head down,
+    // its drawn pixels' centre about as far on the other side of the panel's middle.
+    let panel_height = rigidseg::view::preview::Layout::new(600, 240, 3)
+        .unwrap()
+        .panel_height();
+    let centre = |bytes: &[u8]| {
+        let (w, _, rgb) = decode(bytes);
+        let (mut sum, mut count) = (0.0, 0.0);
+        for y in 0..panel_height {
+            for x in 0..w / 3 {
+                let i = 3 * (y * w + x);
+                if rgb[i..i + 3] != [255, 255, 255] {
+                    sum += y as f64;
+                    count += 1.0;
+                }
+            }
+        }
+        sum / count - (panel_height as f64 - 1.0) / 2.0
+    };
+    let (upright, flipped) = (centre(&found), centre(&png("neg-y.png", Some("-y"))));
+    assert!(upright.abs() > 2.0, "{upright}");
+    assert!(
+        upright * flipped < 0.0 && (upright + flipped).abs() < 0.25 * upright.abs(),
+        "{upright} {flipped}"
+    );
 }

@@ -17,8 +17,9 @@ pub struct Args {
     #[arg(long, default_value = "1600x600")]
     pub size: String,
     /// The axis drawn upright: x, y or z (default: a USD run's stage upAxis, else the mesh's
-    /// principal axis nearest +Y; give z for a Z-up export such as Blender's world coordinates).
-    #[arg(long)]
+    /// principal axis nearest +Y; give z for a Z-up export such as Blender's world coordinates,
+    /// -x, -y or -z for a mesh upside down in its own).
+    #[arg(long, allow_hyphen_values = true)]
     pub up: Option<String>,
     /// Show the hierarchy's level with this many segments instead of face_labels.npy.
     #[arg(long)]

@@ -50,15 +50,21 @@ impl Layout {
         Ok(layout)
     }
 
-    /// `--up AXIS`: `x`, `y` or `z`, drawn upright.
+    /// `--up AXIS`: `x`, `y` or `z`, drawn upright; `-x`, `-y` or `-z` for a mesh standing on
+    /// its head in its own coordinates.
     pub fn with_up(self, axis: Option<&str>) -> Result<Layout> {
         let up = match axis {
             None => None,
             Some("x") => Some(DVec3::X),
             Some("y") => Some(DVec3::Y),
             Some("z") => Some(DVec3::Z),
+            Some("-x") => Some(DVec3::NEG_X),
+            Some("-y") => Some(DVec3::NEG_Y),
+            Some("-z") => Some(DVec3::NEG_Z),
             Some(other) => {
-                return Err(Error::msg(format!("--up {other}: give x, y or z")));
+                return Err(Error::msg(format!(
+                    "--up {other}: give x, y or z (or -x, -y, -z for a mesh upside down)"
+                )));
             }
         };
         Ok(Layout { up, ..self })
