@@ -287,6 +287,15 @@ fn view_writes_one_self_contained_page() {
     );
     assert_eq!(data["faces"], report["faces"]);
     assert_eq!(data["initial"], report["d2"]);
+    // The demo creature is modelled Y-up, found by itself; `--up -y` turns the page about -y.
+    assert_eq!(data["up"], serde_json::json!([0.0, 1.0, 0.0]));
+    let flipped = dir.path().join("flipped.html");
+    ok(&["view", s(&out), "-o", s(&flipped), "--up", "-y", "-q"]);
+    let flipped = std::fs::read_to_string(&flipped).unwrap();
+    assert!(
+        flipped.contains("\"up\":[0.0,-1.0,0.0]"),
+        "the page turns about -y"
+    );
     // A folder relabelled at another level opens at that level.
     let level = report["d2"].as_u64().unwrap() + 3;
     let relabelled = dir.path().join("relabelled");
@@ -396,6 +405,10 @@ fn bad_requests_fail_cleanly_and_write_nothing() {
         (
             vec!["view", s(&out), "-o", s(&html), "--segments", "100000"],
             vec!["--segments 100000"],
+        ),
+        (
+            vec!["view", s(&out), "-o", s(&html), "--up", "up"],
+            vec!["--up up", "x, y or z"],
         ),
         (vec!["view", s(&empty), "-o", s(&html)], vec!["state.rsg"]),
         (

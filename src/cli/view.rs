@@ -23,6 +23,10 @@ pub struct Args {
     /// level, about as long as a relabel each); further away the hierarchy's cut. 0: cuts only.
     #[arg(long, default_value_t = 12)]
     pub fitted_levels: usize,
+    /// The axis the page turns about, drawn upright: x, y or z, or -x, -y, -z (default: a USD
+    /// run's stage upAxis, else the mesh's principal axis nearest +Y; as `preview --up`).
+    #[arg(long, allow_hyphen_values = true)]
+    pub up: Option<String>,
     /// How many frames of --animation to embed, evenly spaced (at most 32).
     #[arg(long, default_value_t = 8)]
     pub play_frames: usize,
@@ -40,7 +44,13 @@ pub fn run(args: Args) -> Result<()> {
         &args.outdir,
         args.mesh.iter().chain(&args.animation),
     )?;
-    let scene = crate::view::load_scene(&args.outdir, args.mesh.as_deref(), None)?;
+    let up = args
+        .up
+        .as_deref()
+        .map(crate::view::preview::parse_up)
+        .transpose()?;
+    let mut scene = crate::view::load_scene(&args.outdir, args.mesh.as_deref(), None)?;
+    scene.up = up.or(scene.up);
     let name = super::preview::display_name(&args.outdir);
     let frames = if args.animation.is_empty() {
         Vec::new()

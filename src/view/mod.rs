@@ -21,6 +21,8 @@ pub struct Scene {
     pub segments: usize,
     pub state: Option<State>,
     pub report: Option<serde_json::Value>,
+    /// The axis drawn upright when the user names it (`--up`), over the stage's.
+    pub up: Option<glam::DVec3>,
 }
 
 /// The scene of `outdir`. The mesh is `mesh` (an OBJ with the run's faces, e.g. another pose)
@@ -99,6 +101,7 @@ pub fn load_scene(
         segments,
         state,
         report,
+        up: None,
     })
 }
 
@@ -123,10 +126,11 @@ fn checked_labels(raw: &[i64], faces: usize) -> std::result::Result<Vec<u32>, St
 }
 
 impl Scene {
-    /// The mesh's axis that points up in its USD stage (report.json's `usd.up_axis`), drawn
-    /// upright by default.
+    /// The axis drawn upright: the user's (`--up`), else the mesh's axis that points up in its
+    /// USD stage (report.json's `usd.up_axis`).
     pub fn up_axis(&self) -> Option<glam::DVec3> {
-        up_vector(self.report.as_ref()?["usd"]["up_axis"].as_str()?)
+        self.up
+            .or_else(|| up_vector(self.report.as_ref()?["usd"]["up_axis"].as_str()?))
     }
 
     /// Faces in each segment, by label.

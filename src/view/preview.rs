@@ -50,23 +50,9 @@ impl Layout {
         Ok(layout)
     }
 
-    /// `--up AXIS`: `x`, `y` or `z`, drawn upright; `-x`, `-y` or `-z` for a mesh standing on
-    /// its head in its own coordinates.
+    /// `--up AXIS` ([`parse_up`]), drawn upright.
     pub fn with_up(self, axis: Option<&str>) -> Result<Layout> {
-        let up = match axis {
-            None => None,
-            Some("x") => Some(DVec3::X),
-            Some("y") => Some(DVec3::Y),
-            Some("z") => Some(DVec3::Z),
-            Some("-x") => Some(DVec3::NEG_X),
-            Some("-y") => Some(DVec3::NEG_Y),
-            Some("-z") => Some(DVec3::NEG_Z),
-            Some(other) => {
-                return Err(Error::msg(format!(
-                    "--up {other}: give x, y or z (or -x, -y, -z for a mesh upside down)"
-                )));
-            }
-        };
+        let up = axis.map(parse_up).transpose()?;
         Ok(Layout { up, ..self })
     }
 
@@ -186,6 +172,22 @@ fn symmetric_eigen(mut a: [[f64; 3]; 3]) -> [(f64, DVec3); 3] {
         }
     }
     [0, 1, 2].map(|i| (a[i][i], DVec3::new(v[0][i], v[1][i], v[2][i])))
+}
+
+/// `--up AXIS`: `x`, `y` or `z`; `-x`, `-y` or `-z` for a mesh standing on its head in its own
+/// coordinates.
+pub fn parse_up(axis: &str) -> Result<DVec3> {
+    match axis {
+        "x" => Ok(DVec3::X),
+        "y" => Ok(DVec3::Y),
+        "z" => Ok(DVec3::Z),
+        "-x" => Ok(DVec3::NEG_X),
+        "-y" => Ok(DVec3::NEG_Y),
+        "-z" => Ok(DVec3::NEG_Z),
+        other => Err(Error::msg(format!(
+            "--up {other}: give x, y or z (or -x, -y, -z for a mesh upside down)"
+        ))),
+    }
 }
 
 /// The mesh's principal axes, snapped to coordinate axes, as (up, front): up is the one nearest
