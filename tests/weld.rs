@@ -138,6 +138,77 @@ fn a_seam_split_chain_gives_the_same_labels_bit_for_bit() {
     assert_eq!(welded.weld.seam_arcs, 0);
 }
 
+/// The chain with each link a separate piece, shrunk by 1 % about its centre in every frame
+/// (a robot's rigid meshes): its joints are gaps the bridges cross. Returns the mesh and frames.
+fn separate_links(links: usize, count: usize) -> (Mesh, Vec<Vec<f32>>) {
+    let anim = chain(links);
+    let mut copy_of = std::collections::HashMap::new();
+    let (mut origin, mut part) = (Vec::new(), Vec::new());
+    let mut face_vertices = Vec::new();
+    for f in 0..anim.mesh.face_count() {
+        let p = anim.face_part[f];
+        for &v in anim.mesh.face(f) {
+            face_vertices.push(*copy_of.entry((v, p)).or_insert_with(|| {
+                origin.push(v);
+                part.push(p as usize);
+                origin.len() as u32 - 1
+            }));
+        }
+    }
+    let shrink = |frame: &[f32]| {
+        let points = copy_frame(frame, &origin);
+        let mut centre = vec![[0.0f64; 4]; links];
+        for (c, &p) in part.iter().enumerate() {
+            for k in 0..3 {
+                centre[p][k] += points[3 * c + k] as f64;
+            }
+            centre[p][3] += 1.0;
+        }
+        (0..points.len())
+            .map(|i| {
+                let (c, k) = (i / 3, i % 3);
+                let m = centre[part[c]][k] / centre[part[c]][3];
+                (m + 0.99 * (points[i] as f64 - m)) as f32
+            })
+            .collect::<Vec<f32>>()
+    };
+    let mesh = Mesh {
+        positions: shrink(&anim.mesh.positions),
+        face_starts: anim.mesh.face_starts.clone(),
+        face_vertices,
+    };
+    let frames = frames(&anim, count).iter().map(|f| shrink(f)).collect();
+    (mesh, frames)
+}
+
+#[test]
+fn an_unwelded_export_of_separate_pieces_links_them_as_the_welded_mesh() {
+    // Seam copies (every fifth face's corners its own, as a glTF's UV seams) used to link their
+    // own faces across the gaps too, so the pieces and then the parts came out otherwise than
+    // on the welded mesh.
+    let (pieces, fr) = separate_links(4, 12);
+    let welded = segment_frames(&pieces, fr.clone(), &SegmentOptions::default());
+    let (mesh, origin) = unweld_some(&pieces, |f| f % 5 == 0);
+    let split: Vec<Vec<f32>> = fr.iter().map(|f| copy_frame(f, &origin)).collect();
+    let run = segment_frames(&mesh, split, &SegmentOptions::default());
+    let (w, r) = (welded.rigid.as_ref().unwrap(), run.rigid.as_ref().unwrap());
+    assert!(
+        w.separate_pieces == 4 && w.bridges > 0,
+        "{} {}",
+        w.separate_pieces,
+        w.bridges
+    );
+    assert_eq!(
+        (r.separate_pieces, r.bridges),
+        (w.separate_pieces, w.bridges)
+    );
+    assert_eq!(r.pieces, w.pieces);
+    assert_eq!(
+        run.segmentation.face_labels,
+        welded.segmentation.face_labels
+    );
+}
+
 /// Frames of a fully unwelded chain where, from frame `open_at` on, the copies on the faces of
 /// the last link move by `gap` along x: the seam around that link opens.
 fn opening_seam(open_at: usize, gap: f32) -> (Mesh, Vec<Vec<f32>>, Vec<bool>) {

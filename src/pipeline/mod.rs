@@ -8,6 +8,7 @@ use crate::method::bridges::bridge_arcs;
 use crate::method::face_labels::{faces_following_vertices, EdgeLinks};
 use crate::method::float_scale::{diagonal_of, measured_vertices};
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
+use crate::method::reassign::label_mesh;
 use crate::method::rigid_segment::{misfit_as_one, rigid_segmentation};
 use crate::method::segmentation::{auto_t1, Segmentation, T1Fit};
 use crate::method::topology::{dual_graph_welded, DualGraph};
@@ -322,8 +323,10 @@ fn segment_rigid(
     let (live, live_weights) = live_arcs(&weights, &cut);
     // Pieces that share no edge (eyes, spikes) are linked to the pieces near them, unless the
     // user keeps seams apart (--no-weld).
+    // On the welded vertices: an unwelded export's copies of one corner would each link their
+    // own face, and the pieces (hence the parts) would differ from the welded mesh's.
     let bridges = if prepared.welded {
-        bridge_arcs(mesh, &prepared.graph)
+        bridge_arcs(&label_mesh(mesh, groups.as_deref()), &prepared.graph)
     } else {
         Vec::new()
     };
