@@ -104,10 +104,13 @@ pub fn bridge_contacts(
     merged
 }
 
+/// Frames [`joint_between`] fits at most.
+pub const JOINT_FRAMES: usize = 256;
+
 /// The point two segments' motions keep together best, and how well: `x` minimising
-/// Σ_f |M_a,f x − M_b,f x|² over the frames (`transforms`: per frame, `n` row-major 4 × 4
-/// matrices taking the rest pose to the frame), held towards `near` along any direction the
-/// motions leave free (a hinge's axis; parts that hardly turn against each other), and the RMS
+/// Σ_f |M_a,f x − M_b,f x|² over the frames (at most [`JOINT_FRAMES`] of them, evenly
+/// spaced; `transforms`: per frame, `n` row-major 4 × 4 matrices taking the rest pose to the
+/// frame), held towards `near` along any direction the motions leave free (a hinge's axis; parts that hardly turn against each other), and the RMS
 /// of that distance over the frames. A ball joint keeps it near 0; two parts with no joint
 /// between them (an upper arm and the head beside it) drift apart wherever the point is put.
 /// Also how far they turn against each other (RMS angle over the frames, radians).
@@ -127,8 +130,13 @@ pub fn joint_between(
         );
         (rotation, DVec3::new(at(0, 3), at(1, 3), at(2, 3)))
     };
+    // Evenly spaced frames, at most JOINT_FRAMES: every pair of pieces is fitted (up to 128
+    // segments), and a 10,000-frame cache would make that the slowest step.
+    let all = transforms.len() / (16 * n.max(1));
+    let step = all.div_ceil(JOINT_FRAMES).max(1);
     let frames: Vec<(DMat3, DVec3)> = transforms
         .chunks_exact(16 * n.max(1))
+        .step_by(step)
         .filter_map(|frame| {
             let ma = frame.get(16 * a as usize..16 * a as usize + 16)?;
             let mb = frame.get(16 * b as usize..16 * b as usize + 16)?;
