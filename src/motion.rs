@@ -392,28 +392,30 @@ fn joint_links(
     if borders_connect(n, borders) {
         return (links, Vec::new());
     }
-    let bridges = bridge_arcs(welded, &dual_graph(welded));
-    let contacts = bridge_contacts(welded, face_labels, &bridges);
-    // (pair, where to hold the joint: the middle of their contacts, else of their centres)
-    let mut pairs: Vec<((u32, u32), DVec3)> = contacts
-        .iter()
-        .map(|&(pair, count, sum)| (pair, sum / count as f64))
-        .collect();
     let centres = segment_centres(welded, face_labels, n);
+    // (pair, where to hold the joint along directions the motions leave free)
+    let mut pairs: Vec<((u32, u32), DVec3)> = Vec::new();
     if n <= APART_PAIRS_UP_TO {
-        let known: std::collections::HashSet<(u32, u32)> = borders
-            .iter()
-            .map(|b| b.0)
-            .chain(contacts.iter().map(|c| c.0))
-            .collect();
+        // Every pair, held at the middle of their centres: finding which pieces touch (the
+        // bridges) costs far more than fitting them all (BrainStem's 403 pieces: 2 s to 0.1 s).
+        let bordered: std::collections::HashSet<(u32, u32)> = borders.iter().map(|b| b.0).collect();
         for a in 0..n as u32 {
             for b in a + 1..n as u32 {
-                if !known.contains(&(a, b)) {
+                if !bordered.contains(&(a, b)) {
                     let near = (centres[a as usize] + centres[b as usize]) / 2.0;
                     pairs.push(((a, b), near));
                 }
             }
         }
+    } else {
+        // Only pieces that touch, held at the middle of their contacts.
+        let bridges = bridge_arcs(welded, &dual_graph(welded));
+        let contacts = bridge_contacts(welded, face_labels, &bridges);
+        pairs.extend(
+            contacts
+                .iter()
+                .map(|&(pair, count, sum)| (pair, sum / count as f64)),
+        );
     }
     let mut joints = Vec::with_capacity(pairs.len());
     for ((a, b), near) in pairs {
