@@ -394,7 +394,27 @@ def animated_meshes(stage, name, frames, bind_pose=True, check_points=True, repo
         raise DumpError(f"{name}: no animated Mesh in the stage ({some_meshes(stage)})")
     for path, why in skipped if report else []:
         sys.stderr.write(f"usd_dump.py: skipped {path}: {why}\n")
+    for note in shared_skeleton_notes(jobs) if report else []:
+        sys.stderr.write(f"usd_dump.py: note: {note}\n")
     return jobs
+
+
+def shared_skeleton_notes(jobs):
+    """One line per skeleton that skins several of the meshes: each mesh is segmented on its
+    own, which is seldom what a rigger of that character wants."""
+    by_skeleton = {}
+    for job in jobs:
+        if job.skin:
+            skeleton = str(job.skin.skel_query.GetPrim().GetPath())
+            by_skeleton.setdefault(skeleton, []).append(job.path)
+    notes = []
+    for skeleton, paths in by_skeleton.items():
+        if len(paths) > 1:
+            shown = ", ".join(paths[:3]) + (", ..." if len(paths) > 3 else "")
+            notes.append(f"{len(paths)} meshes are skinned to {skeleton} ({shown}): each is segmented "
+                         "on its own; to segment the character as one, export its meshes together "
+                         "as OBJ poses (one file a frame) and segment those")
+    return notes
 
 
 def dump(args, out):

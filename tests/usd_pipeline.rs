@@ -639,3 +639,33 @@ fn segment_preview_of_a_stage_is_the_folders_preview() {
         assert!(all.join(sub).join("face_labels.npy").exists());
     }
 }
+
+/// Two meshes skinned to one skeleton (a body and its hat) are segmented one by one with
+/// `--all-meshes`, and usd_dump.py says so with the way to segment them together.
+#[test]
+fn all_meshes_says_when_meshes_share_a_skeleton() {
+    let dir = tempfile::tempdir().unwrap();
+    let (stage, _) = skel_stage_with(dir.path(), "hat.usda", &["--hat"]);
+    let out = dir.path().join("out");
+    let run = rigidseg(args![&stage, "--all-meshes", "-o", &out, "-q"]);
+    ok(&run);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        err.contains("usd_dump.py: note: 2 meshes are skinned to /World/Rig/Skel (/World/Rig/Body, /World/Rig/Hat): each is segmented on its own")
+            && err.contains("as OBJ poses"),
+        "{err}"
+    );
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("meshes.json")).unwrap()).unwrap();
+    assert_eq!(
+        index["meshes"].as_array().map(|m| m.len()),
+        Some(2),
+        "{index}"
+    );
+    // One mesh: no note.
+    let (single, _) = skel_stage_with(dir.path(), "single.usda", &[]);
+    let one = dir.path().join("one");
+    let alone = rigidseg(args![&single, "--all-meshes", "-o", &one, "-q"]);
+    ok(&alone);
+    assert!(!String::from_utf8_lossy(&alone.stderr).contains("note:"));
+}

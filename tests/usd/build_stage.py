@@ -166,6 +166,18 @@ def build_skel(args):
         UsdGeom.Xformable(mesh.GetPrim()).AddTranslateOp().Set(Gf.Vec3d(-1.5, 0.5, 0.0))
     else:
         binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1))
+    if args.hat:
+        # A second mesh skinned to the same skeleton, rigidly to the last joint (a hat, a visor).
+        hat = UsdGeom.Mesh.Define(stage, "/World/Rig/Hat")
+        corners = [Gf.Vec3f(2.6 + 0.2 * (i & 1), 0.25 + 0.2 * (i >> 1 & 1), -0.1 + 0.2 * (i >> 2)) for i in range(8)]
+        hat.CreatePointsAttr(corners)
+        hat.CreateFaceVertexCountsAttr([4] * 6)
+        hat.CreateFaceVertexIndicesAttr([0, 2, 3, 1, 4, 5, 7, 6, 0, 1, 5, 4, 2, 6, 7, 3, 0, 4, 6, 2, 1, 3, 7, 5])
+        hat_binding = UsdSkel.BindingAPI.Apply(hat.GetPrim())
+        hat_binding.CreateSkeletonRel().SetTargets([skel.GetPath()])
+        hat_binding.CreateJointIndicesPrimvar(constant=False, elementSize=1).Set([links - 1] * 8)
+        hat_binding.CreateJointWeightsPrimvar(constant=False, elementSize=1).Set([1.0] * 8)
+        hat_binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1))
     assert root
     stage.GetRootLayer().Save()
     print(json.dumps({"face_joint": face_joint, "vertices": len(points)}))
@@ -192,6 +204,7 @@ def main():
     parser.add_argument("--bad-influences", action="store_true")
     parser.add_argument("--z-up", action="store_true")
     parser.add_argument("--turned-up", action="store_true")
+    parser.add_argument("--hat", action="store_true")
     args = parser.parse_args()
     (build_mesh if args.kind == "mesh" else build_skel)(args)
 
