@@ -214,7 +214,11 @@ class MeshJob:
         if len(times) < 2:
             what = "its skeleton animation has" if self.skin else "its points have"
             count = "no time samples" if not times else "a single time sample"
-            raise Unusable(f"{name}: {self.path} is not animated: {what} {count}", f"not animated ({what} {count})")
+            # A mesh moved only by its transforms (a robot's piece under an animated joint Xform)
+            # moves rigidly: it is one part as it is, nothing to segment.
+            moved = "" if self.skin else moved_by_transforms(prim)
+            raise Unusable(f"{name}: {self.path} is not animated: {what} {count}{moved}",
+                           f"not animated ({what} {count}{moved})")
         self.times = select_times(f"{name}: {self.path}", times, frames)
         first = Usd.TimeCode(self.times[0])
         self.counts = self._array(self.mesh.GetFaceVertexCountsAttr(), first, "faceVertexCounts")
@@ -397,6 +401,18 @@ def animated_meshes(stage, name, frames, bind_pose=True, check_points=True, repo
     for note in shared_skeleton_notes(jobs) if report else []:
         sys.stderr.write(f"usd_dump.py: note: {note}\n")
     return jobs
+
+
+def moved_by_transforms(prim):
+    """", it moves by its transforms, as one rigid part" when the prim or a parent has
+    time-varying transforms, else ""."""
+    from pxr import UsdGeom
+    while prim and prim.IsValid() and not prim.IsPseudoRoot():
+        xformable = UsdGeom.Xformable(prim)
+        if xformable and xformable.TransformMightBeTimeVarying():
+            return "; it moves by its transforms, as one rigid part"
+        prim = prim.GetParent()
+    return ""
 
 
 def shared_skeleton_notes(jobs):

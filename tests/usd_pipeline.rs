@@ -669,3 +669,44 @@ fn all_meshes_says_when_meshes_share_a_skeleton() {
     ok(&alone);
     assert!(!String::from_utf8_lossy(&alone.stderr).contains("note:"));
 }
+
+/// A mesh moved only by its transforms (a robot's rigid piece under an animated Xform) is
+/// skipped by `--all-meshes`, with the reason saying it moves as one rigid part.
+#[test]
+fn all_meshes_says_a_mesh_moved_by_its_transforms_is_one_rigid_part() {
+    let dir = tempfile::tempdir().unwrap();
+    let anim = quad_anim();
+    let stage = mesh_stage(
+        dir.path(),
+        "held.usda",
+        &anim,
+        &polygons(&anim),
+        &[],
+        &["--moving-prop", "--static-prop"],
+    );
+    let out = dir.path().join("out");
+    let run = rigidseg(args![&stage, "--all-meshes", "-o", &out, "-q"]);
+    ok(&run);
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("meshes.json")).unwrap()).unwrap();
+    let skipped: Vec<(&str, &str)> = index["skipped"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| (m["prim"].as_str().unwrap(), m["why"].as_str().unwrap()))
+        .collect();
+    assert!(
+        skipped.contains(&(
+            "/World/Holder/Prop",
+            "not animated (its points have no time samples; it moves by its transforms, as one rigid part)"
+        )),
+        "{skipped:?}"
+    );
+    assert!(
+        skipped.contains(&(
+            "/World/Prop",
+            "not animated (its points have no time samples)"
+        )),
+        "{skipped:?}"
+    );
+}

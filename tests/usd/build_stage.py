@@ -79,6 +79,16 @@ def build_mesh(args):
         prop.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (0, 1, 0)])
         prop.CreateFaceVertexCountsAttr([3])
         prop.CreateFaceVertexIndicesAttr([0, 1, 2])
+    if args.moving_prop:
+        # A rigid prop under an Xform that moves: transforms animated, points not.
+        holder = UsdGeom.Xform.Define(stage, "/World/Holder")
+        move = holder.AddTranslateOp()
+        for t in (args.start, args.start + 3):
+            move.Set(Gf.Vec3d(t, 0, 0), Usd.TimeCode(t))
+        prop = UsdGeom.Mesh.Define(stage, "/World/Holder/Prop")
+        prop.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (0, 1, 0)])
+        prop.CreateFaceVertexCountsAttr([3])
+        prop.CreateFaceVertexIndicesAttr([0, 1, 2])
     if args.changing_topology:
         attr = mesh.GetFaceVertexCountsAttr()
         attr.Set(Vt.IntArray.FromNumpy(counts.astype(np.int32)), Usd.TimeCode(args.start))
@@ -195,6 +205,7 @@ def main():
     parser.add_argument("--tcps", type=float, default=24.0)
     parser.add_argument("--second", action="store_true")
     parser.add_argument("--static-prop", action="store_true")
+    parser.add_argument("--moving-prop", action="store_true")
     parser.add_argument("--changing-topology", action="store_true")
     parser.add_argument("--turned-face", action="store_true")
     parser.add_argument("--changing-points", action="store_true")
