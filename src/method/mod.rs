@@ -15,6 +15,7 @@ pub mod face_labels;
 pub mod finer_levels;
 pub mod float_scale;
 pub mod frame_sample;
+pub mod joint_links;
 pub mod kernel;
 pub mod labels;
 pub mod motion;
