@@ -89,7 +89,8 @@ pub(super) fn degenerate_warnings(
 
 /// A whole-mesh misfit (RMS, fraction of the rest diagonal) under this, with no edge bending
 /// by a degree, means the frames barely move: parts found there may be noise, not joints.
-/// Every articulated clip we have sits at 1–5 %; a glTF clip keyed on two frames at 0.04 %.
+/// The articulated clips we have sit at 2.5–10 % from their bind poses and a Mixamo idle at
+/// 0.27 % from its own first frame; a glTF clip keyed on two nearly equal frames at 0.05 %.
 const BARELY_MOVES: f64 = 1e-3;
 /// ... and no arc's weight above this (radians, 1°): a small part moving alone (a jaw) still
 /// bends the edges at its border by degrees while the whole mesh hardly departs from one motion.
