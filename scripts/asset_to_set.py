@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """A quality set with truth from any skinned, animated asset Blender imports (glTF/.glb, FBX):
-rest.obj (the bind pose), poses/NNN.obj (K frames evenly over one action) and
-gt_vertex_labels.txt (each vertex's largest skin weight), as in ../shared/data/gt. Every mesh
-bound to the armature goes in, in import order, unwelded as imported; so does every mesh
+rest.obj (the bind pose), poses/NNN.obj (K frames evenly over one action),
+gt_vertex_labels.txt (each vertex's largest skin weight), as in ../shared/data/gt, joints.txt
+(bone names) and bone_parents.txt (each bone's parent, -1 for a root; for
+scripts/joint_tree_quality.py). Every mesh bound to the armature goes in, in import order, unwelded as imported; so does every mesh
 parented to one of its bones (how game and mechanical rigs attach rigid pieces: the robot's
 head, torso and limbs), its truth that bone.
 
@@ -94,6 +95,9 @@ def main():
         f.write("".join(f"{l}\n" for l in labels))
     with open(os.path.join(out, "joints.txt"), "w") as f:
         f.write("".join(f"{i} {n}\n" for i, n in enumerate(bones)))
+    with open(os.path.join(out, "bone_parents.txt"), "w") as f:  # for joint_tree_quality.py
+        f.write("".join(f"{i} {bones.index(b.parent.name) if b.parent else -1}\n"
+                        for i, b in enumerate(rig.data.bones)))
     print(f"{out}: {len(labels)} vertices, {len(faces)} faces, {len(set(labels))} of "
           f"{len(bones)} bones own vertices, {frames} poses of {action}")
 

@@ -9,6 +9,7 @@ scores ARI 0.007; rigidseg welds by itself and gives the same parts either way.
 """
 import glob
 import os
+import shutil
 import sys
 
 import numpy as np
@@ -61,6 +62,9 @@ def main():
         write(os.path.join(dst, "poses", os.path.basename(path)), points)
     with open(os.path.join(dst, "gt_vertex_labels.txt"), "w") as f:
         f.write("".join(f"{labels[i]}\n" for i in kept))
+    for name in ("joints.txt", "bone_parents.txt"):  # per bone, not per vertex: as they are
+        if os.path.exists(os.path.join(src, name)):
+            shutil.copyfile(os.path.join(src, name), os.path.join(dst, name))
     print(f"{dst}: {len(kept)} of {len(rest)} vertices")
 
 

@@ -3,6 +3,7 @@
 
 mod cache_writers;
 mod common;
+mod usd_support;
 
 use cache_writers as w;
 use common::{frames, rigidseg, write_poses};
@@ -584,4 +585,81 @@ fn rigid_pieces_hang_off_the_piece_they_turn_about() {
             "{s}: {p:?}"
         );
     }
+}
+
+/// `scripts/joint_tree_quality.py` scores the tree `motion` wrote against a bone hierarchy:
+/// the chain of separate rigid links gets both its links right, and a hierarchy that says
+/// otherwise finds the one it disagrees with.
+#[test]
+fn joint_tree_quality_scores_the_tree_against_the_bones() {
+    let a = anim(0.0);
+    let (apart, poses) = pieces_apart(&truth_labels(&a), &frames(&a, 16));
+    let dir = tempfile::tempdir().unwrap();
+    let set = dir.path().join("set");
+    std::fs::create_dir_all(set.join("poses")).unwrap();
+    let obj = |points: &[f32]| {
+        let mut text: String = points
+            .chunks(3)
+            .map(|p| format!("v {} {} {}\n", p[0], p[1], p[2]))
+            .collect();
+        for f in 0..apart.mesh.face_count() {
+            let corners: Vec<String> = apart
+                .mesh
+                .face(f)
+                .iter()
+                .map(|v| (v + 1).to_string())
+                .collect();
+            text += &format!("f {}\n", corners.join(" "));
+        }
+        text
+    };
+    std::fs::write(set.join("rest.obj"), obj(&apart.mesh.positions)).unwrap();
+    let mut args = vec![s(&set.join("rest.obj")).to_string()];
+    for (i, p) in poses.iter().enumerate() {
+        let path = set.join("poses").join(format!("{i:03}.obj"));
+        std::fs::write(&path, obj(p)).unwrap();
+        args.push(s(&path).to_string());
+    }
+    let truth: String = apart
+        .vertex_labels
+        .iter()
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(set.join("gt_vertex_labels.txt"), truth).unwrap();
+    let out = dir.path().join("out");
+    let mut seg: Vec<&str> = vec!["segment"];
+    seg.extend(args.iter().map(|a| a.as_str()));
+    seg.extend(["--segments", "3", "-o", s(&out), "-q"]);
+    assert!(rigidseg(&seg).status.success());
+    let mut mot: Vec<&str> = vec!["motion", s(&out)];
+    mot.extend(args[1..].iter().map(|a| a.as_str()));
+    mot.push("-q");
+    assert!(rigidseg(&mot).status.success());
+    let score = |parents: &str| -> Value {
+        std::fs::write(set.join("bone_parents.txt"), parents).unwrap();
+        let run = std::process::Command::new(usd_support::python())
+            .arg(usd_support::crate_dir().join("scripts/joint_tree_quality.py"))
+            .args([s(&out), s(&set), "--json"])
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        serde_json::from_slice(&run.stdout).unwrap()
+    };
+    let chain = score("0 -1\n1 0\n2 1\n");
+    assert_eq!(
+        (chain["right"].as_u64(), chain["links"].as_u64()),
+        (Some(2), Some(2)),
+        "{chain}"
+    );
+    // Link 2 off link 0 in this hierarchy: the tree's link between 1 and 2 is not the rig's.
+    let star = score("0 -1\n1 0\n2 0\n");
+    assert_eq!(
+        (star["right"].as_u64(), star["links"].as_u64()),
+        (Some(1), Some(2)),
+        "{star}"
+    );
 }
