@@ -50,7 +50,7 @@ pub fn run(args: Args) -> Result<()> {
         .map(crate::view::preview::parse_up)
         .transpose()?;
     let mut scene = crate::view::load_scene(&args.outdir, args.mesh.as_deref(), None)?;
-    scene.up = up.or(scene.up);
+    scene.up = up;
     let name = super::preview::display_name(&args.outdir);
     let frames = if args.animation.is_empty() {
         Vec::new()

@@ -4,7 +4,7 @@
 
 use crate::mesh::Mesh;
 use crate::method::bridges::bridge_arcs;
-use crate::method::skeleton::{bridge_contacts, joint_between, Link, LinkKind};
+use crate::method::skeleton::{bridge_contacts, joint_between, segment_centres, Link, LinkKind};
 use crate::method::topology::dual_graph;
 use crate::method::unionfind::UnionFind;
 use glam::DVec3;
@@ -84,24 +84,6 @@ pub fn joint_links(
     }
     joints.sort_by_key(|j| j.0);
     (links, joints)
-}
-
-/// Each segment's mean face corner in the rest pose.
-fn segment_centres(mesh: &Mesh, face_labels: &[u32], n: usize) -> Vec<DVec3> {
-    let (mut sum, mut count) = (vec![DVec3::ZERO; n], vec![0usize; n]);
-    for (f, &label) in face_labels.iter().enumerate().take(mesh.face_count()) {
-        if let Some(total) = sum.get_mut(label as usize) {
-            for &v in mesh.face(f) {
-                let p = &mesh.positions[3 * v as usize..3 * v as usize + 3];
-                *total += DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-                count[label as usize] += 1;
-            }
-        }
-    }
-    sum.iter()
-        .zip(&count)
-        .map(|(&s, &c)| if c > 0 { s / c as f64 } else { s })
-        .collect()
 }
 
 /// Whether the shared borders join all `n` segments into one (then no contact across pieces is

@@ -2,8 +2,8 @@
 //! spanning tree of the segment adjacency weighted by shared border length (rest pose), grown
 //! from the root, so each segment's parent is a neighbour it shares a long border with (where
 //! the adjacency is itself a tree, the tree is that adjacency). Segments on pieces that share no
-//! edge (a robot's rigid meshes, eyes) hang off the segment they touch most: the bridges that
-//! linked the pieces for the merge ([`crate::method::bridges`]) are their contacts.
+//! edge (a robot's rigid meshes, eyes) hang off the segment whose motion keeps a joint with
+//! theirs best ([`joint_between`]; the candidates: [`crate::method::joint_links`]).
 
 use crate::mesh::Mesh;
 use std::cmp::Ordering;
@@ -110,8 +110,8 @@ pub const JOINT_FRAMES: usize = 256;
 /// The point two segments' motions keep together best, and how well: `x` minimising
 /// Σ_f |M_a,f x − M_b,f x|² over the frames (at most [`JOINT_FRAMES`] of them, evenly
 /// spaced; `transforms`: per frame, `n` row-major 4 × 4 matrices taking the rest pose to the
-/// frame), held towards `near` along any direction the motions leave free (a hinge's axis; parts that hardly turn against each other), and the RMS
-/// of that distance over the frames. A ball joint keeps it near 0; two parts with no joint
+/// frame), held towards `near` along any direction the motions leave free (a hinge's axis;
+/// parts that hardly turn against each other), and the RMS of that distance over the frames. A ball joint keeps it near 0; two parts with no joint
 /// between them (an upper arm and the head beside it) drift apart wherever the point is put.
 /// Also how far they turn against each other (RMS angle over the frames, radians).
 pub fn joint_between(
@@ -194,15 +194,7 @@ pub fn joint_pivots(
 ) -> Vec<glam::DVec3> {
     let n = parents.len();
     let at = |v: u32| rest_point(mesh, v);
-    let (mut corner_sum, mut corners) = (vec![glam::DVec3::ZERO; n], vec![0usize; n]);
-    for (f, &label) in face_labels.iter().enumerate().take(mesh.face_count()) {
-        if (label as usize) < n {
-            for &v in mesh.face(f) {
-                corner_sum[label as usize] += at(v);
-                corners[label as usize] += 1;
-            }
-        }
-    }
+    let centres = segment_centres(mesh, face_labels, n);
     let edges = labelled_edges(mesh, face_labels);
     let (mut border_sum, mut border_length) = (vec![glam::DVec3::ZERO; n], vec![0.0f64; n]);
     for same in edges.chunk_by(|x, y| (x.0, x.1) == (y.0, y.1)) {
@@ -231,10 +223,8 @@ pub fn joint_pivots(
                 border_sum[s] / border_length[s]
             } else if let Some(middle) = contact_with_parent(s) {
                 middle
-            } else if corners[s] > 0 {
-                corner_sum[s] / corners[s] as f64
             } else {
-                glam::DVec3::ZERO
+                centres[s]
             }
         })
         .collect()
@@ -260,6 +250,23 @@ pub struct Link {
     pub pair: (u32, u32),
     pub kind: LinkKind,
     pub weight: f64,
+}
+
+/// Each of the `n` segments' mean face corner in the rest pose (the origin for an empty one).
+pub fn segment_centres(mesh: &Mesh, face_labels: &[u32], n: usize) -> Vec<glam::DVec3> {
+    let (mut sum, mut count) = (vec![glam::DVec3::ZERO; n], vec![0usize; n]);
+    for (f, &label) in face_labels.iter().enumerate().take(mesh.face_count()) {
+        if let Some(total) = sum.get_mut(label as usize) {
+            for &v in mesh.face(f) {
+                *total += rest_point(mesh, v);
+                count[label as usize] += 1;
+            }
+        }
+    }
+    sum.iter()
+        .zip(&count)
+        .map(|(&s, &c)| if c > 0 { s / c as f64 } else { s })
+        .collect()
 }
 
 /// The joint tree: `(parent, order)` with `parent[s]` = the parent segment (−1 for the root) and
@@ -439,6 +446,27 @@ mod tests {
             x == near && (rms - (0.14f64 / 4.0).sqrt()).abs() < 1e-6,
             "{x} {rms}"
         );
+    }
+
+    #[test]
+    fn bridges_between_segments_count_as_their_contacts() {
+        // Faces 0, 1 (segment 0) and 2, 3 (segment 1); bridges 1–2 twice over and 0–3 link the
+        // two, 0–1 lies inside segment 0 and is no contact.
+        let mesh = two_squares();
+        let labels = [0, 0, 1, 1];
+        let contacts = bridge_contacts(&mesh, &labels, &[[1, 2], [0, 3], [0, 1]]);
+        assert_eq!(contacts.len(), 1);
+        let (pair, count, sum) = contacts[0];
+        let centroid = |f: usize| {
+            let face = mesh.face(f);
+            face.iter()
+                .map(|&v| rest_point(&mesh, v))
+                .sum::<glam::DVec3>()
+                / face.len() as f64
+        };
+        assert_eq!((pair, count), ((0, 1), 2));
+        let want = (centroid(1) + centroid(2)) / 2.0 + (centroid(0) + centroid(3)) / 2.0;
+        assert!(sum.distance(want) < 1e-12, "{sum} {want}");
     }
 
     #[test]
