@@ -3,6 +3,7 @@
 
     usd_dump.py STAGE --prim PATH [--frames A-B] [-o FILE|-] [--check-layer LAYER [--subsets]]
     usd_dump.py STAGE --all-meshes [--frames A-B] [-o FILE|-] [--check-layer LAYER [--subsets]]
+    usd_dump.py STAGE --together [--frames A-B] [-o FILE|-] [--check-layer LAYER [--subsets]]
 
 Reads one time sample at a time, so memory stays at a few frames whatever the length of the shot.
 A mesh skinned with UsdSkel is baked with UsdSkel.BakeSkinning into the stage's anonymous session
@@ -16,7 +17,7 @@ The stream (every number little-endian), one record per mesh, records back to ba
                 the hole indices, bit 2 when the mesh's own Z axis points up in the stage, bit 3 when
                 its X axis does (else its Y axis: the stage's upAxis through the inverse of the
                 mesh's local-to-world rotation, so a Z-up mesh under a parent turned Y-up is drawn
-                upright)
+                upright), bit 4 when the record holds several meshes together (--together)
     u32, u32  index of this mesh, number of meshes in the stream
     u32, ...  prim path: byte length, then UTF-8 bytes
     u64 x 5   vertex count V, face count F, face-vertex index count I, hole count H, frame count N
@@ -24,6 +25,9 @@ The stream (every number little-endian), one record per mesh, records back to ba
     i32 x F   faceVertexCounts
     i32 x I   faceVertexIndices
     i32 x H   holeIndices
+    with flag bit 4: u32 member count M, then per member its prim path (u32 byte length, UTF-8
+              bytes), u64 vertex count and u64 face count; the members' vertices and faces follow
+              one another in this order
     f32 x 3V  with flag bit 1: the rest pose (xyz per vertex)
     N times:  f64 time code, then f32 x 3V points (xyz per vertex)
 
@@ -32,6 +36,13 @@ identity skinning transforms, in the space the baked frames are in. A character'
 leaves some joints where they are (a game character's legs while it looks around); the bind
 pose, like the rest OBJ given with OBJ poses, still shows them as parts. --no-bind-pose leaves
 it out (rigidseg then takes the first frame as the rest pose, as it does for baked points).
+
+--together streams every mesh that moves (skinned, with animated points, or moved by animated
+transforms, as a robot's rigid pieces under its joints) as one record: one character whose parts
+may cross meshes (a visor goes with the head). Points are in world space; the frames are the
+union of the meshes' time samples (a mesh between its own samples is interpolated as USD does);
+the rest pose is the bind pose when every mesh is skinned, else rigidseg takes the first frame.
+The members are listed in the header so usd_write_labels.py can split the labels back per prim.
 
 --all-meshes leaves out meshes whose points (or skeleton) have no time samples, and meshes whose
 faces or point count change over time (it reads their points once before streaming them), and
@@ -61,6 +72,7 @@ FLAG_ALL_MESHES = 1
 FLAG_REST = 2
 FLAG_Z_UP = 4
 FLAG_X_UP = 8
+FLAG_TOGETHER = 16
 # Time codes baked per UsdSkel.BakeSkinning call: bounds the baked points held in memory.
 SKEL_CHUNK = 32
 
@@ -203,7 +215,9 @@ TRIANGULATED_HINT = ("; if it was exported triangulated, the quads' diagonals fl
 class MeshJob:
     """One mesh to stream: its topology (read at the first frame) and the time codes to read."""
 
-    def __init__(self, stage, name, prim, frames, bind_pose=True, check_points=False):
+    def __init__(self, stage, name, prim, frames, bind_pose=True, check_points=False, world=False):
+        """`world` (--together): the mesh counts as animated when its transforms are, and its
+        time codes are left whole (the record's are the union over the meshes, then selected)."""
         from pxr import Usd, UsdGeom
         self.stage, self.name, self.prim = stage, name, prim
         self.path = str(prim.GetPath())
@@ -211,15 +225,19 @@ class MeshJob:
         self.skin = skinning_of(prim)
         points = self.mesh.GetPointsAttr()
         times = self.skin.times if self.skin else points.GetTimeSamples()
+        if world:
+            times = sorted(set(times) | transform_time_samples(prim))
         if len(times) < 2:
             what = "its skeleton animation has" if self.skin else "its points have"
             count = "no time samples" if not times else "a single time sample"
             # A mesh moved only by its transforms (a robot's piece under an animated joint Xform)
             # moves rigidly: it is one part as it is, nothing to segment.
-            moved = "" if self.skin else moved_by_transforms(prim)
+            moved = "" if self.skin or world else moved_by_transforms(prim)
+            if world:
+                what = what.replace(" has", "").replace(" have", "") + " and its transforms have"
             raise Unusable(f"{name}: {self.path} is not animated: {what} {count}{moved}",
                            f"not animated ({what} {count}{moved})")
-        self.times = select_times(f"{name}: {self.path}", times, frames)
+        self.times = list(times) if world else select_times(f"{name}: {self.path}", times, frames)
         first = Usd.TimeCode(self.times[0])
         self.counts = self._array(self.mesh.GetFaceVertexCountsAttr(), first, "faceVertexCounts")
         self.indices = self._array(self.mesh.GetFaceVertexIndicesAttr(), first, "faceVertexIndices")
@@ -365,6 +383,11 @@ def write_mesh(out, job, index, count, flags):
         out.write(part)
     for array in (job.counts, job.indices, job.holes):
         out.write(array.tobytes())
+    if flags & FLAG_TOGETHER:
+        out.write(struct.pack("<I", len(job.members)))
+        for m in job.members:
+            member = m.path.encode("utf-8")
+            out.write(struct.pack("<I", len(member)) + member + struct.pack("<2Q", m.vertex_count, len(m.counts)))
     if job.rest is not None:
         out.write(job.rest.tobytes())
     for t, points in _chain([first], frames):
@@ -377,15 +400,16 @@ def _chain(head, rest):
     yield from rest
 
 
-def animated_meshes(stage, name, frames, bind_pose=True, check_points=True, report=True):
-    """Every Mesh with animated points (or an animated skeleton), in traversal order; with
-    check_points, not those whose point count changes (listing skips that read). With report,
-    each mesh left out is named on stderr (a listing does not: rigidseg asks for it to find the
-    only animated mesh, and a failure must stay one line)."""
+def animated_meshes(stage, name, frames, bind_pose=True, check_points=True, report=True, world=False):
+    """Every Mesh with animated points (or an animated skeleton; with `world`, also animated
+    transforms), in traversal order; with check_points, not those whose point count changes
+    (listing skips that read). With report, each mesh left out is named on stderr (a listing
+    does not: rigidseg asks for it to find the only animated mesh, and a failure must stay one
+    line)."""
     jobs, skipped = [], []
     for path in mesh_paths(stage):
         try:
-            jobs.append(MeshJob(stage, name, stage.GetPrimAtPath(path), frames, bind_pose, check_points))
+            jobs.append(MeshJob(stage, name, stage.GetPrimAtPath(path), frames, bind_pose, check_points, world))
         except Unusable as e:
             # One mesh that is not animated, or whose faces or point count change, does not stop
             # the others.
@@ -398,9 +422,97 @@ def animated_meshes(stage, name, frames, bind_pose=True, check_points=True, repo
         raise DumpError(f"{name}: no animated Mesh in the stage ({some_meshes(stage)})")
     for path, why in skipped if report else []:
         sys.stderr.write(f"usd_dump.py: skipped {path}: {why}\n")
-    for note in shared_skeleton_notes(jobs) if report else []:
+    for note in shared_skeleton_notes(jobs) if report and not world else []:
         sys.stderr.write(f"usd_dump.py: note: {note}\n")
     return jobs
+
+
+def transform_time_samples(prim):
+    """The time samples of the transforms of the prim and every prim above it."""
+    from pxr import UsdGeom
+    times = set()
+    while prim and prim.IsValid() and not prim.IsPseudoRoot():
+        if prim.IsA(UsdGeom.Xformable):
+            times.update(UsdGeom.Xformable(prim).GetTimeSamples())
+        prim = prim.GetParent()
+    return times
+
+
+class TogetherJob:
+    """Every moving mesh of the stage as one record (--together): topology concatenated in
+    traversal order, points in world space at the union of the meshes' time codes."""
+
+    def __init__(self, stage, name, members, frames, bind_pose=True):
+        import numpy as np
+        from pxr import Sdf, Usd
+        self.stage, self.name, self.members = stage, name, members
+        paths = [Sdf.Path(m.path) for m in members]
+        common = paths[0]
+        for p in paths[1:]:
+            common = common.GetCommonPrefix(p)
+        self.path = str(common) if len(members) > 1 else members[0].path
+        self.prim = stage.GetPrimAtPath(self.path)
+        times = sorted(set().union(*(m.times for m in members)))
+        if len(times) < 2:
+            raise DumpError(f"{name}: the meshes move at a single time code ({times[0]:g})")
+        self.times = select_times(f"{name}: {self.path}", times, frames)
+        first = Usd.TimeCode(self.times[0])
+        for m in members:
+            value = m.mesh.GetPointsAttr().Get(first)
+            m.vertex_count = 0 if value is None else len(value)
+            if m.vertex_count == 0:
+                raise DumpError(f"{name}: {m.path} has no points at time {self.times[0]:g}")
+            m._check_indices()
+        self.vertex_count = sum(m.vertex_count for m in members)
+        vertex_starts = np.cumsum([0] + [m.vertex_count for m in members])
+        face_starts = np.cumsum([0] + [len(m.counts) for m in members])
+        self.counts = np.concatenate([m.counts for m in members]).astype("<i4")
+        self.indices = np.concatenate([m.indices + v for m, v in zip(members, vertex_starts)]).astype("<i4")
+        self.holes = np.concatenate([m.holes + f for m, f in zip(members, face_starts)]).astype("<i4")
+        roots = {}
+        for m in members:
+            if m.skin:
+                roots.setdefault(str(m.skin.root.GetPath()), m.skin.root)
+        self.roots = list(roots.values())
+        # A bind pose is one pose of every mesh only when every mesh is skinned; a rigid piece
+        # has none, so then the first frame is the rest pose.
+        self.rest = None
+        if bind_pose and all(m.skin for m in members):
+            self.rest = np.concatenate([to_world(m._bind_pose(first), m.prim, first) for m in members])
+
+    def frames(self):
+        """(time code, float32 world points) per frame; skinning baked a chunk at a time."""
+        import numpy as np
+        from pxr import Gf, Usd, UsdSkel
+        session = self.stage.GetSessionLayer()
+        self.stage.SetEditTarget(session)
+        for start in range(0, len(self.times), SKEL_CHUNK):
+            chunk = self.times[start:start + SKEL_CHUNK]
+            if self.roots:
+                session.Clear()
+                for root in self.roots:
+                    if not UsdSkel.BakeSkinning(root, Gf.Interval(chunk[0], chunk[-1])):
+                        raise DumpError(f"{self.name}: {root.GetPath()}: UsdSkel.BakeSkinning failed")
+            for t in chunk:
+                time = Usd.TimeCode(t)
+                parts = []
+                for m in self.members:
+                    value = m.mesh.GetPointsAttr().Get(time)
+                    if value is None or len(value) != m.vertex_count:
+                        got = 0 if value is None else len(value)
+                        raise DumpError(f"{self.name}: {m.path}: topology changes over time ({got} points at "
+                                        f"time {t:g}, {m.vertex_count} at time {self.times[0]:g})")
+                    parts.append(to_world(np.asarray(value, dtype="<f4"), m.prim, time))
+                yield t, np.concatenate(parts)
+        session.Clear()
+
+
+def to_world(points, prim, time):
+    """Points in the prim's space to world space at `time`, as float32 xyz rows."""
+    import numpy as np
+    from pxr import UsdGeom
+    m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(time), dtype=np.float64)
+    return (np.asarray(points, dtype=np.float64).reshape(-1, 3) @ m[:3, :3] + m[3, :3]).astype("<f4")
 
 
 def moved_by_transforms(prim):
@@ -428,15 +540,26 @@ def shared_skeleton_notes(jobs):
         if len(paths) > 1:
             shown = ", ".join(paths[:3]) + (", ..." if len(paths) > 3 else "")
             notes.append(f"{len(paths)} meshes are skinned to {skeleton} ({shown}): each is segmented "
-                         "on its own; to segment the character as one, export its meshes together "
-                         "as OBJ poses (one file a frame) and segment those")
+                         "on its own; to segment the character as one, use --together instead")
     return notes
 
 
 def dump(args, out):
+    from pxr import UsdGeom
     stage = open_stage(args.stage)
     root_was_dirty = stage.GetRootLayer().dirty
     frames = parse_frames(args.frames) if args.frames else None
+    if args.together:
+        members = animated_meshes(stage, args.stage, frames, bind_pose=False, world=True)
+        job = TogetherJob(stage, args.stage, members, frames, args.bind_pose)
+        if args.check_layer:
+            check_layer(stage, members, args)
+        # World space: the stage's own up axis.
+        write_mesh(out, job, 0, 1, FLAG_TOGETHER | (FLAG_Z_UP if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z
+                                                    else 0))
+        if stage.GetRootLayer().dirty and not root_was_dirty:
+            raise DumpError(f"{args.stage}: internal error: the source layer was edited in memory")
+        return
     if args.all_meshes:
         jobs, flags = animated_meshes(stage, args.stage, frames, args.bind_pose), FLAG_ALL_MESHES
     else:
@@ -482,6 +605,8 @@ def main():
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument("--prim", help="path of the Mesh prim, e.g. /World/Char/Body")
     which.add_argument("--all-meshes", action="store_true", help="every Mesh with animated points")
+    which.add_argument("--together", action="store_true",
+                       help="every Mesh that moves, as one record in world space (one character)")
     which.add_argument("--list", action="store_true",
                        help="print the path of every Mesh with animated points, one per line, and stop")
     parser.add_argument("--frames", help="only time codes START-END (inclusive)")

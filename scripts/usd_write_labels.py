@@ -3,9 +3,13 @@
 
     usd_write_labels.py OUTDIR --source STAGE --prim PATH -o LAYER [--subsets] [--reference]
     usd_write_labels.py OUTDIR --source STAGE --all-meshes -o LAYER ...
+    usd_write_labels.py OUTDIR --source STAGE --together -o LAYER ...
 
 OUTDIR is what `rigidseg segment` wrote (face_labels.npy, vertex_labels.npy, report.json; with
---all-meshes, meshes.json naming one such folder per prim). The new layer (usda or usdc by the
+--all-meshes, meshes.json naming one such folder per prim; with --together, one folder whose
+report.json lists under usd.members the meshes segmented together and where each one's points
+and faces lie in the labels: each prim gets its own slice, the segment numbers shared across
+prims, so a part crossing meshes has one number and one colour). The new layer (usda or usdc by the
 extension of LAYER) sublayers STAGE, or with --reference references its root prims, and holds an
 `over` per mesh, authored with the Sdf API:
 
@@ -79,20 +83,33 @@ def load_labels(folder, prim):
     usd = report.get("usd") if isinstance(report.get("usd"), dict) else {}
     notes = report.get("source", {}).get("notes", [])
     recorded = [usd["prim"]] if usd.get("prim") else [n[len("USD prim "):] for n in notes if n.startswith("USD prim ")]
-    if recorded and recorded[0] != prim:
+    if prim is not None and usd.get("members"):
+        raise LabelError(f"{folder}: these labels are of several meshes segmented together; write them with --together")
+    if prim is not None and recorded and recorded[0] != prim:
         raise LabelError(f"{folder}: these labels are for {recorded[0]}, not {prim}")
     return faces, vertices, report
 
 
 def jobs_from(args):
-    """(prim, labels folder) per mesh."""
+    """(prim, labels folder, member entry of a --together run or None) per mesh."""
+    if args.together:
+        _, _, report = load_labels(args.outdir, None)
+        members = report.get("usd", {}).get("members") if isinstance(report.get("usd"), dict) else None
+        if not isinstance(members, list) or not members:
+            raise LabelError(f"{args.outdir}: report.json lists no usd.members; these labels are not from "
+                             "rigidseg segment --together")
+        try:
+            return [(str(m["prim"]), args.outdir, {k: m[k] for k in ("first_point", "points", "first_face", "faces",
+                                                                        "topology")}) for m in members]
+        except (KeyError, TypeError) as e:
+            raise LabelError(f"{os.path.join(args.outdir, 'report.json')}: unreadable usd.members: {e}")
     if not args.all_meshes:
-        return [(args.prim, args.outdir)]
+        return [(args.prim, args.outdir, None)]
     index = os.path.join(args.outdir, "meshes.json")
     try:
         with open(index) as f:
             meshes = json.load(f)["meshes"]
-        return [(m["prim"], os.path.join(args.outdir, m["dir"])) for m in meshes]
+        return [(m["prim"], os.path.join(args.outdir, m["dir"]), None) for m in meshes]
     except FileNotFoundError:
         raise LabelError(f"{args.outdir}: no meshes.json; run rigidseg segment --all-meshes first")
     except (ValueError, KeyError, TypeError, OSError) as e:
@@ -116,7 +133,7 @@ def asset_path(target, layer_path):
 class Mesh:
     """One mesh's composed facts (from the source) and labels (from OUTDIR)."""
 
-    def __init__(self, stage, source, prim_path, folder, record, args):
+    def __init__(self, stage, source, prim_path, folder, record, args, member=None):
         from pxr import UsdGeom
         prim = stage.GetPrimAtPath(prim_path)
         if not prim or not prim.IsA(UsdGeom.Mesh):
@@ -127,17 +144,35 @@ class Mesh:
             raise LabelError(problem)
         # `record`: where the labels live once committed (what customData names).
         self.path, self.folder, self.record = prim_path, folder, record
-        self.faces, self.vertices, self.report = load_labels(folder, prim_path)
-        self.segments = int(self.faces.max()) + 1 if len(self.faces) else 0
-        self.face_count, self.point_count, self.topology = composed_topology(UsdGeom.Mesh(prim))
-        check_lengths(source, prim_path, self, self.face_count, self.point_count)
+        self.faces, self.vertices, self.report = load_labels(folder, None if member else prim_path)
         usd = self.report.get("usd") if isinstance(self.report.get("usd"), dict) else {}
         self.recorded_topology = usd.get("topology")
+        # Colours and subset names follow the labels' numbers, shared by every mesh of a run.
+        self.colour_count = int(self.faces.max()) + 1 if len(self.faces) else 0
+        if member:
+            self.faces, self.vertices = slice_member(folder, prim_path, self.faces, self.vertices, member)
+            self.recorded_topology = member["topology"]
+        self.present = sorted(set(self.faces.tolist()))
+        self.segments = len(self.present)
+        self.face_count, self.point_count, self.topology = composed_topology(UsdGeom.Mesh(prim))
+        check_lengths(source, prim_path, self, self.face_count, self.point_count)
         if self.recorded_topology is None and not args.no_topology_check:
             raise LabelError(f"{folder}: report.json records no topology fingerprint (usd.topology), so these "
                              f"labels cannot be checked against {prim_path}; re-run rigidseg segment on the stage, "
                              f"or pass --no-topology-check to trust the counts alone")
         check_topology(source, prim_path, self, self.topology)
+
+
+def slice_member(folder, prim_path, faces, vertices, member):
+    """One mesh's labels out of a --together run's."""
+    try:
+        f0, fn, v0, vn = (int(member[k]) for k in ("first_face", "faces", "first_point", "points"))
+    except (TypeError, ValueError) as e:
+        raise LabelError(f"{folder}: report.json: unreadable usd.members entry of {prim_path}: {e}")
+    if min(f0, fn, v0, vn) < 0 or f0 + fn > len(faces) or v0 + vn > len(vertices):
+        raise LabelError(f"{folder}: report.json places {prim_path} at faces {f0}..{f0 + fn} and points "
+                         f"{v0}..{v0 + vn}, outside the {len(faces)} faces and {len(vertices)} points labelled")
+    return faces[f0:f0 + fn], vertices[v0:v0 + vn]
 
 
 def composed_topology(mesh):
@@ -204,7 +239,7 @@ def author(layer, stage, source, meshes, args):
         vertex_attr.SetInfo("interpolation", "vertex")
         names = [args.face_primvar, args.vertex_primvar]
         if not args.no_display_color:
-            colours = segment_colours(m.segments)
+            colours = segment_colours(m.colour_count)
             colour_attr = Sdf.AttributeSpec(spec, "primvars:displayColor", Sdf.ValueTypeNames.Color3fArray)
             colour_attr.default = Vt.Vec3fArray([Gf.Vec3f(*colours[k]) for k in m.faces.tolist()])
             colour_attr.SetInfo("interpolation", "uniform")
@@ -234,7 +269,7 @@ def author(layer, stage, source, meshes, args):
 def author_subsets(spec, src_prim, m, family):
     from pxr import Sdf, Vt
     import numpy as np
-    for k in range(m.segments):
+    for k in m.present:
         name = f"{family}_{k}"
         if src_prim.GetChild(name):
             raise LabelError(f"{m.path}/{name} already exists in the source (is a labels layer with "
@@ -303,8 +338,8 @@ def write(args):
         if not Sdf.Path.IsValidIdentifier(name):
             raise LabelError(f"{name!r}: not a valid USD identifier for a primvar or family name")
     record_root = args.labels_dir or args.outdir
-    meshes = [Mesh(stage, source, prim, folder, os.path.join(record_root, os.path.relpath(folder, args.outdir)), args)
-              for prim, folder in jobs_from(args)]
+    meshes = [Mesh(stage, source, prim, folder, os.path.join(record_root, os.path.relpath(folder, args.outdir)), args,
+                   member) for prim, folder, member in jobs_from(args)]
     layer = Sdf.Layer.CreateAnonymous("rigidseg" + ext)
     author(layer, stage, source, meshes, args)
     if stage.GetRootLayer().dirty:
@@ -324,7 +359,7 @@ def write(args):
     finally:
         if os.path.exists(temp):
             os.remove(temp)
-    total = sum(m.segments for m in meshes)
+    total = len(set().union(*(m.present for m in meshes))) if args.together else sum(m.segments for m in meshes)
     if not args.quiet:
         print(f"usd_write_labels.py: wrote {args.output}: {len(meshes)} mesh(es), {total} segments over {source}")
 
@@ -342,6 +377,8 @@ def main():
     which = parser.add_mutually_exclusive_group(required=True)
     which.add_argument("--prim", help="the Mesh prim the labels are for")
     which.add_argument("--all-meshes", action="store_true", help="every mesh listed in OUTDIR/meshes.json")
+    which.add_argument("--together", action="store_true",
+                       help="every mesh listed in OUTDIR/report.json's usd.members (rigidseg segment --together)")
     parser.add_argument("-o", "--output", required=True, help="the layer to write (.usda or .usdc)")
     parser.add_argument("--reference", action="store_true", help="reference the source's root prims instead of sublayering it")
     parser.add_argument("--subsets", action="store_true", help="a GeomSubset per segment (a partition family)")

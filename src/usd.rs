@@ -9,7 +9,9 @@ use crate::io::fingerprint::topology_fingerprint;
 use crate::io::owned::{Previous, SEGMENT_FILES};
 use crate::mesh::Mesh;
 use crate::pipeline::{self, SegmentOptions, SegmentRun};
-use crate::source::dump::{self, DumpSource, DumpStream, FLAG_ALL_MESHES, FLAG_X_UP, FLAG_Z_UP};
+use crate::source::dump::{
+    self, DumpSource, DumpStream, FLAG_ALL_MESHES, FLAG_TOGETHER, FLAG_X_UP, FLAG_Z_UP,
+};
 use crate::source::{FrameSource, Peeked};
 use serde_json::{json, Value};
 use std::io::{BufRead, BufReader, Read};
@@ -275,7 +277,7 @@ pub fn segment_stream(
         } else {
             PathBuf::new()
         };
-        let usd = json!({
+        let mut usd = json!({
             "stage": stage.as_ref().map(|s| s.to_string_lossy().into_owned()),
             "prim": header.prim,
             "topology": topology,
@@ -287,6 +289,9 @@ pub fn segment_stream(
                 "Y"
             },
         });
+        if header.flags & FLAG_TOGETHER != 0 {
+            usd["members"] = members_json(&header);
+        }
         results.push(MeshResult {
             prim: header.prim,
             mesh,
@@ -295,6 +300,34 @@ pub fn segment_stream(
             usd,
         });
     }
+}
+
+/// report.json's `usd.members` of a record of several meshes: each prim with the range of its
+/// points and faces in the labels and the fingerprint of its own connectivity, which
+/// usd_write_labels.py --together checks before it writes that prim's slice.
+fn members_json(header: &dump::DumpHeader) -> Value {
+    let (mut first_vertex, mut first_face, mut first_index) = (0usize, 0usize, 0usize);
+    let mut members = Vec::new();
+    for m in &header.members {
+        let counts = &header.face_vertex_counts[first_face..first_face + m.face_count];
+        let index_count: usize = counts.iter().map(|&c| c as usize).sum();
+        let indices: Vec<u32> = header.face_vertex_indices[first_index..first_index + index_count]
+            .iter()
+            .map(|&v| v - first_vertex as u32)
+            .collect();
+        members.push(json!({
+            "prim": m.prim,
+            "first_point": first_vertex,
+            "points": m.vertex_count,
+            "first_face": first_face,
+            "faces": m.face_count,
+            "topology": topology_fingerprint(m.vertex_count, counts, &indices),
+        }));
+        first_vertex += m.vertex_count;
+        first_face += m.face_count;
+        first_index += index_count;
+    }
+    Value::Array(members)
 }
 
 /// In a stream of several meshes, an error about the stream ("NAME: frame 8: vertex 54 has a
@@ -401,9 +434,21 @@ pub fn open_dump(path: &Path) -> Result<DumpStream> {
 #[derive(Debug, Clone)]
 pub struct StageJob {
     pub stage: PathBuf,
-    /// `None`: every animated mesh (--all-meshes).
+    /// `None`: every animated mesh (--all-meshes), or with `together` every moving mesh as one.
     pub prim: Option<String>,
+    pub together: bool,
     pub python: PathBuf,
+}
+
+impl StageJob {
+    /// The helpers' flag choosing the meshes.
+    fn mesh_args(&self) -> Vec<std::ffi::OsString> {
+        match (&self.prim, self.together) {
+            (Some(p), _) => vec!["--prim".into(), p.into()],
+            (None, true) => vec!["--together".into()],
+            (None, false) => vec!["--all-meshes".into()],
+        }
+    }
 }
 
 /// The prim to read when the user named none: the stage's only animated mesh. With several,
@@ -453,10 +498,7 @@ impl StageJob {
         layer: Option<(&Path, &LayerOptions)>,
     ) -> Vec<std::ffi::OsString> {
         let mut args: Vec<std::ffi::OsString> = vec![self.stage.clone().into()];
-        match &self.prim {
-            Some(p) => args.extend(["--prim".into(), p.into()]),
-            None => args.push("--all-meshes".into()),
-        }
+        args.extend(self.mesh_args());
         if let Some((layer, layer_opts)) = layer {
             // The checks of the labels layer that need the stage, before a frame is read.
             args.extend(["--check-layer".into(), layer.into()]);
@@ -515,10 +557,16 @@ pub fn job_from_report(report: &Value, outdir: &Path, python: PathBuf) -> Result
             "these labels are not from a USD stage (report.json has no usd.prim); --usd-out needs a `rigidseg segment STAGE --prim PATH` run",
         )
     })?;
+    let together = usd["members"].is_array();
+    let meshes = if together {
+        "--together".to_string()
+    } else {
+        format!("--prim {prim}")
+    };
     let stage = usd["stage"].as_str().ok_or_else(|| {
         Error::file(
             outdir,
-            format!("the segment run read a dump stream, so the stage is not known; write the layer with scripts/usd_write_labels.py {} --source STAGE --prim {prim} -o LAYER", outdir.display()),
+            format!("the segment run read a dump stream, so the stage is not known; write the layer with scripts/usd_write_labels.py {} --source STAGE {meshes} -o LAYER", outdir.display()),
         )
     })?;
     let stage = PathBuf::from(stage);
@@ -535,7 +583,8 @@ pub fn job_from_report(report: &Value, outdir: &Path, python: PathBuf) -> Result
     }
     Ok(StageJob {
         stage,
-        prim: Some(prim.to_string()),
+        prim: (!together).then(|| prim.to_string()),
+        together,
         python,
     })
 }
@@ -565,10 +614,7 @@ pub fn write_layer(
         "--labels-dir".into(),
         record.into(),
     ];
-    match &job.prim {
-        Some(p) => args.extend(["--prim".into(), p.into()]),
-        None => args.push("--all-meshes".into()),
-    }
+    args.extend(job.mesh_args());
     args.extend(["-o".into(), layer.into()]);
     if opts.subsets {
         args.push("--subsets".into());

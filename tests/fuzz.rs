@@ -305,13 +305,24 @@ fn seeds_dump(_: &Path) -> Vec<Vec<u8>> {
         hole_indices: vec![],
         time_codes: vec![1.0, 2.0, 3.0],
         rest: None,
+        members: Vec::new(),
     };
-    // Without a rest pose, and with one (a skinned mesh's bind pose).
+    // Without a rest pose, with one (a skinned mesh's bind pose), and as a record of meshes
+    // together (`usd_dump.py --together`: the member list is parsed too).
     let with_rest = DumpHeader {
         rest: Some(a.mesh.positions.clone()),
         ..header.clone()
     };
-    [header, with_rest]
+    let together = DumpHeader {
+        flags: rigidseg::source::dump::FLAG_TOGETHER,
+        members: vec![rigidseg::source::dump::DumpMember {
+            prim: "/M/Body".into(),
+            vertex_count: header.vertex_count,
+            face_count: header.face_vertex_counts.len(),
+        }],
+        ..header.clone()
+    };
+    [header, with_rest, together]
         .iter()
         .map(|h| {
             let mut bytes = h.to_bytes();

@@ -346,6 +346,7 @@ fn dump_header(a: &Articulated, frames: usize) -> rigidseg::source::dump::DumpHe
         hole_indices: vec![],
         time_codes: (1..=frames).map(|i| i as f64).collect(),
         rest: None,
+        members: Vec::new(),
     }
 }
 

@@ -641,7 +641,7 @@ fn segment_preview_of_a_stage_is_the_folders_preview() {
 }
 
 /// Two meshes skinned to one skeleton (a body and its hat) are segmented one by one with
-/// `--all-meshes`, and usd_dump.py says so with the way to segment them together.
+/// `--all-meshes`, and usd_dump.py says so with the way to segment them together (`--together`).
 #[test]
 fn all_meshes_says_when_meshes_share_a_skeleton() {
     let dir = tempfile::tempdir().unwrap();
@@ -652,7 +652,7 @@ fn all_meshes_says_when_meshes_share_a_skeleton() {
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(
         err.contains("usd_dump.py: note: 2 meshes are skinned to /World/Rig/Skel (/World/Rig/Body, /World/Rig/Hat): each is segmented on its own")
-            && err.contains("as OBJ poses"),
+            && err.contains("to segment the character as one, use --together instead"),
         "{err}"
     );
     let index: serde_json::Value =

@@ -48,6 +48,12 @@ pub fn run(
             "--usd-out writes a layer over a USD stage, and this is an Alembic archive: segment it without --usd-out (the labels go to OUTDIR's .npy files), or export the scene as USD (bpy.ops.wm.usd_export) and segment that stage with --usd-out",
         ));
     }
+    if usd_args.together {
+        return Err(Error::file(
+            archive,
+            "--together reads a USD stage's meshes as one; for an Alembic archive give --prim PATH or --all-meshes, or export the scene as USD (bpy.ops.wm.usd_export) and segment that stage with --together",
+        ));
+    }
     let mut input = input.clone();
     match (&usd_args.prim, &input.object) {
         (Some(p), Some(o)) if p != o => {

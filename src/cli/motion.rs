@@ -255,13 +255,23 @@ fn usd_motion(
         }
     };
     crate::io::check_regular(&stage)?;
+    // Labels of `segment --together`: the same meshes, together, again.
+    let together = args.prim.is_none() && lab.report["usd"]["members"].is_array();
+    if together && args.usd_out.is_some() {
+        return Err(Error::file(
+            &args.outdir,
+            "these labels are of several meshes segmented together (--together); --usd-out binds a skeleton to one mesh: drop --usd-out (motion.npy holds every part's motion), or segment one mesh with --prim",
+        ));
+    }
     let prim = match &args.prim {
-        Some(p) => p.clone(),
-        None => usd::only_animated_mesh(python, &stage, false)?,
+        Some(p) => Some(p.clone()),
+        None if together => None,
+        None => Some(usd::only_animated_mesh(python, &stage, false)?),
     };
     let job = StageJob {
         stage: stage.clone(),
-        prim: Some(prim.clone()),
+        prim: prim.clone(),
+        together,
         python: python.to_path_buf(),
     };
     let seg_opts = SegmentOptions {
@@ -286,7 +296,7 @@ fn usd_motion(
     let name = format!("{} (via {})", stage.display(), usd::DUMP_SCRIPT);
     let reader: Box<dyn Read + Send> = Box::new(BufReader::with_capacity(1 << 20, stdout));
     let stream = Arc::new(Mutex::new(DumpStream::new(&name, reader)));
-    match stream_motion(stream.clone(), lab, opts, Some(&prim)) {
+    match stream_motion(stream.clone(), lab, opts, prim.as_deref()) {
         Ok(run) => {
             helper.wait()?;
             Ok((run, Some(job)))

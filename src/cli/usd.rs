@@ -18,6 +18,10 @@ pub struct UsdArgs {
     /// USD stage or Alembic archive: every mesh with animated points, each into OUTDIR/<path>/.
     #[arg(long, conflicts_with = "prim")]
     pub all_meshes: bool,
+    /// USD stage: every mesh that moves (skinned, animated points or animated transforms) as one
+    /// character, in world space; parts may cross meshes (a visor goes with the head).
+    #[arg(long, conflicts_with_all = ["prim", "all_meshes"])]
+    pub together: bool,
     /// Write a layer over the stage holding the labels as primvars (.usda or .usdc).
     #[arg(long, value_name = "LAYER")]
     pub usd_out: Option<PathBuf>,
@@ -47,6 +51,7 @@ impl UsdArgs {
         self.dump.is_some()
             || self.prim.is_some()
             || self.all_meshes
+            || self.together
             || self.usd_out.is_some()
             || inputs.iter().any(|p| is_stage(p))
     }
@@ -80,9 +85,9 @@ pub fn run(
                 "--usd-out needs the stage itself: give STAGE --prim PATH instead of --dump, or run scripts/usd_write_labels.py",
             ));
         }
-        if usd_args.prim.is_some() || usd_args.all_meshes {
+        if usd_args.prim.is_some() || usd_args.all_meshes || usd_args.together {
             return Err(Error::msg(
-                "--prim/--all-meshes choose meshes in a stage; a dump already holds its meshes",
+                "--prim/--all-meshes/--together choose meshes in a stage; a dump already holds its meshes",
             ));
         }
         let stream = Arc::new(Mutex::new(usd::open_dump(dump)?));
@@ -134,7 +139,7 @@ fn stage_job(usd_args: &UsdArgs, inputs: &[PathBuf], quiet: bool) -> Result<Stag
     // The helper opens the stage: a FIFO there would hang it, so only a regular file goes on.
     crate::io::check_regular(&stage)?;
     let python = usd::python(usd_args.python.as_deref());
-    let prim = match (&usd_args.prim, usd_args.all_meshes) {
+    let prim = match (&usd_args.prim, usd_args.all_meshes || usd_args.together) {
         (Some(p), false) => Some(p.clone()),
         (None, true) => None,
         (None, false) => {
@@ -157,6 +162,7 @@ fn stage_job(usd_args: &UsdArgs, inputs: &[PathBuf], quiet: bool) -> Result<Stag
     Ok(StageJob {
         stage,
         prim,
+        together: usd_args.together,
         python,
     })
 }

@@ -23,6 +23,9 @@ pub const FLAG_REST: u32 = 2;
 pub const FLAG_Z_UP: u32 = 4;
 /// Header flag (version 2): the mesh's X axis points up in the stage (neither flag: its Y axis).
 pub const FLAG_X_UP: u32 = 8;
+/// Header flag (version 2): the record is several meshes together (`usd_dump.py --together`),
+/// listed after the hole indices.
+pub const FLAG_TOGETHER: u32 = 16;
 /// Corrupt headers must not make us allocate the machine away: limits far above any real mesh.
 const MAX_COUNT: u64 = 1 << 31;
 const MAX_PATH: u32 = 1 << 16;
@@ -41,6 +44,16 @@ pub struct DumpHeader {
     pub time_codes: Vec<f64>,
     /// The rest pose (xyz per vertex) when the stream carries one ([`FLAG_REST`]).
     pub rest: Option<Vec<f32>>,
+    /// The meshes of a [`FLAG_TOGETHER`] record, their vertices and faces one after another.
+    pub members: Vec<DumpMember>,
+}
+
+/// One mesh of a record of several ([`FLAG_TOGETHER`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DumpMember {
+    pub prim: String,
+    pub vertex_count: usize,
+    pub face_count: usize,
 }
 
 impl DumpHeader {
@@ -112,6 +125,15 @@ impl DumpHeader {
         ] {
             for &v in list {
                 out.extend_from_slice(&(v as i32).to_le_bytes());
+            }
+        }
+        if self.flags & FLAG_TOGETHER != 0 {
+            out.extend_from_slice(&(self.members.len() as u32).to_le_bytes());
+            for m in &self.members {
+                out.extend_from_slice(&(m.prim.len() as u32).to_le_bytes());
+                out.extend_from_slice(m.prim.as_bytes());
+                out.extend_from_slice(&(m.vertex_count as u64).to_le_bytes());
+                out.extend_from_slice(&(m.face_count as u64).to_le_bytes());
             }
         }
         for p in self.rest.iter().flatten() {
@@ -353,7 +375,7 @@ impl DumpStream {
         let known = if version == 1 {
             FLAG_ALL_MESHES
         } else {
-            FLAG_ALL_MESHES | FLAG_REST | FLAG_Z_UP | FLAG_X_UP
+            FLAG_ALL_MESHES | FLAG_REST | FLAG_Z_UP | FLAG_X_UP | FLAG_TOGETHER
         };
         if flags & !known != 0 {
             return Err(Error::file(
@@ -366,18 +388,7 @@ impl DumpStream {
             return Err(Error::file(&self.name, format!("dump header: mesh {mesh_index} of {mesh_count}, expected mesh {expected_index}")));
         }
         let path_len = self.u32("prim path length")?;
-        if path_len > MAX_PATH {
-            return Err(Error::file(
-                &self.name,
-                format!("dump header: prim path of {path_len} bytes is not plausible"),
-            ));
-        }
-        let mut path = vec![0u8; path_len as usize];
-        self.read_exact_or(&mut path, |_| {
-            "the dump stream ends inside the header (prim path)".into()
-        })?;
-        let prim = String::from_utf8(path)
-            .map_err(|_| Error::file(&self.name, "dump header: the prim path is not UTF-8"))?;
+        let prim = self.prim_path(path_len)?;
         let vertex_count = self.u64("vertex count")? as usize;
         let (faces, indices, holes, frames) = (
             self.u64("face count")?,
@@ -417,7 +428,11 @@ impl DumpStream {
             time_codes,
             prim,
             rest: None,
+            members: Vec::new(),
         };
+        if flags & FLAG_TOGETHER != 0 {
+            header.members = self.members(&header)?;
+        }
         if flags & FLAG_REST != 0 {
             header.rest = Some(self.rest_pose(&header.prim, vertex_count)?);
         }
@@ -447,6 +462,87 @@ impl DumpStream {
         self.read_frame_bytes(0, &mut first)?;
         self.first = Some(first);
         Ok(Some(header))
+    }
+
+    /// A prim path of `len` bytes (read after its length).
+    fn prim_path(&mut self, len: u32) -> Result<String> {
+        if len > MAX_PATH {
+            return Err(Error::file(
+                &self.name,
+                format!("dump header: prim path of {len} bytes is not plausible"),
+            ));
+        }
+        let mut path = vec![0u8; len as usize];
+        self.read_exact_or(&mut path, |_| {
+            "the dump stream ends inside the header (prim path)".into()
+        })?;
+        String::from_utf8(path)
+            .map_err(|_| Error::file(&self.name, "dump header: the prim path is not UTF-8"))
+    }
+
+    /// The member list of a [`FLAG_TOGETHER`] record; their counts must add up to the record's.
+    fn members(&mut self, header: &DumpHeader) -> Result<Vec<DumpMember>> {
+        let faces = header.face_vertex_counts.len();
+        let count = self.u32("member count")? as usize;
+        if count == 0 || count > faces {
+            return Err(Error::file(
+                &self.name,
+                format!(
+                    "{}: dump header: {count} meshes together but {faces} faces; the stream is corrupt",
+                    header.prim
+                ),
+            ));
+        }
+        let mut members = Vec::with_capacity(count.min(1 << 12));
+        for _ in 0..count {
+            let len = self.u32("member path length")?;
+            let prim = self.prim_path(len)?;
+            let vertex_count = self.u64("member vertex count")? as usize;
+            let face_count = self.u64("member face count")? as usize;
+            members.push(DumpMember {
+                prim,
+                vertex_count,
+                face_count,
+            });
+        }
+        let vertices: usize = members.iter().map(|m| m.vertex_count).sum();
+        let member_faces: usize = members.iter().map(|m| m.face_count).sum();
+        if vertices != header.vertex_count || member_faces != faces {
+            return Err(Error::file(
+                &self.name,
+                format!(
+                    "{}: dump header: the meshes together hold {vertices} vertices and {member_faces} faces, the record {} and {faces}; the stream is corrupt",
+                    header.prim, header.vertex_count
+                ),
+            ));
+        }
+        // Each mesh's faces must index its own points only (usd.members slices them apart).
+        let (mut first_vertex, mut first_face, mut first_index) = (0usize, 0usize, 0usize);
+        for m in &members {
+            let counts = &header.face_vertex_counts[first_face..first_face + m.face_count];
+            let index_count: usize = counts.iter().map(|&c| c as usize).sum();
+            let outside = header
+                .face_vertex_indices
+                .get(first_index..first_index + index_count)
+                .map(|ix| {
+                    ix.iter().any(|&v| {
+                        (v as usize) < first_vertex || v as usize >= first_vertex + m.vertex_count
+                    })
+                });
+            if outside != Some(false) {
+                return Err(Error::file(
+                    &self.name,
+                    format!(
+                        "{}: dump header: the faces of {} reach outside its points; the stream is corrupt",
+                        header.prim, m.prim
+                    ),
+                ));
+            }
+            first_vertex += m.vertex_count;
+            first_face += m.face_count;
+            first_index += index_count;
+        }
+        Ok(members)
     }
 
     /// Reads the rest pose after the header's arrays, growing as bytes arrive (the vertex count
@@ -673,7 +769,78 @@ mod tests {
             hole_indices: vec![],
             time_codes: (0..frames).map(|i| 10.0 + 0.5 * i as f64).collect(),
             rest: None,
+            members: Vec::new(),
         }
+    }
+
+    /// Two triangles as two meshes together: /A holds vertices 0-2, /B vertex 3 and A's 0, 2
+    /// unless `crossing` is false (then B is given its own three vertices).
+    fn together(crossing: bool) -> DumpHeader {
+        let mut h = header(2);
+        h.flags = FLAG_TOGETHER;
+        let (b_vertices, b_face) = if crossing {
+            (1, vec![0, 2, 3])
+        } else {
+            (3, vec![3, 4, 5])
+        };
+        h.vertex_count = 3 + b_vertices;
+        h.face_vertex_indices = [vec![0, 1, 2], b_face].concat();
+        h.members = vec![
+            DumpMember {
+                prim: "/A".into(),
+                vertex_count: 3,
+                face_count: 1,
+            },
+            DumpMember {
+                prim: "/B".into(),
+                vertex_count: b_vertices,
+                face_count: 1,
+            },
+        ];
+        h
+    }
+
+    fn whole_of(h: &DumpHeader) -> Vec<u8> {
+        let mut bytes = h.to_bytes();
+        for &t in &h.time_codes {
+            bytes.extend(frame_bytes(t, &vec![1.0; 3 * h.vertex_count]));
+        }
+        bytes
+    }
+
+    #[test]
+    fn meshes_together_round_trip_and_must_add_up() {
+        let h = together(false);
+        let mut s = stream(whole_of(&h));
+        assert_eq!(s.next_header().unwrap().unwrap(), h);
+
+        let mut short = together(false);
+        short.members[1].vertex_count = 2;
+        let err = stream(whole_of(&short)).next_header().unwrap_err();
+        assert!(
+            err.message()
+                .contains("the meshes together hold 5 vertices and 2 faces, the record 6 and 2"),
+            "{}",
+            err.message()
+        );
+
+        // B's face uses A's points: its slice of the labels could not be written back alone.
+        let err = stream(whole_of(&together(true))).next_header().unwrap_err();
+        assert!(
+            err.message()
+                .contains("the faces of /B reach outside its points"),
+            "{}",
+            err.message()
+        );
+
+        let mut none = together(false);
+        none.members.clear();
+        let err = stream(whole_of(&none)).next_header().unwrap_err();
+        assert!(
+            err.message().contains("0 meshes together but 2 faces"),
+            "{}",
+            err.message()
+        );
     }
 
     fn stream(bytes: Vec<u8>) -> DumpStream {
@@ -735,9 +902,9 @@ mod tests {
         x_up.flags = FLAG_X_UP;
         assert_eq!(stream(whole(&x_up)).next_header().unwrap().unwrap(), x_up);
         let mut unknown = whole(&header(2));
-        unknown[12..16].copy_from_slice(&16u32.to_le_bytes());
+        unknown[12..16].copy_from_slice(&32u32.to_le_bytes());
         let err = stream(unknown).next_header().unwrap_err().to_string();
-        assert!(err.contains("unknown flags 0x10 for version 2"), "{err}");
+        assert!(err.contains("unknown flags 0x20 for version 2"), "{err}");
         let mut v3 = whole(&header(2));
         v3[8..12].copy_from_slice(&3u32.to_le_bytes());
         let err = stream(v3).next_header().unwrap_err().to_string();

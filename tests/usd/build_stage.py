@@ -177,9 +177,9 @@ def build_skel(args):
     else:
         binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1))
     if args.hat:
-        # A second mesh skinned to the same skeleton, rigidly to the last joint (a hat, a visor).
+        # A second mesh skinned to the same skeleton, rigidly to the last joint, sitting on it (a hat, a visor).
         hat = UsdGeom.Mesh.Define(stage, "/World/Rig/Hat")
-        corners = [Gf.Vec3f(2.6 + 0.2 * (i & 1), 0.25 + 0.2 * (i >> 1 & 1), -0.1 + 0.2 * (i >> 2)) for i in range(8)]
+        corners = [Gf.Vec3f(2.6 + 0.2 * (i & 1), 0.19 + 0.2 * (i >> 1 & 1), -0.1 + 0.2 * (i >> 2)) for i in range(8)]
         hat.CreatePointsAttr(corners)
         hat.CreateFaceVertexCountsAttr([4] * 6)
         hat.CreateFaceVertexIndicesAttr([0, 2, 3, 1, 4, 5, 7, 6, 0, 1, 5, 4, 2, 6, 7, 3, 0, 4, 6, 2, 1, 3, 7, 5])
