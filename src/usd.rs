@@ -206,6 +206,8 @@ pub struct MeshResult {
     /// report.json's `usd`: the stage (absolute; null for a dump stream), the prim and the
     /// topology fingerprint of the mesh as stored, which usd_write_labels.py checks.
     pub usd: Value,
+    /// report.json's `alembic` (Alembic meshes read together: their members), or null.
+    pub alembic: Value,
 }
 
 impl MeshResult {
@@ -214,6 +216,9 @@ impl MeshResult {
         let mut report = self.run.report();
         if !self.usd.is_null() {
             report["usd"] = self.usd.clone();
+        }
+        if !self.alembic.is_null() {
+            report["alembic"] = self.alembic.clone();
         }
         report
     }
@@ -298,6 +303,7 @@ pub fn segment_stream(
             run,
             subdir,
             usd,
+            alembic: Value::Null,
         });
     }
 }

@@ -142,13 +142,6 @@ fn several_meshes_are_listed_chosen_or_all_segmented() {
     );
     let run = rigidseg(&["segment", abc, "--object", "/Box/Box", "-o", o]);
     assert_clean_failure(&run, abc, &out, "not animated");
-    let run = rigidseg(&["segment", abc, "--together", "-o", o]);
-    assert_clean_failure(
-        &run,
-        abc,
-        &out,
-        "--together reads a USD stage's meshes as one; for an Alembic archive give --prim PATH or --all-meshes",
-    );
 
     // One folder per animated mesh, as for USD, each the same as a single-mesh run.
     let run = rigidseg(&["segment", abc, "--all-meshes", "-o", o, "-q"]);

@@ -404,10 +404,11 @@ fn drain(mut src: Box<dyn FrameSource>) -> Result<(), String> {
     Ok(())
 }
 
-/// Blender-written archives (tests/fixtures/alembic): one mesh, and several.
+/// Blender-written archives (tests/fixtures/alembic): one mesh, several, and a robot's pieces
+/// under animated transforms.
 fn seeds_abc(_: &Path) -> Vec<Vec<u8>> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/alembic");
-    ["tube.abc", "subframes.abc", "several.abc"]
+    ["tube.abc", "subframes.abc", "several.abc", "pieces.abc"]
         .iter()
         .map(|f| std::fs::read(dir.join(f)).unwrap())
         .collect()
@@ -423,7 +424,10 @@ fn parse_abc(path: &Path) -> Result<(), String> {
         rigidseg::pipeline::prepare(&mesh);
         drain(Box::new(source))?;
     }
-    Ok(())
+    // And every moving mesh together, through the transforms (`segment --together`).
+    let together = file.open_together().map_err(text)?;
+    rigidseg::pipeline::prepare(&together.mesh);
+    drain(Box::new(together.source))
 }
 
 fn parse_cache(path: &Path) -> Result<(), String> {

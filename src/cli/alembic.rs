@@ -49,10 +49,7 @@ pub fn run(
         ));
     }
     if usd_args.together {
-        return Err(Error::file(
-            archive,
-            "--together reads a USD stage's meshes as one; for an Alembic archive give --prim PATH or --all-meshes, or export the scene as USD (bpy.ops.wm.usd_export) and segment that stage with --together",
-        ));
+        return together(archive, input, mesh, opts);
     }
     let mut input = input.clone();
     match (&usd_args.prim, &input.object) {
@@ -83,6 +80,7 @@ pub fn run(
                 run,
                 subdir: PathBuf::new(),
                 usd: serde_json::Value::Null,
+                alembic: serde_json::Value::Null,
             }],
             skipped: Vec::new(),
         });
@@ -133,6 +131,7 @@ pub fn run(
             run,
             subdir: usd::prim_dir(&m.path),
             usd: serde_json::Value::Null,
+            alembic: serde_json::Value::Null,
         });
     }
     if results.is_empty() {
@@ -147,4 +146,77 @@ pub fn run(
         ));
     }
     Ok(UsdRun { results, skipped })
+}
+
+/// `--together`: every moving mesh of the archive as one, in world space; report.json's
+/// `alembic.members` says where each mesh's points and faces lie in the labels.
+fn together(
+    archive: &Path,
+    input: &InputOptions,
+    mesh: Option<&Path>,
+    opts: &SegmentOptions,
+) -> Result<UsdRun> {
+    if input.object.is_some() || mesh.is_some() {
+        return Err(Error::msg(
+            "--together reads every moving mesh of the archive, its first frame the rest pose: drop --prim/--object and --mesh",
+        ));
+    }
+    let file = Arc::new(AlembicFile::open(archive)?);
+    let together = file.open_together()?;
+    let mut run = pipeline::segment(&together.mesh, Box::new(together.source), opts)?;
+    run.stream
+        .notes
+        .push("rest pose: the first frame of the meshes together".to_string());
+    let members: Vec<_> = together
+        .members
+        .iter()
+        .map(|m| {
+            serde_json::json!({
+                "object": m.path,
+                "first_point": m.first_point,
+                "points": m.points,
+                "first_face": m.first_face,
+                "faces": m.faces,
+            })
+        })
+        .collect();
+    let prim = common_ancestor(together.members.iter().map(|m| m.path.as_str()));
+    Ok(UsdRun {
+        results: vec![MeshResult {
+            prim,
+            mesh: together.mesh,
+            run,
+            subdir: PathBuf::new(),
+            usd: serde_json::Value::Null,
+            alembic: serde_json::json!({ "members": members }),
+        }],
+        skipped: together
+            .skipped
+            .into_iter()
+            .map(|(prim, why)| Skipped { prim, why })
+            .collect(),
+    })
+}
+
+/// The longest path every one of `paths` lies under ("/" when they share none).
+fn common_ancestor<'a>(mut paths: impl Iterator<Item = &'a str>) -> String {
+    let Some(first) = paths.next() else {
+        return "/".into();
+    };
+    let mut common: Vec<&str> = first.split('/').filter(|s| !s.is_empty()).collect();
+    let mut several = false;
+    for p in paths {
+        several = true;
+        let parts: Vec<&str> = p.split('/').filter(|s| !s.is_empty()).collect();
+        let same = common
+            .iter()
+            .zip(&parts)
+            .take_while(|(a, b)| a == b)
+            .count();
+        common.truncate(same);
+    }
+    if !several {
+        return first.to_string();
+    }
+    format!("/{}", common.join("/"))
 }

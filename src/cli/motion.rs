@@ -114,10 +114,17 @@ pub fn run(args: Args) -> Result<()> {
             let mesh = crate::io::obj::read_mesh(&first)?;
             lab.check_topology(&first.display().to_string(), &mesh)?;
         }
-        if super::alembic::applies(&args.inputs, &input)? {
-            check_alembic_faces(&args.inputs[0], &input, &lab)?;
-        }
-        let src = source::open_inputs_with(&args.inputs, &input, lab.mesh.vertex_count())?;
+        let alembic = super::alembic::applies(&args.inputs, &input)?;
+        let src: Box<dyn source::FrameSource> =
+            if alembic && lab.report["alembic"]["members"].is_array() {
+                // Labels of `segment --together`: the archive's moving meshes together again.
+                together_source(&args.inputs[0], &lab)?
+            } else {
+                if alembic {
+                    check_alembic_faces(&args.inputs[0], &input, &lab)?;
+                }
+                source::open_inputs_with(&args.inputs, &input, lab.mesh.vertex_count())?
+            };
         fps = src.frames_per_second();
         (motion::fit(&lab, src, &opts)?, None)
     };
@@ -157,6 +164,39 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The frames of an archive's moving meshes read together, which must be the members and the
+/// faces segmented in OUTDIR.
+fn together_source(archive: &Path, lab: &Labelled) -> Result<Box<dyn source::FrameSource>> {
+    let file = std::sync::Arc::new(crate::source::alembic::AlembicFile::open(archive)?);
+    let together = file.open_together()?;
+    let recorded: Vec<&str> = lab.report["alembic"]["members"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|m| m["object"].as_str())
+        .collect();
+    let now: Vec<&str> = together.members.iter().map(|m| m.path.as_str()).collect();
+    if recorded != now {
+        let some = |paths: &[&str]| {
+            let mut text = paths[..paths.len().min(3)].join(", ");
+            if paths.len() > 3 {
+                text.push_str(&format!(" and {} more", paths.len() - 3));
+            }
+            text
+        };
+        return Err(Error::file(
+            archive,
+            format!(
+                "its moving meshes ({}) are not the ones segmented together in OUTDIR ({})",
+                some(&now),
+                some(&recorded)
+            ),
+        ));
+    }
+    lab.check_topology(&archive.display().to_string(), &together.mesh)?;
+    Ok(Box::new(together.source))
 }
 
 /// An Alembic archive's mesh must have the faces segmented in OUTDIR, each either way round (as

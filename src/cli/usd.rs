@@ -18,8 +18,8 @@ pub struct UsdArgs {
     /// USD stage or Alembic archive: every mesh with animated points, each into OUTDIR/<path>/.
     #[arg(long, conflicts_with = "prim")]
     pub all_meshes: bool,
-    /// USD stage: every mesh that moves (skinned, animated points or animated transforms) as one
-    /// character, in world space; parts may cross meshes (a visor goes with the head).
+    /// USD stage or Alembic archive: every mesh that moves (skinned, animated points or animated
+    /// transforms) as one character, in world space; parts may cross meshes (a hat on a head).
     #[arg(long, conflicts_with_all = ["prim", "all_meshes"])]
     pub together: bool,
     /// Write a layer over the stage holding the labels as primvars (.usda or .usdc).

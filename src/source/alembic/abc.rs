@@ -444,6 +444,21 @@ impl Archive {
     }
 }
 
+impl Archive {
+    /// The values of stored sample `s` of a scalar property (one data child per stored
+    /// sample: a 16-byte digest, then the values).
+    pub fn scalar_values(&self, p: &Property, s: usize) -> Result<Range<usize>, Problem> {
+        let r = self.container.child_data(p.group, s)?;
+        if r.len() < 16 {
+            return Err(corrupt(format!(
+                "a sample of {} is shorter than its digest",
+                p.name
+            )));
+        }
+        Ok(r.start + 16..r.end)
+    }
+}
+
 /// The properties named `name` in `props`.
 pub fn find<'a>(props: &'a [Property], name: &str) -> Option<&'a Property> {
     props.iter().find(|p| p.name == name)

@@ -6,6 +6,10 @@ use super::AlembicFile;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 
+/// A property with more samples than this is taken for corrupt (a day at 192 fps): frame
+/// numbers are listed per sample.
+pub(super) const MAX_SAMPLES: u32 = 1 << 24;
+
 /// An animated or static mesh of the archive, as listed in messages.
 #[derive(Debug, Clone)]
 pub struct MeshInfo {
@@ -216,6 +220,12 @@ pub(super) fn mesh_info(a: &Archive, o: &Object) -> std::result::Result<Option<M
         }
         if p.next_sample == 0 {
             return Err(format!("{}: {name} has no samples", o.path));
+        }
+        if p.next_sample > MAX_SAMPLES {
+            return Err(format!(
+                "truncated or corrupt Alembic archive: {}: {name} claims {} samples",
+                o.path, p.next_sample
+            ));
         }
         if 2 * p.stored_samples() > p.group.count {
             return Err(format!(

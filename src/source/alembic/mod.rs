@@ -14,6 +14,8 @@
 pub mod abc;
 mod mesh;
 pub mod ogawa;
+mod together;
+pub mod xform;
 
 use super::{FrameBuf, FrameSource};
 use crate::error::{Error, Result};
@@ -25,6 +27,7 @@ use ogawa::Container;
 use std::ops::Range;
 use std::path::Path;
 use std::sync::Arc;
+pub use together::{Member, Together, TogetherSource};
 
 /// An open archive: the map and the meshes in it.
 pub struct AlembicFile {
