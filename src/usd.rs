@@ -482,7 +482,7 @@ pub fn only_animated_mesh(python: &Path, stage: &Path, all_meshes_hint: bool) ->
                 list.push_str(&format!(" and {} more", many.len() - 10));
             }
             let also = if all_meshes_hint {
-                " or --all-meshes"
+                ", --all-meshes (each on its own) or --together (as one character)"
             } else {
                 ""
             };

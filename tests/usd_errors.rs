@@ -399,7 +399,7 @@ fn without_prim_the_only_animated_mesh_is_read_and_several_are_listed() {
             "2 animated meshes",
             BODY,
             "/World/Char/Twin",
-            "--prim PATH or --all-meshes",
+            "--prim PATH, --all-meshes (each on its own) or --together (as one character)",
             two.to_str().unwrap(),
         ],
     );

@@ -143,7 +143,7 @@ impl AlembicFile {
                 several => Err(Error::file(
                     &self.name,
                     format!(
-                        "{} animated meshes: {}; choose one with --prim PATH (or --object PATH), or --all-meshes",
+                        "{} animated meshes: {}; choose one with --prim PATH (or --object PATH), or give --all-meshes (each on its own) or --together (as one)",
                         several.len(),
                         Self::listing(several)
                     ),
