@@ -2,6 +2,7 @@
 """Write the rigid motion `rigidseg motion` fitted as a UsdSkel layer.
 
     usd_write_skeleton.py FOLDER -o LAYER [--source STAGE --prim PATH] [--quiet]
+    usd_write_skeleton.py FOLDER -o LAYER --metadata-from STAGE [--quiet]
 
 FOLDER holds what `rigidseg motion --usd-out` hands over: motion.npy (float32 frames x segments x
 4 x 4, row-major M with q = M [p; 1]), frames.npy (time codes), vertex_labels.npy, rest.npy
@@ -24,6 +25,11 @@ skeleton copies the mesh's own local transform, so skeleton space is the mesh's 
 Without --source the layer is a stage of its own: /Rigidseg (SkelRoot) holding Mesh, Skeleton
 and its animation, with upAxis, metersPerUnit, the mesh's orientation and, when the cache states a
 frame rate, timeCodesPerSecond and framesPerSecond from skeleton.json's "stage".
+
+With --metadata-from (`rigidseg motion --usd-out` over meshes segmented together, whose points
+are in world space), the layer is a stage of its own as above, its upAxis, metersPerUnit and
+time codes per second taken from STAGE and its faces' orientation from the meshes skeleton.json
+lists under "members" (all must agree).
 
 Joint k is segment order[k], named seg<label>, its path the chain of names from the root. Joint s
 at time t is W_s = M_s T(c_s) (M: the segment's rest-to-frame matrix, c: its pivot), so skinning
@@ -255,6 +261,32 @@ def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, re
     return prim_path
 
 
+def metadata_from(path, members):
+    """skeleton.json's "stage" block for points in world space of the stage at `path`."""
+    from pxr import Tf, Usd, UsdGeom
+    if not os.path.isfile(path):
+        raise SkelError(f"{path}: no such file")
+    try:
+        stage = Usd.Stage.Open(path)
+    except Tf.ErrorException as e:
+        raise SkelError(f"{path}: cannot open the stage: {one_line(e)}")
+    orientations = set()
+    for m in members:
+        prim = stage.GetPrimAtPath(m)
+        if not prim or not prim.IsA(UsdGeom.Mesh):
+            raise SkelError(f"{path}: no Mesh at {m}")
+        orientations.add(UsdGeom.Mesh(prim).GetOrientationAttr().Get())
+    if len(orientations) > 1:
+        raise SkelError(f"{path}: the meshes segmented together are wound both ways (leftHanded and "
+                        "rightHanded); one mesh of a stage of its own holds one orientation")
+    return {
+        "orientation": "leftHanded" if orientations == {UsdGeom.Tokens.leftHanded} else "rightHanded",
+        "up_axis": "Z" if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else "Y",
+        "meters_per_unit": UsdGeom.GetStageMetersPerUnit(stage),
+        "frames_per_second": stage.GetTimeCodesPerSecond(),
+    }
+
+
 def standalone(layer, data, joints, joint_of_vertex, local_t, local_q, rest):
     from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
     import numpy as np
@@ -323,7 +355,11 @@ def write(args):
         raise SkelError(f"{args.output}: the layer must end in .usda, .usdc or .usd")
     if (args.source is None) != (args.prim is None):
         raise SkelError("--source and --prim go together")
+    if args.metadata_from and args.source:
+        raise SkelError("--metadata-from writes a stage of its own; drop --source and --prim")
     data = load(args.folder)
+    if args.metadata_from:
+        data["skeleton"]["stage"] = metadata_from(args.metadata_from, data["skeleton"].get("members") or [])
     parents, order = data["skeleton"]["parents"], data["skeleton"]["order"]
     segments = data["motion"].shape[1]
     if len(parents) != segments or sorted(order) != list(range(segments)):
@@ -368,6 +404,8 @@ def main():
     parser.add_argument("-o", "--output", help="the layer to write (.usda or .usdc)")
     parser.add_argument("--source", help="the stage to compose over (never modified)")
     parser.add_argument("--prim", help="the Mesh prim the motion is for")
+    parser.add_argument("--metadata-from", metavar="STAGE",
+                        help="a stage of its own with STAGE's upAxis, units and time codes (meshes together)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no summary line")
     parser.add_argument("--check", action="store_true",
                         help="only check that usd-core and numpy import (motion --usd-out, before it reads frames)")

@@ -131,22 +131,44 @@ fn a_hat_skinned_to_the_last_joint_is_that_joints_part() {
     assert_eq!(ints(&info[HAT]["face"]["values"]), faces[body_faces..]);
     assert_eq!(ints(&info[RIG_BODY]["face"]["values"]), faces[..body_faces]);
 
-    // The motion of each part, over the same meshes read together again.
+    // The motion of each part, over the same meshes read together again (at the three parts).
+    ok(&rigidseg_cmd("relabel", args![&out, "--segments", "3", "-q"]));
     ok(&rigidseg_cmd("motion", args![&out, &stage, "-q"]));
     assert_eq!(
         report(&out)["motion"]["segments"]
             .as_array()
             .map(|s| s.len()),
-        Some(2)
+        Some(3)
     );
+    // As a UsdSkel stage of its own (the points are in world space), with the source's units,
+    // its skinning giving back both meshes' world-space points.
     let skel = dir.path().join("skel.usda");
-    let refused = rigidseg_cmd("motion", args![&out, &stage, "--usd-out", &skel, "-q"]);
+    ok(&rigidseg_cmd(
+        "motion",
+        args![&out, &stage, "--usd-out", &skel, "-q"],
+    ));
+    let compared = Command::new(python())
+        .arg(crate_dir().join("tests/usd/bake_compare.py"))
+        .arg(&skel)
+        .args(["--prim", "/Rigidseg/Mesh", "--source"])
+        .arg(&stage)
+        .args(["--world-of", RIG_BODY, "--world-of", HAT])
+        .output()
+        .unwrap();
     assert!(
-        error_line(&refused).contains("several meshes segmented together (--together); --usd-out binds a skeleton to one mesh"),
+        compared.status.success(),
         "{}",
-        error_line(&refused)
+        String::from_utf8_lossy(&compared.stderr)
     );
-    assert!(!skel.exists());
+    let v: Value = serde_json::from_slice(&compared.stdout).unwrap();
+    let errors = v["max_error"].as_array().unwrap();
+    assert_eq!(errors.len(), 12);
+    assert!(
+        errors.iter().all(|e| e.as_f64().unwrap() < 1e-5),
+        "{errors:?}"
+    );
+    let text = std::fs::read_to_string(&skel).unwrap();
+    assert!(text.contains("metersPerUnit = 0.01"), "the source's units");
 }
 
 /// A rigid prop moved only by its transforms joins the record in world space (alone,

@@ -297,12 +297,6 @@ fn usd_motion(
     crate::io::check_regular(&stage)?;
     // Labels of `segment --together`: the same meshes, together, again.
     let together = args.prim.is_none() && lab.report["usd"]["members"].is_array();
-    if together && args.usd_out.is_some() {
-        return Err(Error::file(
-            &args.outdir,
-            "these labels are of several meshes segmented together (--together); --usd-out binds a skeleton to one mesh: drop --usd-out (motion.npy holds every part's motion), or segment one mesh with --prim",
-        ));
-    }
     let prim = match &args.prim {
         Some(p) => Some(p.clone()),
         None if together => None,
@@ -438,16 +432,29 @@ fn write_layer(
         "order": run.order,
         "max_residual": run.max,
         "stage": standalone_metadata(&lab.report, fps),
+        "members": lab.report["usd"]["members"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|m| m["prim"].as_str())
+            .collect::<Vec<_>>(),
     });
     files.add("skeleton.json", skeleton.to_string().as_bytes())?;
     files.commit()?;
     let mut script_args: Vec<std::ffi::OsString> =
         vec![dir.clone().into(), "-o".into(), layer.into()];
-    if let Some(job) = stage {
-        script_args.extend(["--source".into(), job.stage.clone().into()]);
-        if let Some(p) = &job.prim {
-            script_args.extend(["--prim".into(), p.into()]);
+    match stage {
+        // Meshes together are in world space: a stage of its own, with the source's units.
+        Some(job) if job.together => {
+            script_args.extend(["--metadata-from".into(), job.stage.clone().into()]);
         }
+        Some(job) => {
+            script_args.extend(["--source".into(), job.stage.clone().into()]);
+            if let Some(p) = &job.prim {
+                script_args.extend(["--prim".into(), p.into()]);
+            }
+        }
+        None => {}
     }
     if args.progress.quiet {
         script_args.push("--quiet".into());

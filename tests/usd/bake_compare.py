@@ -1,10 +1,12 @@
 """Bakes a UsdSkel layer with usd-core and compares the skinned points with reference points.
 
-    bake_compare.py LAYER --prim PATH (--source STAGE | --frames P.npy)
+    bake_compare.py LAYER --prim PATH (--source STAGE [--world-of PRIM ...] | --frames P.npy)
 
 Opens LAYER, runs UsdSkel.BakeSkinning into the session layer, then at every time code of the
 skeleton's animation reads the mesh's points and compares them with the source stage's points at
-the same time code (--source: the same prim in STAGE, itself baked first when it is skinned), or with frame i of P.npy (frames x
+the same time code (--source: the same prim in STAGE, itself baked first when it is skinned; with
+--world-of, those prims of STAGE in world space one after another, as `segment --together`
+reads them), or with frame i of P.npy (frames x
 vertices x 3, in time code order). Prints JSON: {"times": [...], "max_error": [...]} (per time
 code, the largest distance between a baked and a reference point).
 """
@@ -21,6 +23,7 @@ def main():
     parser.add_argument("--prim", required=True)
     parser.add_argument("--source")
     parser.add_argument("--frames")
+    parser.add_argument("--world-of", action="append", default=[])
     args = parser.parse_args()
     stage = Usd.Stage.Open(args.layer)
     stage.SetEditTarget(stage.GetSessionLayer())
@@ -34,14 +37,22 @@ def main():
     points = UsdGeom.Mesh(mesh).GetPointsAttr()
     if args.source:
         src = Usd.Stage.Open(args.source)
-        src_prim = src.GetPrimAtPath(args.prim)
-        if src_prim.HasAPI(UsdSkel.BindingAPI):
+        prims = [src.GetPrimAtPath(p) for p in (args.world_of or [args.prim])]
+        if any(p.HasAPI(UsdSkel.BindingAPI) for p in prims):
             # A skinned source: its animated points are what BakeSkinning makes of it.
             src.SetEditTarget(src.GetSessionLayer())
             if not UsdSkel.BakeSkinning(src.Traverse()):
                 raise SystemExit("BakeSkinning of the source failed")
-        source = UsdGeom.Mesh(src_prim).GetPointsAttr()
-        reference = [np.asarray(source.Get(Usd.TimeCode(t))) for t in times]
+        reference = []
+        for t in times:
+            parts = []
+            for p in prims:
+                pts = np.asarray(UsdGeom.Mesh(p).GetPointsAttr().Get(Usd.TimeCode(t)), dtype=np.float64)
+                if args.world_of:
+                    m = np.array(UsdGeom.Xformable(p).ComputeLocalToWorldTransform(Usd.TimeCode(t)))
+                    pts = pts @ m[:3, :3] + m[3, :3]
+                parts.append(pts)
+            reference.append(np.concatenate(parts))
     else:
         reference = list(np.load(args.frames))
     errors = []
