@@ -628,6 +628,7 @@ fn farm_jobs_pass_the_object_to_every_task() {
         cache: vec![abc.clone()],
         mesh: abc.clone(),
         object: Some("/BarRig/Bar/Bar".into()),
+        together: false,
         paper: false,
         no_weld: false,
         segments: None,

@@ -207,3 +207,114 @@ fn motion_reads_the_meshes_together_again() {
         "{err}"
     );
 }
+
+/// `map --together` over two chunks then `reduce --together` give `segment --together`'s labels;
+/// `farm --together` hands the flag to every map and the reduce; other inputs refuse it.
+#[test]
+fn map_reduce_and_farm_read_the_meshes_together_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let abc = fixture("pieces.abc");
+    let a = abc.to_str().unwrap();
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let ok = |args: &[&str]| {
+        let run = rigidseg(args);
+        assert!(
+            run.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+    };
+    ok(&["segment", a, "--together", "-o", &p("whole"), "-q"]);
+    std::fs::create_dir(dir.path().join("parts")).unwrap();
+    ok(&[
+        "map",
+        a,
+        "--together",
+        "--frames",
+        "1-5",
+        "-o",
+        &p("parts/a.rsp"),
+        "-q",
+    ]);
+    ok(&[
+        "map",
+        a,
+        "--together",
+        "--frames",
+        "6-8",
+        "-o",
+        &p("parts/b.rsp"),
+        "-q",
+    ]);
+    ok(&[
+        "reduce",
+        &p("parts"),
+        "--mesh",
+        a,
+        "--together",
+        "--frames",
+        "1-8",
+        "-o",
+        &p("reduced"),
+        "-q",
+    ]);
+    for f in ["face_labels.npy", "vertex_labels.npy"] {
+        assert_eq!(
+            read_npy_ints(&dir.path().join("reduced").join(f)).unwrap(),
+            read_npy_ints(&dir.path().join("whole").join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // The reduce must read the mesh as the maps did.
+    let run = rigidseg(&[
+        "reduce",
+        &p("parts"),
+        "--mesh",
+        a,
+        "--frames",
+        "1-8",
+        "-o",
+        &p("lone"),
+        "-q",
+    ]);
+    assert!(!run.status.success());
+    assert!(!dir.path().join("lone").exists());
+
+    ok(&[
+        "farm",
+        "slurm",
+        "--cache",
+        a,
+        "--mesh",
+        a,
+        "--together",
+        "--frames",
+        "1-8",
+        "--chunk",
+        "4",
+        "--out",
+        &p("job"),
+    ]);
+    let mut script = String::new();
+    for e in std::fs::read_dir(dir.path().join("job")).unwrap() {
+        let path = e.unwrap().path();
+        if path.is_file() {
+            script.push_str(&std::fs::read_to_string(&path).unwrap_or_default());
+        }
+    }
+    assert!(script.matches("--together").count() >= 2, "{script}");
+
+    let obj = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/biped/rest.obj");
+    let run = rigidseg(&[
+        "segment",
+        obj.to_str().unwrap(),
+        obj.to_str().unwrap(),
+        "--together",
+        "-o",
+        &p("obj"),
+        "-q",
+    ]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    assert!(err.contains("--together reads the meshes of a USD stage or an Alembic archive as one, and this is an OBJ input"), "{err}");
+}

@@ -372,6 +372,7 @@ fn golden_spec() -> JobSpec {
         cache: vec!["/shots/cat/cat walk.pc2".into()],
         mesh: "/shots/cat/cat-reference.obj".into(),
         object: None,
+        together: false,
         frames: (1, 100),
         chunk: 30,
         jobdir: "/farm/jobs/cat".into(),

@@ -132,7 +132,10 @@ fn a_hat_skinned_to_the_last_joint_is_that_joints_part() {
     assert_eq!(ints(&info[RIG_BODY]["face"]["values"]), faces[..body_faces]);
 
     // The motion of each part, over the same meshes read together again (at the three parts).
-    ok(&rigidseg_cmd("relabel", args![&out, "--segments", "3", "-q"]));
+    ok(&rigidseg_cmd(
+        "relabel",
+        args![&out, "--segments", "3", "-q"],
+    ));
     ok(&rigidseg_cmd("motion", args![&out, &stage, "-q"]));
     assert_eq!(
         report(&out)["motion"]["segments"]

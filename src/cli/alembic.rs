@@ -156,17 +156,33 @@ fn together(
     mesh: Option<&Path>,
     opts: &SegmentOptions,
 ) -> Result<UsdRun> {
-    if input.object.is_some() || mesh.is_some() {
+    if input.object.is_some() {
         return Err(Error::msg(
-            "--together reads every moving mesh of the archive, its first frame the rest pose: drop --prim/--object and --mesh",
+            "--together reads every moving mesh of the archive: drop --prim/--object",
         ));
     }
     let file = Arc::new(AlembicFile::open(archive)?);
-    let together = file.open_together()?;
+    let mut together = file.open_together()?;
+    // A rest pose given (the bind pose, say, as OBJ) must have the faces of the meshes together.
+    let note = match mesh {
+        Some(m) => {
+            let given = open::read_mesh_file(m, &InputOptions::default())?;
+            open::same_mesh(&together.mesh, &given).map_err(|p| {
+                Error::file(
+                    m,
+                    format!(
+                        "--mesh disagrees with the moving meshes of {} together: {p}",
+                        archive.display()
+                    ),
+                )
+            })?;
+            together.mesh.positions = given.positions;
+            format!("rest pose: {}", m.display())
+        }
+        None => "rest pose: the first frame of the meshes together (give the bind pose with --mesh REST.obj if the clip leaves joints still)".to_string(),
+    };
     let mut run = pipeline::segment(&together.mesh, Box::new(together.source), opts)?;
-    run.stream
-        .notes
-        .push("rest pose: the first frame of the meshes together".to_string());
+    run.stream.notes.push(note);
     let members: Vec<_> = together
         .members
         .iter()

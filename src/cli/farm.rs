@@ -20,6 +20,9 @@ pub struct Args {
     /// Alembic: the mesh object the tasks read (default: the archive's only animated mesh).
     #[arg(long, value_name = "PATH")]
     pub object: Option<String>,
+    /// Alembic: every moving mesh of the archive together (map and reduce get `--together`).
+    #[arg(long, conflicts_with = "object")]
+    pub together: bool,
     /// Whole frames START-END of the job.
     #[arg(long, allow_hyphen_values = true)]
     pub frames: String,
@@ -107,6 +110,7 @@ pub fn run(args: Args) -> Result<()> {
             .collect::<Result<_>>()?,
         mesh: absolute(&args.mesh)?,
         object: args.object,
+        together: args.together,
         frames: (a as i64, b as i64),
         chunk: args.chunk,
         jobdir: absolute(&args.out)?,

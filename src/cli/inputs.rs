@@ -26,6 +26,10 @@ pub struct InputArgs {
     /// `segment` also takes `--prim PATH`, as for a USD stage.
     #[arg(long, value_name = "PATH")]
     pub object: Option<String>,
+    /// USD stage or Alembic archive: every mesh that moves (skinned, animated points or animated
+    /// transforms) as one character, in world space; parts may cross meshes (a hat on a head).
+    #[arg(long)]
+    pub together: bool,
 }
 
 impl InputArgs {
@@ -51,6 +55,7 @@ impl InputArgs {
                 rows_per_frame: self.vat_rows_per_frame,
             },
             object: self.object.clone(),
+            together: self.together,
             faces: None,
         })
     }

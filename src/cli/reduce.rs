@@ -18,6 +18,9 @@ pub struct Args {
     /// With an Alembic --mesh: the mesh object (default: the only animated mesh).
     #[arg(long, value_name = "PATH")]
     pub object: Option<String>,
+    /// With an Alembic --mesh: every moving mesh together, as `map --together` read them.
+    #[arg(long, conflicts_with = "object")]
+    pub together: bool,
     /// Output directory for report.json, face_labels.npy, vertex_labels.npy and state.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -49,6 +52,7 @@ pub fn run(args: Args) -> Result<()> {
     crate::io::output::claim_output(&args.output)?;
     let input = crate::source::InputOptions {
         object: args.object.clone(),
+        together: args.together,
         ..Default::default()
     };
     let mesh = crate::source::open::read_mesh_file(&args.mesh, &input)?;

@@ -80,14 +80,23 @@ pub fn run(args: Args) -> Result<()> {
             "--segments with --all-meshes: every mesh has its own parts; give one mesh with --prim PATH, or relabel each mesh's folder afterwards (`rigidseg relabel OUTDIR/<mesh path> --segments N`)",
         ));
     }
-    crate::io::output::claim_output(&args.output)?;
     let input = args.input.options()?;
+    if input.together && (args.usd.prim.is_some() || args.usd.all_meshes) {
+        return Err(Error::msg(
+            "--together reads every moving mesh as one: drop --prim/--all-meshes (or drop --together to read one mesh, or each on its own)",
+        ));
+    }
+    crate::io::output::claim_output(&args.output)?;
+    let usd_args = super::usd::UsdArgs {
+        together: input.together,
+        ..args.usd.clone()
+    };
     let alembic = super::alembic::applies(&args.inputs, &input)?;
-    if alembic || args.usd.applies(&args.inputs) {
+    if alembic || usd_args.applies(&args.inputs) {
         let usd_run = if alembic {
             let run = super::alembic::run(
                 &args.inputs[0],
-                &args.usd,
+                &usd_args,
                 &input,
                 args.mesh.as_deref(),
                 &opts,
@@ -99,7 +108,7 @@ pub fn run(args: Args) -> Result<()> {
             run
         } else {
             super::usd::run(
-                &args.usd,
+                &usd_args,
                 &args.inputs,
                 args.mesh.as_deref(),
                 &args.output,

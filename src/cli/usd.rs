@@ -18,9 +18,8 @@ pub struct UsdArgs {
     /// USD stage or Alembic archive: every mesh with animated points, each into OUTDIR/<path>/.
     #[arg(long, conflicts_with = "prim")]
     pub all_meshes: bool,
-    /// USD stage or Alembic archive: every mesh that moves (skinned, animated points or animated
-    /// transforms) as one character, in world space; parts may cross meshes (a hat on a head).
-    #[arg(long, conflicts_with_all = ["prim", "all_meshes"])]
+    /// `--together` (an input flag, shared with map, reduce and farm): set by `segment`.
+    #[arg(skip)]
     pub together: bool,
     /// Write a layer over the stage holding the labels as primvars (.usda or .usdc).
     #[arg(long, value_name = "LAYER")]
@@ -51,7 +50,6 @@ impl UsdArgs {
         self.dump.is_some()
             || self.prim.is_some()
             || self.all_meshes
-            || self.together
             || self.usd_out.is_some()
             || inputs.iter().any(|p| is_stage(p))
     }

@@ -39,6 +39,8 @@ pub struct JobSpec {
     pub mesh: PathBuf,
     /// The Alembic mesh object map and reduce read (None: the archive's only animated mesh).
     pub object: Option<String>,
+    /// Map and reduce read every moving mesh of the archive together (`--together`).
+    pub together: bool,
     pub frames: (i64, i64),
     pub chunk: u64,
     pub jobdir: PathBuf,
@@ -103,6 +105,9 @@ impl JobSpec {
         if let Some(o) = &self.object {
             args.push(format!("--object={o}"));
         }
+        if self.together {
+            args.push("--together".into());
+        }
         if let Some(t) = self.threads {
             args.extend(["--threads".into(), t.to_string()]);
         }
@@ -123,6 +128,9 @@ impl JobSpec {
         ];
         if let Some(o) = &self.object {
             args.push(format!("--object={o}"));
+        }
+        if self.together {
+            args.push("--together".into());
         }
         args.extend([
             format!("--frames={}", self.frame_range()),
@@ -405,6 +413,7 @@ mod tests {
             cache: vec!["/shots/cat/cat walk.pc2".into()],
             mesh: "/shots/cat/cat-reference.obj".into(),
             object: None,
+            together: false,
             frames: (1, 100),
             chunk: 30,
             jobdir: "/farm/jobs/cat".into(),

@@ -74,6 +74,8 @@ pub struct InputOptions {
     pub format: Option<Format>,
     pub vat: VatOptions,
     pub object: Option<String>,
+    /// Alembic: every moving mesh of the archive as one, in world space (`--together`).
+    pub together: bool,
     /// The mesh's faces: OBJ poses that have face records must have these.
     pub faces: Option<std::sync::Arc<crate::io::obj::Faces>>,
 }
@@ -247,6 +249,9 @@ pub fn read_mesh_file(path: &Path, opts: &InputOptions) -> Result<Mesh> {
         _ => return Err(Error::file(path, "no such file")),
     };
     if format == Some(Format::Abc) {
+        if opts.together {
+            return Ok(Arc::new(AlembicFile::open(path)?).open_together()?.mesh);
+        }
         let file = AlembicFile::open(path)?;
         let m = file.choose(opts.object.as_deref())?;
         return file.mesh(m);
@@ -264,6 +269,26 @@ pub fn input_mesh(inputs: &[PathBuf], opts: &InputOptions, mesh: Option<&Path>) 
         ..opts.clone()
     };
     if let [one] = inputs {
+        if format_of(one, opts)? == Some(Format::Abc) && opts.together {
+            let own = Arc::new(AlembicFile::open(one)?).open_together()?.mesh;
+            if let Some(other) = mesh {
+                let given = read_mesh_file(other, &plain)?;
+                same_mesh(&own, &given).map_err(|p| {
+                    Error::file(
+                        other,
+                        format!(
+                            "--mesh disagrees with the moving meshes of {} together: {p}",
+                            one.display()
+                        ),
+                    )
+                })?;
+                return Ok(Mesh {
+                    positions: given.positions,
+                    ..own
+                });
+            }
+            return Ok(own);
+        }
         if format_of(one, opts)? == Some(Format::Abc) {
             let file = AlembicFile::open(one)?;
             let m = file.choose(opts.object.as_deref())?;
@@ -404,6 +429,12 @@ pub fn open_inputs_with(
             Format::Obj
         }
     };
+    if opts.together && format != Format::Abc {
+        return Err(Error::msg(format!(
+            "--together reads the meshes of a USD stage or an Alembic archive as one, and this is {} input; drop --together",
+            format.described()
+        )));
+    }
     if format != Format::Obj && inputs.len() != 1 {
         return Err(Error::msg(format!(
             "{} caches are read one file at a time; got {} files",
@@ -420,6 +451,19 @@ pub fn open_inputs_with(
         Format::Pc2 => Box::new(Pc2::open(&inputs[0])?),
         Format::Mdd => Box::new(Mdd::open(&inputs[0])?),
         Format::Exr => Box::new(Vat::open(&inputs[0], &opts.vat, vertex_count)?),
+        Format::Abc if opts.together => {
+            let together = Arc::new(AlembicFile::open(&inputs[0])?).open_together()?;
+            if together.mesh.vertex_count() != vertex_count {
+                return Err(Error::file(
+                    &inputs[0],
+                    format!(
+                        "its moving meshes together have {} vertices but the mesh has {vertex_count}",
+                        together.mesh.vertex_count()
+                    ),
+                ));
+            }
+            Box::new(together.source)
+        }
         Format::Abc => {
             let file = Arc::new(AlembicFile::open(&inputs[0])?);
             let m = file.choose(opts.object.as_deref())?;
