@@ -318,3 +318,39 @@ fn map_reduce_and_farm_read_the_meshes_together_too() {
     assert!(!run.status.success());
     assert!(err.contains("--together reads the meshes of a USD stage or an Alembic archive as one, and this is an OBJ input"), "{err}");
 }
+
+/// As `--all-meshes` does, a mesh whose topology changes and a static one are left out and
+/// named, and the others are read together.
+#[test]
+fn together_skips_a_changing_mesh_and_a_static_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let abc = fixture("mixed.abc");
+    let run = rigidseg(&[
+        "segment",
+        abc.to_str().unwrap(),
+        "--together",
+        "-o",
+        out.to_str().unwrap(),
+        "-q",
+    ]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{err}");
+    assert!(
+        err.contains("rigidseg: skipped /Grow/Grow: topology changes over time"),
+        "{err}"
+    );
+    assert!(
+        err.contains("rigidseg: skipped /Box/Box: not animated"),
+        "{err}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    let members: Vec<&str> = report["alembic"]["members"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["object"].as_str().unwrap())
+        .collect();
+    assert_eq!(members, ["/BarRig/Bar/Bar"]);
+}

@@ -28,6 +28,8 @@ struct Track {
     p: Property,
     vertices: usize,
     xforms: Vec<XformTrack>,
+    /// Its faces, as stored (read once, when it is chosen).
+    faces: Mesh,
 }
 
 /// The frames of the meshes together.
@@ -83,11 +85,23 @@ impl AlembicFile {
                 ));
                 continue;
             }
+            // As `--all-meshes` does, a mesh whose faces change is left out, not the run.
+            let faces = match self.mesh(m) {
+                Ok(faces) => faces,
+                Err(e) => match e.topology_change() {
+                    Some(why) => {
+                        skipped.push((m.path.clone(), why.to_string()));
+                        continue;
+                    }
+                    None => return Err(e),
+                },
+            };
             tracks.push(Track {
                 path: m.path.clone(),
                 p: m.p.clone(),
                 vertices: m.vertices,
                 xforms,
+                faces,
             });
         }
         if tracks.is_empty() {
@@ -112,15 +126,12 @@ impl AlembicFile {
         let (mut face_starts, mut face_vertices) = (vec![0u32], Vec::new());
         let mut members = Vec::new();
         let (mut first_point, mut first_face) = (0usize, 0usize);
+        let too_many = || fail("the meshes together hold more than 2^32 corners".to_string());
         for t in &tracks {
-            let m = self
-                .meshes
-                .iter()
-                .find(|m| m.path == t.path)
-                .ok_or_else(|| Error::msg("internal: a member mesh went missing"))?;
-            let own = self.mesh(m)?;
-            let start = face_vertices.len() as u32;
-            face_vertices.extend(own.face_vertices.iter().map(|&v| v + first_point as u32));
+            let own = &t.faces;
+            let start = u32::try_from(face_vertices.len()).map_err(|_| too_many())?;
+            let offset = u32::try_from(first_point).map_err(|_| too_many())?;
+            face_vertices.extend(own.face_vertices.iter().map(|&v| v + offset));
             face_starts.extend(own.face_starts[1..].iter().map(|&s| s + start));
             members.push(Member {
                 path: t.path.clone(),
