@@ -99,10 +99,12 @@ impl Helper {
             .args(args)
             .stdin(Stdio::null())
             .stderr(Stdio::piped());
+        // Our stdout is for what a pipeline reads (`--json`): a helper's own lines (its
+        // "wrote LAYER" summary) go to stderr with the progress.
         cmd.stdout(if capture_stdout {
             Stdio::piped()
         } else {
-            Stdio::inherit()
+            Stdio::from(std::io::stderr())
         });
         let mut child = cmd.spawn().map_err(|e| {
             Error::file(

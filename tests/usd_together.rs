@@ -298,3 +298,29 @@ fn a_prop_moved_by_its_transforms_is_read_in_world_space() {
     );
     assert!(!one.exists());
 }
+
+/// With `--json` stdout is the report alone: the labels helper's own "wrote LAYER" line goes to
+/// stderr with the progress.
+#[test]
+fn json_output_stays_json_with_a_labels_layer() {
+    let dir = tempfile::tempdir().unwrap();
+    let (stage, _) = skel_stage_with(dir.path(), "hat.usda", &["--hat"]);
+    let (out, layer) = (dir.path().join("out"), dir.path().join("labels.usda"));
+    let run = rigidseg(args![
+        &stage,
+        "--together",
+        "-o",
+        &out,
+        "--usd-out",
+        &layer,
+        "--json"
+    ]);
+    ok(&run);
+    let report: Value = serde_json::from_slice(&run.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&run.stdout)));
+    assert_eq!(
+        report["usd"]["members"].as_array().map(|m| m.len()),
+        Some(2)
+    );
+    assert!(String::from_utf8_lossy(&run.stderr).contains("usd_write_labels.py: wrote"));
+}
