@@ -2,7 +2,7 @@
 """Write the rigid motion `rigidseg motion` fitted as a UsdSkel layer.
 
     usd_write_skeleton.py FOLDER -o LAYER [--source STAGE --prim PATH] [--quiet]
-    usd_write_skeleton.py FOLDER -o LAYER --metadata-from STAGE [--quiet]
+    usd_write_skeleton.py FOLDER -o LAYER --source STAGE --together [--quiet]
 
 FOLDER holds what `rigidseg motion --usd-out` hands over: motion.npy (float32 frames x segments x
 4 x 4, row-major M with q = M [p; 1]), frames.npy (time codes), vertex_labels.npy, rest.npy
@@ -26,10 +26,13 @@ Without --source the layer is a stage of its own: /Rigidseg (SkelRoot) holding M
 and its animation, with upAxis, metersPerUnit, the mesh's orientation and, when the cache states a
 frame rate, timeCodesPerSecond and framesPerSecond from skeleton.json's "stage".
 
-With --metadata-from (`rigidseg motion --usd-out` over meshes segmented together, whose points
-are in world space), the layer is a stage of its own as above, its upAxis, metersPerUnit and
-time codes per second taken from STAGE and its faces' orientation from the meshes skeleton.json
-lists under "members" (all must agree).
+With --source STAGE --together (`rigidseg motion --usd-out` over meshes segmented together,
+whose rest pose and motion are in world space), skeleton.json's "members" name each mesh and its
+slice of the points ({"prim", "first_point", "points"}) and "rest_time" the time code of the
+rest pose: the Skeleton "RigidSkeleton" goes under the meshes' common ancestor (made a SkelRoot
+unless it is inside one), its transform reset to world space, and each mesh is bound to it with
+its slice of the joints, its points the rest pose in its own space and its geomBindTransform its
+local-to-world transform at rest_time (UsdSkel ignores a skinned mesh's own transforms).
 
 Joint k is segment order[k], named seg<label>, its path the chain of names from the root. Joint s
 at time t is W_s = M_s T(c_s) (M: the segment's rest-to-frame matrix, c: its pivot), so skinning
@@ -261,30 +264,80 @@ def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, re
     return prim_path
 
 
-def metadata_from(path, members):
-    """skeleton.json's "stage" block for points in world space of the stage at `path`."""
-    from pxr import Tf, Usd, UsdGeom
-    if not os.path.isfile(path):
-        raise SkelError(f"{path}: no such file")
+def over_source_together(layer, args, data, joints, joint_of_vertex, local_t, local_q, rest):
+    """The skeleton over the source for meshes segmented together; returns the meshes' paths."""
+    from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdSkel
+    import numpy as np
+    if not os.path.isfile(args.source):
+        raise SkelError(f"{args.source}: no such file")
     try:
-        stage = Usd.Stage.Open(path)
+        source = Usd.Stage.Open(args.source)
     except Tf.ErrorException as e:
-        raise SkelError(f"{path}: cannot open the stage: {one_line(e)}")
-    orientations = set()
-    for m in members:
-        prim = stage.GetPrimAtPath(m)
+        raise SkelError(f"{args.source}: cannot open the stage: {one_line(e)}")
+    out_real = os.path.realpath(args.output)
+    if any(lyr.realPath and os.path.realpath(lyr.realPath) == out_real for lyr in source.GetUsedLayers()):
+        raise SkelError(f"{args.output}: is a layer of the source stage; refusing to overwrite it")
+    members = data["skeleton"].get("members") or []
+    try:
+        slices = [(Sdf.Path(m["prim"]), int(m["first_point"]), int(m["points"])) for m in members]
+    except (KeyError, TypeError, ValueError) as e:
+        raise SkelError(f"{args.folder}/skeleton.json: unreadable members: {e}")
+    if not slices or sum(n for _, _, n in slices) != len(data["rest"]):
+        raise SkelError(f"{args.folder}/skeleton.json: the members do not cover the {len(data['rest'])} points")
+    common = slices[0][0]
+    for path, first, count in slices:
+        common = common.GetCommonPrefix(path)
+        prim = source.GetPrimAtPath(path)
         if not prim or not prim.IsA(UsdGeom.Mesh):
-            raise SkelError(f"{path}: no Mesh at {m}")
-        orientations.add(UsdGeom.Mesh(prim).GetOrientationAttr().Get())
-    if len(orientations) > 1:
-        raise SkelError(f"{path}: the meshes segmented together are wound both ways (leftHanded and "
-                        "rightHanded); one mesh of a stage of its own holds one orientation")
-    return {
-        "orientation": "leftHanded" if orientations == {UsdGeom.Tokens.leftHanded} else "rightHanded",
-        "up_axis": "Z" if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else "Y",
-        "meters_per_unit": UsdGeom.GetStageMetersPerUnit(stage),
-        "frames_per_second": stage.GetTimeCodesPerSecond(),
-    }
+            raise SkelError(f"{args.source}: no Mesh at {path}")
+        problem = instance_problem(args.source, prim)
+        if problem:
+            raise SkelError(problem)
+        value = UsdGeom.Mesh(prim).GetPointsAttr().Get(Usd.TimeCode(float(data["skeleton"].get("rest_time", 0.0))))
+        if value is None or len(value) != count:
+            raise SkelError(f"{args.source}: {path} has {0 if value is None else len(value)} points but the "
+                            f"motion is for {count}")
+    if common == Sdf.Path.absoluteRootPath:
+        raise SkelError(f"{args.source}: the meshes lie under different root prims; UsdSkel needs them under "
+                        "one SkelRoot")
+    skel_path = common.AppendChild(SKELETON)
+    if source.GetPrimAtPath(skel_path):
+        raise SkelError(f"{args.source}: {skel_path} already exists")
+    for path, _, _ in slices:
+        p = source.GetPrimAtPath(path).GetParent()
+        while p and p.GetPath() != common and p.GetPath().HasPrefix(common):
+            if p.IsA(UsdSkel.Root):
+                raise SkelError(f"{args.source}: {path} is inside the SkelRoot {p.GetPath()}, below the meshes' "
+                                f"common ancestor {common}; one skeleton cannot bind meshes of two SkelRoots")
+            p = p.GetParent()
+    root = source.GetRootLayer()
+    for key in ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond", "startTimeCode", "endTimeCode"):
+        if root.pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, root.pseudoRoot.GetInfo(key))
+    layer.subLayerPaths.append(asset_path(args.source, args.output))
+    if source.GetDefaultPrim():
+        layer.defaultPrim = source.GetDefaultPrim().GetName()
+    stage = Usd.Stage.Open(layer)
+    stage.SetEditTarget(Usd.EditTarget(layer))
+    ancestor = stage.GetPrimAtPath(common)
+    while ancestor and not ancestor.IsPseudoRoot() and not ancestor.IsA(UsdSkel.Root):
+        ancestor = ancestor.GetParent()
+    if not ancestor or ancestor.IsPseudoRoot():
+        stage.GetPrimAtPath(common).SetTypeName("SkelRoot")
+    skel = author_skeleton(stage, skel_path, joints, data["frames"], local_t, local_q, rest)
+    # The motion is in world space: so is the skeleton.
+    UsdGeom.Xformable(skel.GetPrim()).SetResetXformStack(True)
+    rest_time = Usd.TimeCode(float(data["skeleton"].get("rest_time", 0.0)))
+    for path, first, count in slices:
+        to_world = UsdGeom.Xformable(source.GetPrimAtPath(path)).ComputeLocalToWorldTransform(rest_time)
+        m = np.array(to_world.GetInverse(), dtype=np.float64)
+        local = data["rest"][first:first + count].astype(np.float64) @ m[:3, :3] + m[3, :3]
+        prim = stage.GetPrimAtPath(path)
+        bind(prim, skel, joints, joint_of_vertex[first:first + count], local)
+        UsdSkel.BindingAPI(prim).GetGeomBindTransformAttr().Set(Gf.Matrix4d(to_world))
+    if root.dirty:
+        raise SkelError(f"{args.source}: internal error: the source layer was edited in memory")
+    return [(path, count) for path, _, count in slices]
 
 
 def standalone(layer, data, joints, joint_of_vertex, local_t, local_q, rest):
@@ -353,13 +406,11 @@ def write(args):
     ext = os.path.splitext(args.output)[1].lower()
     if ext not in (".usda", ".usdc", ".usd"):
         raise SkelError(f"{args.output}: the layer must end in .usda, .usdc or .usd")
-    if (args.source is None) != (args.prim is None):
-        raise SkelError("--source and --prim go together")
-    if args.metadata_from and args.source:
-        raise SkelError("--metadata-from writes a stage of its own; drop --source and --prim")
+    if args.source is None and (args.prim or args.together):
+        raise SkelError("--prim and --together need --source STAGE")
+    if args.source is not None and (args.prim is None) == (not args.together):
+        raise SkelError("--source needs --prim PATH or --together (one of them)")
     data = load(args.folder)
-    if args.metadata_from:
-        data["skeleton"]["stage"] = metadata_from(args.metadata_from, data["skeleton"].get("members") or [])
     parents, order = data["skeleton"]["parents"], data["skeleton"]["order"]
     segments = data["motion"].shape[1]
     if len(parents) != segments or sorted(order) != list(range(segments)):
@@ -382,13 +433,17 @@ def write(args):
         layer = Sdf.Layer.CreateNew(temp)
         if not layer:
             raise SkelError(f"{args.output}: could not create the layer")
-        if args.source:
-            mesh_path = over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, rest)
+        if args.together:
+            meshes = over_source_together(layer, args, data, joints, joint_of_vertex, local_t, local_q, rest)
+        elif args.source:
+            meshes = [(over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, rest),
+                       len(data["rest"]))]
         else:
-            mesh_path = standalone(layer, data, joints, joint_of_vertex, local_t, local_q, rest)
+            meshes = [(standalone(layer, data, joints, joint_of_vertex, local_t, local_q, rest), len(data["rest"]))]
         if not layer.Save():
             raise SkelError(f"{args.output}: could not write the layer")
-        verify(temp, mesh_path, joints, len(data["rest"]))
+        for mesh_path, count in meshes:
+            verify(temp, mesh_path, joints, count)
         os.replace(temp, args.output)
     finally:
         if os.path.exists(temp):
@@ -404,8 +459,8 @@ def main():
     parser.add_argument("-o", "--output", help="the layer to write (.usda or .usdc)")
     parser.add_argument("--source", help="the stage to compose over (never modified)")
     parser.add_argument("--prim", help="the Mesh prim the motion is for")
-    parser.add_argument("--metadata-from", metavar="STAGE",
-                        help="a stage of its own with STAGE's upAxis, units and time codes (meshes together)")
+    parser.add_argument("--together", action="store_true",
+                        help="with --source: bind every mesh skeleton.json lists under \"members\" (segment --together)")
     parser.add_argument("-q", "--quiet", action="store_true", help="no summary line")
     parser.add_argument("--check", action="store_true",
                         help="only check that usd-core and numpy import (motion --usd-out, before it reads frames)")

@@ -143,35 +143,62 @@ fn a_hat_skinned_to_the_last_joint_is_that_joints_part() {
             .map(|s| s.len()),
         Some(3)
     );
-    // As a UsdSkel stage of its own (the points are in world space), with the source's units,
-    // its skinning giving back both meshes' world-space points.
+    // As a UsdSkel layer over the stage: one skeleton in world space beside the meshes, each
+    // mesh bound to it; skinned, it gives back both meshes' world-space points.
     let skel = dir.path().join("skel.usda");
     ok(&rigidseg_cmd(
         "motion",
         args![&out, &stage, "--usd-out", &skel, "-q"],
     ));
-    let compared = Command::new(python())
-        .arg(crate_dir().join("tests/usd/bake_compare.py"))
-        .arg(&skel)
-        .args(["--prim", "/Rigidseg/Mesh", "--source"])
-        .arg(&stage)
-        .args(["--world-of", RIG_BODY, "--world-of", HAT])
-        .output()
-        .unwrap();
-    assert!(
-        compared.status.success(),
-        "{}",
-        String::from_utf8_lossy(&compared.stderr)
-    );
-    let v: Value = serde_json::from_slice(&compared.stdout).unwrap();
-    let errors = v["max_error"].as_array().unwrap();
-    assert_eq!(errors.len(), 12);
-    assert!(
-        errors.iter().all(|e| e.as_f64().unwrap() < 1e-5),
-        "{errors:?}"
-    );
+    let worst = worst_world_error(&skel, &stage, &[RIG_BODY, HAT]);
+    assert!(worst < 1e-5, "{worst}");
     let text = std::fs::read_to_string(&skel).unwrap();
-    assert!(text.contains("metersPerUnit = 0.01"), "the source's units");
+    assert!(text.contains("subLayers") && text.contains("def Skeleton \"RigidSkeleton\""));
+    assert_eq!(
+        text.matches("rel skel:skeleton = </World/Rig/RigidSkeleton>")
+            .count(),
+        2
+    );
+
+    // The same where the mesh and the original skeleton have transforms of their own (the
+    // skeleton scaled by 2): each mesh's geomBindTransform carries it to world space.
+    let (placed, _) = skel_stage_with(dir.path(), "placed.usda", &["--hat", "--placed"]);
+    let (out2, skel2) = (
+        dir.path().join("placed"),
+        dir.path().join("placed-skel.usda"),
+    );
+    ok(&rigidseg(args![&placed, "--together", "-o", &out2, "-q"]));
+    ok(&rigidseg_cmd(
+        "motion",
+        args![&out2, &placed, "--usd-out", &skel2, "-q"],
+    ));
+    assert!(worst_world_error(&skel2, &placed, &[RIG_BODY, HAT]) < 1e-5);
+}
+
+/// The largest distance, over the skeleton's time codes, between `layer` and `source` baked
+/// (tests/usd/bake_compare.py --world-of), for the meshes `prims` in world space.
+fn worst_world_error(layer: &std::path::Path, source: &std::path::Path, prims: &[&str]) -> f64 {
+    let mut cmd = Command::new(python());
+    cmd.arg(crate_dir().join("tests/usd/bake_compare.py"))
+        .arg(layer)
+        .arg("--source")
+        .arg(source);
+    for p in prims {
+        cmd.args(["--world-of", p]);
+    }
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    v["max_error"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e.as_f64().unwrap())
+        .fold(0.0, f64::max)
 }
 
 /// A rigid prop moved only by its transforms joins the record in world space (alone,

@@ -432,21 +432,27 @@ fn write_layer(
         "order": run.order,
         "max_residual": run.max,
         "stage": standalone_metadata(&lab.report, fps),
+        // Meshes segmented together: each one's slice of the points, and the rest pose's time.
         "members": lab.report["usd"]["members"]
             .as_array()
             .into_iter()
             .flatten()
-            .filter_map(|m| m["prim"].as_str())
+            .map(|m| json!({"prim": m["prim"], "first_point": m["first_point"], "points": m["points"]}))
             .collect::<Vec<_>>(),
+        "rest_time": lab.report["source"]["frames"][0]["first"],
     });
     files.add("skeleton.json", skeleton.to_string().as_bytes())?;
     files.commit()?;
     let mut script_args: Vec<std::ffi::OsString> =
         vec![dir.clone().into(), "-o".into(), layer.into()];
     match stage {
-        // Meshes together are in world space: a stage of its own, with the source's units.
+        // Meshes together: each bound to one skeleton in world space (skeleton.json's members).
         Some(job) if job.together => {
-            script_args.extend(["--metadata-from".into(), job.stage.clone().into()]);
+            script_args.extend([
+                "--source".into(),
+                job.stage.clone().into(),
+                "--together".into(),
+            ]);
         }
         Some(job) => {
             script_args.extend(["--source".into(), job.stage.clone().into()]);
