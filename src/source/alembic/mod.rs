@@ -201,15 +201,15 @@ pub struct AlembicSource {
     bytes_read: u64,
 }
 
-impl AlembicSource {
+impl AlembicFile {
     /// Drops the pages of a frame just copied out, and those before it: the kernel maps the
     /// pages around every fault (fault-around, large folios), so reading one frame also maps
     /// the tail of the previous one again.
     fn release(&self, r: Range<usize>) {
-        if !self.file.file_backed {
+        if !self.file_backed {
             return;
         }
-        let map = self.file.archive.container.map();
+        let map = self.archive.container.map();
         let page = 4096;
         let start = r.start.saturating_sub(RELEASE_BEHIND) / page * page;
         let end = r.end / page * page;
@@ -264,7 +264,7 @@ impl FrameSource for AlembicSource {
                 .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
         );
         self.bytes_read += r.len() as u64;
-        self.release(r);
+        self.file.release(r);
         Ok(())
     }
     fn bytes_read(&self) -> u64 {

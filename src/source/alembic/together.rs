@@ -175,7 +175,11 @@ impl AlembicFile {
     /// Whether a stored sample of the mesh's points holds another point count than the first.
     fn size_change(&self, m: &MeshInfo) -> std::result::Result<Option<String>, String> {
         for s in 0..m.p.stored_samples() {
-            let bytes = self.archive.stored_values(&m.p, s)?.len();
+            let r = self.archive.stored_values(&m.p, s)?;
+            // Only the block's size was read: drop the page it faulted in (memory stays flat
+            // however long the shot).
+            self.release(r.start.saturating_sub(24)..r.start + 4096);
+            let bytes = r.len();
             if bytes != 12 * m.vertices {
                 return Ok(Some(format!(
                     "sample {} has {} bytes of points, not the {} of the {} vertices at the first",
@@ -307,6 +311,8 @@ impl FrameSource for TogetherSource {
                 [p.x as f32, p.y as f32, p.z as f32]
             }));
             self.bytes_read += r.len() as u64;
+            // Memory stays flat however long the shot, as for one mesh.
+            self.file.release(r);
         }
         Ok(())
     }
