@@ -210,8 +210,9 @@ def copy_local_transform(mesh_prim, skel, frames):
         op.Set(Gf.Matrix4d(xf.GetLocalTransformation(tc)), tc)
 
 
-def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, rest):
-    from pxr import Sdf, Tf, Usd, UsdGeom, UsdSkel
+def open_source(args):
+    """The source stage, refused when missing, unreadable, or when the output is one of its layers."""
+    from pxr import Tf, Usd
     if not os.path.isfile(args.source):
         raise SkelError(f"{args.source}: no such file")
     try:
@@ -221,13 +222,51 @@ def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, re
     out_real = os.path.realpath(args.output)
     if any(lyr.realPath and os.path.realpath(lyr.realPath) == out_real for lyr in source.GetUsedLayers()):
         raise SkelError(f"{args.output}: is a layer of the source stage; refusing to overwrite it")
-    prim_path = Sdf.Path(args.prim)
-    src_prim = source.GetPrimAtPath(prim_path)
-    if not src_prim or not src_prim.IsA(UsdGeom.Mesh):
-        raise SkelError(f"{args.source}: no Mesh at {args.prim}")
-    problem = instance_problem(args.source, src_prim)
+    return source
+
+
+def stage_over(layer, source, args):
+    """`layer` over the source (its stage metadata copied), opened with the layer as edit target."""
+    from pxr import Usd
+    root = source.GetRootLayer()
+    for key in ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond", "startTimeCode", "endTimeCode"):
+        if root.pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, root.pseudoRoot.GetInfo(key))
+    layer.subLayerPaths.append(asset_path(args.source, args.output))
+    if source.GetDefaultPrim():
+        layer.defaultPrim = source.GetDefaultPrim().GetName()
+    stage = Usd.Stage.Open(layer)
+    stage.SetEditTarget(Usd.EditTarget(layer))
+    return stage
+
+
+def source_mesh(source, args, path):
+    """The Mesh at `path` of the source stage, refused when missing or inside an instance."""
+    from pxr import UsdGeom
+    prim = source.GetPrimAtPath(path)
+    if not prim or not prim.IsA(UsdGeom.Mesh):
+        raise SkelError(f"{args.source}: no Mesh at {path}")
+    problem = instance_problem(args.source, prim)
     if problem:
         raise SkelError(problem)
+    return prim
+
+
+def ensure_skel_root(stage, path):
+    """Makes the prim at `path` a SkelRoot unless it or an ancestor already is one."""
+    from pxr import UsdSkel
+    ancestor = stage.GetPrimAtPath(path)
+    while ancestor and not ancestor.IsPseudoRoot() and not ancestor.IsA(UsdSkel.Root):
+        ancestor = ancestor.GetParent()
+    if not ancestor or ancestor.IsPseudoRoot():
+        stage.GetPrimAtPath(path).SetTypeName("SkelRoot")
+
+
+def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, rest):
+    from pxr import Sdf, Usd, UsdGeom
+    source = open_source(args)
+    prim_path = Sdf.Path(args.prim)
+    src_prim = source_mesh(source, args, prim_path)
     points = UsdGeom.Mesh(src_prim).GetPointsAttr()
     samples = points.GetTimeSamples()
     value = points.Get(Usd.TimeCode(samples[0]) if samples else Usd.TimeCode.Default())
@@ -242,19 +281,8 @@ def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, re
     if source.GetPrimAtPath(skel_path):
         raise SkelError(f"{args.source}: {skel_path} already exists")
     root = source.GetRootLayer()
-    for key in ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond", "startTimeCode", "endTimeCode"):
-        if root.pseudoRoot.HasInfo(key):
-            layer.pseudoRoot.SetInfo(key, root.pseudoRoot.GetInfo(key))
-    layer.subLayerPaths.append(asset_path(args.source, args.output))
-    if source.GetDefaultPrim():
-        layer.defaultPrim = source.GetDefaultPrim().GetName()
-    stage = Usd.Stage.Open(layer)
-    stage.SetEditTarget(Usd.EditTarget(layer))
-    ancestor = src_prim.GetParent()
-    while ancestor and not ancestor.IsPseudoRoot() and not ancestor.IsA(UsdSkel.Root):
-        ancestor = ancestor.GetParent()
-    if not ancestor or ancestor.IsPseudoRoot():
-        stage.GetPrimAtPath(parent).SetTypeName("SkelRoot")
+    stage = stage_over(layer, source, args)
+    ensure_skel_root(stage, parent)
     skel = author_skeleton(stage, skel_path, joints, data["frames"], local_t, local_q, rest)
     mesh_prim = stage.GetPrimAtPath(prim_path)
     bind(mesh_prim, skel, joints, joint_of_vertex, data["rest"])
@@ -266,17 +294,9 @@ def over_source(layer, args, data, joints, joint_of_vertex, local_t, local_q, re
 
 def over_source_together(layer, args, data, joints, joint_of_vertex, local_t, local_q, rest):
     """The skeleton over the source for meshes segmented together; returns the meshes' paths."""
-    from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdSkel
+    from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
     import numpy as np
-    if not os.path.isfile(args.source):
-        raise SkelError(f"{args.source}: no such file")
-    try:
-        source = Usd.Stage.Open(args.source)
-    except Tf.ErrorException as e:
-        raise SkelError(f"{args.source}: cannot open the stage: {one_line(e)}")
-    out_real = os.path.realpath(args.output)
-    if any(lyr.realPath and os.path.realpath(lyr.realPath) == out_real for lyr in source.GetUsedLayers()):
-        raise SkelError(f"{args.output}: is a layer of the source stage; refusing to overwrite it")
+    source = open_source(args)
     members = data["skeleton"].get("members") or []
     try:
         slices = [(Sdf.Path(m["prim"]), int(m["first_point"]), int(m["points"])) for m in members]
@@ -287,12 +307,7 @@ def over_source_together(layer, args, data, joints, joint_of_vertex, local_t, lo
     common = slices[0][0]
     for path, first, count in slices:
         common = common.GetCommonPrefix(path)
-        prim = source.GetPrimAtPath(path)
-        if not prim or not prim.IsA(UsdGeom.Mesh):
-            raise SkelError(f"{args.source}: no Mesh at {path}")
-        problem = instance_problem(args.source, prim)
-        if problem:
-            raise SkelError(problem)
+        prim = source_mesh(source, args, path)
         value = UsdGeom.Mesh(prim).GetPointsAttr().Get(Usd.TimeCode(float(data["skeleton"].get("rest_time", 0.0))))
         if value is None or len(value) != count:
             raise SkelError(f"{args.source}: {path} has {0 if value is None else len(value)} points but the "
@@ -311,19 +326,8 @@ def over_source_together(layer, args, data, joints, joint_of_vertex, local_t, lo
                                 f"common ancestor {common}; one skeleton cannot bind meshes of two SkelRoots")
             p = p.GetParent()
     root = source.GetRootLayer()
-    for key in ("upAxis", "metersPerUnit", "timeCodesPerSecond", "framesPerSecond", "startTimeCode", "endTimeCode"):
-        if root.pseudoRoot.HasInfo(key):
-            layer.pseudoRoot.SetInfo(key, root.pseudoRoot.GetInfo(key))
-    layer.subLayerPaths.append(asset_path(args.source, args.output))
-    if source.GetDefaultPrim():
-        layer.defaultPrim = source.GetDefaultPrim().GetName()
-    stage = Usd.Stage.Open(layer)
-    stage.SetEditTarget(Usd.EditTarget(layer))
-    ancestor = stage.GetPrimAtPath(common)
-    while ancestor and not ancestor.IsPseudoRoot() and not ancestor.IsA(UsdSkel.Root):
-        ancestor = ancestor.GetParent()
-    if not ancestor or ancestor.IsPseudoRoot():
-        stage.GetPrimAtPath(common).SetTypeName("SkelRoot")
+    stage = stage_over(layer, source, args)
+    ensure_skel_root(stage, common)
     skel = author_skeleton(stage, skel_path, joints, data["frames"], local_t, local_q, rest)
     # The motion is in world space: so is the skeleton.
     UsdGeom.Xformable(skel.GetPrim()).SetResetXformStack(True)

@@ -354,3 +354,26 @@ fn together_skips_a_changing_mesh_and_a_static_one() {
         .collect();
     assert_eq!(members, ["/BarRig/Bar/Bar"]);
 }
+
+/// A rest mesh that is not the meshes together is refused with one line naming it, in
+/// `segment` and in `map` alike, and nothing is written.
+#[test]
+fn a_rest_mesh_of_other_faces_is_refused_together() {
+    let dir = tempfile::tempdir().unwrap();
+    let abc = fixture("pieces.abc");
+    let obj = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/biped/rest.obj");
+    let (a, m) = (abc.to_str().unwrap(), obj.to_str().unwrap());
+    for (cmd, out) in [("segment", "seg"), ("map", "part")] {
+        let out = dir.path().join(out);
+        let o = out.to_str().unwrap();
+        let run = rigidseg(&[cmd, a, "--together", "--mesh", m, "-o", o, "-q"]);
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{cmd}: {err}");
+        assert!(
+            err.contains("rest.obj") && err.contains("--mesh disagrees with the moving meshes of"),
+            "{cmd}: {err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{cmd}: {err}");
+        assert!(!out.exists(), "{cmd} wrote {}", out.display());
+    }
+}

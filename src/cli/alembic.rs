@@ -164,21 +164,11 @@ fn together(
     let file = Arc::new(AlembicFile::open(archive)?);
     let mut together = file.open_together()?;
     // A rest pose given (the bind pose, say, as OBJ) must have the faces of the meshes together.
+    together.mesh = open::with_rest_given(together.mesh, mesh, &InputOptions::default(), || {
+        format!("the moving meshes of {} together", archive.display())
+    })?;
     let note = match mesh {
-        Some(m) => {
-            let given = open::read_mesh_file(m, &InputOptions::default())?;
-            open::same_mesh(&together.mesh, &given).map_err(|p| {
-                Error::file(
-                    m,
-                    format!(
-                        "--mesh disagrees with the moving meshes of {} together: {p}",
-                        archive.display()
-                    ),
-                )
-            })?;
-            together.mesh.positions = given.positions;
-            format!("rest pose: {}", m.display())
-        }
+        Some(m) => format!("rest pose: {}", m.display()),
         None => "rest pose: the first frame of the meshes together (give the bind pose with --mesh REST.obj if the clip leaves joints still)".to_string(),
     };
     let mut run = pipeline::segment(&together.mesh, Box::new(together.source), opts)?;

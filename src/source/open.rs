@@ -269,44 +269,19 @@ pub fn input_mesh(inputs: &[PathBuf], opts: &InputOptions, mesh: Option<&Path>) 
         ..opts.clone()
     };
     if let [one] = inputs {
-        if format_of(one, opts)? == Some(Format::Abc) && opts.together {
-            let own = Arc::new(AlembicFile::open(one)?).open_together()?.mesh;
-            if let Some(other) = mesh {
-                let given = read_mesh_file(other, &plain)?;
-                same_mesh(&own, &given).map_err(|p| {
-                    Error::file(
-                        other,
-                        format!(
-                            "--mesh disagrees with the moving meshes of {} together: {p}",
-                            one.display()
-                        ),
-                    )
-                })?;
-                return Ok(Mesh {
-                    positions: given.positions,
-                    ..own
+        if format_of(one, opts)? == Some(Format::Abc) {
+            if opts.together {
+                let own = Arc::new(AlembicFile::open(one)?).open_together()?.mesh;
+                return with_rest_given(own, mesh, &plain, || {
+                    format!("the moving meshes of {} together", one.display())
                 });
             }
-            return Ok(own);
-        }
-        if format_of(one, opts)? == Some(Format::Abc) {
             let file = AlembicFile::open(one)?;
             let m = file.choose(opts.object.as_deref())?;
             let own = file.mesh(m)?;
-            if let Some(other) = mesh {
-                let given = read_mesh_file(other, &plain)?;
-                same_mesh(&own, &given).map_err(|p| {
-                    Error::file(
-                        other,
-                        format!("--mesh disagrees with {} in {}: {p}", m.path, one.display()),
-                    )
-                })?;
-                return Ok(Mesh {
-                    positions: given.positions,
-                    ..own
-                });
-            }
-            return Ok(own);
+            return with_rest_given(own, mesh, &plain, || {
+                format!("{} in {}", m.path, one.display())
+            });
         }
     }
     let mesh_path = match mesh {
@@ -321,6 +296,26 @@ pub fn input_mesh(inputs: &[PathBuf], opts: &InputOptions, mesh: Option<&Path>) 
         }
     }
     read_mesh_file(&mesh_path, &plain)
+}
+
+/// `own` (an archive's mesh) with the positions of `rest` (`--mesh`, read with `opts`) when one
+/// is given, which must have its vertices and faces; `what` names `own` in the error.
+pub fn with_rest_given(
+    own: Mesh,
+    rest: Option<&Path>,
+    opts: &InputOptions,
+    what: impl Fn() -> String,
+) -> Result<Mesh> {
+    let Some(path) = rest else {
+        return Ok(own);
+    };
+    let given = read_mesh_file(path, opts)?;
+    same_mesh(&own, &given)
+        .map_err(|p| Error::file(path, format!("--mesh disagrees with {}: {p}", what())))?;
+    Ok(Mesh {
+        positions: given.positions,
+        ..own
+    })
 }
 
 /// The mesh ([`input_mesh`]) and the frames of a command's inputs.
