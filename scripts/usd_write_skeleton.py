@@ -304,11 +304,12 @@ def over_source_together(layer, args, data, joints, joint_of_vertex, local_t, lo
         raise SkelError(f"{args.folder}/skeleton.json: unreadable members: {e}")
     if not slices or sum(n for _, _, n in slices) != len(data["rest"]):
         raise SkelError(f"{args.folder}/skeleton.json: the members do not cover the {len(data['rest'])} points")
+    rest_time = Usd.TimeCode(float(data["skeleton"].get("rest_time", 0.0)))
     common = slices[0][0]
     for path, first, count in slices:
         common = common.GetCommonPrefix(path)
         prim = source_mesh(source, args, path)
-        value = UsdGeom.Mesh(prim).GetPointsAttr().Get(Usd.TimeCode(float(data["skeleton"].get("rest_time", 0.0))))
+        value = UsdGeom.Mesh(prim).GetPointsAttr().Get(rest_time)
         if value is None or len(value) != count:
             raise SkelError(f"{args.source}: {path} has {0 if value is None else len(value)} points but the "
                             f"motion is for {count}")
@@ -331,7 +332,6 @@ def over_source_together(layer, args, data, joints, joint_of_vertex, local_t, lo
     skel = author_skeleton(stage, skel_path, joints, data["frames"], local_t, local_q, rest)
     # The motion is in world space: so is the skeleton.
     UsdGeom.Xformable(skel.GetPrim()).SetResetXformStack(True)
-    rest_time = Usd.TimeCode(float(data["skeleton"].get("rest_time", 0.0)))
     for path, first, count in slices:
         to_world = UsdGeom.Xformable(source.GetPrimAtPath(path)).ComputeLocalToWorldTransform(rest_time)
         m = np.array(to_world.GetInverse(), dtype=np.float64)

@@ -4,6 +4,7 @@
 mod usd_support;
 
 use serde_json::Value;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use usd_support::*;
 
@@ -24,23 +25,28 @@ fn rigidseg_cmd(sub: &str, args: &[&std::ffi::OsStr]) -> std::process::Output {
         .unwrap()
 }
 
+/// The skinned tube with a hat (`skel_stage_with --hat`) segmented `--together` into DIR/out
+/// with a labels layer DIR/labels.usda and `extra` flags: (run, stage, out, layer, the tube's
+/// face joints).
+fn hat_together(
+    dir: &Path,
+    extra: &[&str],
+) -> (std::process::Output, PathBuf, PathBuf, PathBuf, Vec<u32>) {
+    let (stage, face_joint) = skel_stage_with(dir, "hat.usda", &["--hat"]);
+    let (out, layer) = (dir.join("out"), dir.join("labels.usda"));
+    let mut args: Vec<&std::ffi::OsStr> =
+        args![&stage, "--together", "-o", &out, "--usd-out", &layer].to_vec();
+    args.extend(extra.iter().map(std::ffi::OsStr::new));
+    let run = rigidseg(&args);
+    (run, stage, out, layer, face_joint)
+}
+
 /// A hat skinned to the tube's last joint and sitting on it is that joint's part: one label
 /// across the two meshes, written back to each prim as its own slice.
 #[test]
 fn a_hat_skinned_to_the_last_joint_is_that_joints_part() {
     let dir = tempfile::tempdir().unwrap();
-    let (stage, face_joint) = skel_stage_with(dir.path(), "hat.usda", &["--hat"]);
-    let (out, layer) = (dir.path().join("out"), dir.path().join("labels.usda"));
-    let run = rigidseg(args![
-        &stage,
-        "--together",
-        "-o",
-        &out,
-        "--usd-out",
-        &layer,
-        "--subsets",
-        "-q"
-    ]);
+    let (run, stage, out, layer, face_joint) = hat_together(dir.path(), &["--subsets", "-q"]);
     ok(&run);
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(!err.contains("note:"), "{err}");
@@ -331,17 +337,7 @@ fn a_prop_moved_by_its_transforms_is_read_in_world_space() {
 #[test]
 fn json_output_stays_json_with_a_labels_layer() {
     let dir = tempfile::tempdir().unwrap();
-    let (stage, _) = skel_stage_with(dir.path(), "hat.usda", &["--hat"]);
-    let (out, layer) = (dir.path().join("out"), dir.path().join("labels.usda"));
-    let run = rigidseg(args![
-        &stage,
-        "--together",
-        "-o",
-        &out,
-        "--usd-out",
-        &layer,
-        "--json"
-    ]);
+    let (run, ..) = hat_together(dir.path(), &["--json"]);
     ok(&run);
     let report: Value = serde_json::from_slice(&run.stdout)
         .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&run.stdout)));
