@@ -8,6 +8,7 @@
 //! when the mesh is far from unit size ([`float_scale`]).
 
 pub mod accumulate;
+pub mod blend_motions;
 pub mod blend_weights;
 pub mod bridges;
 pub mod coarser_levels;

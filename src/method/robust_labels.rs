@@ -4,9 +4,12 @@
 //! fit to all of a part's vertices is pulled towards the bones it blends with; the robust fit
 //! follows the part's own bone, so the border lands where the skin follows one bone more.
 //! Where three parts meet, border vertices take the label of their largest blend weight
-//! ([`crate::method::blend_weights`]) rather than of the least error.
+//! ([`crate::method::blend_weights`]) rather than of the least error. Last, the motions are
+//! fitted to each part's share of the blend vertices ([`crate::method::blend_motions`]) and
+//! the borders move once more.
 
 use crate::mesh::Mesh;
+use crate::method::blend_motions::blend_aware_motions;
 use crate::method::blend_weights::{convex_weights, largest, MAX_CANDIDATES};
 use crate::method::frame_sample::{FrameSample, FRAME_BUDGET};
 use crate::method::piece_sums::{frame_box, point, tri_area, used_vertices};
@@ -55,7 +58,7 @@ fn vertex_shares(mesh: &Mesh) -> Vec<f64> {
 
 /// Rest and frame coordinates as the moments use them (centred on their boxes, rest scale),
 /// converted when read: only a few vertices of a dense mesh are ever looked at.
-struct Trajectories<'a> {
+pub(super) struct Trajectories<'a> {
     rest: &'a [f32],
     frames: &'a [Vec<f32>],
     rest_centre: DVec3,
@@ -81,6 +84,11 @@ impl<'a> Trajectories<'a> {
         }
     }
 
+    /// How many frames every track has.
+    pub(super) fn frame_count(&self) -> usize {
+        self.frames.len()
+    }
+
     fn rest(&self, v: usize) -> DVec3 {
         point(self.rest, v as u32, self.rest_centre, self.scale)
     }
@@ -91,7 +99,7 @@ impl<'a> Trajectories<'a> {
 
     /// Vertex `v`'s rest position and positions over the frames, converted once for the
     /// several motions it is tried against.
-    fn track(&self, v: usize) -> Track {
+    pub(super) fn track(&self, v: usize) -> Track {
         let mut frames = [DVec3::ZERO; FRAME_BUDGET];
         let count = self.frames.len();
         for (f, q) in frames[..count].iter_mut().enumerate() {
@@ -131,19 +139,19 @@ fn fit(tracks: &[Track], weights: &[f64], frames: usize) -> Vec<RigidFit> {
 
 /// One vertex's rest position and its positions over the sampled frames (in place: a vertex
 /// is tracked many times, and the sample holds at most [`FRAME_BUDGET`] frames).
-struct Track {
-    rest: DVec3,
-    frames: [DVec3; FRAME_BUDGET],
-    count: usize,
+pub(super) struct Track {
+    pub(super) rest: DVec3,
+    pub(super) frames: [DVec3; FRAME_BUDGET],
+    pub(super) count: usize,
 }
 
 impl Track {
-    fn frames(&self) -> &[DVec3] {
+    pub(super) fn frames(&self) -> &[DVec3] {
         &self.frames[..self.count]
     }
 
     /// Mean over frames of |R p + t − q|² under `motion`.
-    fn error(&self, motion: &[RigidFit]) -> f64 {
+    pub(super) fn error(&self, motion: &[RigidFit]) -> f64 {
         let sum: f64 = motion
             .iter()
             .zip(self.frames())
@@ -154,7 +162,7 @@ impl Track {
 }
 
 /// The 1-ring of vertex `v` in `ring` ([`one_ring`]).
-fn around(ring: &(Vec<u32>, Vec<u32>), v: usize) -> &[u32] {
+pub(super) fn around(ring: &(Vec<u32>, Vec<u32>), v: usize) -> &[u32] {
     &ring.1[ring.0[v] as usize..ring.0[v + 1] as usize]
 }
 
@@ -267,22 +275,7 @@ fn robust_motions(
         let area: Vec<f64> = vs.iter().map(|&v| share[v as usize]).collect();
         // Each vertex's positions converted once for the fits and errors of every round.
         let tracks: Vec<Track> = vs.iter().map(|&v| traj.track(v as usize)).collect();
-        let frames = traj.frames.len();
-        let mut motion = fit(&tracks, &area, frames);
-        for _ in 0..ROBUST_ROUNDS {
-            let e: Vec<f64> = tracks.iter().map(|t| t.error(&motion)).collect();
-            let scale = weighted_median(&e, &area);
-            if scale <= 0.0 {
-                break;
-            }
-            let w: Vec<f64> = area
-                .iter()
-                .zip(&e)
-                .map(|(a, e)| a / (1.0 + e / scale))
-                .collect();
-            motion = fit(&tracks, &w, frames);
-        }
-        motion
+        robust_fit(&tracks, &area, traj.frames.len())
     });
     cache.0 = fitting
         .into_iter()
@@ -292,14 +285,45 @@ fn robust_motions(
     motions
 }
 
+/// The rigid motion per frame of `tracks` with area weights `area`, the points it fits badly
+/// down-weighted: weights divided by 1 + e / s (e a point's error, s the area-weighted median
+/// error), refitted [`ROBUST_ROUNDS`] times.
+pub(super) fn robust_fit(tracks: &[Track], area: &[f64], frames: usize) -> Vec<RigidFit> {
+    robust_fit_from(tracks, area, frames, fit(tracks, area, frames))
+}
+
+/// [`robust_fit`] with its first errors measured against `motion`, not the plain fit.
+pub(super) fn robust_fit_from(
+    tracks: &[Track],
+    area: &[f64],
+    frames: usize,
+    mut motion: Vec<RigidFit>,
+) -> Vec<RigidFit> {
+    for _ in 0..ROBUST_ROUNDS {
+        let e: Vec<f64> = tracks.iter().map(|t| t.error(&motion)).collect();
+        let scale = weighted_median(&e, area);
+        if scale <= 0.0 {
+            break;
+        }
+        let w: Vec<f64> = area
+            .iter()
+            .zip(&e)
+            .map(|(a, e)| a / (1.0 + e / scale))
+            .collect();
+        motion = fit(tracks, &w, frames);
+    }
+    motion
+}
+
 /// Vertex labels refitted with robust motions: from `labels` (the border vertices by fit),
 /// every vertex takes, among its own label and its neighbours', the segment whose robust
 /// motion leaves it the least error, until no vertex moves ([`RELABEL_ROUNDS`] at most), and
 /// where three labels meet, the one of its largest blend weight ([`relabel_by_blend`]); then
 /// the motions are fitted again to the new labels and the vertices relabelled, [`REFITS`]
-/// times in all, and the blend weights once more. Under linear blend skinning a vertex's error under bone b grows as
-/// (1 − w_b)², so this is the argmax of its weights, the skinning's own idea of where it
-/// belongs.
+/// times in all; then each part's motion is fitted to its own share of every blend vertex
+/// ([`blend_aware_motions`]) and the vertices relabelled once more. Under linear blend
+/// skinning a vertex's error under bone b grows as (1 − w_b)², so this is the argmax of its
+/// weights, the skinning's own idea of where it belongs.
 pub fn robust_vertex_labels(
     mesh: &Mesh,
     sample: &FrameSample,
@@ -352,6 +376,7 @@ fn refitted_labels(
     let count = labels.iter().max().map_or(0, |&m| m.max(-1) + 1) as usize;
     let (traj, share, ring) = (&setup.traj, &setup.share, &setup.ring);
     let mut cache = MotionCache::default();
+    let mut settled = None;
     for _ in 0..refits {
         let motions = robust_motions(traj, &labels, share, count, threads, &mut cache);
         let moved = relabel(traj, &motions, ring, &mut labels, threads);
@@ -359,15 +384,24 @@ fn refitted_labels(
         if !moved && !blended {
             // Settled: the motions below would be these, and the blend weights would move
             // nothing again.
-            join_small_islands(traj, &motions, ring, &mut labels);
-            return labels;
+            settled = Some(motions);
+            break;
         }
         if !moved {
             break;
         }
     }
-    // The blend weights once more, with the motions of the labels as they now are.
+    let motions = match settled {
+        Some(motions) => motions,
+        // The motions of the labels as they now are.
+        None => robust_motions(traj, &labels, share, count, threads, &mut cache),
+    };
+    join_small_islands(traj, &motions, ring, &mut labels);
+    // Then motions that know the blends (SSDR's transform step) from those of the labels as
+    // the islands left them, and the borders once more.
     let motions = robust_motions(traj, &labels, share, count, threads, &mut cache);
+    let motions = blend_aware_motions(traj, &labels, share, ring, &motions, threads);
+    relabel(traj, &motions, ring, &mut labels, threads);
     relabel_by_blend(traj, &motions, ring, &mut labels, threads);
     join_small_islands(traj, &motions, ring, &mut labels);
     labels
@@ -853,6 +887,65 @@ mod tests {
     }
 
     #[test]
+    fn blend_aware_motions_follow_the_bone_where_most_of_a_part_is_blend() {
+        // A strip of 29 columns turning about x = 20, its skin blended from x = 10 to 28: the
+        // turning part (x ≥ 19, the argmax) is nine blend columns and one rigid one. Its
+        // robust motion is pulled towards the still side; the blend-aware one, fitted to each
+        // vertex's own share, misfits the rigid column a quarter less.
+        let (columns, rows) = (29u32, 3u32);
+        let (mesh, rest) = grid(columns, rows);
+        let pivot = DVec3::new(20.0, 1.0, 0.0);
+        let sample = posed(&rest, &[0.0, 0.5, -0.4, 0.8, -0.7], |a, p| {
+            let turn = glam::DQuat::from_rotation_z(a) * glam::DQuat::from_rotation_x(0.3 * a);
+            p.lerp(
+                turn * (p - pivot) + pivot,
+                ((p.x - 10.0) / 18.0).clamp(0.0, 1.0),
+            )
+        });
+        let setup = LabelSetup::new(&mesh, &sample, 2);
+        let column = |v: usize| v as u32 / rows;
+        let labels: Vec<i32> = (0..mesh.vertex_count())
+            .map(|v| i32::from(column(v) >= 19))
+            .collect();
+        let robust = robust_motions(
+            &setup.traj,
+            &labels,
+            &setup.share,
+            2,
+            2,
+            &mut MotionCache::default(),
+        );
+        let aware = crate::method::blend_motions::blend_aware_motions(
+            &setup.traj,
+            &labels,
+            &setup.share,
+            &setup.ring,
+            &robust,
+            2,
+        );
+        // The error of each motion on the vertices that follow the turn alone (x = 28).
+        let rigid_error = |motions: &[Vec<RigidFit>]| -> f64 {
+            (0..mesh.vertex_count())
+                .filter(|&v| column(v) >= 28)
+                .map(|v| setup.traj.track(v).error(&motions[1]))
+                .sum()
+        };
+        let (before, after) = (rigid_error(&robust), rigid_error(&aware));
+        assert!(after < 0.85 * before, "{before:e} -> {after:e}");
+        for threads in [1, 3] {
+            let again = crate::method::blend_motions::blend_aware_motions(
+                &setup.traj,
+                &labels,
+                &setup.share,
+                &setup.ring,
+                &robust,
+                threads,
+            );
+            assert_eq!(again, aware, "{threads} threads");
+        }
+    }
+
+    #[test]
     fn a_border_far_from_where_the_motion_changes_moves_all_the_way() {
         // Without a blend the motion changes at x = 20; from x = 28, eight rings away, every
         // ring moves (one a round).
@@ -861,14 +954,13 @@ mod tests {
 
     #[test]
     fn refitted_motions_move_a_blend_border_to_the_argmax() {
-        // From x = 30 one fit stops at 23: the still side's motion is pulled by the blend
-        // vertices it holds. Fitted again without them, it stops at 21 (x = 20 is the tie).
-        let once = strip_border(30, true, 1);
-        let refitted = strip_border(30, true, REFITS);
-        assert!(
-            once.abs_diff(20) > refitted.abs_diff(20),
-            "{once} {refitted}"
-        );
+        // From x = 30 the robust fits alone stopped at 23 after one fit (the still side's
+        // motion pulled by the blend vertices it holds) and at 21 after three; with the
+        // blend-aware motions after them, both reach the tie at x = 20.
+        for refits in [1, REFITS] {
+            let border = strip_border(30, true, refits);
+            assert!(border.abs_diff(20) <= 1, "{refits} fits: {border}");
+        }
     }
 
     #[test]
