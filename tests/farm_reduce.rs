@@ -289,10 +289,7 @@ fn reduce_writes_the_level_asked_for_as_segment_does() {
     }
     for base in [SegmentOptions::default(), SegmentOptions::paper()] {
         let automatic = common::segment_frames(&anim.mesh, frames.clone(), &base);
-        // Four past the automatic count: the rigid method's sixth and seventh segments here
-        // split a rigid link, hold no vertex of their own and are written as the automatic
-        // five (README, "Choosing the number of parts").
-        let d = automatic.segmentation.d2 + 4;
+        let d = automatic.segmentation.d2 + 2;
         let opts = SegmentOptions {
             segments: Some(d),
             ..base

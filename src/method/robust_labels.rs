@@ -401,10 +401,28 @@ fn refitted_labels(
     // the islands left them, and the borders once more.
     let motions = robust_motions(traj, &labels, share, count, threads, &mut cache);
     let motions = blend_aware_motions(traj, &labels, share, ring, &motions, threads);
+    let before = labels.clone();
     relabel(traj, &motions, ring, &mut labels, threads);
     relabel_by_blend(traj, &motions, ring, &mut labels, threads);
+    keep_segments(&before, &mut labels, count);
     join_small_islands(traj, &motions, ring, &mut labels);
     labels
+}
+
+/// Gives back to every segment that `labels` no longer holds the vertices it held in `before`:
+/// the blend-aware motions refine borders, and the two motions of a part split in two can be so
+/// alike that a thin half is relabelled away (the demo creature at 17 segments wrote 14, 16
+/// before them).
+fn keep_segments(before: &[i32], labels: &mut [i32], count: usize) {
+    let mut held = vec![false; count];
+    for &l in labels.iter().filter(|&&l| l >= 0) {
+        held[l as usize] = true;
+    }
+    for (l, &b) in labels.iter_mut().zip(before) {
+        if b >= 0 && !held[b as usize] {
+            *l = b;
+        }
+    }
 }
 
 /// Islands of a label at most this many vertices large (the corners of one triangle) join
@@ -884,6 +902,15 @@ mod tests {
             .map(column)
             .min()
             .unwrap_or(columns)
+    }
+
+    #[test]
+    fn a_segment_relabelled_away_gets_its_vertices_back_and_others_keep_their_moves() {
+        let before = [0, 0, 1, 1, 2, 2, -1];
+        // Segment 1 lost both vertices, segment 2 one of its two to 0.
+        let mut labels = [0, 0, 0, 0, 0, 2, -1];
+        keep_segments(&before, &mut labels, 3);
+        assert_eq!(labels, [0, 0, 1, 1, 0, 2, -1]);
     }
 
     #[test]
