@@ -6,9 +6,10 @@
 //! snake's link, an octopus' tentacle tip) most vertices are blend vertices: what is left is
 //! pulled towards the neighbours, and the border with it.
 
-use crate::method::blend_weights::{convex_weights, MAX_CANDIDATES};
 use crate::method::rigid::RigidFit;
-use crate::method::robust_labels::{around, robust_fit_from, Track, Trajectories};
+use crate::method::robust_labels::{
+    around, candidate_weights, robust_fit_from, Track, Trajectories,
+};
 use glam::DVec3;
 
 /// A border vertex counts in a part's fit only when its weight for the part is above this: the
@@ -117,7 +118,7 @@ fn near_borders(labels: &[i32], ring: &(Vec<u32>, Vec<u32>)) -> Vec<u32> {
 }
 
 /// Vertex `v`'s convex blend weights over its own label's motion and those of the labels
-/// within two rings that fit it best alone ([`MAX_CANDIDATES`] in all), as (label, weight).
+/// within two rings that fit it best alone ([`candidate_weights`]), as (label, weight).
 fn blend_of(
     traj: &Trajectories,
     labels: &[i32],
@@ -134,25 +135,6 @@ fn blend_of(
         .collect();
     near.sort_unstable();
     near.dedup();
-    let track = traj.track(v);
-    let mut others: Vec<(f64, i32)> = near
-        .into_iter()
-        .map(|l| (track.error(&motions[l as usize]), l))
-        .collect();
-    others.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let candidates: Vec<i32> = std::iter::once(own)
-        .chain(others.iter().map(|&(_, l)| l))
-        .take(MAX_CANDIDATES)
-        .collect();
-    let predicted: Vec<Vec<DVec3>> = candidates
-        .iter()
-        .map(|&l| {
-            motions[l as usize]
-                .iter()
-                .map(|m| m.apply(track.rest))
-                .collect()
-        })
-        .collect();
-    let weights = convex_weights(&predicted, track.frames());
+    let (candidates, weights) = candidate_weights(&traj.track(v), own, near, motions);
     candidates.into_iter().zip(weights).collect()
 }

@@ -667,6 +667,37 @@ impl RingLabels {
     }
 }
 
+/// The convex blend weights of `track` over the motions of `own` and of the labels in `near`
+/// (other labels, ascending, distinct) that fit it best alone, [`MAX_CANDIDATES`] in all:
+/// (candidates, own first; their weights).
+pub(super) fn candidate_weights(
+    track: &Track,
+    own: i32,
+    near: Vec<i32>,
+    motions: &[Vec<RigidFit>],
+) -> (Vec<i32>, Vec<f64>) {
+    let mut others: Vec<(f64, i32)> = near
+        .into_iter()
+        .map(|l| (track.error(&motions[l as usize]), l))
+        .collect();
+    others.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let candidates: Vec<i32> = std::iter::once(own)
+        .chain(others.iter().map(|&(_, l)| l))
+        .take(MAX_CANDIDATES)
+        .collect();
+    let predicted: Vec<Vec<DVec3>> = candidates
+        .iter()
+        .map(|&l| {
+            motions[l as usize]
+                .iter()
+                .map(|m| m.apply(track.rest))
+                .collect()
+        })
+        .collect();
+    let weights = convex_weights(&predicted, track.frames());
+    (candidates, weights)
+}
+
 /// The label [`relabel_by_blend`] gives the labelled vertex `v` under the labels `old`.
 fn blend_label<'r>(
     traj: &Trajectories,
@@ -688,26 +719,7 @@ fn blend_label<'r>(
     if near.len() < 2 {
         return own;
     }
-    let track = traj.track(v);
-    let mut others: Vec<(f64, i32)> = near
-        .into_iter()
-        .map(|l| (track.error(&motions[l as usize]), l))
-        .collect();
-    others.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let candidates: Vec<i32> = std::iter::once(own)
-        .chain(others.iter().map(|&(_, l)| l))
-        .take(MAX_CANDIDATES)
-        .collect();
-    let predicted: Vec<Vec<DVec3>> = candidates
-        .iter()
-        .map(|&l| {
-            motions[l as usize]
-                .iter()
-                .map(|m| m.apply(track.rest))
-                .collect()
-        })
-        .collect();
-    let mut weights = convex_weights(&predicted, track.frames());
+    let (candidates, mut weights) = candidate_weights(&traj.track(v), own, near, motions);
     // Only its own label or a 1-ring's: the border moves a ring at a time.
     for (w, &l) in weights.iter_mut().zip(&candidates).skip(1) {
         if !neighbours(v).iter().any(|&u| old[u as usize] == l) {
