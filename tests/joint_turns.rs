@@ -1,0 +1,144 @@
+//! `scripts/joint_turns.py` reports how far each joint of a truth set turns and whether a run's
+//! labels merged it: on a three-bone tube whose first joint bends and second is stiff.
+
+mod usd_support;
+
+use serde_json::Value;
+use std::f64::consts::PI;
+use std::fmt::Write;
+use std::path::Path;
+use std::process::Command;
+
+/// Columns along x; a square cross-section of 4 vertices per column.
+const COLUMNS: usize = 30;
+
+/// The bone of column `c`: 0 for the first ten columns, 1 for the next ten, 2 for the rest.
+fn bone(c: usize) -> usize {
+    c / 10
+}
+
+/// The tube with bones 1 and 2 turned together by `angle` about the z axis through x = 9.5
+/// (between bones 0 and 1): the first joint bends, the second never does.
+fn tube_obj(angle: f64) -> String {
+    let mut obj = String::new();
+    for c in 0..COLUMNS {
+        for k in 0..4 {
+            let t = PI / 2.0 * k as f64 + 0.3;
+            let (x, y, z) = (c as f64, t.cos(), t.sin());
+            let (x, y) = if bone(c) > 0 {
+                let (dx, s, co) = (x - 9.5, angle.sin(), angle.cos());
+                (9.5 + co * dx - s * y, s * dx + co * y)
+            } else {
+                (x, y)
+            };
+            writeln!(obj, "v {x} {y} {z}").unwrap();
+        }
+    }
+    for c in 0..COLUMNS - 1 {
+        for k in 0..4 {
+            let (a, b) = (4 * c + k + 1, 4 * c + (k + 1) % 4 + 1);
+            writeln!(obj, "f {a} {b} {}", b + 4).unwrap();
+            writeln!(obj, "f {a} {} {}", b + 4, a + 4).unwrap();
+        }
+    }
+    obj
+}
+
+fn write_set(dir: &Path, angles_degrees: &[f64]) {
+    std::fs::create_dir_all(dir.join("poses")).unwrap();
+    std::fs::write(dir.join("rest.obj"), tube_obj(0.0)).unwrap();
+    for (i, a) in angles_degrees.iter().enumerate() {
+        std::fs::write(
+            dir.join("poses").join(format!("{i:03}.obj")),
+            tube_obj(a.to_radians()),
+        )
+        .unwrap();
+    }
+    let vertices = 4 * COLUMNS;
+    let truth: String = (0..vertices)
+        .map(|v| format!("{}\n", bone(v / 4)))
+        .collect();
+    std::fs::write(dir.join("gt_vertex_labels.txt"), truth).unwrap();
+    let weights: String = (0..vertices)
+        .map(|v| format!("{v} {} 1.0\n", bone(v / 4)))
+        .collect();
+    std::fs::write(
+        dir.join("weights_sparse.txt"),
+        format!("# vertex joint weight\n{weights}"),
+    )
+    .unwrap();
+    std::fs::write(dir.join("joints.txt"), "0 root\n1 middle\n2 tip\n").unwrap();
+}
+
+fn joint_turns(set: &Path, run: &Path) -> Value {
+    let out = Command::new(usd_support::python())
+        .arg(usd_support::crate_dir().join("scripts/joint_turns.py"))
+        .args([set, run])
+        .arg("--json")
+        .output()
+        .expect("run joint_turns.py");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+#[test]
+fn a_bent_joint_reads_its_turn_and_a_stiff_one_none() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = dir.path().join("set");
+    write_set(&set, &[30.0, -20.0, 10.0]);
+    // A run that keeps the root apart and the middle with the tip.
+    let run = dir.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let labels = (0..4 * COLUMNS).map(|v| (bone(v / 4) > 0) as i32);
+    std::fs::write(
+        run.join("vertex_labels.npy"),
+        rigidseg::io::output::npy_i32(labels),
+    )
+    .unwrap();
+    let report = joint_turns(&set, &run);
+    let joints = report["joints"].as_array().expect("joints");
+    assert_eq!(joints.len(), 2, "{report}");
+    let turn = |j: &Value| j["turn_degrees"].as_f64().expect("turn");
+    // Ascending: the stiff joint first, merged; then the bent one, split, at the RMS angle.
+    assert_eq!(joints[0]["bones"], serde_json::json!(["middle", "tip"]));
+    assert!(turn(&joints[0]) < 1e-3, "{report}");
+    assert_eq!(joints[0]["merged"], true);
+    assert_eq!(joints[1]["bones"], serde_json::json!(["root", "middle"]));
+    let rms = ((30.0f64.powi(2) + 20.0f64.powi(2) + 10.0f64.powi(2)) / 3.0).sqrt();
+    assert!((turn(&joints[1]) - rms).abs() < 1e-6, "{report}");
+    assert_eq!(joints[1]["merged"], false);
+    let summary = &report["summary"];
+    assert_eq!(summary["merged"], 1);
+    assert_eq!(summary["merged_under_5_degrees"], 1);
+    assert!((summary["least_turn_split"].as_f64().unwrap() - rms).abs() < 1e-6);
+}
+
+#[test]
+fn labels_of_another_mesh_are_one_line_naming_the_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = dir.path().join("set");
+    write_set(&set, &[30.0]);
+    let run = dir.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::write(
+        run.join("vertex_labels.npy"),
+        rigidseg::io::output::npy_i32([0, 1, 2].into_iter()),
+    )
+    .unwrap();
+    let out = Command::new(usd_support::python())
+        .arg(usd_support::crate_dir().join("scripts/joint_turns.py"))
+        .args([&set, &run])
+        .output()
+        .expect("run joint_turns.py");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("120 vertices") && err.contains("labels 3"),
+        "{err}"
+    );
+}
