@@ -1,6 +1,8 @@
 //! `rigidseg relabel` and `levels` as a user runs them: on a directory `segment` wrote for a
 //! synthetic articulated animation.
 
+mod common;
+
 use rigidseg::hierarchy;
 use rigidseg::io::output::read_npy_ints;
 use rigidseg::io::state::{State, STATE_FILE};
@@ -338,4 +340,66 @@ fn levels_lists_every_count_with_marks() {
         "{text}"
     );
     assert!(fails(&["levels", s(&base), "--up-to", "1"]).contains("offers 2 to"));
+}
+
+#[test]
+fn levels_of_a_rigid_run_say_how_far_apart_each_join_turns() {
+    // Three links: the first bends against the other two (30°, −20°, 10°); those never bend.
+    let tmp = tempfile::tempdir().unwrap();
+    let set = tmp.path().join("set");
+    common::write_bent_tube_set(&set, &[30.0, -20.0, 10.0]);
+    let run = tmp.path().join("run");
+    let rest = set.join("rest.obj");
+    let poses: Vec<String> = (0..3)
+        .map(|i| s(&set.join("poses").join(format!("{i:03}.obj"))).to_string())
+        .collect();
+    let mut args = vec!["segment", s(&rest)];
+    args.extend(poses.iter().map(String::as_str));
+    args.extend(["-o", s(&run), "-q"]);
+    ok(&args);
+    let doc: Value =
+        serde_json::from_str(&ok(&["levels", s(&run), "--json", "--up-to", "6"])).unwrap();
+    let rows = doc["levels"].as_array().unwrap();
+    let row = |d: u64| rows.iter().find(|r| r["segments"] == d).unwrap();
+    // Two segments merging into one: the bent joint, at about its RMS angle (each segment's
+    // rotation is fitted to its faces, the stretched band at the joint among them), the first
+    // link apart.
+    let rms = ((30.0f64.powi(2) + 20.0f64.powi(2) + 10.0f64.powi(2)) / 3.0).sqrt();
+    let one = row(1);
+    let turn = one["turn_degrees"].as_f64().expect("a turn");
+    assert!(
+        turn > 0.8 * rms && turn < rms + 0.5,
+        "{turn} against {rms}: {one}"
+    );
+    let faces = one["split_faces"].as_array().unwrap();
+    let sides: Vec<u64> = faces.iter().map(|f| f.as_u64().unwrap()).collect();
+    assert_eq!(sides.iter().sum::<u64>(), doc["faces"].as_u64().unwrap());
+    assert!(sides[0] <= sides[1] && sides[0] >= 8 * 8, "{one}");
+    // Finer splits cut a rigid link or the band at the joint: they turn a degree or less.
+    for d in 2..=6 {
+        if let Some(t) = row(d)["turn_degrees"].as_f64() {
+            assert!(t < 2.0, "level {d}: {}", row(d));
+        }
+    }
+    // The table shows the same, a column for the turn and one for the smaller side.
+    let text = ok(&["levels", s(&run), "--up-to", "3"]);
+    assert!(text.contains("turn  smaller side"), "{text}");
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("1 "))
+        .unwrap();
+    assert!(line.contains(&format!("{turn:.1}°")), "{text}");
+    // The paper's method keeps no pieces: its levels have no turns.
+    let paper = tmp.path().join("paper");
+    let mut args = vec!["segment", s(&rest)];
+    args.extend(poses.iter().map(String::as_str));
+    args.extend(["-o", s(&paper), "-q", "--method", "paper"]);
+    ok(&args);
+    let doc: Value = serde_json::from_str(&ok(&["levels", s(&paper), "--json"])).unwrap();
+    assert!(doc["levels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|r| r["turn_degrees"].is_null()));
+    assert!(!ok(&["levels", s(&paper)]).contains("turn"));
 }

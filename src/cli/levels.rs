@@ -1,4 +1,5 @@
 use crate::error::{Error, Result};
+use crate::hierarchy::turns::join_turns;
 use crate::hierarchy::{count_range, levels, Level};
 use crate::io::state::State;
 use serde_json::json;
@@ -29,6 +30,18 @@ pub fn run(args: Args) -> Result<()> {
     }
     let all = levels(seg);
     let shown = &all[..=up_to - lo];
+    // A rigid run's joins: how far apart the segments they merge turn (the shown levels only).
+    let n = seg.face_count;
+    let turns = match (&state.pieces, state.piece_sums()) {
+        (Some(pieces), Some(rows)) => join_turns(seg, &pieces.of_face, &rows, |k| {
+            (lo..=up_to).contains(&(n - k - 1))
+        }),
+        _ => Vec::new(),
+    };
+    let turn_of = |l: &Level| {
+        l.join
+            .and_then(|_| turns.get(n - l.segments - 1).copied().flatten())
+    };
     let mark = |l: &Level| match l.segments {
         d if d == seg.d2 && d == seg.d1 => "d1 = d2 (t1 cut, base)",
         d if d == seg.d2 => "d2 (base)",
@@ -45,6 +58,8 @@ pub fn run(args: Args) -> Result<()> {
                     "join_phase": l.join.map(|j| j.1.name()),
                     "smallest": l.smallest,
                     "largest": l.largest,
+                    "turn_degrees": turn_of(l).map(|t| t.degrees),
+                    "split_faces": turn_of(l).map(|t| t.faces),
                     "mark": mark(l),
                 })
             })
@@ -71,13 +86,19 @@ pub fn run(args: Args) -> Result<()> {
             seg.face_count, seg.t1, seg.d1, seg.t2, seg.d2
         );
     }
+    let turned = !turns.is_empty();
     outln!(
-        "{:>9}  {:>12}  {:>6}  {:>9}  {:>9}  mark",
+        "{:>9}  {:>12}  {:>6}  {:>9}  {:>9}  {}mark",
         "segments",
         if rigid { "join (ΔE)" } else { "join (rad)" },
         "phase",
         "smallest",
-        "largest"
+        "largest",
+        if turned {
+            "   turn  smaller side  "
+        } else {
+            ""
+        }
     );
     for l in shown {
         let (w, phase) = l.join.map_or(("-".to_string(), "-"), |(w, p)| {
@@ -90,8 +111,13 @@ pub fn run(args: Args) -> Result<()> {
                 p.name(),
             )
         });
+        let turn = match (turned, turn_of(l)) {
+            (false, _) => String::new(),
+            (true, Some(t)) => format!("{:>6.1}°  {:>12}  ", t.degrees, t.faces[0]),
+            (true, None) => format!("{:>7}  {:>12}  ", "-", "-"),
+        };
         outln!(
-            "{:>9}  {w:>12}  {phase:>6}  {:>9}  {:>9}  {}",
+            "{:>9}  {w:>12}  {phase:>6}  {:>9}  {:>9}  {turn}{}",
             l.segments,
             l.smallest,
             l.largest,

@@ -52,7 +52,7 @@ pub enum Command {
     Farm(farm::Args),
     /// New labels from OUTDIR's state: any segment count of the hierarchy, or new t1/t2.
     Relabel(relabel::Args),
-    /// The segment counts the hierarchy offers, with the arc weight at each step.
+    /// The segment counts the hierarchy offers, with the arc weight at each step (and, on a rigid run, how far apart its sides turn).
     Levels(levels::Args),
     /// Compare OUTDIR's segments with ground-truth labels (coverage, Rand index, Hamming, GCE/LCE).
     Eval(eval::Args),

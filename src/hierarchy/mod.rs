@@ -9,6 +9,7 @@
 
 mod components;
 pub mod relabel;
+pub mod turns;
 
 use crate::error::{Error, Result};
 use crate::method::segmentation::Segmentation;

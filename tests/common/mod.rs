@@ -5,6 +5,8 @@ use rigidseg::pipeline::{self, SegmentOptions, SegmentRun};
 use rigidseg::source::MemoryFrames;
 use rigidseg::synth::{Articulated, TubeChain};
 use rigidseg::Mesh;
+use std::f64::consts::PI;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -98,4 +100,70 @@ pub fn assert_fails_cleanly(args: &[&str], out: &Path, expect: &[&str]) {
     }
     let leftovers = std::fs::read_dir(out).map(|d| d.count()).unwrap_or(0);
     assert_eq!(leftovers, 0, "nothing may be written on failure");
+}
+
+// A three-bone tube as a truth set (scripts/joint_turns.py, levels' turns): the first joint bends,
+// the second never does.
+
+/// Columns along x; a square cross-section of 4 vertices per column.
+pub const COLUMNS: usize = 30;
+
+/// The bone of column `c`: 0 for the first ten columns, 1 for the next ten, 2 for the rest.
+pub fn bone(c: usize) -> usize {
+    c / 10
+}
+
+/// The tube with bones 1 and 2 turned together by `angle` about the z axis through x = 9.5
+/// (between bones 0 and 1): the first joint bends, the second never does.
+pub fn bent_tube_obj(angle: f64) -> String {
+    let mut obj = String::new();
+    for c in 0..COLUMNS {
+        for k in 0..4 {
+            let t = PI / 2.0 * k as f64 + 0.3;
+            let (x, y, z) = (c as f64, t.cos(), t.sin());
+            let (x, y) = if bone(c) > 0 {
+                let (dx, s, co) = (x - 9.5, angle.sin(), angle.cos());
+                (9.5 + co * dx - s * y, s * dx + co * y)
+            } else {
+                (x, y)
+            };
+            writeln!(obj, "v {x} {y} {z}").unwrap();
+        }
+    }
+    for c in 0..COLUMNS - 1 {
+        for k in 0..4 {
+            let (a, b) = (4 * c + k + 1, 4 * c + (k + 1) % 4 + 1);
+            writeln!(obj, "f {a} {b} {}", b + 4).unwrap();
+            writeln!(obj, "f {a} {} {}", b + 4, a + 4).unwrap();
+        }
+    }
+    obj
+}
+
+/// Writes the tube's truth set into `dir`: rest.obj, poses/NNN.obj (bent by each angle),
+/// gt_vertex_labels.txt, weights_sparse.txt (hard weights) and joints.txt.
+pub fn write_bent_tube_set(dir: &Path, angles_degrees: &[f64]) {
+    std::fs::create_dir_all(dir.join("poses")).unwrap();
+    std::fs::write(dir.join("rest.obj"), bent_tube_obj(0.0)).unwrap();
+    for (i, a) in angles_degrees.iter().enumerate() {
+        std::fs::write(
+            dir.join("poses").join(format!("{i:03}.obj")),
+            bent_tube_obj(a.to_radians()),
+        )
+        .unwrap();
+    }
+    let vertices = 4 * COLUMNS;
+    let truth: String = (0..vertices)
+        .map(|v| format!("{}\n", bone(v / 4)))
+        .collect();
+    std::fs::write(dir.join("gt_vertex_labels.txt"), truth).unwrap();
+    let weights: String = (0..vertices)
+        .map(|v| format!("{v} {} 1.0\n", bone(v / 4)))
+        .collect();
+    std::fs::write(
+        dir.join("weights_sparse.txt"),
+        format!("# vertex joint weight\n{weights}"),
+    )
+    .unwrap();
+    std::fs::write(dir.join("joints.txt"), "0 root\n1 middle\n2 tip\n").unwrap();
 }
