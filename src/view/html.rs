@@ -111,6 +111,32 @@ fn hierarchy(scene: &Scene) -> Result<Hierarchy> {
     }
 }
 
+/// On a rigid run, per count from `min` to `max`: how far apart the two sides of the split that
+/// reaches it turn, `[degrees, faces of the smaller side]` ([`crate::hierarchy::turns`]), null
+/// where it is not known (the fewest count; a split inside a piece). Null without pieces.
+fn split_turns(scene: &Scene, min: usize, max: usize) -> Value {
+    let Some((state, pieces, rows)) = scene
+        .state
+        .as_ref()
+        .and_then(|s| Some((s, s.pieces.as_ref()?, s.piece_sums()?)))
+    else {
+        return Value::Null;
+    };
+    let n = state.segmentation.face_count;
+    // The split reaching count c undoes join n − c.
+    let wanted = |k: usize| (min + 1..=max).contains(&(n - k));
+    let turns =
+        crate::hierarchy::turns::join_turns(&state.segmentation, &pieces.of_face, &rows, wanted);
+    (min..=max)
+        .map(|c| {
+            (c > min)
+                .then(|| turns.get(n - c).copied().flatten())
+                .flatten()
+                .map_or(Value::Null, |t| json!([t.degrees, t.faces[0]]))
+        })
+        .collect()
+}
+
 /// Per-segment rigid residuals from report.json's "motion" section, when there is one:
 /// `motion.segments` as objects with a label (`label` or `segment`) and a residual
 /// (`rms_residual`, `residual`, `rms` or `max_residual`), or `motion.residuals` indexed by label.
@@ -324,6 +350,7 @@ pub fn page(
         "joins": le_u32(&h.joins),
         "componentPairs": le_u32(&comp_pairs),
         "written": written,
+        "turns": split_turns(scene, h.min, h.max),
         "residuals": residuals(scene.report.as_ref(), scene.segments),
         "residualCount": residual_count,
         "frames": frames.len(),

@@ -133,6 +133,22 @@ try {
     }
   }
 
+  // Each count says how far apart the sides of the split that reached it turn, as `levels` does
+  // (its row of n − 1 segments is the join that undoes that split).
+  {
+    const n = report.d2 + 1;
+    await page.locator("#countbox").fill(String(n));
+    await page.locator("#countbox").press("Enter");
+    const text = await page.textContent("#count");
+    const levels = JSON.parse(rigidseg("levels", demo, "--json", "--up-to", String(n)));
+    const row = levels.levels.find((r) => r.segments === n - 1);
+    const expected = `last split turns ${row.turn_degrees.toFixed(1)}° (${row.split_faces[0]} faces)`;
+    check(`count ${n}: the page names its last split's turn as levels lists it`, text.includes(expected), `"${text}" vs "${expected}"`);
+    await page.locator("#countbox").fill(String(info.min));
+    await page.locator("#countbox").press("Enter");
+    check(`count ${info.min}: no split reaches the fewest count`, !(await page.textContent("#count")).includes("last split"));
+  }
+
   // The slider itself (logarithmic over a long range): its positions for small counts.
   for (const n of [info.min, report.d2 - 1, report.d2 + 2].filter((n) => n >= info.min && n <= info.max)) {
     const pos = await page.evaluate((n) => window.rigidseg.sliderPosition(n), n);
