@@ -1,5 +1,5 @@
 use crate::error::{Error, Result};
-use crate::hierarchy::turns::join_turns;
+use crate::hierarchy::turns::split_turns;
 use crate::hierarchy::{count_range, levels, Level};
 use crate::io::state::State;
 use serde_json::json;
@@ -30,17 +30,12 @@ pub fn run(args: Args) -> Result<()> {
     }
     let all = levels(seg);
     let shown = &all[..=up_to - lo];
-    // A rigid run's joins: how far apart the segments they merge turn (the shown levels only).
-    let n = seg.face_count;
-    let turns = match (&state.pieces, state.piece_sums()) {
-        (Some(pieces), Some(rows)) => join_turns(seg, &pieces.of_face, &rows, |k| {
-            (lo..=up_to).contains(&(n - k - 1))
-        }),
-        _ => Vec::new(),
-    };
+    // A rigid run's joins: how far apart the segments they merge turn. The row of D segments
+    // is the join that undoes the split reaching D + 1.
+    let turns = split_turns(&state, lo + 1..=up_to + 1);
     let turn_of = |l: &Level| {
-        l.join
-            .and_then(|_| turns.get(n - l.segments - 1).copied().flatten())
+        let turns = turns.as_ref()?;
+        turns.get(l.segments - lo).copied().flatten()
     };
     let mark = |l: &Level| match l.segments {
         d if d == seg.d2 && d == seg.d1 => "d1 = d2 (t1 cut, base)",
@@ -86,7 +81,7 @@ pub fn run(args: Args) -> Result<()> {
             seg.face_count, seg.t1, seg.d1, seg.t2, seg.d2
         );
     }
-    let turned = !turns.is_empty();
+    let turned = turns.is_some();
     outln!(
         "{:>9}  {:>12}  {:>6}  {:>9}  {:>9}  {}mark",
         "segments",

@@ -8,6 +8,7 @@
 
 use super::{preview, Scene};
 use crate::error::{Error, Result};
+use crate::hierarchy::turns::split_turns;
 use serde_json::{json, Value};
 
 const TEMPLATE: &str = include_str!("viewer.html");
@@ -112,29 +113,16 @@ fn hierarchy(scene: &Scene) -> Result<Hierarchy> {
 }
 
 /// On a rigid run, per count from `min` to `max`: how far apart the two sides of the split that
-/// reaches it turn, `[degrees, faces of the smaller side]` ([`crate::hierarchy::turns`]), null
-/// where it is not known (the fewest count; a split inside a piece). Null without pieces.
-fn split_turns(scene: &Scene, min: usize, max: usize) -> Value {
-    let Some((state, pieces, rows)) = scene
-        .state
-        .as_ref()
-        .and_then(|s| Some((s, s.pieces.as_ref()?, s.piece_sums()?)))
-    else {
-        return Value::Null;
-    };
-    let n = state.segmentation.face_count;
-    // The split reaching count c undoes join n − c.
-    let wanted = |k: usize| (min + 1..=max).contains(&(n - k));
-    let turns =
-        crate::hierarchy::turns::join_turns(&state.segmentation, &pieces.of_face, &rows, wanted);
-    (min..=max)
-        .map(|c| {
-            (c > min)
-                .then(|| turns.get(n - c).copied().flatten())
-                .flatten()
-                .map_or(Value::Null, |t| json!([t.degrees, t.faces[0]]))
-        })
-        .collect()
+/// reaches it turn, `[degrees, faces of the smaller side]` ([`split_turns`]), null where it is
+/// not known (the fewest count; a split inside a piece). Null without pieces.
+fn turns_json(scene: &Scene, min: usize, max: usize) -> Value {
+    match scene.state.as_ref().and_then(|s| split_turns(s, min..=max)) {
+        Some(turns) => turns
+            .iter()
+            .map(|t| t.map_or(Value::Null, |t| json!([t.degrees, t.faces[0]])))
+            .collect(),
+        None => Value::Null,
+    }
 }
 
 /// Per-segment rigid residuals from report.json's "motion" section, when there is one:
@@ -350,7 +338,7 @@ pub fn page(
         "joins": le_u32(&h.joins),
         "componentPairs": le_u32(&comp_pairs),
         "written": written,
-        "turns": split_turns(scene, h.min, h.max),
+        "turns": turns_json(scene, h.min, h.max),
         "residuals": residuals(scene.report.as_ref(), scene.segments),
         "residualCount": residual_count,
         "frames": frames.len(),
