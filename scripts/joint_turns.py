@@ -23,17 +23,7 @@ import sys
 
 import numpy as np
 
-
-def read_obj(path):
-    """(vertices as an N×3 array, faces as lists of 0-based vertex indices)."""
-    vertices, faces = [], []
-    with open(path) as f:
-        for line in f:
-            if line.startswith("v "):
-                vertices.append([float(x) for x in line.split()[1:4]])
-            elif line.startswith("f "):
-                faces.append([int(t.split("/")[0]) - 1 for t in line.split()[1:]])
-    return np.array(vertices, dtype=float).reshape(-1, 3), faces
+from weld_set import read_obj  # (vertices as an N×3 array, faces 0-based)
 
 
 def read_weights(path, labels):
