@@ -56,25 +56,39 @@ def angle_degrees(ra, rb):
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
-def joint_turns(set_dir, labels, core=0.9):
-    """The set's joints: dicts with the two bones, the turn (degrees RMS) and whether `labels`
-    (a segment per vertex) merge them; joints with a bone of fewer than 3 vertices are left out."""
-    rest, faces = read_obj(os.path.join(set_dir, "rest.obj"))
-    poses = [read_obj(p)[0] for p in sorted(glob.glob(os.path.join(set_dir, "poses", "*.obj")))]
-    truth = np.loadtxt(os.path.join(set_dir, "gt_vertex_labels.txt"), dtype=int).reshape(-1)
-    if len(truth) != len(rest) or len(labels) != len(rest):
-        sys.exit(f"joint_turns: {set_dir}: {len(rest)} vertices, truth has {len(truth)}, labels {len(labels)}")
-    if not poses or any(p.shape != rest.shape for p in poses):
-        sys.exit(f"joint_turns: {set_dir}/poses: no poses, or a pose with another vertex count")
+def read(path, reader):
+    """reader(path), or one line naming the file and the problem, and exit 1."""
+    try:
+        return reader(path)
+    except (OSError, ValueError, IndexError) as e:
+        sys.exit(f"joint_turns: {path}: {getattr(e, 'strerror', None) or e}")
+
+
+def read_names(path):
+    """{bone: name} from "index name" lines (none when the file is missing)."""
     names = {}
-    joints_txt = os.path.join(set_dir, "joints.txt")
-    if os.path.exists(joints_txt):
-        with open(joints_txt) as f:
+    if os.path.exists(path):
+        with open(path) as f:
             for line in f:
                 parts = line.split()
                 if len(parts) >= 2:
                     names[int(parts[0])] = parts[1]
-    weights = read_weights(os.path.join(set_dir, "weights_sparse.txt"), truth)
+    return names
+
+
+def joint_turns(set_dir, labels, core=0.9):
+    """The set's joints: dicts with the two bones, the turn (degrees RMS) and whether `labels`
+    (a segment per vertex) merge them; joints with a bone of fewer than 3 vertices are left out."""
+    at = lambda name: os.path.join(set_dir, name)
+    rest, faces = read(at("rest.obj"), read_obj)
+    poses = [read(p, read_obj)[0] for p in sorted(glob.glob(at(os.path.join("poses", "*.obj"))))]
+    truth = read(at("gt_vertex_labels.txt"), lambda p: np.loadtxt(p, dtype=int).reshape(-1))
+    if len(truth) != len(rest) or len(labels) != len(rest):
+        sys.exit(f"joint_turns: {set_dir}: {len(rest)} vertices, truth has {len(truth)}, labels {len(labels)}")
+    if not poses or any(p.shape != rest.shape for p in poses):
+        sys.exit(f"joint_turns: {set_dir}/poses: no poses, or a pose with another vertex count")
+    names = read(at("joints.txt"), read_names)
+    weights = read(at("weights_sparse.txt"), lambda p: read_weights(p, truth))
     rotations = {}
     for bone, held in weights.items():
         by_weight = sorted(held, key=lambda v: (-held[v], v))
@@ -127,9 +141,7 @@ def main():
                     help="skin weight a bone's fitted vertices need (default 0.9)")
     args = ap.parse_args()
     labels_path = os.path.join(args.outdir, "vertex_labels.npy")
-    if not os.path.exists(labels_path):
-        sys.exit(f"joint_turns: {labels_path}: no such file (give a folder rigidseg segment wrote)")
-    labels = np.load(labels_path).astype(int).reshape(-1)
+    labels = read(labels_path, lambda p: np.load(p).astype(int).reshape(-1))
     joints = joint_turns(args.set, labels, args.core)
     s = summary(joints)
     if args.json:

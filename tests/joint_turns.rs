@@ -82,3 +82,32 @@ fn labels_of_another_mesh_are_one_line_naming_the_set() {
         "{err}"
     );
 }
+
+#[test]
+fn a_missing_file_is_one_line_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = dir.path().join("set");
+    write_set(&set, &[30.0]);
+    let run = dir.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let one_line_naming = |name: &str| {
+        let out = Command::new(usd_support::python())
+            .arg(usd_support::crate_dir().join("scripts/joint_turns.py"))
+            .args([&set, &run])
+            .output()
+            .expect("run joint_turns.py");
+        assert!(!out.status.success() && out.stdout.is_empty());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(name) && err.contains("No such file"), "{err}");
+    };
+    // No labels in the run, then no rest mesh in the set.
+    one_line_naming("vertex_labels.npy");
+    std::fs::write(
+        run.join("vertex_labels.npy"),
+        rigidseg::io::output::npy_i32((0..4 * COLUMNS as i32).map(|v| v / 40)),
+    )
+    .unwrap();
+    std::fs::remove_file(set.join("rest.obj")).unwrap();
+    one_line_naming("rest.obj");
+}
