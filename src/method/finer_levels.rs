@@ -35,7 +35,9 @@
 //! A split that leaves a rigid link's skin blend as a segment of its own is undone
 //! ([`InsideTree::undo_blend_splits`]). Then the base follows the finer order down while its next
 //! split is a clean joint ([`InsideTree::split_clean_joints`]): on a game mesh a spine, tail or
-//! neck is skin blend from end to end, so no side is rigid, yet its links turn apart.
+//! neck is skin blend from end to end, so no side is rigid, yet its links turn apart. Where the
+//! next split is not one but its segment sheds a side one level down cleanly (an ear Ward joined
+//! to half of the head), the tree is re-rooted there and that split taken.
 //!
 //! Below the base, the base segments merge afresh, any two neighbours: followers first, then
 //! Ward's ([`crate::method::coarser_levels`]). Above it, a split that
@@ -295,38 +297,197 @@ impl InsideTree {
     /// nested and the count the same at any resolution: the Sumner cat's next split is the same
     /// at ×1, ×4 and ×16 (explaining 82–86 % and turning 0.90–0.96 rad²), and the one after
     /// it fails at every resolution. Only the few nodes looked at get their turns.
-    pub fn split_clean_joints(&mut self, rows: &PieceSums) {
+    ///
+    /// Where the next split is not a clean joint but the segment sheds one side of it one
+    /// level down as one ([`InsideTree::best_reroot`]), that becomes the segment's split: Ward's
+    /// area-weighted costs join a small rigid part to the nearest piece of its neighbour
+    /// before that neighbour is whole (a low-poly quadruped's ear to half of its head), so the
+    /// tree offers "ear and half the head | the other half" where the rig has "ear | head".
+    /// The same arcs, so the levels stay nested; the cat's count does not move (none of its
+    /// refused splits sheds a clean side).
+    pub fn split_clean_joints(&mut self, rows: &PieceSums, tree: (&[[u32; 2]], &[u32])) {
         let kept = turn_frames(rows.frames);
         let mut clean = vec![false; self.joins.len()];
-        let rank = |j: usize, clean: &mut Vec<bool>| {
-            let [a, b] = self.children[j];
-            let (score, is_clean) = if self.explained(j) > 0.0 {
-                let misfit = [a, b, rows.count + j].map(|n| self.node_misfit(n, rows));
-                let turn = |n: usize| node_turn(node_row(rows, &self.unions, n), &kept);
-                let turned = mean_squared_angle(&turn(a), &turn(b));
-                (
-                    self.split_score(j, misfit, turned),
-                    self.is_clean_joint(j, misfit, turned),
-                )
-            } else {
-                (0.0, false)
-            };
-            clean[j] = is_clean;
-            (score.to_bits(), j)
-        };
-        let mut frontier: BinaryHeap<(u64, usize)> =
-            self.frontier.iter().map(|&j| rank(j, &mut clean)).collect();
-        let mut splits = Vec::new();
+        let mut frontier: BinaryHeap<(u64, usize)> = std::mem::take(&mut self.frontier)
+            .into_iter()
+            .map(|j| self.rank_split(j, rows, &kept, &mut clean))
+            .collect();
+        let mut rerooted = 0;
         while let Some(&(_, j)) = frontier.peek() {
             if !clean[j] {
-                break;
+                // The segment may still shed a side one level down (an ear its Ward tree
+                // joined to half of the head first): that split becomes its own.
+                let Some(r) = (rerooted < MAX_REROOTS)
+                    .then(|| self.best_reroot(j, rows, &kept, tree))
+                    .flatten()
+                else {
+                    break;
+                };
+                rerooted += 1;
+                self.reroot(r, rows);
+                frontier.pop();
+                frontier.push(self.rank_split(j, rows, &kept, &mut clean));
+                if !clean[j] {
+                    break;
+                }
+                continue;
             }
             frontier.pop();
-            splits.push(j);
-            frontier.extend(self.below(j).map(|c| rank(c, &mut clean)));
+            self.splits.push(j);
+            let below: Vec<usize> = self.below(j).collect();
+            frontier.extend(
+                below
+                    .into_iter()
+                    .map(|c| self.rank_split(c, rows, &kept, &mut clean)),
+            );
         }
-        self.splits.extend(splits);
         self.frontier = frontier.into_iter().map(|(_, j)| j).collect();
+    }
+
+    /// Join `j`'s finer-order rank and whether it is a clean joint (into `clean[j]`).
+    fn rank_split(
+        &self,
+        j: usize,
+        rows: &PieceSums,
+        kept: &[usize],
+        clean: &mut [bool],
+    ) -> (u64, usize) {
+        let [a, b] = self.children[j];
+        let (score, is_clean) = if self.explained(j) > 0.0 {
+            let misfit = [a, b, rows.count + j].map(|n| self.node_misfit(n, rows));
+            let turn = |n: usize| node_turn(node_row(rows, &self.unions, n), kept);
+            let turned = mean_squared_angle(&turn(a), &turn(b));
+            (
+                self.split_score(j, misfit, turned),
+                self.is_clean_joint(j, misfit, turned),
+            )
+        } else {
+            (0.0, false)
+        };
+        clean[j] = is_clean;
+        (score.to_bits(), j)
+    }
+
+    /// The clean joint ([`InsideTree::is_clean_joint`]) that splits join `j` = (c, y) one
+    /// level down, shedding a side `e` of c = (e, h) from the whole (the arc of `j` joining h,
+    /// not e, to y, so that h and y stay one set): the [`Reroot`] that makes it `j`'s split,
+    /// the best by [`InsideTree::split_score`] if several are.
+    fn best_reroot(
+        &self,
+        j: usize,
+        rows: &PieceSums,
+        kept: &[usize],
+        (arc_faces, of_face): (&[[u32; 2]], &[u32]),
+    ) -> Option<Reroot> {
+        let pieces = rows.count;
+        let frames = rows.frames;
+        let whole = self.node_misfit(pieces + j, rows);
+        let union_energy = self.joins[j].residual;
+        let mut best: Option<(f64, Reroot)> = None;
+        for (side, c) in self.children[j].into_iter().enumerate() {
+            let Some(ci) = c.checked_sub(pieces) else {
+                continue;
+            };
+            let y = self.children[j][1 - side];
+            for (pick, e) in self.children[ci].into_iter().enumerate() {
+                let h = self.children[ci][1 - pick];
+                if !self.owns[e] || !(self.owns[h] || self.owns[y]) {
+                    continue;
+                }
+                let inside_e = self.pieces_under(e, pieces);
+                let [fa, fb] = arc_faces[self.joins[j].arc as usize];
+                if inside_e.contains(&of_face[fa as usize])
+                    || inside_e.contains(&of_face[fb as usize])
+                {
+                    continue;
+                }
+                let rest: Vec<f64> = node_row(rows, &self.unions, h)
+                    .iter()
+                    .zip(node_row(rows, &self.unions, y))
+                    .map(|(p, q)| p + q)
+                    .collect();
+                let rest_energy = residual(&rest, None, frames);
+                let e_row = node_row(rows, &self.unions, e);
+                let e_energy = self.node_energy(e, rows);
+                let cost = (union_energy - e_energy - rest_energy).max(0.0);
+                if cost <= self.noise || union_energy <= 0.0 {
+                    continue;
+                }
+                let share = (cost / union_energy).min(1.0);
+                let misfit = [
+                    relative_misfit(e_row, e_energy, frames),
+                    relative_misfit(&rest, rest_energy, frames),
+                    whole,
+                ];
+                let turned = mean_squared_angle(&node_turn(e_row, kept), &node_turn(&rest, kept));
+                if !clean_joint(share, misfit, turned) {
+                    continue;
+                }
+                let score = score_of(share, misfit, turned, cost);
+                if best.as_ref().is_none_or(|b| score > b.0) {
+                    let reroot = Reroot {
+                        outer: j,
+                        inner: ci,
+                        shed: e,
+                        kept: [h, y],
+                        rest,
+                        rest_energy,
+                    };
+                    best = Some((score, reroot));
+                }
+            }
+        }
+        best.map(|(_, r)| r)
+    }
+
+    /// Makes `r.shed` the side of `r.outer`'s split: the inner join becomes the rest of the
+    /// whole (by the outer join's arc), the outer one sheds the side (by the inner's arc). In
+    /// place: the inner join's number now names the rest, so the joins are no longer in
+    /// merge order, which nothing after [`inside_tree`] needs.
+    fn reroot(&mut self, r: Reroot, rows: &PieceSums) {
+        let pieces = rows.count;
+        let [h, y] = r.kept;
+        let weight = |t: &Self, n: usize| node_row(rows, &t.unions, n)[0];
+        let (inner, outer) = (self.joins[r.inner], self.joins[r.outer]);
+        let shed_energy = self.node_energy(r.shed, rows);
+        self.joins[r.inner] = Join {
+            arc: outer.arc,
+            cost: (r.rest_energy - self.node_energy(h, rows) - self.node_energy(y, rows)).max(0.0),
+            weights: [weight(self, h), weight(self, y)],
+            residual: r.rest_energy,
+        };
+        self.joins[r.outer] = Join {
+            arc: inner.arc,
+            cost: (outer.residual - shed_energy - r.rest_energy).max(0.0),
+            weights: [weight(self, r.shed), r.rest[0]],
+            residual: outer.residual,
+        };
+        self.children[r.inner] = [h, y];
+        self.children[r.outer] = [r.shed, pieces + r.inner];
+        self.owns[pieces + r.inner] = self.owns[h] || self.owns[y];
+        let width = rows.row_len();
+        self.unions[r.inner * width..(r.inner + 1) * width].copy_from_slice(&r.rest);
+    }
+
+    /// A node's residual: a piece's own, a join's union's.
+    fn node_energy(&self, n: usize, rows: &PieceSums) -> f64 {
+        match n.checked_sub(rows.count) {
+            Some(k) => self.joins[k].residual,
+            None => residual(rows.row(n), None, rows.frames),
+        }
+    }
+
+    /// The pieces inside node `n`.
+    fn pieces_under(&self, n: usize, pieces: usize) -> Vec<u32> {
+        let mut out = Vec::new();
+        let mut stack = vec![n];
+        while let Some(m) = stack.pop() {
+            match m.checked_sub(pieces) {
+                None => out.push(m as u32),
+                Some(k) => stack.extend(self.children[k]),
+            }
+        }
+        out
     }
 
     /// A joint by the turn alone: the sides of join `j` turn apart by [`JOINT_TURN`] and are
@@ -336,24 +497,48 @@ impl InsideTree {
     /// [`SOFTER_WHOLE`] times softer (an ear on a soft head explains little of the head's
     /// misfit). `misfit` holds the relative misfits of the two sides and the whole.
     fn is_clean_joint(&self, j: usize, misfit: [f64; 3], turned: f64) -> bool {
-        let [a, b, whole] = misfit;
-        let (cleanest, softest) = (a.min(b), a.max(b));
-        let explains = self.explained(j) >= JOINT_SPLIT
-            || (cleanest <= RIGID_MISFIT && whole >= SOFTER_WHOLE * cleanest);
-        explains && whole > RIGID_MISFIT && softest <= whole && turned >= JOINT_TURN
+        clean_joint(self.explained(j), misfit, turned)
     }
 
     /// The finer levels' rank of join `j`'s split (see the module's notes) from the relative
     /// misfits of its sides and whole and their turn apart.
     fn split_score(&self, j: usize, misfit: [f64; 3], turned: f64) -> f64 {
-        let [a, b, whole] = misfit;
         // A side softer than the whole (relative to its own size) is a slice of soft tissue
         // or a blend ring rather than a link: such a split ranks lower by the square of how
         // much softer its softer side is.
-        let firmness = (whole / a.max(b).max(f64::MIN_POSITIVE)).min(1.0);
-        self.explained(j) * turned * self.joins[j].cost.max(0.0).sqrt() * firmness * firmness
+        score_of(self.explained(j), misfit, turned, self.joins[j].cost)
     }
 }
+
+/// [`InsideTree::is_clean_joint`] for a split explaining `share` of its whole's misfit.
+fn clean_joint(share: f64, misfit: [f64; 3], turned: f64) -> bool {
+    let [a, b, whole] = misfit;
+    let (cleanest, softest) = (a.min(b), a.max(b));
+    let explains =
+        share >= JOINT_SPLIT || (cleanest <= RIGID_MISFIT && whole >= SOFTER_WHOLE * cleanest);
+    explains && whole > RIGID_MISFIT && softest <= whole && turned >= JOINT_TURN
+}
+
+/// A join's split moved one level down ([`InsideTree::best_reroot`]): `outer` sheds `shed`,
+/// `inner` becomes the rest (`kept`, with moments `rest`).
+struct Reroot {
+    outer: usize,
+    inner: usize,
+    shed: usize,
+    kept: [usize; 2],
+    rest: Vec<f64>,
+    rest_energy: f64,
+}
+
+/// [`InsideTree::split_score`] from a split's share, misfits, turn and cost.
+fn score_of(share: f64, misfit: [f64; 3], turned: f64, cost: f64) -> f64 {
+    let [a, b, whole] = misfit;
+    let firmness = (whole / a.max(b).max(f64::MIN_POSITIVE)).min(1.0);
+    share * turned * cost.max(0.0).sqrt() * firmness * firmness
+}
+
+/// At most this many re-rooted splits ([`InsideTree::split_clean_joints`]) per run.
+const MAX_REROOTS: usize = 8;
 
 /// The finer levels checked for a blend ring ([`InsideTree::order`]; only splits with a rigid
 /// side can leave one). Each check labels every piece and fits every segment, so the cap keeps
@@ -1032,7 +1217,7 @@ mod tests {
             let around = VertexPieces::new(&mesh, None, tree.1);
             let mut inside = inside_tree(&joins, &rows, tree, &around, 2);
             let at_base = inside.splits.len();
-            inside.split_clean_joints(&rows);
+            inside.split_clean_joints(&rows, tree);
             (
                 at_base,
                 inside.order(&rows, &row_adjacency(rows.count), 2).1,
@@ -1138,6 +1323,80 @@ mod tests {
             row.iter_mut().zip(rows.row(i)).for_each(|(x, y)| *x += y);
         }
         m / relative_misfit(&row, 1.0, rows.frames)
+    }
+
+    #[test]
+    fn an_ear_joined_to_half_of_the_head_comes_off_the_whole_head() {
+        // Squares 0 (an ear, turning rigidly about the head's edge) and 1, 2 (the head's
+        // halves, both sheared alike: soft, one body). Ward joined the ear to half 1 first,
+        // then the head's other half: the top split (ear + half | half) is no clean joint,
+        // but shedding the ear from the whole head is.
+        let mesh = fans(3);
+        let of_face: Vec<u32> = (0..12).map(|f| f / 4).collect();
+        let arcs = [[1, 7], [5, 11]];
+        let tree = (&arcs[..], &of_face[..]);
+        let (ear, shear) = ([0.0, 1.0, -0.8], [0.0, 0.6, -0.5]);
+        let hinge = DVec3::new(1.0, 0.5, 0.0);
+        let sums: Vec<Vec<RigidSums>> = (0..3)
+            .map(|square| {
+                let points: Vec<DVec3> = (0..mesh.vertex_count())
+                    .map(|v| {
+                        let p = &mesh.positions[3 * v..3 * v + 3];
+                        DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)
+                    })
+                    .filter(|p| p.x >= square as f64 && p.x <= square as f64 + 1.0)
+                    .collect();
+                (0..3)
+                    .map(|f| {
+                        let mut s = RigidSums::default();
+                        for &p in &points {
+                            let q = if square == 0 {
+                                hinge + glam::DQuat::from_rotation_z(ear[f]) * (p - hinge)
+                            } else {
+                                p + DVec3::X * shear[f] * (p.y - 0.5)
+                            };
+                            s.add_point(1.0, p, q);
+                        }
+                        s
+                    })
+                    .collect()
+            })
+            .collect();
+        let rows = rows_from_sums(&sums);
+        let energy = |of: &[usize]| {
+            let mut row = vec![0.0; rows.row_len()];
+            for &i in of {
+                row.iter_mut().zip(rows.row(i)).for_each(|(x, y)| *x += y);
+            }
+            residual(&row, None, rows.frames)
+        };
+        let union = |of: &[usize], a: &[usize], b: &[usize]| {
+            let e = energy(of);
+            join(0, e - energy(a) - energy(b), e)
+        };
+        let joins = vec![
+            Join {
+                arc: 0,
+                ..union(&[0, 1], &[0], &[1])
+            },
+            Join {
+                arc: 1,
+                ..union(&[0, 1, 2], &[0, 1], &[2])
+            },
+        ];
+        let around = VertexPieces::new(&mesh, None, tree.1);
+        let mut inside = inside_tree(&joins, &rows, tree, &around, 1);
+        assert!(inside.splits.is_empty(), "no rigid split at the base");
+        inside.split_clean_joints(&rows, tree);
+        // The top join now sheds the ear (piece 0) from the head (join 0, now halves 1 + 2,
+        // by the arc between them), and the base keeps that split alone.
+        assert_eq!(inside.splits, vec![1]);
+        assert_eq!(inside.children, vec![[1, 2], [0, 3]]);
+        let arcs_joined: Vec<u32> = inside.base_joins().map(|j| j.arc).collect();
+        assert_eq!(arcs_joined, vec![1]);
+        // Its cost is the ear's split from the whole head.
+        let shed = energy(&[0, 1, 2]) - energy(&[0]) - energy(&[1, 2]);
+        assert!((inside.joins[1].cost - shed).abs() <= 1e-12 * energy(&[0, 1, 2]));
     }
 
     #[test]

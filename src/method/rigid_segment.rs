@@ -126,7 +126,7 @@ pub fn rigid_segmentation(
         threads,
     );
     inside.undo_blend_splits(&piece_rows, &adjacency);
-    inside.split_clean_joints(&piece_rows);
+    inside.split_clean_joints(&piece_rows, (&arc_faces, &pieces.of_face));
     // The base: the pieces and the inside joins but the rigid splits. Its vertices are labelled
     // while the finer levels are ordered (the merge above is mostly one thread).
     let mut uf = UnionFind::new(faces);
