@@ -8,21 +8,36 @@ use common::{bone, write_bent_tube_set as write_set, COLUMNS};
 
 use serde_json::Value;
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Output};
 
-fn joint_turns(set: &Path, run: &Path) -> Value {
-    let out = Command::new(usd_support::python())
+/// `scripts/joint_turns.py SET RUN` (with `--json` if asked), as it exited.
+fn run_script(set: &Path, run: &Path, json: bool) -> Output {
+    Command::new(usd_support::python())
         .arg(usd_support::crate_dir().join("scripts/joint_turns.py"))
         .args([set, run])
-        .arg("--json")
+        .args(json.then_some("--json"))
         .output()
-        .expect("run joint_turns.py");
+        .expect("run joint_turns.py")
+}
+
+fn joint_turns(set: &Path, run: &Path) -> Value {
+    let out = run_script(set, run, true);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+/// A run directory `run` holding only these vertex labels.
+fn write_labels(run: &Path, labels: impl ExactSizeIterator<Item = i32>) {
+    std::fs::create_dir_all(run).unwrap();
+    std::fs::write(
+        run.join("vertex_labels.npy"),
+        rigidseg::io::output::npy_i32(labels),
+    )
+    .unwrap();
 }
 
 #[test]
@@ -32,13 +47,7 @@ fn a_bent_joint_reads_its_turn_and_a_stiff_one_none() {
     write_set(&set, &[30.0, -20.0, 10.0]);
     // A run that keeps the root apart and the middle with the tip.
     let run = dir.path().join("run");
-    std::fs::create_dir_all(&run).unwrap();
-    let labels = (0..4 * COLUMNS).map(|v| (bone(v / 4) > 0) as i32);
-    std::fs::write(
-        run.join("vertex_labels.npy"),
-        rigidseg::io::output::npy_i32(labels),
-    )
-    .unwrap();
+    write_labels(&run, (0..4 * COLUMNS).map(|v| (bone(v / 4) > 0) as i32));
     let report = joint_turns(&set, &run);
     let joints = report["joints"].as_array().expect("joints");
     assert_eq!(joints.len(), 2, "{report}");
@@ -63,17 +72,8 @@ fn labels_of_another_mesh_are_one_line_naming_the_set() {
     let set = dir.path().join("set");
     write_set(&set, &[30.0]);
     let run = dir.path().join("run");
-    std::fs::create_dir_all(&run).unwrap();
-    std::fs::write(
-        run.join("vertex_labels.npy"),
-        rigidseg::io::output::npy_i32([0, 1, 2].into_iter()),
-    )
-    .unwrap();
-    let out = Command::new(usd_support::python())
-        .arg(usd_support::crate_dir().join("scripts/joint_turns.py"))
-        .args([&set, &run])
-        .output()
-        .expect("run joint_turns.py");
+    write_labels(&run, [0, 1, 2].into_iter());
+    let out = run_script(&set, &run, false);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.lines().count(), 1, "{err}");
@@ -91,11 +91,7 @@ fn a_missing_file_is_one_line_naming_it() {
     let run = dir.path().join("run");
     std::fs::create_dir_all(&run).unwrap();
     let one_line_naming = |name: &str| {
-        let out = Command::new(usd_support::python())
-            .arg(usd_support::crate_dir().join("scripts/joint_turns.py"))
-            .args([&set, &run])
-            .output()
-            .expect("run joint_turns.py");
+        let out = run_script(&set, &run, false);
         assert!(!out.status.success() && out.stdout.is_empty());
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(err.lines().count(), 1, "{err}");
@@ -103,11 +99,7 @@ fn a_missing_file_is_one_line_naming_it() {
     };
     // No labels in the run, then no rest mesh in the set.
     one_line_naming("vertex_labels.npy");
-    std::fs::write(
-        run.join("vertex_labels.npy"),
-        rigidseg::io::output::npy_i32((0..4 * COLUMNS as i32).map(|v| v / 40)),
-    )
-    .unwrap();
+    write_labels(&run, (0..4 * COLUMNS as i32).map(|v| v / 40));
     std::fs::remove_file(set.join("rest.obj")).unwrap();
     one_line_naming("rest.obj");
 }

@@ -299,7 +299,8 @@ impl InsideTree {
     /// it fails at every resolution. Only the few nodes looked at get their turns.
     ///
     /// Where the next split is not a clean joint but the segment sheds one side of it one
-    /// level down as one ([`InsideTree::best_reroot`]), that becomes the segment's split: Ward's
+    /// level down as one ([`InsideTree::best_reroot`]), that becomes the segment's split (and
+    /// takes its place in the order by its own rank; at most [`MAX_REROOTS`]): Ward's
     /// area-weighted costs join a small rigid part to the nearest piece of its neighbour
     /// before that neighbour is whole (a low-poly quadruped's ear to half of its head), so the
     /// tree offers "ear and half the head | the other half" where the rig has "ear | head".
@@ -327,9 +328,8 @@ impl InsideTree {
                 self.reroot(r, rows);
                 frontier.pop();
                 frontier.push(self.rank_split(j, rows, &kept, &mut clean));
-                if !clean[j] {
-                    break;
-                }
+                // The same numbers `best_reroot` passed: it now ranks with the others.
+                debug_assert!(clean[j], "a re-rooted split is a clean joint");
                 continue;
             }
             frontier.pop();
@@ -383,6 +383,7 @@ impl InsideTree {
         let frames = rows.frames;
         let whole = self.node_misfit(pieces + j, rows);
         let union_energy = self.joins[j].residual;
+        let arc_pieces = arc_faces[self.joins[j].arc as usize].map(|f| of_face[f as usize]);
         let mut best: Option<(f64, Reroot)> = None;
         for (side, c) in self.children[j].into_iter().enumerate() {
             let Some(ci) = c.checked_sub(pieces) else {
@@ -394,10 +395,10 @@ impl InsideTree {
                 if !self.owns[e] || !(self.owns[h] || self.owns[y]) {
                     continue;
                 }
-                let inside_e = self.pieces_under(e, pieces);
-                let [fa, fb] = arc_faces[self.joins[j].arc as usize];
-                if inside_e.contains(&of_face[fa as usize])
-                    || inside_e.contains(&of_face[fb as usize])
+                if self
+                    .pieces_under(e, pieces)
+                    .iter()
+                    .any(|p| arc_pieces.contains(p))
                 {
                     continue;
                 }
@@ -683,11 +684,7 @@ impl InsideTree {
     /// The relative misfit of node `n` (a piece, or the union of an inside join).
     fn node_misfit(&self, n: usize, rows: &PieceSums) -> f64 {
         let row = node_row(rows, &self.unions, n);
-        let residual = match n.checked_sub(rows.count) {
-            Some(k) => self.joins[k].residual,
-            None => residual(row, None, rows.frames),
-        };
-        relative_misfit(row, residual, rows.frames)
+        relative_misfit(row, self.node_energy(n, rows), rows.frames)
     }
 
     /// The inside joins the base keeps (all but the rigid splits).
